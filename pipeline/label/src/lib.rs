@@ -1,0 +1,1 @@
+//! uavcast-label (being written)

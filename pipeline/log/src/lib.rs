@@ -1,0 +1,1 @@
+//! uavcast-log (being written)

@@ -1,0 +1,1 @@
+//! uavcast-sim (being written)

@@ -1,0 +1,1 @@
+//! uavcast-vision (being written)
