@@ -1,1 +1,63 @@
-fn main() {}
+//! # uavcast
+//!
+//! The one command line of uavcast (see `shared/contract.md`): `sim`,
+//! `label`, `train`, `eval`, `project`, `serve`, `worker`. This crate is the
+//! only place that reads files, environment variables and arguments; every
+//! subcommand hands bytes and parsed values to the pipeline crates.
+
+mod project;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Forecasts where a drone will be, in 3-D, 1–5 s ahead, from a fisheye video
+/// stream; teaches itself from raw rig logs without manual labels.
+#[derive(Parser, Debug)]
+#[command(name = "uavcast", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Project camera-frame points through a Kalibr camchain (stdin JSON → stdout JSON).
+    Project(project::ProjectArgs),
+    /// Write a simulated rig log with ground truth (not yet wired: issue 2).
+    Sim,
+    /// Label-free pseudo-labels from a rig log (issue 3).
+    Label,
+    /// Train the forecaster on pseudo-labels (issue 4).
+    Train,
+    /// Evaluate a model on a log against ground truth (issue 4).
+    Eval,
+    /// Run the REST and gRPC service (issue 5).
+    Serve,
+    /// Run the background job worker (issue 6).
+    Worker,
+}
+
+fn not_yet(what: &str, issue: u32) -> anyhow::Result<()> {
+    anyhow::bail!("`uavcast {what}` is not implemented yet (tracked in issue {issue})")
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Project(args) => project::run(&args),
+        Command::Sim => not_yet("sim", 2),
+        Command::Label => not_yet("label", 3),
+        Command::Train => not_yet("train", 4),
+        Command::Eval => not_yet("eval", 4),
+        Command::Serve => not_yet("serve", 5),
+        Command::Worker => not_yet("worker", 6),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("uavcast: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,1 +1,3 @@
 //! uavcast-label (being written)
+pub mod error;
+pub mod kinematics;
