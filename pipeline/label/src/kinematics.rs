@@ -175,7 +175,8 @@ impl Trajectory {
             let xf = xp + k * innovation;
             // Joseph form for numerical symmetry.
             let mut ikh = Mat9::identity();
-            ikh.fixed_view_mut::<9, 3>(0, 0).sub_assign(&k);
+            let kh = ikh.fixed_view::<9, 3>(0, 0) - k;
+            ikh.fixed_view_mut::<9, 3>(0, 0).copy_from(&kh);
             let pf = ikh * pp * ikh.transpose() + k * m.covariance_m2 * k.transpose();
             nis_sum += nis;
             accepted += 1;
