@@ -1,0 +1,403 @@
+//! Streaming MCAP reading: [`LogReader`] yields [`LogMessage`]s in file order
+//! from any [`std::io::Read`], in constant memory.
+//!
+//! Design: `mcap`'s sans-io [`LinearReader`] frames the top-level records
+//! (start magic, record lengths against a size limit, the data-section CRC
+//! at DataEnd) with `emit_chunks`, so each chunk arrives whole; this module
+//! decompresses it into one reused buffer and walks the records inside
+//! itself ([`crate::records`]). Memory is therefore bounded by the largest
+//! record or chunk (and by [`LogReader::with_max_record_bytes`]), not by the
+//! file: a multi-GB log streams through a few MB. memmap2 + `MessageStream`
+//! was not chosen: the mapping's resident pages grow with the file as it is
+//! read, and the library must not open files. Input is pulled in pieces of
+//! at most 1 MiB, so a corrupt length never causes a large allocation before
+//! the bytes exist.
+//!
+//! Reading stops at the DataEnd record (the summary that follows repeats
+//! what was read). Messages on channels outside the topic filter are skipped
+//! after reading two bytes of their record. On damage — truncation, a bad
+//! CRC, an impossible length — the iterator yields every message before it,
+//! then one error naming the file offset (and chunk offset), then ends.
+
+use std::collections::{HashMap, HashSet};
+use std::io::{ErrorKind, Read};
+use std::sync::Arc;
+
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+use crate::codec;
+use crate::error::{Location, LogError};
+use crate::msg::RosMessage;
+use crate::ordered::StampOrdered;
+use crate::records::{self, op, Decompressor};
+
+/// Default limit on one record or decompressed chunk: 256 MiB.
+pub const DEFAULT_MAX_RECORD_BYTES: usize = 256 << 20;
+const MIN_READ: usize = 64 << 10;
+const MAX_READ: usize = 1 << 20;
+
+/// One message read from a log, not yet decoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogMessage {
+    /// The channel's topic.
+    pub topic: Arc<str>,
+    /// The MCAP channel id.
+    pub channel_id: u16,
+    /// The MCAP message sequence number.
+    pub sequence: u32,
+    /// Recorder clock, nanoseconds.
+    pub log_time_ns: u64,
+    /// Publisher clock, nanoseconds.
+    pub publish_time_ns: u64,
+    /// The channel's message encoding (`cdr`, `ros1`, ...).
+    pub message_encoding: Arc<str>,
+    /// The channel's schema name (empty when it has none).
+    pub schema_name: Arc<str>,
+    /// The payload.
+    pub data: Vec<u8>,
+}
+
+impl LogMessage {
+    /// Decodes the payload by its channel's encoding and schema name; errors
+    /// carry the topic and log time.
+    pub fn decode(&self) -> Result<RosMessage, LogError> {
+        codec::decode(&self.message_encoding, &self.schema_name, &self.data).map_err(|source| LogError::Message {
+            topic: self.topic.clone(),
+            log_time_ns: self.log_time_ns,
+            source: Box::new(source),
+        })
+    }
+}
+
+/// A channel as declared in the log.
+#[derive(Debug, Clone)]
+pub(crate) struct ChannelEntry {
+    pub topic: Arc<str>,
+    pub message_encoding: Arc<str>,
+    pub schema_name: Arc<str>,
+    pub schema_encoding: Arc<str>,
+    pub wanted: bool,
+}
+
+/// Schemas and channels seen so far, the topic filter, and message counts.
+#[derive(Default)]
+pub(crate) struct Registry {
+    topics: Option<HashSet<String>>,
+    schemas: HashMap<u16, (Arc<str>, Arc<str>)>,
+    pub channels: HashMap<u16, ChannelEntry>,
+    pub counts: HashMap<u16, u64>,
+}
+
+enum Handled {
+    Message(LogMessage),
+    Chunk,
+    End,
+    Nothing,
+}
+
+impl Registry {
+    fn handle(&mut self, opcode: u8, body: &[u8], location: Location) -> Result<Handled, LogError> {
+        let fail = |problem: String| LogError::McapRecord {
+            record: records::record_name(opcode),
+            location,
+            problem,
+        };
+        match opcode {
+            op::SCHEMA => {
+                let schema = records::parse_schema(body).map_err(fail)?;
+                if schema.id == 0 {
+                    return Err(fail("schema id 0 is reserved for \"no schema\"".to_owned()));
+                }
+                let entry = (Arc::<str>::from(schema.name), Arc::<str>::from(schema.encoding));
+                match self.schemas.get(&schema.id) {
+                    Some(existing) if *existing != entry => {
+                        return Err(fail(format!(
+                            "schema {} redefined as `{}`, first defined as `{}`",
+                            schema.id, entry.0, existing.0
+                        )));
+                    }
+                    Some(_) => {}
+                    None => {
+                        self.schemas.insert(schema.id, entry);
+                    }
+                }
+                Ok(Handled::Nothing)
+            }
+            op::CHANNEL => {
+                let channel = records::parse_channel(body).map_err(fail)?;
+                let (schema_name, schema_encoding) = if channel.schema_id == 0 {
+                    (Arc::from(""), Arc::from(""))
+                } else {
+                    self.schemas.get(&channel.schema_id).cloned().ok_or_else(|| {
+                        fail(format!(
+                            "channel {} (`{}`) refers to schema {}, which no earlier Schema record defines",
+                            channel.id, channel.topic, channel.schema_id
+                        ))
+                    })?
+                };
+                let wanted = self.topics.as_ref().is_none_or(|t| t.contains(&channel.topic));
+                let entry = ChannelEntry {
+                    topic: Arc::from(channel.topic),
+                    message_encoding: Arc::from(channel.message_encoding),
+                    schema_name,
+                    schema_encoding,
+                    wanted,
+                };
+                match self.channels.get(&channel.id) {
+                    Some(existing)
+                        if existing.topic != entry.topic
+                            || existing.message_encoding != entry.message_encoding
+                            || existing.schema_name != entry.schema_name =>
+                    {
+                        Err(fail(format!(
+                            "channel {} redefined as `{}`, first defined as `{}`",
+                            channel.id, entry.topic, existing.topic
+                        )))
+                    }
+                    Some(_) => Ok(Handled::Nothing),
+                    None => {
+                        self.channels.insert(channel.id, entry);
+                        Ok(Handled::Nothing)
+                    }
+                }
+            }
+            op::MESSAGE => {
+                let channel_id = records::message_channel(body).map_err(fail)?;
+                let Some(channel) = self.channels.get(&channel_id) else {
+                    return Err(fail(format!(
+                        "message refers to channel {channel_id}, which no earlier Channel record defines"
+                    )));
+                };
+                *self.counts.entry(channel_id).or_insert(0) += 1;
+                if !channel.wanted {
+                    return Ok(Handled::Nothing);
+                }
+                let message = records::parse_message(body).map_err(fail)?;
+                Ok(Handled::Message(LogMessage {
+                    topic: channel.topic.clone(),
+                    channel_id,
+                    sequence: message.sequence,
+                    log_time_ns: message.log_time,
+                    publish_time_ns: message.publish_time,
+                    message_encoding: channel.message_encoding.clone(),
+                    schema_name: channel.schema_name.clone(),
+                    data: message.data.to_vec(),
+                }))
+            }
+            op::CHUNK => Ok(Handled::Chunk),
+            op::DATA_END | op::FOOTER => Ok(Handled::End),
+            _ => Ok(Handled::Nothing),
+        }
+    }
+}
+
+/// The decompressed records of the chunk being walked.
+#[derive(Default)]
+struct ChunkCursor {
+    records: Vec<u8>,
+    pos: usize,
+    /// File offset of the chunk record, while one is being walked.
+    offset: Option<u64>,
+    decompressor: Decompressor,
+}
+
+/// Streams the messages of an MCAP log from a reader. See the module docs.
+pub struct LogReader<R> {
+    source: R,
+    linear: LinearReader,
+    registry: Registry,
+    chunk: ChunkCursor,
+    max_record_bytes: usize,
+    /// File offset of the next top-level record.
+    next_offset: u64,
+    bytes_read: u64,
+    done: bool,
+}
+
+fn linear_reader(max_record_bytes: usize) -> LinearReader {
+    LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_skip_end_magic(true)
+            .with_validate_data_section_crc(true)
+            .with_record_length_limit(max_record_bytes),
+    )
+}
+
+impl<R: Read> LogReader<R> {
+    /// A reader of every channel. Wrap files in a `BufReader` or not: input
+    /// is read in 64 KiB – 1 MiB pieces either way.
+    pub fn new(source: R) -> Self {
+        LogReader {
+            source,
+            linear: linear_reader(DEFAULT_MAX_RECORD_BYTES),
+            registry: Registry::default(),
+            chunk: ChunkCursor::default(),
+            max_record_bytes: DEFAULT_MAX_RECORD_BYTES,
+            next_offset: mcap::MAGIC.len() as u64,
+            bytes_read: 0,
+            done: false,
+        }
+    }
+
+    /// Yields only messages on these topics; others are skipped cheaply.
+    pub fn with_topics<I, S>(mut self, topics: I) -> Self
+    where
+        I: IntoIterator<Item = S>,
+        S: Into<String>,
+    {
+        self.registry.topics = Some(topics.into_iter().map(Into::into).collect());
+        self
+    }
+
+    /// Sets the largest record or decompressed chunk accepted (default
+    /// [`DEFAULT_MAX_RECORD_BYTES`]); a larger one is reported as damage.
+    /// Call before reading.
+    pub fn with_max_record_bytes(mut self, max_record_bytes: usize) -> Self {
+        self.max_record_bytes = max_record_bytes;
+        self.linear = linear_reader(max_record_bytes);
+        self
+    }
+
+    /// Decodes the messages and orders each topic's by header stamp, with a
+    /// reorder buffer of `depth` messages per topic (see [`StampOrdered`]).
+    pub fn stamp_ordered(self, depth: usize) -> StampOrdered<Self> {
+        StampOrdered::new(self, depth)
+    }
+
+    /// Bytes consumed from the source so far.
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    /// The channels seen so far and their message counts (all messages,
+    /// filtered or not).
+    pub(crate) fn registry(&self) -> &Registry {
+        &self.registry
+    }
+
+    fn next_in_chunk(&mut self) -> Result<Option<LogMessage>, LogError> {
+        let Some(chunk_offset) = self.chunk.offset else {
+            return Ok(None);
+        };
+        while self.chunk.pos < self.chunk.records.len() {
+            let location = Location::Chunk {
+                chunk_offset,
+                offset: self.chunk.pos as u64,
+            };
+            let (opcode, body, next) = records::frame(&self.chunk.records, self.chunk.pos).map_err(|problem| {
+                LogError::McapRecord {
+                    record: "Chunk",
+                    location,
+                    problem,
+                }
+            })?;
+            self.chunk.pos = next;
+            match self.registry.handle(opcode, body, location)? {
+                Handled::Message(message) => return Ok(Some(message)),
+                Handled::Nothing => {}
+                Handled::Chunk | Handled::End => {
+                    return Err(LogError::McapRecord {
+                        record: records::record_name(opcode),
+                        location,
+                        problem: "this record type cannot appear inside a chunk".to_owned(),
+                    });
+                }
+            }
+        }
+        self.chunk.offset = None;
+        Ok(None)
+    }
+
+    fn feed(&mut self, need: usize) -> Result<(), LogError> {
+        let want = need.clamp(MIN_READ, MAX_READ);
+        let buf = self.linear.insert(want);
+        let got = loop {
+            match self.source.read(buf) {
+                Ok(n) => break n.min(want),
+                Err(err) if err.kind() == ErrorKind::Interrupted => continue,
+                Err(source) => {
+                    return Err(LogError::Io {
+                        offset: self.bytes_read,
+                        source,
+                    });
+                }
+            }
+        };
+        self.linear.notify_read(got);
+        self.bytes_read += got as u64;
+        Ok(())
+    }
+
+    fn advance(&mut self) -> Result<Option<LogMessage>, LogError> {
+        loop {
+            if let Some(message) = self.next_in_chunk()? {
+                return Ok(Some(message));
+            }
+            let Some(event) = self.linear.next_event() else {
+                return Ok(None);
+            };
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => self.feed(need)?,
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    let offset = self.next_offset;
+                    self.next_offset += 9 + data.len() as u64;
+                    let location = Location::File(offset);
+                    match self.registry.handle(opcode, data, location)? {
+                        Handled::Message(message) => return Ok(Some(message)),
+                        Handled::Nothing => {}
+                        Handled::End => return Ok(None),
+                        Handled::Chunk => {
+                            let fail = |problem| LogError::McapRecord {
+                                record: "Chunk",
+                                location,
+                                problem,
+                            };
+                            let chunk = records::parse_chunk(data).map_err(fail)?;
+                            self.chunk
+                                .decompressor
+                                .decompress(&chunk, self.max_record_bytes, &mut self.chunk.records)
+                                .map_err(fail)?;
+                            self.chunk.pos = 0;
+                            self.chunk.offset = Some(offset);
+                        }
+                    }
+                }
+                Err(source) => {
+                    // Before the first record, the problem is the magic.
+                    let at_start = self.next_offset == mcap::MAGIC.len() as u64
+                        && (self.bytes_read < self.next_offset || matches!(source, mcap::McapError::BadMagic));
+                    let offset = if at_start { 0 } else { self.next_offset };
+                    return Err(match source {
+                        mcap::McapError::UnexpectedEof => LogError::McapTruncated {
+                            offset,
+                            file_len: self.bytes_read,
+                        },
+                        source => LogError::Mcap { offset, source },
+                    });
+                }
+            }
+        }
+    }
+}
+
+impl<R: Read> Iterator for LogReader<R> {
+    type Item = Result<LogMessage, LogError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        match self.advance() {
+            Ok(Some(message)) => Some(Ok(message)),
+            Ok(None) => {
+                self.done = true;
+                None
+            }
+            Err(err) => {
+                self.done = true;
+                Some(Err(err))
+            }
+        }
+    }
+}

@@ -1,0 +1,486 @@
+//! [`EventSimulator`]: events from consecutive grayscale frames, the way an
+//! event camera makes them.
+//!
+//! Each pixel keeps a reference log intensity `L_ref`. When a new frame's
+//! log intensity `L` differs from it by at least the contrast threshold
+//! (`L - L_ref >= C+` or `L_ref - L >= C-`), the pixel fires
+//! `n = floor(|L - L_ref| / C)` events of that polarity and `L_ref` moves by
+//! exactly `n * C` towards `L` (whole multiples of the threshold, so the
+//! remainder carries over to the next frame, as in ESIM and v2e).
+//!
+//! Intensities are mapped through the lin-log curve of v2e: linear below a
+//! knee (default 20 grey levels), `ln(I)` above, so that dark pixels do not
+//! turn sensor noise into bursts of events. The mapping is a 256-entry table
+//! in Q12 fixed point (1/4096 log units): the per-pixel work is a table
+//! look-up, integer arithmetic and one float multiply, no `ln()`.
+//!
+//! Optional, seeded noise models a real sensor: per-pixel threshold mismatch
+//! (`C` drawn once per pixel from a normal distribution around the nominal
+//! value) and shot noise (spurious single events at random pixels).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::error::VisionError;
+use crate::events::frame::EventFrame;
+use crate::image::GrayView;
+
+/// Fixed-point scale of the log-intensity table: 1 unit = 1/4096 log units.
+const LOG_SCALE: f32 = 4096.0;
+/// Smallest and largest contrast threshold accepted, in log units. The upper
+/// bound keeps the i16 reference state in range (`ln 255 + 2 < 32767/4096`).
+const MIN_THRESHOLD: f32 = 0.01;
+const MAX_THRESHOLD: f32 = 2.0;
+
+/// Parameters of an [`EventSimulator`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventConfig {
+    /// Contrast threshold for ON (brightening) events, in log-intensity units.
+    pub positive_threshold: f32,
+    /// Contrast threshold for OFF (darkening) events, in log-intensity units.
+    pub negative_threshold: f32,
+    /// Standard deviation of the per-pixel threshold mismatch, in log units
+    /// (0 disables it). Each pixel's thresholds are drawn once per stream
+    /// and clamped to at least 0.01.
+    pub threshold_mismatch_sigma: f32,
+    /// Probability, per pixel and per frame, of one spurious event of random
+    /// polarity (0 disables shot noise). Noise events do not move the
+    /// reference state.
+    pub shot_noise_probability: f64,
+    /// Grey level below which the intensity mapping is linear (lin-log knee);
+    /// 0 gives a pure `ln(max(I, 1))`.
+    pub linear_below: u8,
+    /// Seed of the noise generator: equal seeds and inputs give equal events.
+    pub seed: u64,
+}
+
+impl Default for EventConfig {
+    fn default() -> Self {
+        Self {
+            positive_threshold: 0.25,
+            negative_threshold: 0.25,
+            threshold_mismatch_sigma: 0.0,
+            shot_noise_probability: 0.0,
+            linear_below: 20,
+            seed: 0,
+        }
+    }
+}
+
+impl EventConfig {
+    fn validate(&self) -> Result<(), VisionError> {
+        for (name, c) in [
+            ("positive_threshold", self.positive_threshold),
+            ("negative_threshold", self.negative_threshold),
+        ] {
+            if !(MIN_THRESHOLD..=MAX_THRESHOLD).contains(&c) {
+                return Err(VisionError::invalid(
+                    name,
+                    format!("must lie in [{MIN_THRESHOLD}, {MAX_THRESHOLD}] log units, found {c}"),
+                ));
+            }
+        }
+        let s = self.threshold_mismatch_sigma;
+        if !(0.0..=1.0).contains(&s) {
+            return Err(VisionError::invalid(
+                "threshold_mismatch_sigma",
+                format!("must lie in [0, 1] log units, found {s}"),
+            ));
+        }
+        let p = self.shot_noise_probability;
+        if !(0.0..1.0).contains(&p) {
+            return Err(VisionError::invalid(
+                "shot_noise_probability",
+                format!("must lie in [0, 1), found {p}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A contrast threshold in table units with the reciprocal used to count
+/// events without a division.
+#[derive(Debug, Clone, Copy)]
+struct Threshold {
+    units: i32,
+    inv: f32,
+}
+
+impl Threshold {
+    fn from_log(c: f32) -> Self {
+        let units = (c.clamp(MIN_THRESHOLD, MAX_THRESHOLD) * LOG_SCALE).round() as i32;
+        // A reciprocal enlarged by 2^-20 makes `(d as f32 * inv) as i32` equal
+        // `d / units` for every |d| <= 32767: the enlargement exceeds the f32
+        // rounding error yet stays below 1 / (d * units) (tested exhaustively).
+        let inv = ((1.0 + 1.0 / 1_048_576.0) / f64::from(units)) as f32;
+        Self { units, inv }
+    }
+
+    /// `floor(d / units)` for `d >= 0`, 0 for `d < 0`.
+    #[inline(always)]
+    fn count(&self, d: i32) -> i32 {
+        ((d as f32 * self.inv) as i32).max(0)
+    }
+}
+
+/// Per-pixel thresholds, present when threshold mismatch is enabled.
+#[derive(Debug, Clone)]
+struct PixelThresholds {
+    positive_units: Vec<i32>,
+    positive_inv: Vec<f32>,
+    negative_units: Vec<i32>,
+    negative_inv: Vec<f32>,
+}
+
+/// The per-stream state of an event camera simulated from frames.
+#[derive(Debug, Clone)]
+pub struct EventSimulator {
+    config: EventConfig,
+    lut: [i16; 256],
+    positive: Threshold,
+    negative: Threshold,
+    rng: ChaCha8Rng,
+    state: Option<StreamState>,
+}
+
+#[derive(Debug, Clone)]
+struct StreamState {
+    width: usize,
+    height: usize,
+    reference: Vec<i16>,
+    mismatch: Option<PixelThresholds>,
+    log_row: Vec<i16>,
+}
+
+impl EventSimulator {
+    /// A simulator with no frame seen yet.
+    pub fn new(config: EventConfig) -> Result<Self, VisionError> {
+        config.validate()?;
+        Ok(Self {
+            lut: log_table(config.linear_below),
+            positive: Threshold::from_log(config.positive_threshold),
+            negative: Threshold::from_log(config.negative_threshold),
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            state: None,
+            config,
+        })
+    }
+
+    /// The configuration this simulator was made with.
+    pub fn config(&self) -> &EventConfig {
+        &self.config
+    }
+
+    /// The log intensity (in log units) the simulator assigns to a grey level.
+    pub fn log_intensity(&self, grey: u8) -> f32 {
+        f32::from(self.lut[usize::from(grey)]) / LOG_SCALE
+    }
+
+    /// Forgets the stream: the next frame only initialises the reference.
+    /// The noise generator restarts from the seed, so a reset stream
+    /// reproduces its events.
+    pub fn reset(&mut self) {
+        self.state = None;
+        self.rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+    }
+
+    /// Feeds the next frame and returns the events it causes.
+    ///
+    /// The first frame of a stream initialises the reference and yields an
+    /// empty event frame. Every later frame must have the same size.
+    pub fn step(&mut self, gray: GrayView<'_>) -> Result<EventFrame, VisionError> {
+        gray.validate()?;
+        let (width, height) = (gray.width(), gray.height());
+        let Some(state) = self.state.as_mut() else {
+            let state = self.start_stream(gray);
+            self.state = Some(state);
+            return EventFrame::empty(width, height);
+        };
+        if (state.width, state.height) != (width, height) {
+            return Err(VisionError::SizeMismatch {
+                expected_width: state.width,
+                expected_height: state.height,
+                actual_width: width,
+                actual_height: height,
+            });
+        }
+        let mut counts = vec![0i8; width * height];
+        for y in 0..height {
+            let log_row = &mut state.log_row[..width];
+            for (l, &g) in log_row.iter_mut().zip(gray.row_unchecked(y)) {
+                *l = self.lut[usize::from(g)];
+            }
+            let span = y * width..(y + 1) * width;
+            let reference = &mut state.reference[span.clone()];
+            let out = &mut counts[span.clone()];
+            match &state.mismatch {
+                None => fire_uniform(log_row, reference, out, self.positive, self.negative),
+                Some(t) => fire_per_pixel(log_row, reference, out, t, span),
+            }
+        }
+        let p = self.config.shot_noise_probability;
+        if p > 0.0 {
+            add_shot_noise(&mut counts, p, &mut self.rng);
+        }
+        EventFrame::from_counts(width, height, counts)
+    }
+
+    fn start_stream(&mut self, gray: GrayView<'_>) -> StreamState {
+        let (width, height) = (gray.width(), gray.height());
+        let mut reference = Vec::with_capacity(width * height);
+        for y in 0..height {
+            reference.extend(gray.row_unchecked(y).iter().map(|&g| self.lut[usize::from(g)]));
+        }
+        let sigma = self.config.threshold_mismatch_sigma;
+        let mismatch = (sigma > 0.0).then(|| {
+            let n = width * height;
+            let mut t = PixelThresholds {
+                positive_units: Vec::with_capacity(n),
+                positive_inv: Vec::with_capacity(n),
+                negative_units: Vec::with_capacity(n),
+                negative_inv: Vec::with_capacity(n),
+            };
+            let draw = |rng: &mut ChaCha8Rng, mean: f32| -> Threshold {
+                // sigma was validated finite and positive, so Normal::new succeeds;
+                // fall back to the nominal threshold rather than panic regardless.
+                let c = Normal::new(mean, sigma).map_or(mean, |d| d.sample(rng));
+                Threshold::from_log(c)
+            };
+            for _ in 0..n {
+                let p = draw(&mut self.rng, self.config.positive_threshold);
+                let q = draw(&mut self.rng, self.config.negative_threshold);
+                t.positive_units.push(p.units);
+                t.positive_inv.push(p.inv);
+                t.negative_units.push(q.units);
+                t.negative_inv.push(q.inv);
+            }
+            t
+        });
+        StreamState {
+            width,
+            height,
+            reference,
+            mismatch,
+            log_row: vec![0; width],
+        }
+    }
+}
+
+/// One row with the nominal thresholds; written so that it vectorises.
+#[inline(never)]
+fn fire_uniform(log: &[i16], reference: &mut [i16], out: &mut [i8], pos: Threshold, neg: Threshold) {
+    for ((&l, r), o) in log.iter().zip(reference.iter_mut()).zip(out.iter_mut()) {
+        let d = i32::from(l) - i32::from(*r);
+        let on = pos.count(d);
+        let off = neg.count(-d);
+        *r = (i32::from(*r) + on * pos.units - off * neg.units) as i16;
+        *o = (on - off).clamp(-127, 127) as i8;
+    }
+}
+
+/// One row with per-pixel (mismatched) thresholds.
+fn fire_per_pixel(
+    log: &[i16],
+    reference: &mut [i16],
+    out: &mut [i8],
+    t: &PixelThresholds,
+    span: std::ops::Range<usize>,
+) {
+    let pu = &t.positive_units[span.clone()];
+    let pi = &t.positive_inv[span.clone()];
+    let nu = &t.negative_units[span.clone()];
+    let ni = &t.negative_inv[span];
+    for i in 0..log.len().min(reference.len()).min(out.len()).min(pu.len()) {
+        let d = i32::from(log[i]) - i32::from(reference[i]);
+        let on = Threshold { units: pu[i], inv: pi[i] }.count(d);
+        let off = Threshold { units: nu[i], inv: ni[i] }.count(-d);
+        reference[i] = (i32::from(reference[i]) + on * pu[i] - off * nu[i]) as i16;
+        out[i] = (on - off).clamp(-127, 127) as i8;
+    }
+}
+
+/// Adds spurious single events with probability `p` per pixel, visiting
+/// only the noisy pixels (geometric gaps between them).
+fn add_shot_noise(counts: &mut [i8], p: f64, rng: &mut ChaCha8Rng) {
+    let ln_q = (1.0 - p).ln();
+    let mut i = 0usize;
+    loop {
+        // 1 - u lies in (0, 1], so the logarithm is finite.
+        let u: f64 = rng.r#gen();
+        let gap = ((1.0 - u).ln() / ln_q).floor();
+        if !gap.is_finite() || gap >= (counts.len() - i) as f64 {
+            break;
+        }
+        i += gap as usize;
+        let delta: i8 = if rng.r#gen::<bool>() { 1 } else { -1 };
+        counts[i] = counts[i].saturating_add(delta).clamp(-127, 127);
+        i += 1;
+        if i >= counts.len() {
+            break;
+        }
+    }
+}
+
+/// The lin-log intensity table in Q12: `ln(I)` for `I >= knee`, the line
+/// through the origin and `(knee, ln knee)` below it.
+fn log_table(knee: u8) -> [i16; 256] {
+    let mut lut = [0i16; 256];
+    let k = f64::from(knee.max(1));
+    for (i, v) in lut.iter_mut().enumerate() {
+        let x = i as f64;
+        let l = if x >= k { x.ln() } else { x * k.ln() / k };
+        *v = (l * f64::from(LOG_SCALE)).round() as i16;
+    }
+    lut
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(w: usize, h: usize, v: u8) -> Vec<u8> {
+        vec![v; w * h]
+    }
+
+    #[test]
+    fn reciprocal_counting_is_exact_floor_division() {
+        for c in [0.01f32, 0.0123, 0.1, 0.15, 0.2, 0.25, 0.3, 0.333, 0.5, 0.77, 1.0, 1.3, 2.0] {
+            let t = Threshold::from_log(c);
+            for d in -32768..=32767i32 {
+                let expect = if d >= 0 { d / t.units } else { 0 };
+                assert_eq!(t.count(d), expect, "c={c} d={d}");
+            }
+        }
+    }
+
+    #[test]
+    fn first_frame_is_silent_and_brightening_fires_whole_multiples() {
+        let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
+        let (w, h) = (8, 4);
+        let a = flat(w, h, 100);
+        let e = sim.step(GrayView::from_packed(w, h, &a).unwrap()).unwrap();
+        assert_eq!(e.total_events(), 0);
+        // ln(200/100) = 0.693 = 2.77 thresholds of 0.25: two ON events per pixel.
+        let mut b = flat(w, h, 100);
+        b[w + 3] = 200;
+        b[2 * w + 5] = 40; // ln(40/100) = -0.916: three OFF events.
+        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
+        assert_eq!(e.get(3, 1), Some(2));
+        assert_eq!(e.get(5, 2), Some(-3));
+        assert_eq!(e.active_pixels(), 2);
+        assert_eq!((e.positive_events(), e.negative_events()), (2, 3));
+        // The remainder carries over: 0.693 - 0.5 = 0.193 left, so a further
+        // rise to 230 (+0.14, total 0.333 over the new reference) fires once.
+        b[w + 3] = 230;
+        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
+        assert_eq!(e.get(3, 1), Some(1));
+        // Holding the frame steady fires nothing.
+        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
+        assert_eq!(e.total_events(), 0);
+    }
+
+    #[test]
+    fn thresholds_are_configurable_and_asymmetric() {
+        let cfg = EventConfig {
+            positive_threshold: 0.5,
+            negative_threshold: 0.1,
+            ..EventConfig::default()
+        };
+        let mut sim = EventSimulator::new(cfg).unwrap();
+        let a = flat(4, 1, 100);
+        sim.step(GrayView::from_packed(4, 1, &a).unwrap()).unwrap();
+        let b = [200u8, 60, 100, 100]; // +0.693 -> 1 ON; -0.511 -> 5 OFF
+        let e = sim.step(GrayView::from_packed(4, 1, &b).unwrap()).unwrap();
+        assert_eq!(e.counts(), &[1, -5, 0, 0]);
+    }
+
+    #[test]
+    fn size_change_and_bad_config_are_errors() {
+        let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
+        let a = flat(4, 4, 10);
+        sim.step(GrayView::from_packed(4, 4, &a).unwrap()).unwrap();
+        let b = flat(2, 8, 10);
+        assert!(matches!(
+            sim.step(GrayView::from_packed(2, 8, &b).unwrap()),
+            Err(VisionError::SizeMismatch { .. })
+        ));
+        for cfg in [
+            EventConfig { positive_threshold: 0.0, ..EventConfig::default() },
+            EventConfig { negative_threshold: f32::NAN, ..EventConfig::default() },
+            EventConfig { threshold_mismatch_sigma: -0.1, ..EventConfig::default() },
+            EventConfig { shot_noise_probability: 1.0, ..EventConfig::default() },
+        ] {
+            assert!(matches!(
+                EventSimulator::new(cfg),
+                Err(VisionError::InvalidParameter { .. })
+            ));
+        }
+        let empty = image::GrayImage::new(0, 0);
+        assert!(sim.step(GrayView::from(&empty)).is_err());
+    }
+
+    #[test]
+    fn noise_is_seeded_and_has_the_requested_rate() {
+        let cfg = EventConfig {
+            shot_noise_probability: 0.01,
+            threshold_mismatch_sigma: 0.03,
+            seed: 7,
+            ..EventConfig::default()
+        };
+        let (w, h) = (200, 100);
+        let a = flat(w, h, 120);
+        let run = |cfg: EventConfig| {
+            let mut sim = EventSimulator::new(cfg).unwrap();
+            let v = GrayView::from_packed(w, h, &a).unwrap();
+            sim.step(v).unwrap();
+            (0..10).map(|_| sim.step(v).unwrap()).collect::<Vec<_>>()
+        };
+        let first = run(cfg.clone());
+        let again = run(cfg.clone());
+        assert_eq!(first, again);
+        let other = run(EventConfig { seed: 8, ..cfg });
+        assert_ne!(first, other);
+        let active: usize = first.iter().map(EventFrame::active_pixels).sum();
+        let expected = 0.01 * (w * h * 10) as f64;
+        // Binomial with n = 200 000, p = 0.01: sd = 44.5, allow about 5 sd.
+        assert!((active as f64 - expected).abs() < 230.0, "{active} vs {expected}");
+        let pos: u64 = first.iter().map(EventFrame::positive_events).sum();
+        assert!((pos as f64 / active as f64 - 0.5).abs() < 0.05);
+    }
+
+    #[test]
+    fn mismatch_spreads_the_response_of_a_uniform_step() {
+        let (w, h) = (100, 100);
+        let cfg = EventConfig {
+            threshold_mismatch_sigma: 0.05,
+            seed: 3,
+            ..EventConfig::default()
+        };
+        let mut sim = EventSimulator::new(cfg).unwrap();
+        let a = flat(w, h, 100);
+        sim.step(GrayView::from_packed(w, h, &a).unwrap()).unwrap();
+        // ln(1.3) = 0.262: just above the nominal 0.25, so with mismatch only
+        // pixels whose threshold came out below 0.262 fire (about 60 %).
+        let b = flat(w, h, 130);
+        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
+        let fraction = e.active_pixels() as f64 / (w * h) as f64;
+        assert!((0.45..0.75).contains(&fraction), "{fraction}");
+        // Without mismatch every pixel fires exactly once.
+        let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
+        sim.step(GrayView::from_packed(w, h, &a).unwrap()).unwrap();
+        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
+        assert_eq!(e.active_pixels(), w * h);
+    }
+
+    #[test]
+    fn log_table_is_monotonic_and_continuous_at_the_knee() {
+        let sim = EventSimulator::new(EventConfig::default()).unwrap();
+        for g in 1..=255u8 {
+            assert!(sim.log_intensity(g) > sim.log_intensity(g - 1));
+        }
+        assert!((sim.log_intensity(20) - 20f32.ln()).abs() < 1e-3);
+        assert!((sim.log_intensity(19) - 19.0 * 20f32.ln() / 20.0).abs() < 1e-3);
+        assert!((sim.log_intensity(255) - 255f32.ln()).abs() < 1e-3);
+    }
+}
