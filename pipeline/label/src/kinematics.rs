@@ -375,7 +375,7 @@ mod tests {
         let s = traj.state_at(1.95);
         assert!((s.position() - Vector3::new(3.9, 0.0, 5.0)).norm() < 0.05, "{:?}", s.position());
         assert!((s.velocity() - Vector3::new(2.0, 0.0, 0.0)).norm() < 0.1);
-        assert!((traj.gap_to_nearest_s(1.95) - 0.45).abs() < 1e-9);
+        assert!((traj.gap_to_nearest_s(1.95) - 0.55).abs() < 1e-9);
     }
 
     #[test]

@@ -1,3 +1,5 @@
 //! uavcast-label (being written)
+pub mod cluster;
 pub mod error;
 pub mod kinematics;
+pub mod static_map;

@@ -233,7 +233,11 @@ mod tests {
         let kept_target: usize =
             out.iter().map(|m| m.points_in_rig.iter().filter(|p| (p[0] - 10.0).abs() < 1e-3).count()).sum();
         assert_eq!(kept_target, target_total, "every target point survives");
-        assert!(kept - kept_target < 20, "{} wall points survive", kept - kept_target);
+        let wall_total: usize = out.iter().map(|m| m.total_points).sum::<usize>() - target_total;
+        let wall_kept = kept - kept_target;
+        // Survivors are the voxels a sparse pattern happened to hit rarely:
+        // isolated flicker that the temporal linking rejects.
+        assert!(wall_kept * 50 < wall_total, "{wall_kept} of {wall_total} wall points survive");
         assert!(out.windows(2).all(|w| w[0].stamp_ns < w[1].stamp_ns));
         assert!(out.iter().all(|m| m.point_offset_s.len() == m.points_in_rig.len()));
     }

@@ -64,7 +64,7 @@ pub fn decode_kind(encoding: Encoding, kind: MessageKind, data: &[u8]) -> Result
             step: r.u32("step")?,
             data: r.byte_seq("data")?.to_vec(),
         }),
-        MessageKind::CameraInfo => RosMessage::CameraInfo(decode_camera_info(&mut r)?),
+        MessageKind::CameraInfo => RosMessage::CameraInfo(Box::new(decode_camera_info(&mut r)?)),
         MessageKind::PointStamped => RosMessage::PointStamped(PointStamped {
             header: r.header()?,
             point: read_point(&mut r, ["point.x", "point.y", "point.z"])?,

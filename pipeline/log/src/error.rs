@@ -168,7 +168,17 @@ pub enum LogError {
         source: mcap::McapError,
     },
 
-    /// Reading or writing the underlying stream failed.
+    /// Writing an MCAP file failed (I/O errors included).
+    #[error("writing MCAP {context}: {source}")]
+    McapWrite {
+        /// What was being written.
+        context: String,
+        /// The `mcap` crate's error.
+        #[source]
+        source: mcap::McapError,
+    },
+
+    /// Reading the underlying stream failed.
     #[error("I/O error at byte {offset} of the log: {source}")]
     Io {
         /// Bytes of the log read (or written) before the failure.
@@ -198,6 +208,7 @@ impl LogError {
             LogError::McapRecord { .. }
             | LogError::McapTruncated { .. }
             | LogError::Mcap { .. }
+            | LogError::McapWrite { .. }
             | LogError::Io { .. } => true,
             LogError::Truncated { .. }
             | LogError::InvalidField { .. }

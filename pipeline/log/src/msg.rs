@@ -291,8 +291,8 @@ pub enum RosMessage {
     CompressedImage(CompressedImage),
     /// `sensor_msgs/Image`.
     Image(Image),
-    /// `sensor_msgs/CameraInfo`.
-    CameraInfo(CameraInfo),
+    /// `sensor_msgs/CameraInfo` (boxed: it is several times larger than the rest).
+    CameraInfo(Box<CameraInfo>),
     /// `geometry_msgs/PointStamped`.
     PointStamped(PointStamped),
     /// `geometry_msgs/PoseStamped`.

@@ -117,11 +117,11 @@ where
             arrival: self.arrivals,
             message,
         }));
-        if buffer.heap.len() > self.depth {
-            if let Some(Reverse(entry)) = buffer.heap.pop() {
-                buffer.emitted_ns = Some(entry.stamp_ns);
-                self.ready.push_back(Ok(entry.message));
-            }
+        if buffer.heap.len() > self.depth
+            && let Some(Reverse(entry)) = buffer.heap.pop()
+        {
+            buffer.emitted_ns = Some(entry.stamp_ns);
+            self.ready.push_back(Ok(entry.message));
         }
     }
 

@@ -368,12 +368,13 @@ impl<R: Read> LogReader<R> {
                     let at_start = self.next_offset == mcap::MAGIC.len() as u64
                         && (self.bytes_read < self.next_offset || matches!(source, mcap::McapError::BadMagic));
                     let offset = if at_start { 0 } else { self.next_offset };
-                    return Err(match source {
-                        mcap::McapError::UnexpectedEof => LogError::McapTruncated {
+                    return Err(if matches!(source, mcap::McapError::UnexpectedEof) {
+                        LogError::McapTruncated {
                             offset,
                             file_len: self.bytes_read,
-                        },
-                        source => LogError::Mcap { offset, source },
+                        }
+                    } else {
+                        LogError::Mcap { offset, source }
                     });
                 }
             }

@@ -75,7 +75,6 @@ pub(crate) fn parse_channel(body: &[u8]) -> Result<ChannelRecord, String> {
 }
 
 pub(crate) struct MessageRecord<'a> {
-    pub channel_id: u16,
     pub sequence: u32,
     pub log_time: u64,
     pub publish_time: u64,
@@ -89,13 +88,12 @@ pub(crate) fn message_channel(body: &[u8]) -> Result<u16, String> {
 
 pub(crate) fn parse_message(body: &[u8]) -> Result<MessageRecord<'_>, String> {
     let mut r = WireReader::packed("Message", body);
-    let channel_id = r.u16("channel_id").map_err(|e| e.to_string())?;
+    r.u16("channel_id").map_err(|e| e.to_string())?;
     let sequence = r.u32("sequence").map_err(|e| e.to_string())?;
     let log_time = r.u64("log_time").map_err(|e| e.to_string())?;
     let publish_time = r.u64("publish_time").map_err(|e| e.to_string())?;
     let data = r.take(r.remaining(), "data").map_err(|e| e.to_string())?;
     Ok(MessageRecord {
-        channel_id,
         sequence,
         log_time,
         publish_time,

@@ -234,10 +234,10 @@ impl<'a> WireReader<'a> {
     pub fn string(&mut self, field: &'static str) -> Result<String, LogError> {
         let start = self.pos;
         let mut bytes = self.byte_seq(field)?;
-        if self.cdr {
-            if let [head @ .., 0] = bytes {
-                bytes = head;
-            }
+        if self.cdr
+            && let [head @ .., 0] = bytes
+        {
+            bytes = head;
         }
         match std::str::from_utf8(bytes) {
             Ok(text) => Ok(text.to_owned()),

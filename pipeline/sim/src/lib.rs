@@ -1,1 +1,13 @@
 //! uavcast-sim (being written)
+
+mod config;
+mod drone;
+mod error;
+mod grid;
+mod raycast;
+mod rng;
+mod scene;
+
+pub use config::{DroneType, LidarMessageFormat, LogEncoding, SimConfig};
+pub use drone::DroneDimensions;
+pub use error::SimError;

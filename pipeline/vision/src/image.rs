@@ -247,6 +247,19 @@ impl<'a> GrayView<'a> {
         out
     }
 
+    /// A packed view of a buffer this crate sized itself (`data.len() >=
+    /// width * height`, both sides non-zero). Accessors still slice with
+    /// bounds checks, so a broken invariant cannot read out of bounds.
+    pub(crate) fn from_trusted_packed(width: usize, height: usize, data: &'a [u8]) -> Self {
+        debug_assert!(width > 0 && height > 0 && data.len() >= width * height);
+        GrayView {
+            width,
+            height,
+            stride: width,
+            data,
+        }
+    }
+
     /// Row `y`; callers guarantee `y < height` (validated geometry makes the
     /// slice in range).
     pub(crate) fn row_unchecked(&self, y: usize) -> &'a [u8] {
@@ -254,13 +267,6 @@ impl<'a> GrayView<'a> {
         &self.data[start..start + self.width]
     }
 
-    /// `len` bytes starting at pixel `(x, y)`, possibly running on into the
-    /// next rows' memory; callers keep `y * stride + x + len` within the
-    /// buffer (they only read pixels of the image).
-    pub(crate) fn span(&self, x: usize, y: usize, len: usize) -> &'a [u8] {
-        let start = y * self.stride + x;
-        &self.data[start..start + len]
-    }
 }
 
 impl<'a> From<&'a image::GrayImage> for GrayView<'a> {

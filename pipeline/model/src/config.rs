@@ -1,0 +1,316 @@
+//! [`ModelConfig`]: every architecture size, with validation, and
+//! [`TrainConfig`]: every optimisation hyper-parameter.
+//!
+//! Input conventions (see also [`crate::samples`]):
+//! - the RGB crop is `crop_px × crop_px` full-resolution pixels, channel-first,
+//!   each value `u8 / 127.5 − 1` (so in `[−1, 1]`);
+//! - the event crop is the same window of the event frame (signed per-pixel
+//!   event counts), each value `clamp(count / event_count_scale, −1, 1)`;
+//! - boxes are `(cx, cy, w, h)` normalised to the crop (`0..1`, origin at the
+//!   crop's top-left pixel corner, x to the right, y down).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelError, Result};
+
+/// Which sequence mixer each branch's encoder uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EncoderKind {
+    /// Bidirectional Vision-Mamba blocks (selective state-space, chunked SSD form).
+    Mamba,
+    /// Standard pre-norm self-attention blocks (the ablation).
+    TransformerEncoder,
+}
+
+/// Architecture sizes. One value of this type fully determines the graph.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Sequence mixer of the two encoders.
+    pub encoder: EncoderKind,
+    /// Side of the square detector crop, full-resolution pixels.
+    pub crop_px: usize,
+    /// Side of one square patch, pixels (`crop_px` must be a multiple).
+    pub patch_px: usize,
+    /// Token width D.
+    pub dim: usize,
+    /// Encoder blocks per branch.
+    pub depth: usize,
+    /// Mamba: inner width E = `expand · dim`.
+    pub mamba_expand: usize,
+    /// Mamba: width of one SSD head (E must be a multiple); heads share B and C.
+    pub mamba_head_dim: usize,
+    /// Mamba: state size N of the selective SSM.
+    pub mamba_state: usize,
+    /// Mamba: kernel length of the causal depthwise convolution.
+    pub mamba_conv_kernel: usize,
+    /// Mamba: SSD chunk length (the sequence is zero-padded, with Δ = 0, to a multiple).
+    pub ssd_chunk: usize,
+    /// Attention heads (transformer encoder, cross-attention, decoder).
+    pub attn_heads: usize,
+    /// Hidden width of every token MLP, as a multiple of `dim`.
+    pub mlp_ratio: usize,
+    /// DETR decoder layers.
+    pub decoder_layers: usize,
+    /// DETR object queries M.
+    pub num_queries: usize,
+    /// Object classes C (the class head has C + 1 logits; the last is "no object").
+    pub num_classes: usize,
+    /// Stage-2 MLP f2 hidden widths (paper: L6 → R → L128 → R → L6).
+    pub f2_hidden: Vec<usize>,
+    /// Stage-3 MLP f3 hidden widths (paper: L128 → R → L64 → R → L9).
+    pub f3_hidden: Vec<usize>,
+    /// Motion head hidden widths.
+    pub motion_hidden: Vec<usize>,
+    /// Forecast horizons baked into the serving graph, seconds.
+    pub horizons_s: Vec<f32>,
+    /// Event count that maps to ±1 at the event-branch input.
+    pub event_count_scale: f32,
+    /// LayerNorm epsilon.
+    pub norm_eps: f32,
+}
+
+impl Default for ModelConfig {
+    /// The serving default: a 64 × 64 crop, 4-px patches (256 tokens + class
+    /// token), D = 64, 4 bidirectional Mamba blocks per branch.
+    fn default() -> Self {
+        Self {
+            encoder: EncoderKind::Mamba,
+            crop_px: 64,
+            patch_px: 4,
+            dim: 64,
+            depth: 4,
+            mamba_expand: 2,
+            mamba_head_dim: 32,
+            mamba_state: 16,
+            mamba_conv_kernel: 4,
+            ssd_chunk: 32,
+            attn_heads: 4,
+            mlp_ratio: 2,
+            decoder_layers: 2,
+            num_queries: 6,
+            num_classes: 1,
+            f2_hidden: vec![6, 128],
+            f3_hidden: vec![128, 64],
+            motion_hidden: vec![128, 128],
+            horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            event_count_scale: 4.0,
+            norm_eps: 1e-5,
+        }
+    }
+}
+
+impl ModelConfig {
+    /// A very small configuration for tests: 16 × 16 crop, 4-px patches, D = 16.
+    pub fn tiny(encoder: EncoderKind) -> Self {
+        Self {
+            encoder,
+            crop_px: 16,
+            patch_px: 4,
+            dim: 16,
+            depth: 1,
+            mamba_expand: 2,
+            mamba_head_dim: 8,
+            mamba_state: 4,
+            mamba_conv_kernel: 3,
+            ssd_chunk: 8,
+            attn_heads: 2,
+            mlp_ratio: 2,
+            decoder_layers: 1,
+            num_queries: 3,
+            num_classes: 1,
+            f2_hidden: vec![16, 16],
+            f3_hidden: vec![16, 16],
+            motion_hidden: vec![16, 16],
+            horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            event_count_scale: 4.0,
+            norm_eps: 1e-5,
+        }
+    }
+
+    /// Patches per side.
+    pub fn grid(&self) -> usize {
+        self.crop_px / self.patch_px
+    }
+
+    /// Tokens per branch including the class token: J + 1.
+    pub fn tokens(&self) -> usize {
+        self.grid() * self.grid() + 1
+    }
+
+    /// Sequence length inside the Mamba encoder: `tokens()` rounded up to a
+    /// multiple of `ssd_chunk` (the transformer encoder does not pad).
+    pub fn padded_tokens(&self) -> usize {
+        match self.encoder {
+            EncoderKind::Mamba => self.tokens().div_ceil(self.ssd_chunk) * self.ssd_chunk,
+            EncoderKind::TransformerEncoder => self.tokens(),
+        }
+    }
+
+    /// Mamba inner width E.
+    pub fn mamba_inner(&self) -> usize {
+        self.mamba_expand * self.dim
+    }
+
+    /// Number of SSD heads H = E / head_dim.
+    pub fn mamba_heads(&self) -> usize {
+        self.mamba_inner() / self.mamba_head_dim.max(1)
+    }
+
+    /// Checks every size and relation; call before building anything.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(ModelError::InvalidConfig(m));
+        let positive = [
+            ("crop_px", self.crop_px),
+            ("patch_px", self.patch_px),
+            ("dim", self.dim),
+            ("depth", self.depth),
+            ("mamba_expand", self.mamba_expand),
+            ("mamba_head_dim", self.mamba_head_dim),
+            ("mamba_state", self.mamba_state),
+            ("mamba_conv_kernel", self.mamba_conv_kernel),
+            ("ssd_chunk", self.ssd_chunk),
+            ("attn_heads", self.attn_heads),
+            ("mlp_ratio", self.mlp_ratio),
+            ("decoder_layers", self.decoder_layers),
+            ("num_queries", self.num_queries),
+            ("num_classes", self.num_classes),
+        ];
+        for (name, v) in positive {
+            if v == 0 {
+                return bad(format!("{name} must be positive, got 0"));
+            }
+        }
+        if self.crop_px % self.patch_px != 0 {
+            return bad(format!(
+                "crop_px ({}) must be a multiple of patch_px ({})",
+                self.crop_px, self.patch_px
+            ));
+        }
+        if self.mamba_inner() % self.mamba_head_dim != 0 {
+            return bad(format!(
+                "mamba inner width {} (expand {} × dim {}) must be a multiple of mamba_head_dim {}",
+                self.mamba_inner(),
+                self.mamba_expand,
+                self.dim,
+                self.mamba_head_dim
+            ));
+        }
+        if self.dim % self.attn_heads != 0 {
+            return bad(format!(
+                "dim ({}) must be a multiple of attn_heads ({})",
+                self.dim, self.attn_heads
+            ));
+        }
+        for (name, h) in [
+            ("f2_hidden", &self.f2_hidden),
+            ("f3_hidden", &self.f3_hidden),
+            ("motion_hidden", &self.motion_hidden),
+        ] {
+            if h.is_empty() || h.contains(&0) {
+                return bad(format!("{name} must list positive widths, got {h:?}"));
+            }
+        }
+        if self.horizons_s.is_empty() || self.horizons_s.iter().any(|h| !(h.is_finite() && *h > 0.0)) {
+            return bad(format!("horizons_s must be positive seconds, got {:?}", self.horizons_s));
+        }
+        if !(self.event_count_scale.is_finite() && self.event_count_scale > 0.0) {
+            return bad(format!("event_count_scale must be positive, got {}", self.event_count_scale));
+        }
+        if !(self.norm_eps.is_finite() && self.norm_eps > 0.0) {
+            return bad(format!("norm_eps must be positive, got {}", self.norm_eps));
+        }
+        Ok(())
+    }
+}
+
+/// Optimisation hyper-parameters of one training stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageConfig {
+    /// Optimiser steps.
+    pub steps: usize,
+    /// Samples per step.
+    pub batch_size: usize,
+    /// AdamW learning rate.
+    pub learning_rate: f64,
+    /// AdamW decoupled weight decay.
+    pub weight_decay: f64,
+    /// Global gradient-norm clip (0 disables).
+    pub grad_clip_norm: f32,
+    /// Linear warm-up steps before the cosine decay.
+    pub warmup_steps: usize,
+}
+
+impl StageConfig {
+    fn new(steps: usize, batch_size: usize, learning_rate: f64) -> Self {
+        Self { steps, batch_size, learning_rate, weight_decay: 1e-4, grad_clip_norm: 1.0, warmup_steps: steps / 20 }
+    }
+}
+
+/// Hyper-parameters of the four training stages and of the losses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Seed of parameter initialisation and batch sampling.
+    pub seed: u64,
+    /// Stage 1: detector (DETR loss).
+    pub detector: StageConfig,
+    /// Stage 2: f2 (MSE on X2 / X2_ORB).
+    pub stage2: StageConfig,
+    /// Stage 3: f3 (MSE on X3).
+    pub stage3: StageConfig,
+    /// Motion head (Gaussian NLL on future positions).
+    pub motion: StageConfig,
+    /// DETR λ1: weight of the L1 box loss (loss and matching cost).
+    pub lambda_l1: f32,
+    /// DETR λ2: weight of the GIoU loss (loss and matching cost).
+    pub lambda_giou: f32,
+    /// DETR: weight of the class term in the matching cost.
+    pub match_class_weight: f32,
+    /// DETR: cross-entropy weight of the "no object" class.
+    pub no_object_weight: f32,
+    /// Stage 2: weight of the X2_ORB motion-consistency MSE beside the X2 MSE.
+    pub orb_consistency_weight: f32,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            detector: StageConfig::new(2000, 16, 3e-4),
+            stage2: StageConfig::new(2000, 64, 1e-3),
+            stage3: StageConfig::new(2000, 64, 1e-3),
+            motion: StageConfig::new(2000, 64, 1e-3),
+            lambda_l1: 5.0,
+            lambda_giou: 2.0,
+            match_class_weight: 1.0,
+            no_object_weight: 0.1,
+            orb_consistency_weight: 0.1,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks every stage.
+    pub fn validate(&self) -> Result<()> {
+        for (name, s) in [
+            ("detector", &self.detector),
+            ("stage2", &self.stage2),
+            ("stage3", &self.stage3),
+            ("motion", &self.motion),
+        ] {
+            if s.batch_size == 0 {
+                return Err(ModelError::InvalidConfig(format!("{name}.batch_size must be positive")));
+            }
+            if !(s.learning_rate.is_finite() && s.learning_rate > 0.0) {
+                return Err(ModelError::InvalidConfig(format!(
+                    "{name}.learning_rate must be positive, got {}",
+                    s.learning_rate
+                )));
+            }
+        }
+        Ok(())
+    }
+}
