@@ -79,6 +79,9 @@ pub enum ServiceError {
         #[source]
         source: ModelLoadError,
     },
+    /// No REST route matches the method and path.
+    #[error("no such route: {0}")]
+    NoSuchRoute(String),
     #[error("server is shutting down")]
     ShuttingDown,
     #[error("estimator failed: {0}")]
@@ -113,6 +116,7 @@ impl ServiceError {
             Self::Overloaded(_) => "overloaded",
             Self::ModelUnavailable(_) => "model_unavailable",
             Self::ModelLoadFailed { .. } => "model_load_failed",
+            Self::NoSuchRoute(_) => "route_not_found",
             Self::ShuttingDown => "shutting_down",
             Self::EstimatorFailed(_) => "estimator_failed",
             Self::Store(_) => "storage_error",
@@ -129,6 +133,7 @@ impl ServiceError {
             Self::InvalidRequest(_) => S::BAD_REQUEST,
             Self::InvalidCalibration { .. } => S::UNPROCESSABLE_ENTITY,
             Self::CameraNotFound(_) | Self::StreamNotFound(_) | Self::ModelNotFound(_) => S::NOT_FOUND,
+            Self::NoSuchRoute(_) => S::NOT_FOUND,
             Self::CameraExists(_) => S::CONFLICT,
             Self::DuplicateTimestamp { .. } | Self::OutOfOrderTimestamp { .. } => S::CONFLICT,
             Self::FrameSizeMismatch(_) | Self::UndecodableImage(_) | Self::InvalidEvents(_) => {
@@ -152,6 +157,7 @@ impl ServiceError {
             Self::PermissionDenied { .. } => C::PermissionDenied,
             Self::InvalidRequest(_) | Self::InvalidCalibration { .. } => C::InvalidArgument,
             Self::CameraNotFound(_) | Self::StreamNotFound(_) | Self::ModelNotFound(_) => C::NotFound,
+            Self::NoSuchRoute(_) => C::Unimplemented,
             Self::CameraExists(_) => C::AlreadyExists,
             Self::DuplicateTimestamp { .. } | Self::OutOfOrderTimestamp { .. } => C::FailedPrecondition,
             Self::FrameSizeMismatch(_) | Self::UndecodableImage(_) | Self::InvalidEvents(_) => C::InvalidArgument,
@@ -190,6 +196,7 @@ impl ServiceError {
             | Self::Overloaded(_)
             | Self::ModelUnavailable(_)
             | Self::ModelLoadFailed { .. }
+            | Self::NoSuchRoute(_)
             | Self::ShuttingDown => self.to_string(),
         };
         ErrorBody { code: self.code().to_owned(), message }

@@ -1,17 +1,20 @@
 //! Static-structure removal, per range sensor.
 //!
-//! A voxel that is occupied in many scans of a sliding time window is static
-//! structure (ground, buildings, trees); a drone passes through a voxel in a
-//! scan or a few. [`StaticFilter`] streams one sensor's scans in stamp order,
-//! keeps the occupancy count of every voxel over the scans stamped within
-//! `±window` of the scan being judged, and hands the scan on with only its
-//! points in voxels occupied in fewer than `max(min_scans, min_fraction · n)`
-//! of those `n` scans. Memory is the window's scans, not the log's.
+//! Static structure (ground, buildings, trees, parked vehicles) occupies its
+//! voxels for as long as the sensor looks; a drone occupies a voxel while it
+//! passes or hovers there. [`StaticFilter`] streams one sensor's scans in
+//! stamp order, cuts time into slots (`slot_s`), and remembers for every
+//! voxel in which slots it was occupied. A point is static when its voxel,
+//! within `±half_window_s` of the point's slot, was occupied in at least
+//! `min_slots` slots spanning at least `min_span_s` seconds. Counting
+//! slots rather than scans copes with a non-repetitive (Livox) pattern that
+//! hits a background voxel only in some scans, and requiring a *span*
+//! rather than a fraction keeps a drone that hovers for a few seconds: it
+//! fills its voxels densely but briefly. A target that stays in one voxel
+//! for longer than `min_span_s` becomes structure.
 //!
-//! A non-repetitive scan pattern (Livox) hits a background voxel only in a
-//! fraction of scans, hence a fraction rather than "every scan"; a target
-//! that hovers longer than `min_fraction · window` in one voxel becomes
-//! static, which is what "not static" means for the labeller.
+//! Each voxel keeps a 64-slot bit history, so memory is one word per voxel
+//! seen plus the scans of one half window; the log is never held.
 
 use std::collections::{HashMap, VecDeque};
 use std::hash::{BuildHasherDefault, Hasher};
@@ -74,109 +77,117 @@ pub struct MovingScan {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StaticParams {
     pub voxel_m: f64,
-    /// Half-width of the occupancy window, ns.
-    pub half_window_ns: i64,
-    pub min_fraction: f64,
-    pub min_scans: u32,
+    pub slot_s: f64,
+    /// Half-width of the occupancy window, s (at most 31 slots).
+    pub half_window_s: f64,
+    pub min_slots: u32,
+    pub min_span_s: f64,
+}
+
+/// Occupancy history of a voxel: bit `i` is slot `last_slot − i`.
+#[derive(Clone, Copy, Debug, Default)]
+struct History {
+    last_slot: i64,
+    mask: u64,
+}
+
+impl History {
+    fn mark(&mut self, slot: i64) {
+        if self.mask == 0 || slot > self.last_slot {
+            let shift = slot - self.last_slot;
+            self.mask = if self.mask == 0 || shift >= 64 { 1 } else { (self.mask << shift) | 1 };
+            self.last_slot = slot;
+        } else if self.last_slot - slot < 64 {
+            self.mask |= 1 << (self.last_slot - slot);
+        }
+    }
+
+    /// (occupied slots, first, last) within `[lo, hi]`.
+    fn in_window(&self, lo: i64, hi: i64) -> (u32, i64, i64) {
+        let i_lo = (self.last_slot - hi).max(0);
+        let i_hi = (self.last_slot - lo).min(63);
+        if i_lo > i_hi {
+            return (0, 0, 0);
+        }
+        let width = i_hi - i_lo + 1;
+        let window = if width >= 64 { u64::MAX } else { ((1u64 << width) - 1) << i_lo };
+        let m = self.mask & window;
+        if m == 0 {
+            return (0, 0, 0);
+        }
+        let newest = self.last_slot - i64::from(m.trailing_zeros());
+        let oldest = self.last_slot - (63 - i64::from(m.leading_zeros()));
+        (m.count_ones(), oldest, newest)
+    }
 }
 
 struct Buffered {
     scan: RangeScan,
+    slot: i64,
     keys: Vec<u64>,
-    unique: Vec<u64>,
 }
 
 /// Streaming static-structure filter for one sensor (see the module docs).
 pub struct StaticFilter {
     params: StaticParams,
     inv_voxel: f32,
-    counts: VoxelMap<u32>,
+    half_window_slots: i64,
+    min_span_slots: i64,
+    history: VoxelMap<History>,
     buffer: VecDeque<Buffered>,
-    /// Scans `[0, next_out)` of the buffer have been emitted; `[0, counted)`
-    /// are in `counts`.
-    next_out: usize,
-    counted: usize,
+    first_stamp_ns: Option<i64>,
 }
 
 impl StaticFilter {
     pub fn new(params: StaticParams) -> Self {
+        let half_window_slots = ((params.half_window_s / params.slot_s).round() as i64).clamp(1, 31);
         Self {
             params,
             inv_voxel: (1.0 / params.voxel_m) as f32,
-            counts: VoxelMap::default(),
+            half_window_slots,
+            min_span_slots: (params.min_span_s / params.slot_s).ceil() as i64,
+            history: VoxelMap::default(),
             buffer: VecDeque::new(),
-            next_out: 0,
-            counted: 0,
+            first_stamp_ns: None,
         }
     }
 
-    /// Adds the next scan (stamps must not decrease; an earlier one is
-    /// judged with what the window holds) and returns the scans whose window
-    /// is now complete.
+    fn slot_of(&self, stamp_ns: i64) -> i64 {
+        let first = self.first_stamp_ns.unwrap_or(stamp_ns);
+        ((stamp_ns - first) as f64 * 1e-9 / self.params.slot_s).floor() as i64
+    }
+
+    /// Adds the next scan (stamps should not decrease; a late scan is
+    /// judged with what the window holds) and returns the scans whose
+    /// window is now complete.
     pub fn push(&mut self, scan: RangeScan) -> Vec<MovingScan> {
-        let keys: Vec<u64> = scan.points_in_rig.iter().map(|p| voxel_key(p, self.inv_voxel)).collect();
-        let mut unique = keys.clone();
-        unique.sort_unstable();
-        unique.dedup();
-        let newest = scan.stamp_ns;
-        self.buffer.push_back(Buffered { scan, keys, unique });
+        self.first_stamp_ns.get_or_insert(scan.stamp_ns);
+        let slot = self.slot_of(scan.stamp_ns);
         let mut out = Vec::new();
-        while self.next_out < self.buffer.len()
-            && self.buffer[self.next_out].scan.stamp_ns + self.params.half_window_ns < newest
-        {
-            out.push(self.emit_next());
+        while self.buffer.front().is_some_and(|b| b.slot + self.half_window_slots < slot) {
+            if let Some(b) = self.buffer.pop_front() {
+                out.push(self.judge(b));
+            }
         }
+        let keys: Vec<u64> = scan.points_in_rig.iter().map(|p| voxel_key(p, self.inv_voxel)).collect();
+        for k in &keys {
+            self.history.entry(*k).or_default().mark(slot);
+        }
+        self.buffer.push_back(Buffered { scan, slot, keys });
         out
     }
 
     /// Emits every scan still held.
     pub fn finish(&mut self) -> Vec<MovingScan> {
         let mut out = Vec::new();
-        while self.next_out < self.buffer.len() {
-            out.push(self.emit_next());
+        while let Some(b) = self.buffer.pop_front() {
+            out.push(self.judge(b));
         }
         out
     }
 
-    fn add(&mut self, i: usize) {
-        for k in &self.buffer[i].unique {
-            *self.counts.entry(*k).or_insert(0) += 1;
-        }
-    }
-
-    fn remove_front(&mut self) {
-        if let Some(front) = self.buffer.pop_front() {
-            for k in &front.unique {
-                if let Some(c) = self.counts.get_mut(k) {
-                    *c -= 1;
-                    if *c == 0 {
-                        self.counts.remove(k);
-                    }
-                }
-            }
-            self.next_out -= 1;
-            self.counted -= 1;
-        }
-    }
-
-    fn emit_next(&mut self) -> MovingScan {
-        let centre = self.buffer[self.next_out].scan.stamp_ns;
-        let hw = self.params.half_window_ns;
-        while self.counted < self.buffer.len() && self.buffer[self.counted].scan.stamp_ns <= centre + hw {
-            self.add(self.counted);
-            self.counted += 1;
-        }
-        // Every scan up to the centre is counted even if stamps went backwards.
-        while self.counted <= self.next_out {
-            self.add(self.counted);
-            self.counted += 1;
-        }
-        while self.next_out > 0 && self.buffer[0].scan.stamp_ns < centre - hw {
-            self.remove_front();
-        }
-        let in_window = (self.counted) as f64;
-        let threshold = (self.params.min_fraction * in_window).ceil().max(f64::from(self.params.min_scans)) as u32;
-        let b = &self.buffer[self.next_out];
+    fn judge(&self, b: Buffered) -> MovingScan {
+        let (lo, hi) = (b.slot - self.half_window_slots, b.slot + self.half_window_slots);
         let mut moving = MovingScan {
             sensor_index: b.scan.sensor_index,
             stamp_ns: b.scan.stamp_ns,
@@ -184,12 +195,13 @@ impl StaticFilter {
             ..MovingScan::default()
         };
         for (i, k) in b.keys.iter().enumerate() {
-            if self.counts.get(k).copied().unwrap_or(0) < threshold {
+            let (count, oldest, newest) = self.history.get(k).map_or((0, 0, 0), |h| h.in_window(lo, hi));
+            let is_static = count >= self.params.min_slots && newest - oldest + 1 >= self.min_span_slots;
+            if !is_static {
                 moving.points_in_rig.push(b.scan.points_in_rig[i]);
                 moving.point_offset_s.push(b.scan.point_offset_s.get(i).copied().unwrap_or(0.0));
             }
         }
-        self.next_out += 1;
         moving
     }
 }
@@ -200,13 +212,16 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    fn params() -> StaticParams {
+        StaticParams { voxel_m: 0.5, slot_s: 0.5, half_window_s: 8.0, min_slots: 4, min_span_s: 6.0 }
+    }
+
     /// A wall sampled sparsely (30 % of its voxels per scan, as a
     /// non-repetitive pattern does) and a target crossing it at 5 m/s.
     #[test]
     fn keeps_a_moving_target_and_removes_sparse_static_structure() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let params = StaticParams { voxel_m: 0.5, half_window_ns: 2_000_000_000, min_fraction: 0.15, min_scans: 3 };
-        let mut filter = StaticFilter::new(params);
+        let mut filter = StaticFilter::new(params());
         let mut out = Vec::new();
         let mut target_total = 0;
         for s in 0..100i64 {
@@ -242,22 +257,39 @@ mod tests {
         assert!(out.iter().all(|m| m.point_offset_s.len() == m.points_in_rig.len()));
     }
 
+    /// A target that hovers for 4 s is kept; one that stays 12 s is structure.
     #[test]
-    fn a_hovering_target_becomes_static() {
-        let params = StaticParams { voxel_m: 0.5, half_window_ns: 2_000_000_000, min_fraction: 0.15, min_scans: 3 };
-        let mut filter = StaticFilter::new(params);
-        let mut out = Vec::new();
-        for s in 0..60i64 {
-            let scan = RangeScan {
-                sensor_index: 1,
-                stamp_ns: s * 100_000_000,
-                points_in_rig: vec![[5.1, 5.1, 5.1]],
-                point_offset_s: vec![0.0],
-            };
-            out.extend(filter.push(scan));
+    fn a_short_hover_is_kept_and_a_long_stay_becomes_static() {
+        for (hover_scans, expect_kept) in [(40i64, true), (120, false)] {
+            let mut filter = StaticFilter::new(params());
+            let mut out = Vec::new();
+            for s in 0..200i64 {
+                let mut scan = RangeScan { sensor_index: 1, stamp_ns: 5_000_000_000 + s * 100_000_000, ..Default::default() };
+                if (50..50 + hover_scans).contains(&s) {
+                    scan.points_in_rig.push([5.1, 5.1, 5.1]);
+                    scan.point_offset_s.push(0.0);
+                }
+                out.extend(filter.push(scan));
+            }
+            out.extend(filter.finish());
+            let kept: usize = out.iter().map(|m| m.points_in_rig.len()).sum();
+            if expect_kept {
+                assert_eq!(kept as i64, hover_scans);
+            } else {
+                assert!(kept < 70, "{kept} of {hover_scans} kept");
+            }
         }
-        out.extend(filter.finish());
-        let kept: usize = out[10..50].iter().map(|m| m.points_in_rig.len()).sum();
-        assert_eq!(kept, 0);
+    }
+
+    #[test]
+    fn history_counts_slots_in_a_window() {
+        let mut h = History::default();
+        for s in [3, 5, 9, 70, 71] {
+            h.mark(s);
+        }
+        assert_eq!(h.in_window(60, 80), (2, 70, 71));
+        assert_eq!(h.in_window(0, 69), (1, 9, 9), "slots 64 or more before the last are forgotten");
+        h.mark(69);
+        assert_eq!(h.in_window(60, 80), (3, 69, 71));
     }
 }

@@ -149,10 +149,11 @@ pub enum LogError {
         problem: String,
     },
 
-    /// The input ended in the middle of an MCAP record.
-    #[error("MCAP file is truncated: the record at file offset {offset} is incomplete (the input ended after {file_len} bytes)")]
+    /// The input ended before the data section did (inside a record, or
+    /// between records before DataEnd).
+    #[error("MCAP file is truncated: the input ended after {file_len} bytes, in or before the record at file offset {offset}, before the DataEnd record")]
     McapTruncated {
-        /// File offset of the incomplete record.
+        /// File offset of the incomplete (or missing) record.
         offset: u64,
         /// Bytes the input held.
         file_len: u64,

@@ -329,13 +329,26 @@ impl<R: Read> LogReader<R> {
         Ok(())
     }
 
+    /// Where an error lies: the next record, or offset 0 when the problem is
+    /// the start magic (bad, or the input is shorter than it).
+    fn error_offset(&self, bad_magic: bool) -> u64 {
+        let magic = mcap::MAGIC.len() as u64;
+        let at_start = self.next_offset == magic && (bad_magic || self.bytes_read < magic);
+        if at_start { 0 } else { self.next_offset }
+    }
+
     fn advance(&mut self) -> Result<Option<LogMessage>, LogError> {
         loop {
             if let Some(message) = self.next_in_chunk()? {
                 return Ok(Some(message));
             }
+            // Reading ends at DataEnd; running out of input first means the
+            // file was cut, even when the cut falls between two records.
             let Some(event) = self.linear.next_event() else {
-                return Ok(None);
+                return Err(LogError::McapTruncated {
+                    offset: self.error_offset(false),
+                    file_len: self.bytes_read,
+                });
             };
             match event {
                 Ok(LinearReadEvent::ReadRequest(need)) => self.feed(need)?,
@@ -364,17 +377,22 @@ impl<R: Read> LogReader<R> {
                     }
                 }
                 Err(source) => {
-                    // Before the first record, the problem is the magic.
-                    let at_start = self.next_offset == mcap::MAGIC.len() as u64
-                        && (self.bytes_read < self.next_offset || matches!(source, mcap::McapError::BadMagic));
-                    let offset = if at_start { 0 } else { self.next_offset };
-                    return Err(if matches!(source, mcap::McapError::UnexpectedEof) {
-                        LogError::McapTruncated {
+                    let offset = self.error_offset(matches!(source, mcap::McapError::BadMagic));
+                    return Err(match source {
+                        mcap::McapError::UnexpectedEof => LogError::McapTruncated {
                             offset,
                             file_len: self.bytes_read,
-                        }
-                    } else {
-                        LogError::Mcap { offset, source }
+                        },
+                        mcap::McapError::RecordTooLarge { opcode, len } => LogError::McapRecord {
+                            record: records::record_name(opcode),
+                            location: Location::File(offset),
+                            problem: format!(
+                                "length {len} exceeds the record size limit of {} bytes",
+                                self.max_record_bytes
+                            ),
+                        },
+                        #[allow(clippy::wildcard_enum_match_arm)]
+                        source => LogError::Mcap { offset, source },
                     });
                 }
             }

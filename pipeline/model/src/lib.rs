@@ -28,6 +28,7 @@ pub mod hungarian;
 pub mod losses;
 pub mod ort_runtime;
 pub mod samples;
+pub mod serving;
 pub mod train;
 
 pub use config::{EncoderKind, ModelConfig, StageConfig, TrainConfig};

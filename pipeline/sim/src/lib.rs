@@ -7,6 +7,7 @@ mod grid;
 mod raycast;
 mod rng;
 mod scene;
+mod trajectory;
 
 pub use config::{DroneType, LidarMessageFormat, LogEncoding, SimConfig};
 pub use drone::DroneDimensions;

@@ -322,7 +322,8 @@ mod tests {
             Err(VisionError::ImageTooLarge { .. })
         ));
         // The last row may be shorter than the stride.
-        assert!(GrayView::new(3, 3, 5, &buf[..13]).is_ok());
+        let buf13 = [0u8; 13];
+        assert!(GrayView::new(3, 3, 5, &buf13).is_ok());
     }
 
     #[test]

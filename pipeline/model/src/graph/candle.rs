@@ -7,7 +7,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -251,11 +251,20 @@ impl Graph for CandleGraph<'_> {
         }
         let mut sa = batch.clone();
         sa.extend_from_slice(&ad[ra - 2..]);
-        let mut sb = batch;
+        let mut sb = batch.clone();
         sb.extend_from_slice(&bd[rb - 2..]);
         let a = contiguous_broadcast(a, &sa)?;
         let b = contiguous_broadcast(b, &sb)?;
-        Ok(a.matmul(&b)?)
+        if batch.len() <= 1 {
+            return Ok(a.matmul(&b)?);
+        }
+        // candle's CPU matmul takes at most two batch axes: flatten them.
+        let nb: usize = batch.iter().product();
+        let (m, k, n) = (ad[ra - 2], ad[ra - 1], bd[rb - 1]);
+        let y = a.reshape((nb, m, k))?.matmul(&b.reshape((nb, k, n))?)?;
+        let mut so = batch;
+        so.extend_from_slice(&[m, n]);
+        Ok(y.reshape(so)?)
     }
 
     fn reshape(&mut self, x: &Tensor, shape: &[usize]) -> Result<Tensor> {
@@ -315,6 +324,3 @@ impl Graph for CandleGraph<'_> {
         Ok(centred.broadcast_mul(&inv)?.broadcast_mul(gamma)?.broadcast_add(beta)?)
     }
 }
-
-/// The dtype every tensor of this crate uses.
-pub const DTYPE: DType = DType::F32;

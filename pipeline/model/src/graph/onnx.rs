@@ -338,9 +338,34 @@ impl Graph for OnnxGraph<'_> {
                 a.shape, b.shape
             ))));
         }
-        let mut shape = broadcast(&a.shape[..ra - 2], &b.shape[..rb - 2])?;
+        let batch = broadcast(&a.shape[..ra - 2], &b.shape[..rb - 2])?;
+        let mut shape = batch.clone();
         shape.push(a.shape[ra - 2]);
         shape.push(b.shape[rb - 1]);
+        let needs_lowering = batch.len() > 1 || a.shape[..ra - 2] != b.shape[..rb - 2];
+        if self.mode == WeightMode::Inputs && needs_lowering {
+            // candle's MatMul takes ≤ 2 batch axes and no broadcast strides:
+            // expand both operands and fold the batch axes into one.
+            let nb: usize = batch.iter().product();
+            let fold = |g: &mut Self, x: &OnnxValue, rows: usize, cols: usize| -> Result<OnnxValue> {
+                let mut full = batch.clone();
+                full.extend_from_slice(&[rows, cols]);
+                let x = if x.shape != full {
+                    let dims: Vec<i64> = full.iter().map(|&d| d as i64).collect();
+                    let s = g.ints(&dims);
+                    let name = g.node("Expand", vec![x.name.clone(), s], vec![], None);
+                    OnnxValue { name, shape: full, batched: x.batched }
+                } else {
+                    x.clone()
+                };
+                g.reshape(&x, &[nb, rows, cols])
+            };
+            let a3 = fold(self, a, a.shape[ra - 2], a.shape[ra - 1])?;
+            let b3 = fold(self, b, b.shape[rb - 2], b.shape[rb - 1])?;
+            let name = self.node("MatMul", vec![a3.name.clone(), b3.name.clone()], vec![], None);
+            let y = OnnxValue { name, shape: vec![nb, shape[shape.len() - 2], shape[shape.len() - 1]], batched: a.batched || b.batched };
+            return self.reshape(&y, &shape);
+        }
         let name = self.node("MatMul", vec![a.name.clone(), b.name.clone()], vec![], None);
         Ok(OnnxValue { name, shape, batched: a.batched || b.batched })
     }
@@ -396,6 +421,29 @@ impl Graph for OnnxGraph<'_> {
 
     fn pad_zeros(&mut self, x: &OnnxValue, axis: usize, before: usize, after: usize) -> Result<OnnxValue> {
         let r = x.shape.len();
+        if self.mode == WeightMode::Inputs {
+            // candle-onnx has no constant-mode Pad: concatenate zeros of the
+            // traced shape (this mode's graphs are traced at a fixed batch).
+            let mut parts = Vec::new();
+            for (side, n) in [("b", before), ("a", after)] {
+                if n > 0 {
+                    let mut zs = x.shape.clone();
+                    zs[axis] = n;
+                    let count: usize = zs.iter().product();
+                    let key = format!("zeros{side}{zs:?}");
+                    parts.push((side, self.constant(&key, &vec![0.0; count], &zs)?));
+                }
+            }
+            let mut list: Vec<&OnnxValue> = Vec::new();
+            if let Some((_, z)) = parts.iter().find(|(s, _)| *s == "b") {
+                list.push(z);
+            }
+            list.push(x);
+            if let Some((_, z)) = parts.iter().find(|(s, _)| *s == "a") {
+                list.push(z);
+            }
+            return self.concat(&list, axis);
+        }
         let mut pads = vec![0i64; 2 * r];
         pads[axis] = before as i64;
         pads[r + axis] = after as i64;

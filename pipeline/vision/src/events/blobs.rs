@@ -66,7 +66,6 @@ pub struct BlobMatch {
 
 #[derive(Debug, Clone, Copy)]
 struct Run {
-    y: usize,
     x0: usize,
     /// Inclusive.
     x1: usize,
@@ -177,7 +176,7 @@ impl EventFrame {
                 }
                 acc.x1 = x - 1;
                 let id = runs.len();
-                let run = Run { y, x0: acc.x0, x1: acc.x1 };
+                let run = Run { x0: acc.x0, x1: acc.x1 };
                 runs.push(run);
                 accs.push(acc);
                 parent.push(id);

@@ -156,10 +156,12 @@ mod tests {
         axis_taps(320, 267, &mut taps);
         assert_eq!(taps.len(), 267);
         assert!(taps.iter().all(|t| t.w0 + t.w1 == 256 && t.i1 < 320));
-        assert_eq!(taps[266], Tap { i0: 319, i1: 319, w0: 256, w1: 0 });
-        // Upscaling clamps the first outputs to the first input.
+        assert_eq!((taps[266].i0, taps[266].i1), (318, 319));
+        // Upscaling clamps the outputs beyond the first and last input centres.
         axis_taps(2, 8, &mut taps);
         assert_eq!(taps[0], Tap { i0: 0, i1: 0, w0: 256, w1: 0 });
+        assert_eq!(taps[7], Tap { i0: 1, i1: 1, w0: 256, w1: 0 });
+        assert_eq!(taps[3], Tap { i0: 0, i1: 1, w0: 160, w1: 96 });
         axis_taps(1, 3, &mut taps);
         assert!(taps.iter().all(|t| t.i0 == 0 && t.i1 == 0));
     }

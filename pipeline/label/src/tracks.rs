@@ -1,0 +1,366 @@
+//! Tracks: kept motion vectors chained into tracklets, tracklets merged when
+//! their kinematics agree, tracks grown by gating every moving cluster
+//! against the smoothed trajectory, and the drone's tracks selected.
+//!
+//! 1. *Tracklets*: the connected components of the kept motion vectors
+//!    (clusters are nodes, vectors edges).
+//! 2. Each tracklet's clusters become timed position measurements (a
+//!    cluster's points split where their per-point times jump, so a scan
+//!    pattern that revisits the target gives one measurement per visit) and
+//!    are smoothed by [`crate::kinematics`]; gated outliers leave it.
+//! 3. *Merging*: tracklets in time order join a track when the other's
+//!    measurements fall inside its trajectory's χ² gate (overlapping in time
+//!    or within `link_gap_s` of its ends).
+//! 4. *Growing*: every moving cluster (kept by Temporal-KNN or not, e.g. a
+//!    hover that is too slow to be kept, or a lone radar return) within
+//!    `grow_s` of a track's span that falls inside its gate joins it, the
+//!    best one per scan; repeated while the track grows.
+//! 5. *Selection*: tracks too short, too static on average or beyond the
+//!    kinematic limits are dropped; the rest, by support, are taken when
+//!    they do not overlap in time a track already taken.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::cluster::Cluster;
+use crate::kinematics::{KinematicModel, PositionMeasurement, Trajectory, ray_covariance};
+use crate::tknn::MotionVector;
+
+/// Measurement noise of one range sensor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorNoise {
+    /// Where the sensor sits in the rig frame (rays start here).
+    pub origin_in_rig: Vector3<f64>,
+    pub range_sigma_m: f64,
+    pub angle_sigma_rad: f64,
+}
+
+/// Parameters of [`build_tracks`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackParams {
+    pub model: KinematicModel,
+    /// σ of a cluster centroid from the target's size and visible side, m.
+    pub target_sigma_m: f64,
+    /// Gap in per-point times that splits a cluster into two measurements, s.
+    pub split_gap_s: f64,
+    pub min_tracklet_clusters: usize,
+    pub link_gap_s: f64,
+    pub grow_s: f64,
+    pub min_track_clusters: usize,
+    pub min_track_duration_s: f64,
+    pub min_mean_speed_mps: f64,
+    pub max_speed_mps: f64,
+    pub max_accel_mps2: f64,
+}
+
+/// A track: its clusters and smoothed trajectory.
+#[derive(Clone, Debug)]
+pub struct Track {
+    pub clusters: Vec<usize>,
+    pub trajectory: Trajectory,
+}
+
+impl Track {
+    pub fn span_s(&self) -> (f64, f64) {
+        self.trajectory.span_s()
+    }
+    pub fn duration_s(&self) -> f64 {
+        let (a, b) = self.span_s();
+        b - a
+    }
+}
+
+/// The timed position measurements of a cluster (see the module docs).
+pub fn cluster_measurements(cluster: &Cluster, noise: &SensorNoise, params: &TrackParams) -> Vec<PositionMeasurement> {
+    let mut pts: Vec<_> = cluster.points.iter().collect();
+    pts.sort_by(|a, b| a.sensor_time_s.total_cmp(&b.sensor_time_s));
+    let shift = cluster.time_s - cluster.sensor_time_s;
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..=pts.len() {
+        if i < pts.len() && pts[i].sensor_time_s - pts[i - 1].sensor_time_s <= params.split_gap_s {
+            continue;
+        }
+        let group = &pts[start..i];
+        start = i;
+        let n = group.len() as f64;
+        let mean = group.iter().fold(Vector3::zeros(), |acc, p| {
+            acc + Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
+        }) / n;
+        let time = group.iter().map(|p| p.sensor_time_s).sum::<f64>() / n + shift;
+        let cov = ray_covariance(
+            &mean,
+            &noise.origin_in_rig,
+            noise.range_sigma_m / n.sqrt(),
+            noise.angle_sigma_rad / n.sqrt(),
+            params.target_sigma_m,
+        );
+        out.push(PositionMeasurement { time_s: time, position_in_rig: mean, covariance_m2: cov });
+    }
+    out
+}
+
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+/// Context shared by the track-building steps.
+struct Builder<'a> {
+    clusters: &'a [Cluster],
+    noise: &'a [SensorNoise],
+    params: &'a TrackParams,
+    /// Cluster indices sorted by time.
+    by_time: Vec<usize>,
+}
+
+impl Builder<'_> {
+    fn fit(&self, members: &[usize]) -> Option<Track> {
+        let mut owner = Vec::new();
+        let mut meas = Vec::new();
+        for &c in members {
+            let cl = &self.clusters[c];
+            for m in cluster_measurements(cl, &self.noise[cl.sensor_index], self.params) {
+                owner.push(c);
+                meas.push(m);
+            }
+        }
+        let trajectory = Trajectory::fit(&meas, self.params.model)?;
+        let mut rejected_per_cluster = std::collections::HashMap::<usize, usize>::new();
+        for &r in &trajectory.rejected {
+            *rejected_per_cluster.entry(owner[r]).or_default() += 1;
+        }
+        let total_per_cluster = |c: usize| owner.iter().filter(|&&o| o == c).count();
+        let mut kept: Vec<usize> = members
+            .iter()
+            .copied()
+            .filter(|&c| rejected_per_cluster.get(&c).copied().unwrap_or(0) < total_per_cluster(c))
+            .collect();
+        kept.sort_unstable();
+        kept.dedup();
+        if kept.len() < members.len() {
+            // Refit without the clusters the gate threw out entirely.
+            let meas: Vec<_> = kept
+                .iter()
+                .flat_map(|&c| {
+                    let cl = &self.clusters[c];
+                    cluster_measurements(cl, &self.noise[cl.sensor_index], self.params)
+                })
+                .collect();
+            let trajectory = Trajectory::fit(&meas, self.params.model)?;
+            return Some(Track { clusters: kept, trajectory });
+        }
+        Some(Track { clusters: kept, trajectory })
+    }
+
+    /// Normalised innovation squared of a cluster against a trajectory.
+    fn nis(&self, track: &Track, c: usize) -> f64 {
+        let cl = &self.clusters[c];
+        let s = track.trajectory.state_at(cl.time_s);
+        let noise = &self.noise[cl.sensor_index];
+        let r = ray_covariance(
+            &cl.centroid_in_rig,
+            &noise.origin_in_rig,
+            noise.range_sigma_m,
+            noise.angle_sigma_rad,
+            self.params.target_sigma_m.max(cl.extent_m / 2.0),
+        );
+        let p: Matrix3<f64> = s.covariance.fixed_view::<3, 3>(0, 0) + r;
+        let d = cl.centroid_in_rig - s.position();
+        p.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
+    }
+
+    fn compatible(&self, a: &Track, b: &Track) -> bool {
+        let (a0, a1) = a.span_s();
+        let near = |c: &usize| {
+            let t = self.clusters[*c].time_s;
+            t >= a0 - self.params.link_gap_s && t <= a1 + self.params.link_gap_s
+        };
+        let nis: Vec<f64> = b.clusters.iter().filter(|c| near(c)).map(|&c| self.nis(a, c)).collect();
+        if nis.is_empty() {
+            return false;
+        }
+        let inliers = nis.iter().filter(|&&x| x <= self.params.model.gate_chi2).count();
+        inliers * 4 >= nis.len() * 3
+    }
+
+    fn clusters_between(&self, t0: f64, t1: f64) -> &[usize] {
+        let lo = self.by_time.partition_point(|&c| self.clusters[c].time_s < t0);
+        let hi = self.by_time.partition_point(|&c| self.clusters[c].time_s <= t1);
+        &self.by_time[lo..hi]
+    }
+
+    fn grow(&self, mut track: Track, taken: &[bool]) -> Track {
+        for _ in 0..8 {
+            let (t0, t1) = track.span_s();
+            let mut best: std::collections::HashMap<(usize, usize), (f64, usize)> = Default::default();
+            for &c in self.clusters_between(t0 - self.params.grow_s, t1 + self.params.grow_s) {
+                if taken[c] {
+                    continue;
+                }
+                let nis = self.nis(&track, c);
+                if nis <= self.params.model.gate_chi2 {
+                    let key = (self.clusters[c].sensor_index, self.clusters[c].scan_index);
+                    let e = best.entry(key).or_insert((nis, c));
+                    if nis < e.0 {
+                        *e = (nis, c);
+                    }
+                }
+            }
+            // A scan already represented in the track keeps its member.
+            let mut members = track.clusters.clone();
+            let represented: std::collections::HashSet<(usize, usize)> = members
+                .iter()
+                .map(|&c| (self.clusters[c].sensor_index, self.clusters[c].scan_index))
+                .collect();
+            let before = members.len();
+            members.extend(best.iter().filter(|(k, _)| !represented.contains(k)).map(|(_, &(_, c))| c));
+            if members.len() == before {
+                break;
+            }
+            match self.fit(&members) {
+                Some(t) if t.clusters.len() > before => track = t,
+                _ => break,
+            }
+        }
+        track
+    }
+
+    fn plausible(&self, track: &Track) -> bool {
+        let p = self.params;
+        if track.clusters.len() < p.min_track_clusters || track.duration_s() < p.min_track_duration_s {
+            return false;
+        }
+        let states: Vec<_> = track.trajectory.smoothed().collect();
+        let mean_speed = states.iter().map(|s| s.velocity().norm()).sum::<f64>() / states.len() as f64;
+        let over = states
+            .iter()
+            .filter(|s| s.velocity().norm() > p.max_speed_mps || s.acceleration().norm() > p.max_accel_mps2)
+            .count();
+        mean_speed >= p.min_mean_speed_mps && over * 10 <= states.len()
+    }
+}
+
+/// Builds tracks from kept motion vectors and selects the drone's (see the
+/// module docs). `noise[s]` is the noise of sensor `s`.
+pub fn build_tracks(
+    clusters: &[Cluster],
+    vectors: &[MotionVector],
+    noise: &[SensorNoise],
+    params: &TrackParams,
+) -> Vec<Track> {
+    let mut by_time: Vec<usize> = (0..clusters.len()).collect();
+    by_time.sort_by(|&a, &b| clusters[a].time_s.total_cmp(&clusters[b].time_s));
+    let b = Builder { clusters, noise, params, by_time };
+
+    let mut parent: Vec<usize> = (0..clusters.len()).collect();
+    for v in vectors {
+        let (x, y) = (find(&mut parent, v.from), find(&mut parent, v.to));
+        if x != y {
+            parent[x.max(y)] = x.min(y);
+        }
+    }
+    let mut components: std::collections::HashMap<usize, Vec<usize>> = Default::default();
+    let mut linked: Vec<usize> = vectors.iter().flat_map(|v| [v.from, v.to]).collect();
+    linked.sort_unstable();
+    linked.dedup();
+    for c in linked {
+        components.entry(find(&mut parent, c)).or_default().push(c);
+    }
+    let mut tracklets: Vec<Track> = components
+        .into_values()
+        .filter(|m| m.len() >= params.min_tracklet_clusters)
+        .filter_map(|m| b.fit(&m))
+        .collect();
+    tracklets.sort_by(|x, y| x.span_s().0.total_cmp(&y.span_s().0));
+
+    // Merge in time order.
+    let mut tracks: Vec<Track> = Vec::new();
+    for t in tracklets {
+        let target = tracks.iter().position(|a| b.compatible(a, &t) && b.compatible(&t, a));
+        match target {
+            Some(i) => {
+                let mut members = tracks[i].clusters.clone();
+                members.extend(&t.clusters);
+                members.sort_unstable();
+                members.dedup();
+                if let Some(m) = b.fit(&members) {
+                    tracks[i] = m;
+                }
+            }
+            None => tracks.push(t),
+        }
+    }
+
+    // Grow the best-supported first; each cluster belongs to one track.
+    tracks.sort_by(|x, y| y.clusters.len().cmp(&x.clusters.len()));
+    let mut taken = vec![false; clusters.len()];
+    let mut grown = Vec::new();
+    for t in tracks {
+        if t.clusters.iter().any(|&c| taken[c]) {
+            let free: Vec<usize> = t.clusters.iter().copied().filter(|&c| !taken[c]).collect();
+            if free.len() < params.min_tracklet_clusters {
+                continue;
+            }
+            let Some(t2) = b.fit(&free) else { continue };
+            let g = b.grow(t2, &taken);
+            g.clusters.iter().for_each(|&c| taken[c] = true);
+            grown.push(g);
+        } else {
+            let g = b.grow(t, &taken);
+            g.clusters.iter().for_each(|&c| taken[c] = true);
+            grown.push(g);
+        }
+    }
+
+    // Select plausible, time-disjoint tracks by support.
+    let mut candidates: Vec<Track> = grown.into_iter().filter(|t| b.plausible(t)).collect();
+    candidates.sort_by(|x, y| y.clusters.len().cmp(&x.clusters.len()));
+    let mut selected: Vec<Track> = Vec::new();
+    for t in candidates {
+        let (s0, s1) = t.span_s();
+        let overlap: f64 = selected
+            .iter()
+            .map(|o| {
+                let (o0, o1) = o.span_s();
+                (s1.min(o1) - s0.max(o0)).max(0.0)
+            })
+            .sum();
+        if overlap <= 0.1 * (s1 - s0) {
+            selected.push(t);
+        }
+    }
+    selected.sort_by(|x, y| x.span_s().0.total_cmp(&y.span_s().0));
+    selected
+}
+
+/// `--no-tknn`: plain nearest-centroid linking, each cluster to the nearest
+/// cluster of the next frame of the same sensor within `max_speed · dt +
+/// slack` (mutual nearest), with no temporal-gradient filter.
+pub fn nearest_centroid_links(
+    clusters: &[Cluster],
+    frames: &[crate::tknn::Frame],
+    max_speed_mps: f64,
+    slack_m: f64,
+) -> Vec<MotionVector> {
+    let mut out = Vec::new();
+    for w in frames.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let dist = |i: usize, j: usize| (clusters[i].centroid_in_rig - clusters[j].centroid_in_rig).norm();
+        let nearest = |i: usize, among: &[usize]| {
+            among.iter().copied().min_by(|&x, &y| dist(i, x).total_cmp(&dist(i, y)))
+        };
+        for &i in &a.clusters {
+            let Some(j) = nearest(i, &b.clusters) else { continue };
+            let dt = clusters[j].time_s - clusters[i].time_s;
+            if dt <= 0.0 || dist(i, j) > max_speed_mps * dt + slack_m || nearest(j, &a.clusters) != Some(i) {
+                continue;
+            }
+            let velocity = (clusters[j].centroid_in_rig - clusters[i].centroid_in_rig) / dt;
+            out.push(MotionVector { from: i, to: j, g_mps: 0.0, velocity_mps: velocity });
+        }
+    }
+    out
+}

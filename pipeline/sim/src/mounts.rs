@@ -1,0 +1,143 @@
+//! The simulated rig: where each sensor sits (true `rig_from_sensor`), the
+//! fisheye's true intrinsics, and the deliberately wrong camera extrinsic
+//! written to rig.yaml (the true one rotated by 1–2° about a seeded axis, as
+//! an imperfect hand-eye calibration would leave it). LiDAR and radar
+//! extrinsics are written true.
+//!
+//! Rig frame: x forward, y left, z up, origin at the mounting plate. The
+//! camera looks forward with its optical axis tilted 35° up, so the sky where
+//! drones fly fills most of the image; the Avia is tilted 20° up; the Mid-360
+//! stands upright on top; the radar faces forward, tilted 10° up.
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use uavcast_geometry::{CameraMount, MeiCamera, Rig, SensorMount};
+
+use crate::SimError;
+
+pub(crate) const CAMERA_TOPIC: &str = "/cam0/image/compressed";
+pub(crate) const AVIA_TOPIC: &str = "/livox/avia";
+pub(crate) const MID360_TOPIC: &str = "/livox/mid360";
+pub(crate) const RADAR_TOPIC: &str = "/radar/points";
+pub(crate) const LEICA_TOPIC: &str = "/leica/position";
+
+/// True and reported poses of every sensor, and the camera intrinsics.
+#[derive(Clone, Debug)]
+pub(crate) struct Mounts {
+    pub camera: MeiCamera,
+    pub rig_from_camera: Isometry3<f64>,
+    /// What rig.yaml says: `rig_from_camera · exp([axis]× angle)`.
+    pub rig_from_camera_reported: Isometry3<f64>,
+    pub extrinsic_error_deg: f64,
+    /// Rotation axis of the error, camera frame.
+    pub extrinsic_error_axis: Vector3<f64>,
+    pub rig_from_avia: Isometry3<f64>,
+    pub rig_from_mid360: Isometry3<f64>,
+    pub rig_from_radar: Isometry3<f64>,
+}
+
+/// A ~200° × 122° (224° diagonal) fisheye, 1280 × 720, in Kalibr's omni +
+/// radtan model: ξ = 1.25, f = 725 px (≈ 322 px/rad at the centre, so a
+/// 0.35 m drone is ~14 px at 8 m and ~1.4 px at 80 m).
+pub(crate) fn true_camera() -> Result<MeiCamera, SimError> {
+    Ok(MeiCamera::new(1.25, [725.3, 724.1, 641.7, 358.9], [-0.05, 0.01, 3.0e-4, -2.0e-4], [1280, 720])?)
+}
+
+/// Rotation taking camera axes (x right, y down, z forward) to rig axes for
+/// a camera looking along rig +x, pitched up by `tilt_deg`.
+fn camera_rotation(tilt_deg: f64) -> UnitQuaternion<f64> {
+    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+    let pitch_up = Rotation3::from_axis_angle(&Vector3::y_axis(), -tilt_deg.to_radians());
+    UnitQuaternion::from_rotation_matrix(&(pitch_up * Rotation3::from_matrix_unchecked(level)))
+}
+
+fn pose(t: [f64; 3], r: UnitQuaternion<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), r)
+}
+
+impl Mounts {
+    /// The rig, with a seeded camera extrinsic error.
+    pub fn new(rng: &mut ChaCha8Rng) -> Result<Self, SimError> {
+        let rig_from_camera = pose([0.12, 0.0, 0.22], camera_rotation(35.0));
+        // Uniform axis on the sphere, angle uniform in [1°, 2°].
+        let axis = loop {
+            let v = Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+            let n: f64 = v.norm();
+            if n > 1e-3 && n <= 1.0 {
+                break v / n;
+            }
+        };
+        let angle_deg: f64 = rng.gen_range(1.0..2.0);
+        let error = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), angle_deg.to_radians());
+        let rig_from_camera_reported = Isometry3::from_parts(rig_from_camera.translation, rig_from_camera.rotation * error);
+        let pitch = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::to_radians(deg));
+        Ok(Self {
+            camera: true_camera()?,
+            rig_from_camera,
+            rig_from_camera_reported,
+            extrinsic_error_deg: angle_deg,
+            extrinsic_error_axis: axis,
+            rig_from_avia: pose([0.15, 0.0, 0.05], pitch(20.0)),
+            rig_from_mid360: pose([0.0, 0.0, 0.42], UnitQuaternion::identity()),
+            rig_from_radar: pose([0.18, 0.0, -0.12], pitch(10.0)),
+        })
+    }
+
+    /// The rig.yaml description (reported, i.e. perturbed, camera pose).
+    pub fn rig(&self) -> Rig {
+        let sensor = |name: &str, topic: &str, iso: Isometry3<f64>| SensorMount { name: name.into(), topic: topic.into(), rig_from_sensor: iso };
+        Rig {
+            camera: CameraMount { topic: CAMERA_TOPIC.into(), camchain: "camchain.yaml".into(), rig_from_camera: self.rig_from_camera_reported },
+            lidars: vec![sensor("avia", AVIA_TOPIC, self.rig_from_avia), sensor("mid360", MID360_TOPIC, self.rig_from_mid360)],
+            radars: vec![sensor("radar", RADAR_TOPIC, self.rig_from_radar)],
+            ground_truth_topic: Some(LEICA_TOPIC.into()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Stream, stream_rng};
+
+    #[test]
+    fn camera_looks_forward_and_up_with_image_top_to_the_sky() {
+        let m = Mounts::new(&mut stream_rng(1, Stream::Extrinsics)).unwrap();
+        let axis = m.rig_from_camera.rotation * Vector3::z();
+        assert!((axis - Vector3::new(35f64.to_radians().cos(), 0.0, 35f64.to_radians().sin())).norm() < 1e-12);
+        let up_in_image = m.rig_from_camera.rotation * -Vector3::y();
+        assert!(up_in_image.z > 0.8);
+        let right = m.rig_from_camera.rotation * Vector3::x();
+        assert!((right + Vector3::y()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn reported_extrinsic_is_off_by_one_to_two_degrees() {
+        for seed in 0..20 {
+            let m = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics)).unwrap();
+            let delta = m.rig_from_camera.rotation.inverse() * m.rig_from_camera_reported.rotation;
+            let deg = delta.angle().to_degrees();
+            assert!((1.0..=2.0).contains(&deg) && (deg - m.extrinsic_error_deg).abs() < 1e-9, "{deg}");
+            assert!((delta.axis().unwrap().into_inner() - m.extrinsic_error_axis).norm() < 1e-9);
+            let rig = Rig::from_yaml(&m.rig().to_yaml()).unwrap();
+            let parsed = rig.camera.rig_from_camera.rotation;
+            assert!(parsed.angle_to(&m.rig_from_camera_reported.rotation) < 1e-9);
+            assert_eq!(rig.lidars.len(), 2);
+        }
+    }
+
+    #[test]
+    fn the_fisheye_sees_about_two_hundred_degrees() {
+        let cam = true_camera().unwrap();
+        let left = cam.lift(&nalgebra::Vector2::new(0.0, cam.pv)).unwrap();
+        let right = cam.lift(&nalgebra::Vector2::new(1279.999, cam.pv)).unwrap();
+        let hfov = left.angle(&right).to_degrees();
+        let off_axis = |px: &Unit<Vector3<f64>>| px.z.acos().to_degrees();
+        assert!((off_axis(&left) + off_axis(&right) - 200.0).abs() < 8.0, "{hfov}");
+        // every pixel lifts to a ray
+        for (u, v) in [(0.0, 0.0), (1279.9, 719.9), (0.0, 719.9), (640.0, 0.0)] {
+            assert!(cam.lift(&nalgebra::Vector2::new(u, v)).is_some());
+        }
+    }
+}

@@ -1,0 +1,337 @@
+//! Quadrotor flights: minimum-jerk (quintic) segments between random
+//! waypoints in front of the rig (8–80 m away, 3–40 m above ground),
+//! cruise speeds 2–15 m/s, hovers of 1–4 s and sharp turns, each segment
+//! stretched in time until it respects the airframe's horizontal-speed,
+//! climb, descent and acceleration limits, and rejected when it would come
+//! within a safety margin of a building, vehicle, tree or the ground. A small
+//! smooth position-hold disturbance (wind, GNSS) is added everywhere, so the
+//! drone never hovers perfectly still.
+//!
+//! Attitude follows from differential flatness: the thrust axis is parallel
+//! to `a + g·ẑ`, the yaw turns smoothly towards each segment's direction.
+//! Time is seconds of reference (camera) time since the log start.
+
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::SimError;
+use crate::drone::DroneModel;
+use crate::scene::Scene;
+
+const GRAVITY_MPS2: f64 = 9.80665;
+/// Flight envelope about the rig.
+const RANGE_MIN_M: f64 = 8.0;
+const RANGE_MAX_M: f64 = 80.0;
+const ALTITUDE_MIN_M: f64 = 3.0;
+const ALTITUDE_MAX_M: f64 = 40.0;
+const SPEED_MIN_MPS: f64 = 2.0;
+const SPEED_MAX_MPS: f64 = 15.0;
+
+/// Kinematic state of the drone (world = rig frame).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct DroneState {
+    pub position_m: Vector3<f64>,
+    pub velocity_mps: Vector3<f64>,
+    pub acceleration_mps2: Vector3<f64>,
+    pub world_from_body: UnitQuaternion<f64>,
+}
+
+#[derive(Clone, Debug)]
+struct Segment {
+    t0_s: f64,
+    duration_s: f64,
+    /// Position polynomial `Σ c[k] τᵏ`, τ in seconds from `t0_s`.
+    c: [Vector3<f64>; 6],
+    yaw0: f64,
+    yaw1: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Wobble {
+    amplitude_m: Vector3<f64>,
+    omega: Vector3<f64>,
+    phase: Vector3<f64>,
+}
+
+/// A planned flight.
+#[derive(Clone, Debug)]
+pub(crate) struct Flight {
+    segments: Vec<Segment>,
+    wobble: [Wobble; 3],
+}
+
+#[derive(Clone, Copy)]
+struct Limits {
+    speed_h: f64,
+    ascent: f64,
+    descent: f64,
+    accel: f64,
+}
+
+/// Quintic with position, velocity and acceleration fixed at both ends.
+fn quintic(p0: Vector3<f64>, v0: Vector3<f64>, a0: Vector3<f64>, p1: Vector3<f64>, v1: Vector3<f64>, a1: Vector3<f64>, t: f64) -> [Vector3<f64>; 6] {
+    let dp = p1 - p0;
+    let (t2, t3) = (t * t, t * t * t);
+    [
+        p0,
+        v0,
+        a0 / 2.0,
+        (dp * 20.0 - (v1 * 8.0 + v0 * 12.0) * t - (a0 * 3.0 - a1) * t2) / (2.0 * t3),
+        (dp * -30.0 + (v1 * 14.0 + v0 * 16.0) * t + (a0 * 3.0 - a1 * 2.0) * t2) / (2.0 * t3 * t),
+        (dp * 12.0 - (v1 + v0) * 6.0 * t - (a0 - a1) * t2) / (2.0 * t3 * t2),
+    ]
+}
+
+impl Segment {
+    fn eval(&self, tau: f64) -> [Vector3<f64>; 3] {
+        let c = &self.c;
+        let p = c[0] + (c[1] + (c[2] + (c[3] + (c[4] + c[5] * tau) * tau) * tau) * tau) * tau;
+        let v = c[1] + (c[2] * 2.0 + (c[3] * 3.0 + (c[4] * 4.0 + c[5] * 5.0 * tau) * tau) * tau) * tau;
+        let a = c[2] * 2.0 + (c[3] * 6.0 + (c[4] * 12.0 + c[5] * 20.0 * tau) * tau) * tau;
+        [p, v, a]
+    }
+
+    fn yaw(&self, tau: f64) -> f64 {
+        let s = (tau / self.duration_s).clamp(0.0, 1.0);
+        let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        self.yaw0 + (self.yaw1 - self.yaw0) * blend
+    }
+
+    fn within_limits(&self, lim: &Limits) -> bool {
+        let n = (self.duration_s * 25.0).ceil() as usize + 2;
+        (0..=n).all(|i| {
+            let [_, v, a] = self.eval(self.duration_s * i as f64 / n as f64);
+            v.xy().norm() <= lim.speed_h && v.z <= lim.ascent && -v.z <= lim.descent && a.norm() <= lim.accel
+        })
+    }
+}
+
+/// Shortest signed angle from `a` to `b`.
+fn angle_diff(a: f64, b: f64) -> f64 {
+    (b - a + PI).rem_euclid(TAU) - PI
+}
+
+struct Planner<'a> {
+    scene: &'a Scene,
+    clearance_m: f64,
+    lim: Limits,
+    cruise_max: f64,
+}
+
+impl Planner<'_> {
+    fn in_envelope(&self, p: &Vector3<f64>) -> bool {
+        let alt = p.z - self.scene.ground_z;
+        let r = p.xy().norm();
+        (2.5..=ALTITUDE_MAX_M + 2.0).contains(&alt) && (6.0..=RANGE_MAX_M + 10.0).contains(&r) && p.norm() >= 6.0
+    }
+
+    fn sample_waypoint(&self, rng: &mut ChaCha8Rng) -> Vector3<f64> {
+        loop {
+            let az = if rng.gen_bool(0.8) { rng.gen_range(-65f64..65.0) } else { rng.gen_range(-150f64..150.0) }.to_radians();
+            let r = RANGE_MIN_M + (RANGE_MAX_M - RANGE_MIN_M) * rng.gen_range(0f64..1.0).powf(1.5);
+            let z = self.scene.ground_z + rng.gen_range(ALTITUDE_MIN_M..ALTITUDE_MAX_M);
+            let p = Vector3::new(r * az.cos(), r * az.sin(), z);
+            if p.norm() >= RANGE_MIN_M && !self.scene.is_near_obstacle(&p, self.clearance_m + 1.0) {
+                return p;
+            }
+        }
+    }
+
+    /// The shortest duration at which the quintic respects the limits.
+    fn fit(&self, p0: Vector3<f64>, v0: Vector3<f64>, p1: Vector3<f64>, v1: Vector3<f64>, cruise: f64) -> Option<Segment> {
+        let z = Vector3::zeros();
+        let mut t = ((p1 - p0).norm() / cruise * 1.2).max(0.8);
+        for _ in 0..80 {
+            let seg = Segment { t0_s: 0.0, duration_s: t, c: quintic(p0, v0, z, p1, v1, z, t), yaw0: 0.0, yaw1: 0.0 };
+            if seg.within_limits(&self.lim) {
+                return Some(seg);
+            }
+            t *= 1.08;
+        }
+        None
+    }
+
+    fn collision_free(&self, seg: &Segment) -> bool {
+        let n = (seg.duration_s / 0.1).ceil() as usize + 1;
+        (0..=n).all(|i| {
+            let [p, _, _] = seg.eval(seg.duration_s * i as f64 / n as f64);
+            self.in_envelope(&p) && !self.scene.is_near_obstacle(&p, self.clearance_m)
+        })
+    }
+
+    /// Velocity through `target` when the drone continues to `after`: along
+    /// the bisector of the two legs, slower the sharper the turn.
+    fn through_velocity(&self, p: &Vector3<f64>, target: &Vector3<f64>, after: &Vector3<f64>, cruise: f64) -> Vector3<f64> {
+        let (d_in, d_out) = ((target - p).normalize(), (after - target).normalize());
+        let cos_half = ((1.0 + d_in.dot(&d_out)) / 2.0).max(0.0).sqrt();
+        let speed = cruise * cos_half * cos_half;
+        let Some(dir) = (d_in + d_out).try_normalize(1e-6) else { return Vector3::zeros() };
+        if speed < 1.0 {
+            return Vector3::zeros();
+        }
+        let mut v = dir * speed;
+        v.z = v.z.clamp(-0.7 * self.lim.descent, 0.7 * self.lim.ascent);
+        v
+    }
+}
+
+impl Flight {
+    /// Plans a flight covering `[0, duration_s]` plus a margin.
+    pub fn plan(model: &DroneModel, scene: &Scene, duration_s: f64, rng: &mut ChaCha8Rng) -> Result<Self, SimError> {
+        let d = &model.dims;
+        let planner = Planner {
+            scene,
+            clearance_m: 2.0 + model.bounding_radius_m,
+            // Margins leave room for the position-hold disturbance.
+            lim: Limits { speed_h: d.max_speed_mps.min(SPEED_MAX_MPS) - 0.3, ascent: d.max_ascent_mps - 0.2, descent: d.max_descent_mps - 0.2, accel: d.max_accel_mps2 - 0.4 },
+            cruise_max: d.max_speed_mps.min(SPEED_MAX_MPS) - 0.3,
+        };
+        let mut p = planner.sample_waypoint(rng);
+        let mut v = Vector3::zeros();
+        let mut yaw = rng.gen_range(-PI..PI);
+        let mut t = 0.0;
+        let mut segments = Vec::new();
+        let hover = |p: Vector3<f64>, t0: f64, dur: f64, yaw0: f64, yaw1: f64| Segment {
+            t0_s: t0,
+            duration_s: dur,
+            c: [p, Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros()],
+            yaw0,
+            yaw1,
+        };
+        let first = rng.gen_range(0.3..1.5);
+        segments.push(hover(p, -1.0, first + 1.0, yaw, yaw));
+        t += first;
+        let mut next: Option<Vector3<f64>> = None;
+        while t < duration_s + 3.0 {
+            let mut accepted = false;
+            for attempt in 0..60 {
+                let target = match (attempt, next.take()) {
+                    (0, Some(n)) => n,
+                    _ => planner.sample_waypoint(rng),
+                };
+                if (target - p).norm() < 6.0 {
+                    continue;
+                }
+                let after = planner.sample_waypoint(rng);
+                let stop = rng.gen_bool(0.2);
+                let cruise = rng.gen_range(SPEED_MIN_MPS..=planner.cruise_max);
+                let v_end = if stop { Vector3::zeros() } else { planner.through_velocity(&p, &target, &after, cruise) };
+                let Some(mut seg) = planner.fit(p, v, target, v_end, cruise) else { continue };
+                if !planner.collision_free(&seg) {
+                    continue;
+                }
+                let heading = (target - p).y.atan2((target - p).x);
+                seg.t0_s = t;
+                seg.yaw0 = yaw;
+                seg.yaw1 = yaw + angle_diff(yaw, heading);
+                yaw = seg.yaw1;
+                t += seg.duration_s;
+                segments.push(seg);
+                (p, v) = (target, v_end);
+                if stop || v_end == Vector3::zeros() {
+                    let dur = rng.gen_range(1.0..4.0);
+                    let turn = if rng.gen_bool(0.5) { rng.gen_range(-1.5..1.5) } else { 0.0 };
+                    segments.push(hover(p, t, dur, yaw, yaw + turn));
+                    yaw += turn;
+                    t += dur;
+                } else {
+                    next = Some(after);
+                }
+                accepted = true;
+                break;
+            }
+            if !accepted {
+                return Err(SimError::Planning(format!(
+                    "no feasible, collision-free segment from ({:.1}, {:.1}, {:.1}) m after 60 tries at t = {t:.1} s",
+                    p.x, p.y, p.z
+                )));
+            }
+        }
+        let end = segments.last().map_or(0.0, |s| s.t0_s + s.duration_s);
+        segments.push(hover(p, end, 1e6, yaw, yaw));
+        let mut wobble = [Wobble { amplitude_m: Vector3::zeros(), omega: Vector3::zeros(), phase: Vector3::zeros() }; 3];
+        for w in &mut wobble {
+            let amp = Vector3::new(rng.gen_range(0.02..0.05), rng.gen_range(0.02..0.05), rng.gen_range(0.01..0.03));
+            let omega = Vector3::from_fn(|_, _| TAU / rng.gen_range(3.0..9.0));
+            let phase = Vector3::from_fn(|_, _| rng.gen_range(0.0..TAU));
+            *w = Wobble { amplitude_m: amp, omega, phase };
+        }
+        Ok(Self { segments, wobble })
+    }
+
+    fn segment_at(&self, t_s: f64) -> &Segment {
+        let i = self.segments.partition_point(|s| s.t0_s <= t_s);
+        &self.segments[i.saturating_sub(1)]
+    }
+
+    /// Full state at reference time `t_s`.
+    pub fn state(&self, t_s: f64) -> DroneState {
+        let seg = self.segment_at(t_s);
+        let tau = (t_s - seg.t0_s).clamp(0.0, seg.duration_s);
+        let [mut p, mut v, mut a] = seg.eval(tau);
+        for w in &self.wobble {
+            for k in 0..3 {
+                let (s, c) = (w.omega[k] * t_s + w.phase[k]).sin_cos();
+                p[k] += w.amplitude_m[k] * s;
+                v[k] += w.amplitude_m[k] * w.omega[k] * c;
+                a[k] -= w.amplitude_m[k] * w.omega[k] * w.omega[k] * s;
+            }
+        }
+        let thrust = (a + Vector3::new(0.0, 0.0, GRAVITY_MPS2)).normalize();
+        let yaw = seg.yaw(tau);
+        let heading = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let b2 = thrust.cross(&heading).normalize();
+        let b1 = b2.cross(&thrust);
+        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[b1, b2, thrust]));
+        DroneState { position_m: p, velocity_mps: v, acceleration_mps2: a, world_from_body: UnitQuaternion::from_rotation_matrix(&rot) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::DroneType;
+    use crate::rng::{Stream, stream_rng};
+
+    #[test]
+    fn quintic_meets_its_boundary_conditions() {
+        let (p0, v0, a0) = (Vector3::new(1.0, 2.0, 3.0), Vector3::new(1.0, 0.0, -1.0), Vector3::new(0.0, 0.5, 0.0));
+        let (p1, v1, a1) = (Vector3::new(10.0, -4.0, 8.0), Vector3::new(0.0, 2.0, 0.0), Vector3::new(0.3, 0.0, 0.1));
+        let seg = Segment { t0_s: 0.0, duration_s: 3.0, c: quintic(p0, v0, a0, p1, v1, a1, 3.0), yaw0: 0.0, yaw1: 0.0 };
+        let [p, v, a] = seg.eval(3.0);
+        assert!((p - p1).norm() < 1e-12 && (v - v1).norm() < 1e-12 && (a - a1).norm() < 1e-12);
+    }
+
+    #[test]
+    fn flights_respect_envelope_limits_and_are_continuous() {
+        for (seed, drone) in [(1, DroneType::Mavic2), (2, DroneType::M300), (3, DroneType::Phantom4), (4, DroneType::Mavic3)] {
+            let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), seed);
+            let model = DroneModel::new(drone);
+            let flight = Flight::plan(&model, &scene, 30.0, &mut stream_rng(seed, Stream::Flight)).unwrap();
+            let (mut vmax, mut amax) = (0.0f64, 0.0f64);
+            let mut prev = flight.state(0.0);
+            for i in 1..=3000 {
+                let t = f64::from(i) * 0.01;
+                let s = flight.state(t);
+                // continuity of position and velocity at 10 ms
+                assert!((s.position_m - prev.position_m).norm() < 0.2, "{drone} jump at {t}");
+                assert!((s.velocity_mps - prev.velocity_mps).norm() < 0.1, "{drone} velocity jump at {t}");
+                assert!(!scene.is_near_obstacle(&s.position_m, 1.0), "{drone} too close to an obstacle at {t}");
+                let alt = s.position_m.z - scene.ground_z;
+                assert!((2.0..45.0).contains(&alt) && s.position_m.norm() > 5.5, "{drone} outside envelope at {t}");
+                vmax = vmax.max(s.velocity_mps.xy().norm());
+                amax = amax.max(s.acceleration_mps2.norm());
+                assert!(s.velocity_mps.z < model.dims.max_ascent_mps && -s.velocity_mps.z < model.dims.max_descent_mps);
+                // thrust axis along a + g
+                let up = s.world_from_body * Vector3::z();
+                assert!((up - (s.acceleration_mps2 + Vector3::z() * GRAVITY_MPS2).normalize()).norm() < 1e-9);
+                prev = s;
+            }
+            assert!(vmax <= model.dims.max_speed_mps.min(15.0) + 1e-6 && vmax > 3.0, "{drone} vmax {vmax}");
+            assert!(amax <= model.dims.max_accel_mps2 + 1e-6 && amax > 1.0, "{drone} amax {amax}");
+        }
+    }
+}
