@@ -17,7 +17,7 @@
 //! use uavcast_server::{Server, ServerConfig};
 //! let server = Server::new(ServerConfig::default()).bind().await?;
 //! println!("listening on {}", server.local_addr());
-//! server.run(async { let _ = tokio::signal::ctrl_c().await; }).await
+//! server.run(uavcast_server::shutdown_signal()).await
 //! # }
 //! ```
 
@@ -131,6 +131,12 @@ impl BoundServer {
         let addr = listener.local_addr().ok();
         tracing::info!(?addr, "uavcast server listening (REST and gRPC)");
         let core = service.clone();
+        // Small HTTP/2 frames (gRPC answers) must not wait for Nagle's algorithm.
+        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
+            if let Err(e) = tcp.set_nodelay(true) {
+                tracing::debug!(error = %e, "TCP_NODELAY not set");
+            }
+        });
         let result = axum::serve(listener, app)
             .with_graceful_shutdown(async move {
                 shutdown.await;
@@ -149,4 +155,33 @@ impl BoundServer {
 /// [`NoModelLoader`]: use [`Server::with_model_loader`] to serve a model).
 pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Send + 'static) -> Result<(), ServerError> {
     Server::new(config).bind().await?.run(shutdown).await
+}
+
+/// Resolves on Ctrl-C (SIGINT) or, on Unix, SIGTERM (what `docker stop`
+/// sends): the usual `shutdown` argument of [`serve`].
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        if let Err(e) = tokio::signal::ctrl_c().await {
+            tracing::warn!(error = %e, "cannot listen for Ctrl-C");
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut term) => {
+                term.recv().await;
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot listen for SIGTERM");
+                std::future::pending::<()>().await;
+            }
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {}
+        () = term => {}
+    }
 }

@@ -155,8 +155,8 @@ async fn frames_are_estimated_and_bad_frames_rejected_precisely() {
     expect_error(server.post_jpeg(&stream, 4_000, b"not a jpeg".to_vec()).await, 422, "undecodable_image").await;
     let mut truncated = jpeg_frame(W, H, (10, 10));
     truncated.truncate(truncated.len() / 3);
-    let res = server.post_jpeg(&stream, 4_000, truncated).await;
-    assert_eq!(res.status(), 422, "{}", res.text().await.unwrap());
+    let msg = expect_error(server.post_jpeg(&stream, 4_000, truncated).await, 422, "undecodable_image").await;
+    assert!(msg.contains("truncated"), "{msg}");
     let msg = expect_error(server.post_jpeg(&stream, 4_000, jpeg_frame(160, 120, (10, 10))).await, 422, "frame_size_mismatch").await;
     assert!(msg.contains("160×120") && msg.contains("320×240"), "{msg}");
     let res = server.post(&format!("{frames}?timestamp_ns=4000&format=rgb8&width={W}&height={H}"), &server.client)

@@ -9,17 +9,23 @@
 
 use nalgebra::{Point3, Quaternion};
 
+use crate::encoding::Encoding;
 use crate::error::LogError;
 use crate::msg::{
-    CameraInfo, CompressedImage, Image, LivoxCustomMsg, LivoxPoint, MessageKind, PointStamped, Pose,
-    PoseStamped, RegionOfInterest, RosMessage,
+    CameraInfo, CompressedImage, Image, LivoxCustomMsg, LivoxPoint, MessageKind, PointStamped,
+    Pose, PoseStamped, RegionOfInterest, RosMessage,
 };
 use crate::pointcloud2;
-use crate::wire::{Encoding, WireReader, WireWriter};
+use crate::wire::WireReader;
+use crate::wire_writer::WireWriter;
 
 /// Decodes a payload given its channel's MCAP `message_encoding` (`cdr` or
 /// `ros1`) and schema name (either `pkg/Type` or `pkg/msg/Type`).
-pub fn decode(message_encoding: &str, schema_name: &str, data: &[u8]) -> Result<RosMessage, LogError> {
+pub fn decode(
+    message_encoding: &str,
+    schema_name: &str,
+    data: &[u8],
+) -> Result<RosMessage, LogError> {
     match (
         Encoding::from_message_encoding(message_encoding),
         MessageKind::from_schema_name(schema_name),
@@ -45,7 +51,11 @@ fn supported_list(encoding: Option<Encoding>) -> String {
 }
 
 /// Decodes a payload of a known type and encoding.
-pub fn decode_kind(encoding: Encoding, kind: MessageKind, data: &[u8]) -> Result<RosMessage, LogError> {
+pub fn decode_kind(
+    encoding: Encoding,
+    kind: MessageKind,
+    data: &[u8],
+) -> Result<RosMessage, LogError> {
     let mut r = WireReader::new(encoding, kind.short_name(), data)?;
     Ok(match kind {
         MessageKind::PointCloud2 => RosMessage::PointCloud2(pointcloud2::decode(&mut r)?),
@@ -72,7 +82,10 @@ pub fn decode_kind(encoding: Encoding, kind: MessageKind, data: &[u8]) -> Result
         MessageKind::PoseStamped => RosMessage::PoseStamped(PoseStamped {
             header: r.header()?,
             pose: Pose {
-                position: read_point(&mut r, ["pose.position.x", "pose.position.y", "pose.position.z"])?,
+                position: read_point(
+                    &mut r,
+                    ["pose.position.x", "pose.position.y", "pose.position.z"],
+                )?,
                 orientation: {
                     let x = r.f64("pose.orientation.x")?;
                     let y = r.f64("pose.orientation.y")?;
@@ -93,7 +106,11 @@ pub fn encode(encoding: Encoding, message: &RosMessage) -> Result<Vec<u8>, LogEr
 }
 
 /// Encodes a message into `buf` (cleared first), reusing its allocation.
-pub fn encode_into(encoding: Encoding, message: &RosMessage, buf: &mut Vec<u8>) -> Result<(), LogError> {
+pub fn encode_into(
+    encoding: Encoding,
+    message: &RosMessage,
+    buf: &mut Vec<u8>,
+) -> Result<(), LogError> {
     let mut w = WireWriter::new(encoding, message.kind().short_name(), buf);
     match message {
         RosMessage::PointCloud2(cloud) => pointcloud2::encode(&mut w, cloud),
@@ -131,7 +148,10 @@ pub fn encode_into(encoding: Encoding, message: &RosMessage, buf: &mut Vec<u8>) 
     }
 }
 
-fn read_point(r: &mut WireReader<'_>, [fx, fy, fz]: [&'static str; 3]) -> Result<Point3<f64>, LogError> {
+fn read_point(
+    r: &mut WireReader<'_>,
+    [fx, fy, fz]: [&'static str; 3],
+) -> Result<Point3<f64>, LogError> {
     let x = r.f64(fx)?;
     let y = r.f64(fy)?;
     let z = r.f64(fz)?;

@@ -42,7 +42,9 @@ impl fmt::Display for Location {
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
     /// A message payload (or MCAP record body) ended before a field did.
-    #[error("{message}.{field}: expected {expected} bytes at offset {offset}, only {remaining} remain")]
+    #[error(
+        "{message}.{field}: expected {expected} bytes at offset {offset}, only {remaining} remain"
+    )]
     Truncated {
         /// The message (or record) type, e.g. `PointCloud2`.
         message: &'static str,
@@ -81,7 +83,9 @@ pub enum LogError {
     },
 
     /// No decoder for this (message encoding, schema name) pair.
-    #[error("no decoder for schema `{schema_name}` with message encoding `{message_encoding}` (supported: {supported})")]
+    #[error(
+        "no decoder for schema `{schema_name}` with message encoding `{message_encoding}` (supported: {supported})"
+    )]
     UnknownSchema {
         /// The channel's message encoding, e.g. `cdr`.
         message_encoding: String,
@@ -126,7 +130,9 @@ pub enum LogError {
 
     /// A message's header stamp is older than one already emitted for its
     /// topic, beyond what the reorder buffer can fix.
-    #[error("`{topic}`: stamp {stamp_ns} ns arrived after stamp {emitted_ns} ns was already emitted; raise the reorder depth (now {depth})")]
+    #[error(
+        "`{topic}`: stamp {stamp_ns} ns arrived after stamp {emitted_ns} ns was already emitted; raise the reorder depth (now {depth})"
+    )]
     StampOutOfOrder {
         /// The topic.
         topic: Arc<str>,
@@ -151,7 +157,9 @@ pub enum LogError {
 
     /// The input ended before the data section did (inside a record, or
     /// between records before DataEnd).
-    #[error("MCAP file is truncated: the input ended after {file_len} bytes, in or before the record at file offset {offset}, before the DataEnd record")]
+    #[error(
+        "MCAP file is truncated: the input ended after {file_len} bytes, in or before the record at file offset {offset}, before the DataEnd record"
+    )]
     McapTruncated {
         /// File offset of the incomplete (or missing) record.
         offset: u64,

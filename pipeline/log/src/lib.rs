@@ -36,7 +36,9 @@
 //! # Ok::<(), uavcast_log::LogError>(())
 //! ```
 
+mod cloud_layout;
 pub mod codec;
+mod encoding;
 pub mod error;
 pub mod msg;
 pub mod ordered;
@@ -44,19 +46,21 @@ mod pixels;
 mod pointcloud2;
 pub mod read;
 mod records;
+mod registry;
 pub mod schema;
 pub mod summary;
 mod wire;
+mod wire_writer;
 pub mod write;
 
 pub use codec::{decode, decode_kind, encode, encode_into};
+pub use encoding::Encoding;
 pub use error::{Location, LogError};
 pub use msg::{
-    CameraInfo, CompressedImage, Header, Image, LivoxCustomMsg, LivoxPoint, MessageKind, Point, PointCloud,
-    PointStamped, Pose, PoseStamped, RegionOfInterest, RosMessage,
+    CameraInfo, CompressedImage, Header, Image, LivoxCustomMsg, LivoxPoint, MessageKind, Point,
+    PointCloud, PointStamped, Pose, PoseStamped, RegionOfInterest, RosMessage,
 };
-pub use ordered::{StampOrdered, StampedMessage, DEFAULT_REORDER_DEPTH};
-pub use read::{LogMessage, LogReader, DEFAULT_MAX_RECORD_BYTES};
-pub use summary::{list_channels, ChannelInfo, ChannelList};
-pub use wire::Encoding;
+pub use ordered::{DEFAULT_REORDER_DEPTH, StampOrdered, StampedMessage};
+pub use read::{DEFAULT_MAX_RECORD_BYTES, LogMessage, LogReader};
+pub use summary::{ChannelInfo, ChannelList, list_channels};
 pub use write::{Compression, LogWriter};

@@ -229,7 +229,8 @@ impl Pose {
     /// the quaternion is zero or not finite.
     pub fn to_isometry(&self) -> Option<Isometry3<f64>> {
         let norm = self.orientation.norm();
-        if !norm.is_finite() || norm < 1e-12 || !self.position.coords.iter().all(|c| c.is_finite()) {
+        if !norm.is_finite() || norm < 1e-12 || !self.position.coords.iter().all(|c| c.is_finite())
+        {
             return None;
         }
         Some(Isometry3::from_parts(

@@ -132,11 +132,20 @@ where
             let next = self
                 .topics
                 .iter()
-                .filter_map(|(topic, buffer)| buffer.heap.peek().map(|Reverse(e)| (e.arrival, topic.clone())))
+                .filter_map(|(topic, buffer)| {
+                    buffer
+                        .heap
+                        .peek()
+                        .map(|Reverse(e)| (e.arrival, topic.clone()))
+                })
                 .min();
             let Some((_, topic)) = next else { break };
-            let Some(buffer) = self.topics.get_mut(&topic) else { break };
-            let Some(Reverse(entry)) = buffer.heap.pop() else { break };
+            let Some(buffer) = self.topics.get_mut(&topic) else {
+                break;
+            };
+            let Some(Reverse(entry)) = buffer.heap.pop() else {
+                break;
+            };
             buffer.emitted_ns = Some(entry.stamp_ns);
             self.ready.push_back(Ok(entry.message));
         }

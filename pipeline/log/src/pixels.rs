@@ -71,7 +71,10 @@ impl Image {
 }
 
 fn unsupported(problem: String) -> LogError {
-    LogError::Unsupported { message: "Image", problem }
+    LogError::Unsupported {
+        message: "Image",
+        problem,
+    }
 }
 
 impl CompressedImage {

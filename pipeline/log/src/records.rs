@@ -83,7 +83,9 @@ pub(crate) struct MessageRecord<'a> {
 
 /// Just the channel id, for skipping unwanted messages cheaply.
 pub(crate) fn message_channel(body: &[u8]) -> Result<u16, String> {
-    WireReader::packed("Message", body).u16("channel_id").map_err(|e| e.to_string())
+    WireReader::packed("Message", body)
+        .u16("channel_id")
+        .map_err(|e| e.to_string())
 }
 
 pub(crate) fn parse_message(body: &[u8]) -> Result<MessageRecord<'_>, String> {
@@ -122,7 +124,11 @@ pub(crate) fn parse_chunk(body: &[u8]) -> Result<ChunkRecord<'_>, String> {
         .ok()
         .filter(|&n| n <= remaining)
         .map(|n| r.take(n, "records"))
-        .ok_or_else(|| format!("compressed_size {compressed_size} exceeds the {remaining} bytes left in the record"))?
+        .ok_or_else(|| {
+            format!(
+                "compressed_size {compressed_size} exceeds the {remaining} bytes left in the record"
+            )
+        })?
         .map_err(e)?;
     Ok(ChunkRecord {
         uncompressed_size,
@@ -188,7 +194,12 @@ pub(crate) struct Decompressor {
 impl Decompressor {
     /// Decompresses `chunk.records` into `out` (cleared first), checking the
     /// size against the chunk header and `limit`, and the CRC when non-zero.
-    pub fn decompress(&mut self, chunk: &ChunkRecord<'_>, limit: usize, out: &mut Vec<u8>) -> Result<(), String> {
+    pub fn decompress(
+        &mut self,
+        chunk: &ChunkRecord<'_>,
+        limit: usize,
+        out: &mut Vec<u8>,
+    ) -> Result<(), String> {
         let size = usize::try_from(chunk.uncompressed_size)
             .ok()
             .filter(|&n| n <= limit)
@@ -213,25 +224,32 @@ impl Decompressor {
                 let zstd = match &mut self.zstd {
                     Some(zstd) => zstd,
                     None => self.zstd.insert(
-                        zstd::bulk::Decompressor::new().map_err(|err| format!("zstd initialisation failed: {err}"))?,
+                        zstd::bulk::Decompressor::new()
+                            .map_err(|err| format!("zstd initialisation failed: {err}"))?,
                     ),
                 };
                 out.reserve_exact(size);
                 let written = zstd
                     .decompress_to_buffer(chunk.records, out)
-                    .map_err(|err| format!("zstd decompression failed (expected {size} bytes): {err}"))?;
+                    .map_err(|err| {
+                        format!("zstd decompression failed (expected {size} bytes): {err}")
+                    })?;
                 if written != size {
-                    return Err(format!("zstd data decompressed to {written} bytes, the header says {size}"));
+                    return Err(format!(
+                        "zstd data decompressed to {written} bytes, the header says {size}"
+                    ));
                 }
             }
             "lz4" => {
                 out.reserve_exact(size);
-                let decoder =
-                    lz4::Decoder::new(chunk.records).map_err(|err| format!("lz4 initialisation failed: {err}"))?;
+                let decoder = lz4::Decoder::new(chunk.records)
+                    .map_err(|err| format!("lz4 initialisation failed: {err}"))?;
                 decoder
                     .take(size as u64 + 1)
                     .read_to_end(out)
-                    .map_err(|err| format!("lz4 decompression failed (expected {size} bytes): {err}"))?;
+                    .map_err(|err| {
+                        format!("lz4 decompression failed (expected {size} bytes): {err}")
+                    })?;
                 if out.len() != size {
                     return Err(format!(
                         "lz4 data decompressed to {}{} bytes, the header says {size}",
@@ -241,7 +259,9 @@ impl Decompressor {
                 }
             }
             other => {
-                return Err(format!("unsupported chunk compression `{other}` (supported: none, zstd, lz4)"));
+                return Err(format!(
+                    "unsupported chunk compression `{other}` (supported: none, zstd, lz4)"
+                ));
             }
         }
         if chunk.uncompressed_crc != 0 {

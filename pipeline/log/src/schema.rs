@@ -7,8 +7,8 @@
 //! `ros2 bag` (and `mcap convert`) write, and which the official MCAP readers
 //! parse to decode messages dynamically.
 
+use crate::encoding::Encoding;
 use crate::msg::MessageKind;
-use crate::wire::Encoding;
 
 macro_rules! sep {
     ($name:literal) => {
@@ -147,37 +147,83 @@ macro_rules! camera_info_tail {
 
 macro_rules! geometry_point {
     () => {
-        concat!(sep!("geometry_msgs/Point"), "float64 x\n", "float64 y\n", "float64 z\n")
+        concat!(
+            sep!("geometry_msgs/Point"),
+            "float64 x\n",
+            "float64 y\n",
+            "float64 z\n"
+        )
     };
 }
 
+/// `geometry_msgs/Pose`; ROS2's Quaternion has default values, which ROS1
+/// `.msg` syntax does not allow.
 macro_rules! pose {
-    () => {
+    (ros1) => {
         concat!(
-            sep!("geometry_msgs/Pose"),
-            "Point position\n",
-            "Quaternion orientation\n",
-            geometry_point!(),
-            sep!("geometry_msgs/Quaternion"),
+            pose!(head),
+            "float64 x\n",
+            "float64 y\n",
+            "float64 z\n",
+            "float64 w\n"
+        )
+    };
+    (ros2) => {
+        concat!(
+            pose!(head),
             "float64 x 0\n",
             "float64 y 0\n",
             "float64 z 0\n",
             "float64 w 1\n"
         )
     };
+    (head) => {
+        concat!(
+            sep!("geometry_msgs/Pose"),
+            "Point position\n",
+            "Quaternion orientation\n",
+            geometry_point!(),
+            sep!("geometry_msgs/Quaternion")
+        )
+    };
 }
 
-const ROS1_POINTCLOUD2: &str = concat!("Header header\n", pointcloud2_body!(), ros1_header!(), point_field!());
-const ROS2_POINTCLOUD2: &str = concat!("std_msgs/Header header\n", pointcloud2_body!(), ros2_header!(), point_field!());
-const ROS1_LIVOX: &str = concat!("Header header\n", livox_body!(), ros1_header!(), custom_point!("livox_ros_driver/CustomPoint"));
+const ROS1_POINTCLOUD2: &str = concat!(
+    "Header header\n",
+    pointcloud2_body!(),
+    ros1_header!(),
+    point_field!()
+);
+const ROS2_POINTCLOUD2: &str = concat!(
+    "std_msgs/Header header\n",
+    pointcloud2_body!(),
+    ros2_header!(),
+    point_field!()
+);
+const ROS1_LIVOX: &str = concat!(
+    "Header header\n",
+    livox_body!(),
+    ros1_header!(),
+    custom_point!("livox_ros_driver/CustomPoint")
+);
 const ROS2_LIVOX: &str = concat!(
     "std_msgs/Header header\n",
     livox_body!(),
     ros2_header!(),
     custom_point!("livox_ros_driver2/CustomPoint")
 );
-const ROS1_COMPRESSED_IMAGE: &str = concat!("Header header\n", "string format\n", "uint8[] data\n", ros1_header!());
-const ROS2_COMPRESSED_IMAGE: &str = concat!("std_msgs/Header header\n", "string format\n", "uint8[] data\n", ros2_header!());
+const ROS1_COMPRESSED_IMAGE: &str = concat!(
+    "Header header\n",
+    "string format\n",
+    "uint8[] data\n",
+    ros1_header!()
+);
+const ROS2_COMPRESSED_IMAGE: &str = concat!(
+    "std_msgs/Header header\n",
+    "string format\n",
+    "uint8[] data\n",
+    ros2_header!()
+);
 const ROS1_IMAGE: &str = concat!("Header header\n", image_body!(), ros1_header!());
 const ROS2_IMAGE: &str = concat!("std_msgs/Header header\n", image_body!(), ros2_header!());
 const ROS1_CAMERA_INFO: &str = concat!(
@@ -206,10 +252,30 @@ const ROS2_CAMERA_INFO: &str = concat!(
     ros2_header!(),
     roi!()
 );
-const ROS1_POINT_STAMPED: &str = concat!("Header header\n", "Point point\n", ros1_header!(), geometry_point!());
-const ROS2_POINT_STAMPED: &str = concat!("std_msgs/Header header\n", "Point point\n", ros2_header!(), geometry_point!());
-const ROS1_POSE_STAMPED: &str = concat!("Header header\n", "Pose pose\n", ros1_header!(), pose!());
-const ROS2_POSE_STAMPED: &str = concat!("std_msgs/Header header\n", "Pose pose\n", ros2_header!(), pose!());
+const ROS1_POINT_STAMPED: &str = concat!(
+    "Header header\n",
+    "Point point\n",
+    ros1_header!(),
+    geometry_point!()
+);
+const ROS2_POINT_STAMPED: &str = concat!(
+    "std_msgs/Header header\n",
+    "Point point\n",
+    ros2_header!(),
+    geometry_point!()
+);
+const ROS1_POSE_STAMPED: &str = concat!(
+    "Header header\n",
+    "Pose pose\n",
+    ros1_header!(),
+    pose!(ros1)
+);
+const ROS2_POSE_STAMPED: &str = concat!(
+    "std_msgs/Header header\n",
+    "Pose pose\n",
+    ros2_header!(),
+    pose!(ros2)
+);
 
 impl MessageKind {
     /// The schema name as ROS writes it: `sensor_msgs/PointCloud2` (ROS1) or
@@ -275,7 +341,9 @@ impl MessageKind {
         let type_name = rest.strip_prefix("msg/").unwrap_or(rest);
         match (package, type_name) {
             ("sensor_msgs", "PointCloud2") => Some(MessageKind::PointCloud2),
-            ("livox_ros_driver" | "livox_ros_driver2", "CustomMsg") => Some(MessageKind::LivoxCustomMsg),
+            ("livox_ros_driver" | "livox_ros_driver2", "CustomMsg") => {
+                Some(MessageKind::LivoxCustomMsg)
+            }
             ("sensor_msgs", "CompressedImage") => Some(MessageKind::CompressedImage),
             ("sensor_msgs", "Image") => Some(MessageKind::Image),
             ("sensor_msgs", "CameraInfo") => Some(MessageKind::CameraInfo),

@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::io::{Read, Seek, SeekFrom};
 
 use crate::error::LogError;
-use crate::read::{LogReader, DEFAULT_MAX_RECORD_BYTES};
+use crate::read::{DEFAULT_MAX_RECORD_BYTES, LogReader};
 use crate::records::{self, op};
 use crate::wire::WireReader;
 
@@ -54,7 +54,10 @@ impl ChannelList {
 
     /// The topics of `wanted` that no channel has (to validate a rig).
     pub fn missing<'a>(&self, wanted: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
-        wanted.into_iter().filter(|topic| self.find(topic).is_none()).collect()
+        wanted
+            .into_iter()
+            .filter(|topic| self.find(topic).is_none())
+            .collect()
     }
 }
 
@@ -93,7 +96,11 @@ pub fn list_channels<R: Read + Seek>(mut reader: R) -> Result<ChannelList, LogEr
     })
 }
 
-fn read_exact_at<R: Read + Seek>(reader: &mut R, offset: u64, len: usize) -> Result<Vec<u8>, LogError> {
+fn read_exact_at<R: Read + Seek>(
+    reader: &mut R,
+    offset: u64,
+    len: usize,
+) -> Result<Vec<u8>, LogError> {
     let io = |source| LogError::Io { offset, source };
     reader.seek(SeekFrom::Start(offset)).map_err(io)?;
     let mut buf = Vec::with_capacity(len);
@@ -107,7 +114,10 @@ fn read_summary<R: Read + Seek>(reader: &mut R) -> Result<Option<ChannelList>, L
     let file_len = reader
         .seek(SeekFrom::End(0))
         .map_err(|source| LogError::Io { offset: 0, source })?;
-    let Some(footer_at) = file_len.checked_sub(TAIL_BYTES).filter(|&at| at >= mcap::MAGIC.len() as u64) else {
+    let Some(footer_at) = file_len
+        .checked_sub(TAIL_BYTES)
+        .filter(|&at| at >= mcap::MAGIC.len() as u64)
+    else {
         return Ok(None);
     };
     let tail = read_exact_at(reader, footer_at, TAIL_BYTES as usize)?;
@@ -122,7 +132,10 @@ fn read_summary<R: Read + Seek>(reader: &mut R) -> Result<Option<ChannelList>, L
     ) else {
         return Ok(None);
     };
-    if magic != mcap::MAGIC || summary_start < mcap::MAGIC.len() as u64 || summary_start >= footer_at {
+    if magic != mcap::MAGIC
+        || summary_start < mcap::MAGIC.len() as u64
+        || summary_start >= footer_at
+    {
         return Ok(None);
     }
     let Some(len) = usize::try_from(footer_at - summary_start)
@@ -180,7 +193,9 @@ fn parse_summary(summary: &[u8]) -> Option<ChannelList> {
             message_encoding: channel.message_encoding,
             schema_name,
             schema_encoding,
-            message_count: counts.as_ref().map(|c| c.get(&channel.id).copied().unwrap_or(0)),
+            message_count: counts
+                .as_ref()
+                .map(|c| c.get(&channel.id).copied().unwrap_or(0)),
         });
     }
     list.sort_by_key(|channel| channel.channel_id);

@@ -1,4 +1,4 @@
-//! Byte-level readers and writers for the two ROS wire formats.
+//! Reading the two ROS wire formats: [`WireReader`].
 //!
 //! * `ros1`: little endian, packed (no alignment); strings and sequences are
 //!   a `u32` length then the bytes/elements; `time` is `u32 sec, u32 nsec`.
@@ -10,57 +10,14 @@
 //!
 //! [`WireReader`] never panics: every read is bounds-checked and a sequence
 //! length is checked against the bytes left before anything is allocated.
-//! Errors name the message type, field path and byte offset.
+//! Errors name the message type, field path and byte offset. The writing
+//! side is [`crate::wire_writer`].
 
+use crate::encoding::Encoding;
 use crate::error::LogError;
 use crate::msg::Header;
 
-/// A wire encoding of ROS messages, and the matching MCAP encodings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum Encoding {
-    /// ROS2: message encoding `cdr`, schema encoding `ros2msg`, profile `ros2`.
-    #[default]
-    Ros2Cdr,
-    /// ROS1: message encoding `ros1`, schema encoding `ros1msg`, profile `ros1`.
-    Ros1,
-}
-
-impl Encoding {
-    /// The MCAP channel `message_encoding`: `cdr` or `ros1`.
-    pub fn message_encoding(self) -> &'static str {
-        match self {
-            Encoding::Ros2Cdr => "cdr",
-            Encoding::Ros1 => "ros1",
-        }
-    }
-
-    /// The MCAP schema `encoding`: `ros2msg` or `ros1msg`.
-    pub fn schema_encoding(self) -> &'static str {
-        match self {
-            Encoding::Ros2Cdr => "ros2msg",
-            Encoding::Ros1 => "ros1msg",
-        }
-    }
-
-    /// The MCAP header profile: `ros2` or `ros1`.
-    pub fn profile(self) -> &'static str {
-        match self {
-            Encoding::Ros2Cdr => "ros2",
-            Encoding::Ros1 => "ros1",
-        }
-    }
-
-    /// The encoding with this MCAP `message_encoding`, if supported.
-    pub fn from_message_encoding(message_encoding: &str) -> Option<Encoding> {
-        match message_encoding {
-            "cdr" => Some(Encoding::Ros2Cdr),
-            "ros1" => Some(Encoding::Ros1),
-            _ => None,
-        }
-    }
-}
-
-const NANOS_PER_SEC: i64 = 1_000_000_000;
+pub(crate) const NANOS_PER_SEC: i64 = 1_000_000_000;
 
 /// Reads fields from one message payload (or one MCAP record body).
 pub(crate) struct WireReader<'a> {
@@ -159,7 +116,10 @@ impl<'a> WireReader<'a> {
 
     /// The next `n` raw bytes (no alignment).
     pub fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], LogError> {
-        let end = self.pos.checked_add(n).ok_or_else(|| self.truncated(field, n as u64))?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .ok_or_else(|| self.truncated(field, n as u64))?;
         match self.buf.get(self.pos..end) {
             Some(bytes) => {
                 self.pos = end;
@@ -215,7 +175,11 @@ impl<'a> WireReader<'a> {
 
     /// A sequence length, checked so that `len * min_element_bytes` fits in
     /// what is left of the payload.
-    pub fn seq_len(&mut self, field: &'static str, min_element_bytes: usize) -> Result<usize, LogError> {
+    pub fn seq_len(
+        &mut self,
+        field: &'static str,
+        min_element_bytes: usize,
+    ) -> Result<usize, LogError> {
         let len = self.u32(field)?;
         let need = u64::from(len) * min_element_bytes as u64;
         if need > self.remaining() as u64 {
@@ -241,7 +205,11 @@ impl<'a> WireReader<'a> {
         }
         match std::str::from_utf8(bytes) {
             Ok(text) => Ok(text.to_owned()),
-            Err(err) => Err(self.invalid(field, start, format!("expected UTF-8 text, found invalid bytes ({err})"))),
+            Err(err) => Err(self.invalid(
+                field,
+                start,
+                format!("expected UTF-8 text, found invalid bytes ({err})"),
+            )),
         }
     }
 
@@ -282,144 +250,5 @@ impl<'a> WireReader<'a> {
             stamp_ns,
             frame_id,
         })
-    }
-}
-
-/// Appends fields of one message to a byte buffer.
-pub(crate) struct WireWriter<'b> {
-    buf: &'b mut Vec<u8>,
-    origin: usize,
-    cdr: bool,
-    message: &'static str,
-}
-
-impl<'b> WireWriter<'b> {
-    /// A writer appending to `buf` (cleared first); CDR writes the
-    /// little-endian encapsulation header.
-    pub fn new(encoding: Encoding, message: &'static str, buf: &'b mut Vec<u8>) -> Self {
-        buf.clear();
-        let cdr = encoding == Encoding::Ros2Cdr;
-        if cdr {
-            buf.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
-        }
-        WireWriter {
-            origin: buf.len(),
-            buf,
-            cdr,
-            message,
-        }
-    }
-
-    fn error(&self, field: &'static str, problem: String) -> LogError {
-        LogError::Encode {
-            message: self.message,
-            field,
-            problem,
-        }
-    }
-
-    fn align(&mut self, size: usize) {
-        if self.cdr && size > 1 {
-            let rel = self.buf.len() - self.origin;
-            let pad = (size - rel % size) % size;
-            self.buf.resize(self.buf.len() + pad, 0);
-        }
-    }
-
-    pub fn raw(&mut self, bytes: &[u8]) {
-        self.buf.extend_from_slice(bytes);
-    }
-
-    pub fn u8(&mut self, value: u8) {
-        self.buf.push(value);
-    }
-
-    pub fn bool(&mut self, value: bool) {
-        self.buf.push(u8::from(value));
-    }
-
-    pub fn u32(&mut self, value: u32) {
-        self.align(4);
-        self.raw(&value.to_le_bytes());
-    }
-
-    pub fn i32(&mut self, value: i32) {
-        self.align(4);
-        self.raw(&value.to_le_bytes());
-    }
-
-    pub fn u64(&mut self, value: u64) {
-        self.align(8);
-        self.raw(&value.to_le_bytes());
-    }
-
-    pub fn f32(&mut self, value: f32) {
-        self.align(4);
-        self.raw(&value.to_le_bytes());
-    }
-
-    pub fn f64(&mut self, value: f64) {
-        self.align(8);
-        self.raw(&value.to_le_bytes());
-    }
-
-    /// A sequence or string length prefix.
-    pub fn seq_len(&mut self, field: &'static str, len: usize) -> Result<(), LogError> {
-        let len = u32::try_from(len)
-            .map_err(|_| self.error(field, format!("{len} elements do not fit a uint32 length")))?;
-        self.u32(len);
-        Ok(())
-    }
-
-    pub fn byte_seq(&mut self, field: &'static str, bytes: &[u8]) -> Result<(), LogError> {
-        self.seq_len(field, bytes.len())?;
-        self.raw(bytes);
-        Ok(())
-    }
-
-    pub fn string(&mut self, field: &'static str, text: &str) -> Result<(), LogError> {
-        if self.cdr {
-            self.seq_len(field, text.len().saturating_add(1))?;
-            self.raw(text.as_bytes());
-            self.u8(0);
-            Ok(())
-        } else {
-            self.byte_seq(field, text.as_bytes())
-        }
-    }
-
-    pub fn f64_seq(&mut self, field: &'static str, values: &[f64]) -> Result<(), LogError> {
-        self.seq_len(field, values.len())?;
-        for &value in values {
-            self.f64(value);
-        }
-        Ok(())
-    }
-
-    pub fn f64_array(&mut self, values: &[f64]) {
-        for &value in values {
-            self.f64(value);
-        }
-    }
-
-    /// A `std_msgs/Header`; the stamp must fit the encoding's time type.
-    pub fn header(&mut self, header: &Header) -> Result<(), LogError> {
-        let sec = header.stamp_ns.div_euclid(NANOS_PER_SEC);
-        let nsec = header.stamp_ns.rem_euclid(NANOS_PER_SEC) as u32;
-        if self.cdr {
-            let sec = i32::try_from(sec).map_err(|_| {
-                self.error("header.stamp", format!("stamp {} ns is outside the int32 seconds of builtin_interfaces/Time", header.stamp_ns))
-            })?;
-            self.i32(sec);
-            self.u32(nsec);
-        } else {
-            let sec = u32::try_from(sec).map_err(|_| {
-                self.error("header.stamp", format!("stamp {} ns is outside the uint32 seconds of ROS1 time", header.stamp_ns))
-            })?;
-            self.u32(header.seq);
-            self.u32(sec);
-            self.u32(nsec);
-        }
-        self.string("header.frame_id", &header.frame_id)
     }
 }

@@ -11,9 +11,9 @@ use std::collections::{BTreeMap, HashMap};
 use std::io::{Seek, Write};
 
 use crate::codec;
+use crate::encoding::Encoding;
 use crate::error::LogError;
 use crate::msg::{MessageKind, RosMessage};
-use crate::wire::Encoding;
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -53,7 +53,11 @@ impl<W: Write + Seek> LogWriter<W> {
     }
 
     /// A writer with the given chunk compression.
-    pub fn with_compression(sink: W, encoding: Encoding, compression: Compression) -> Result<Self, LogError> {
+    pub fn with_compression(
+        sink: W,
+        encoding: Encoding,
+        compression: Compression,
+    ) -> Result<Self, LogError> {
         let compression = match compression {
             Compression::Zstd => Some(mcap::Compression::Zstd),
             Compression::Lz4 => Some(mcap::Compression::Lz4),
@@ -82,7 +86,12 @@ impl<W: Write + Seek> LogWriter<W> {
     /// Writes one message on `topic` at recorder time `log_time_ns` (also
     /// used as the publish time). The first message on a topic registers its
     /// schema and channel; later ones must be of the same type.
-    pub fn write(&mut self, topic: &str, log_time_ns: u64, message: &RosMessage) -> Result<(), LogError> {
+    pub fn write(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        message: &RosMessage,
+    ) -> Result<(), LogError> {
         let kind = message.kind();
         let topic_entry = match self.topics.get_mut(topic) {
             Some(entry) if entry.kind != kind => {
@@ -122,14 +131,23 @@ impl<W: Write + Seek> LogWriter<W> {
                 let name = kind.schema_name(self.encoding);
                 let id = self
                     .writer
-                    .add_schema(name, self.encoding.schema_encoding(), kind.schema_text(self.encoding).as_bytes())
+                    .add_schema(
+                        name,
+                        self.encoding.schema_encoding(),
+                        kind.schema_text(self.encoding).as_bytes(),
+                    )
                     .map_err(mcap_error(format!("the schema {name}")))?;
                 self.schemas.insert(kind, id);
                 id
             }
         };
         self.writer
-            .add_channel(schema_id, topic, self.encoding.message_encoding(), &BTreeMap::new())
+            .add_channel(
+                schema_id,
+                topic,
+                self.encoding.message_encoding(),
+                &BTreeMap::new(),
+            )
             .map_err(mcap_error(format!("the channel `{topic}`")))
     }
 

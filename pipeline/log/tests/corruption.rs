@@ -9,7 +9,9 @@ use std::io::Cursor;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavcast_log::{decode_kind, encode, list_channels, Encoding, LogReader, MessageKind, RosMessage};
+use uavcast_log::{
+    Encoding, LogReader, MessageKind, RosMessage, decode_kind, encode, list_channels,
+};
 
 /// Damages `bytes` in one of several ways that real corruption (and an
 /// adversary) produces.
@@ -56,7 +58,11 @@ fn damaged_messages_never_panic_and_prefixes_always_fail() {
                 let bytes = encode(encoding, &message).unwrap();
                 for len in 0..bytes.len() {
                     let result = decode_kind(encoding, message.kind(), &bytes[..len]);
-                    assert!(result.is_err(), "{:?} {encoding:?}: a {len}-byte prefix decoded", message.kind());
+                    assert!(
+                        result.is_err(),
+                        "{:?} {encoding:?}: a {len}-byte prefix decoded",
+                        message.kind()
+                    );
                 }
                 for _ in 0..400 {
                     let mut damaged = bytes.clone();
@@ -78,7 +84,10 @@ fn damaged_messages_never_panic_and_prefixes_always_fail() {
             }
         }
     }
-    assert!(decoded_ok > 0, "some damage (e.g. in point data) still decodes");
+    assert!(
+        decoded_ok > 0,
+        "some damage (e.g. in point data) still decodes"
+    );
 }
 
 /// Runs the conversions a consumer would on a decoded (possibly garbage) message.
@@ -87,12 +96,22 @@ fn exercise(message: RosMessage) -> usize {
         RosMessage::Image(image) => usize::from(image.to_dynamic_image().is_ok()),
         RosMessage::CompressedImage(image) => usize::from(image.to_dynamic_image().is_ok()),
         RosMessage::PoseStamped(pose) => usize::from(pose.pose.to_isometry().is_some()),
-        other => other.into_point_cloud().map_or(0, |cloud| cloud.points.len()),
+        cloud @ (RosMessage::PointCloud2(_) | RosMessage::LivoxCustomMsg(_)) => cloud
+            .into_point_cloud()
+            .map_or(0, |cloud| cloud.points.len()),
+        RosMessage::CameraInfo(info) => info.d.len(),
+        RosMessage::PointStamped(point) => {
+            usize::from(point.point.coords.iter().all(|c| c.is_finite()))
+        }
     }
 }
 
 /// A log with small chunks (4 KiB), so damage lands in many kinds of record.
-fn corpus_file(encoding: Encoding, compression: Option<mcap::Compression>, seed: u64) -> (Vec<u8>, Vec<mcap::Message<'static>>) {
+fn corpus_file(
+    encoding: Encoding,
+    compression: Option<mcap::Compression>,
+    seed: u64,
+) -> (Vec<u8>, Vec<mcap::Message<'static>>) {
     let mut writer = mcap::WriteOptions::new()
         .compression(compression)
         .chunk_size(Some(4096))
@@ -101,22 +120,52 @@ fn corpus_file(encoding: Encoding, compression: Option<mcap::Compression>, seed:
         .unwrap();
     let mut channels = std::collections::HashMap::new();
     for round in 0..6u64 {
-        for (i, message) in common::every_kind(seed * 100 + round).into_iter().enumerate() {
+        for (i, message) in common::every_kind(seed * 100 + round)
+            .into_iter()
+            .enumerate()
+        {
             let kind = message.kind();
             let channel = *channels.entry(i).or_insert_with(|| {
                 let schema = writer
-                    .add_schema(kind.schema_name(encoding), encoding.schema_encoding(), kind.schema_text(encoding).as_bytes())
+                    .add_schema(
+                        kind.schema_name(encoding),
+                        encoding.schema_encoding(),
+                        kind.schema_text(encoding).as_bytes(),
+                    )
                     .unwrap();
-                writer.add_channel(schema, &format!("/topic/{i}"), encoding.message_encoding(), &Default::default()).unwrap()
+                writer
+                    .add_channel(
+                        schema,
+                        &format!("/topic/{i}"),
+                        encoding.message_encoding(),
+                        &Default::default(),
+                    )
+                    .unwrap()
             });
-            let header = mcap::records::MessageHeader { channel_id: channel, sequence: 0, log_time: round * 100 + i as u64, publish_time: 0 };
-            writer.write_to_known_channel(&header, &encode(encoding, &message).unwrap()).unwrap();
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: 0,
+                log_time: round * 100 + i as u64,
+                publish_time: 0,
+            };
+            writer
+                .write_to_known_channel(&header, &encode(encoding, &message).unwrap())
+                .unwrap();
         }
     }
     writer.finish().unwrap();
     let bytes = writer.into_inner().into_inner();
-    let originals = mcap::MessageStream::new(&bytes).unwrap().collect::<Result<Vec<_>, _>>().unwrap();
-    let originals = originals.into_iter().map(|m| mcap::Message { data: m.data.into_owned().into(), ..m }).collect();
+    let originals = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap();
+    let originals = originals
+        .into_iter()
+        .map(|m| mcap::Message {
+            data: m.data.into_owned().into(),
+            ..m
+        })
+        .collect();
     (bytes, originals)
 }
 
@@ -139,13 +188,26 @@ fn check_read(bytes: &[u8], originals: &[mcap::Message<'static>], context: &str)
     let errors = items.iter().filter(|item| item.is_err()).count();
     assert!(errors <= 1, "{context}: {errors} errors");
     if errors == 1 {
-        assert!(items.last().unwrap().is_err(), "{context}: the error is not last");
+        assert!(
+            items.last().unwrap().is_err(),
+            "{context}: the error is not last"
+        );
     }
     let good: Vec<_> = items.into_iter().filter_map(Result::ok).collect();
-    assert!(good.len() <= originals.len(), "{context}: more messages than written");
+    assert!(
+        good.len() <= originals.len(),
+        "{context}: more messages than written"
+    );
     for (index, (got, want)) in good.iter().zip(originals).enumerate() {
-        assert_eq!((got.log_time_ns, &*got.topic), (want.log_time, want.channel.topic.as_str()), "{context}");
-        assert!(got.data == *want.data, "{context}: the payload of message {index} was altered");
+        assert_eq!(
+            (got.log_time_ns, &*got.topic),
+            (want.log_time, want.channel.topic.as_str()),
+            "{context}"
+        );
+        assert!(
+            got.data == *want.data,
+            "{context}: the payload of message {index} was altered"
+        );
         let _ = got.decode().map(exercise);
     }
     let _ = list_channels(Cursor::new(bytes)).map(|list| list.channels.len());
@@ -155,34 +217,82 @@ fn check_read(bytes: &[u8], originals: &[mcap::Message<'static>], context: &str)
 #[test]
 fn damaged_mcap_files_never_panic_and_deliver_only_good_messages() {
     let mut rng = ChaCha8Rng::seed_from_u64(0xfeed);
-    let compressions = [None, Some(mcap::Compression::Zstd), Some(mcap::Compression::Lz4)];
-    for (seed, (encoding, compression)) in [Encoding::Ros2Cdr, Encoding::Ros1]
-        .into_iter()
-        .flat_map(|e| compressions.map(|c| (e, c)))
-        .enumerate()
-    {
-        let (bytes, originals) = corpus_file(encoding, compression, seed as u64);
-        let context = format!("{encoding:?} {compression:?}");
-        assert_eq!(check_read(&bytes, &originals, &context), (originals.len(), false));
+    let compressions = [
+        None,
+        Some(mcap::Compression::Zstd),
+        Some(mcap::Compression::Lz4),
+    ];
+    let mut corpus: Vec<(String, Vec<u8>, Vec<mcap::Message<'static>>)> =
+        [Encoding::Ros2Cdr, Encoding::Ros1]
+            .into_iter()
+            .flat_map(|e| compressions.map(|c| (e, c)))
+            .enumerate()
+            .map(|(seed, (encoding, compression))| {
+                let (bytes, originals) = corpus_file(encoding, compression, seed as u64);
+                (format!("{encoding:?} {compression:?}"), bytes, originals)
+            })
+            .collect();
+    // The files the official Python writers made (one chunk each).
+    for (name, bytes) in [
+        ("python ros2", &include_bytes!("data/ros2_python.mcap")[..]),
+        ("python ros1", &include_bytes!("data/ros1_python.mcap")[..]),
+    ] {
+        let originals = mcap::MessageStream::new(bytes)
+            .unwrap()
+            .collect::<Result<Vec<_>, _>>()
+            .unwrap();
+        let originals = originals
+            .into_iter()
+            .map(|m| mcap::Message {
+                data: m.data.into_owned().into(),
+                ..m
+            })
+            .collect();
+        corpus.push((name.to_owned(), bytes.to_vec(), originals));
+    }
+    for (context, bytes, originals) in corpus {
+        assert_eq!(
+            check_read(&bytes, &originals, &context),
+            (originals.len(), false)
+        );
         let data_end = data_end_offset(&bytes);
+        let has_data_crc = bytes[data_end + 9..data_end + 13] != [0; 4];
+        assert_eq!(has_data_crc, !context.starts_with("python"));
 
         let mut partial = 0;
         for _ in 0..150 {
             let cut = rng.gen_range(0..data_end);
-            let (good, failed) = check_read(&bytes[..cut], &originals, &format!("{context}, cut at {cut}"));
+            let (good, failed) = check_read(
+                &bytes[..cut],
+                &originals,
+                &format!("{context}, cut at {cut}"),
+            );
             assert!(failed, "{context}: cut at {cut} went unreported");
             partial += usize::from(good > 0 && good < originals.len());
         }
-        assert!(partial > 50, "{context}: cuts mostly keep a prefix ({partial})");
+        if !context.starts_with("python") {
+            assert!(
+                partial > 50,
+                "{context}: cuts mostly keep a prefix ({partial})"
+            );
+        }
 
         for _ in 0..300 {
             let mut damaged = bytes.clone();
             let at = rng.gen_range(0..damaged.len());
             mutate(&mut rng, &mut damaged[at..]);
             let first_change = damaged.iter().zip(&bytes).position(|(a, b)| a != b);
-            let (_, failed) = check_read(&damaged, &originals, &format!("{context}, damaged from {at}"));
-            if first_change.is_some_and(|change| change < data_end) {
-                assert!(failed, "{context}: damage at {first_change:?} in the data section went unreported");
+            let (_, failed) = check_read(
+                &damaged,
+                &originals,
+                &format!("{context}, damaged from {at}"),
+            );
+            // Detectable only with a data-section CRC (the Python writers leave it 0).
+            if has_data_crc && first_change.is_some_and(|change| change < data_end) {
+                assert!(
+                    failed,
+                    "{context}: damage at {first_change:?} in the data section went unreported"
+                );
             }
         }
     }

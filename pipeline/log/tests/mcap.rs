@@ -4,11 +4,14 @@
 
 mod common;
 
+use common::{big_clouds, fix_at, write_log};
+
 use std::io::Cursor;
 
 use nalgebra::Point3;
 use uavcast_log::{
-    list_channels, Compression, Encoding, Header, LogError, LogReader, LogWriter, PointStamped, RosMessage,
+    Compression, Encoding, Header, LogError, LogReader, LogWriter, PointStamped, RosMessage,
+    list_channels,
 };
 
 /// (topic, log_time_ns, message) for a small rig: a cloud topic, a Livox
@@ -32,14 +35,6 @@ fn rig_messages(count: usize) -> Vec<(&'static str, u64, RosMessage)> {
     out
 }
 
-fn write_log(messages: &[(&str, u64, RosMessage)], encoding: Encoding, compression: Compression) -> Vec<u8> {
-    let mut writer = LogWriter::with_compression(Cursor::new(Vec::new()), encoding, compression).unwrap();
-    for (topic, log_time, message) in messages {
-        writer.write(topic, *log_time, message).unwrap();
-    }
-    writer.finish().unwrap().into_inner()
-}
-
 fn expected(message: &RosMessage, encoding: Encoding) -> RosMessage {
     match encoding {
         Encoding::Ros1 => message.clone(),
@@ -53,10 +48,15 @@ fn round_trip_every_compression_and_encoding() {
     for encoding in [Encoding::Ros2Cdr, Encoding::Ros1] {
         for compression in [Compression::Zstd, Compression::Lz4, Compression::None] {
             let bytes = write_log(&messages, encoding, compression);
-            let read: Vec<_> = LogReader::new(bytes.as_slice()).collect::<Result<_, _>>().unwrap();
+            let read: Vec<_> = LogReader::new(bytes.as_slice())
+                .collect::<Result<_, _>>()
+                .unwrap();
             assert_eq!(read.len(), messages.len(), "{encoding:?} {compression:?}");
             for (got, (topic, log_time, message)) in read.iter().zip(&messages) {
-                assert_eq!((&*got.topic, got.log_time_ns, got.publish_time_ns), (*topic, *log_time, *log_time));
+                assert_eq!(
+                    (&*got.topic, got.log_time_ns, got.publish_time_ns),
+                    (*topic, *log_time, *log_time)
+                );
                 assert_eq!(&*got.message_encoding, encoding.message_encoding());
                 assert_eq!(&*got.schema_name, message.kind().schema_name(encoding));
                 assert_eq!(got.decode().unwrap(), expected(message, encoding));
@@ -66,7 +66,10 @@ fn round_trip_every_compression_and_encoding() {
             assert!(list.from_summary && list.damage.is_none());
             assert_eq!(list.channels.len(), 9);
             let lidar = list.find("/lidar/a").unwrap();
-            assert_eq!(lidar.schema_name, uavcast_log::MessageKind::PointCloud2.schema_name(encoding));
+            assert_eq!(
+                lidar.schema_name,
+                uavcast_log::MessageKind::PointCloud2.schema_name(encoding)
+            );
             assert_eq!(lidar.schema_encoding, encoding.schema_encoding());
             assert_eq!(lidar.message_count, Some(30));
             assert_eq!(list.missing(["/lidar/a", "/nope"]), ["/nope"]);
@@ -79,13 +82,24 @@ fn topic_filter_yields_only_wanted_topics_in_order() {
     let messages = rig_messages(20);
     let bytes = write_log(&messages, Encoding::Ros2Cdr, Compression::Zstd);
     let wanted = ["/leica/position", "/livox/avia"];
-    let got: Vec<_> = LogReader::new(bytes.as_slice()).with_topics(wanted).map(Result::unwrap).collect();
-    let want: Vec<_> = messages.iter().filter(|(t, _, _)| wanted.contains(t)).collect();
+    let got: Vec<_> = LogReader::new(bytes.as_slice())
+        .with_topics(wanted)
+        .map(Result::unwrap)
+        .collect();
+    let want: Vec<_> = messages
+        .iter()
+        .filter(|(t, _, _)| wanted.contains(t))
+        .collect();
     assert_eq!(got.len(), want.len());
     for (g, (topic, log_time, _)) in got.iter().zip(want) {
         assert_eq!((&*g.topic, g.log_time_ns), (*topic, *log_time));
     }
-    assert_eq!(LogReader::new(bytes.as_slice()).with_topics(["/absent"]).count(), 0);
+    assert_eq!(
+        LogReader::new(bytes.as_slice())
+            .with_topics(["/absent"])
+            .count(),
+        0
+    );
 }
 
 /// Small files with one message per chunk, so truncation loses little.
@@ -93,22 +107,14 @@ fn fixes(count: usize) -> Vec<(&'static str, u64, RosMessage)> {
     (0..count)
         .map(|i| {
             let fix = PointStamped {
-                header: Header { seq: i as u32, stamp_ns: 1_000 + i as i64, frame_id: "rig".into() },
+                header: Header {
+                    seq: i as u32,
+                    stamp_ns: 1_000 + i as i64,
+                    frame_id: "rig".into(),
+                },
                 point: Point3::new(i as f64, 0.0, 0.0),
             };
             ("/fix", i as u64, RosMessage::PointStamped(fix))
-        })
-        .collect()
-}
-
-/// Clouds of 5000 points (~100 kB each) on two topics, so a log spans
-/// several 1 MiB chunks.
-fn big_clouds(count: usize, stamp: impl Fn(usize) -> i64) -> Vec<(&'static str, u64, RosMessage)> {
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(9);
-    (0..count)
-        .map(|i| {
-            let cloud = common::cloud(&mut rng, 5000, true, true, stamp(i));
-            (["/lidar/a", "/lidar/b"][i % 2], i as u64 * 1000, RosMessage::PointCloud2(cloud))
         })
         .collect()
 }
@@ -123,7 +129,11 @@ fn truncated_file_yields_good_messages_then_one_error() {
         let (last, good) = items.split_last().unwrap();
         let err = last.as_ref().unwrap_err();
         assert!(matches!(err, LogError::McapTruncated { .. }), "{err}");
-        assert!(err.to_string().contains(&format!("the input ended after {} bytes", cut.len())), "{err}");
+        assert!(
+            err.to_string()
+                .contains(&format!("the input ended after {} bytes", cut.len())),
+            "{err}"
+        );
         assert!(!good.is_empty(), "messages before the damage are delivered");
         for (got, (topic, log_time, message)) in good.iter().zip(&messages) {
             let got = got.as_ref().unwrap();
@@ -165,19 +175,41 @@ fn truncation_inside_unchunked_stream_keeps_every_whole_message() {
     // top-level record: a cut loses only the message it falls in.
     let encoding = Encoding::Ros1;
     let messages = fixes(50);
-    let mut w = mcap::WriteOptions::new().use_chunks(false).create(Cursor::new(Vec::new())).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .use_chunks(false)
+        .create(Cursor::new(Vec::new()))
+        .unwrap();
     let kind = uavcast_log::MessageKind::PointStamped;
-    let schema = w.add_schema(kind.schema_name(encoding), "ros1msg", kind.schema_text(encoding).as_bytes()).unwrap();
-    let channel = w.add_channel(schema, "/fix", "ros1", &Default::default()).unwrap();
+    let schema = w
+        .add_schema(
+            kind.schema_name(encoding),
+            "ros1msg",
+            kind.schema_text(encoding).as_bytes(),
+        )
+        .unwrap();
+    let channel = w
+        .add_channel(schema, "/fix", "ros1", &Default::default())
+        .unwrap();
     for (_, log_time, message) in &messages {
-        let header = mcap::records::MessageHeader { channel_id: channel, sequence: 0, log_time: *log_time, publish_time: 0 };
-        w.write_to_known_channel(&header, &uavcast_log::encode(encoding, message).unwrap()).unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: 0,
+            log_time: *log_time,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&header, &uavcast_log::encode(encoding, message).unwrap())
+            .unwrap();
     }
     w.finish().unwrap();
     let bytes = w.into_inner().into_inner();
     let ends = message_ends(&bytes);
     assert_eq!(ends.len(), 50);
-    assert_eq!(LogReader::new(bytes.as_slice()).filter(Result::is_ok).count(), 50);
+    assert_eq!(
+        LogReader::new(bytes.as_slice())
+            .filter(Result::is_ok)
+            .count(),
+        50
+    );
     for cut_at in [ends[10] - 3, ends[10], ends[30] + 5] {
         let items: Vec<_> = LogReader::new(&bytes[..cut_at as usize]).collect();
         let whole = ends.iter().filter(|&&end| end <= cut_at).count();
@@ -203,10 +235,16 @@ fn corrupt_chunk_is_reported_with_its_file_offset() {
     let items: Vec<_> = LogReader::new(bytes.as_slice()).collect();
     let err = items.last().unwrap().as_ref().unwrap_err();
     assert!(
-        err.to_string().starts_with(&format!("MCAP Chunk record at file offset {chunk_at}: chunk CRC mismatch")),
+        err.to_string().starts_with(&format!(
+            "MCAP Chunk record at file offset {chunk_at}: chunk CRC mismatch"
+        )),
         "{err}"
     );
-    assert_eq!(items.len(), 1, "nothing from the damaged first chunk is delivered");
+    assert_eq!(
+        items.len(),
+        1,
+        "nothing from the damaged first chunk is delivered"
+    );
 }
 
 #[test]
@@ -214,9 +252,21 @@ fn not_an_mcap_file() {
     let items: Vec<_> = LogReader::new(&b"#ROSBAG V2.0\nrest of a ROS1 bag"[..]).collect();
     assert_eq!(items.len(), 1);
     let err = items[0].as_ref().unwrap_err();
-    assert_eq!(err.to_string(), "MCAP error at file offset 0: Bad magic number");
+    assert_eq!(
+        err.to_string(),
+        "MCAP error at file offset 0: Bad magic number"
+    );
     let items: Vec<_> = LogReader::new(&b""[..]).collect();
-    assert!(matches!(items[..], [Err(LogError::McapTruncated { offset: 0, file_len: 0 })]), "{items:?}");
+    assert!(
+        matches!(
+            items[..],
+            [Err(LogError::McapTruncated {
+                offset: 0,
+                file_len: 0
+            })]
+        ),
+        "{items:?}"
+    );
 }
 
 #[test]
@@ -225,72 +275,20 @@ fn record_size_limit_is_enforced() {
     let big = RosMessage::PointCloud2(common::cloud(&mut rng, 20_000, true, true, 5));
     let bytes = write_log(&[("/lidar", 1, big)], Encoding::Ros2Cdr, Compression::Zstd);
     assert!(LogReader::new(bytes.as_slice()).next().unwrap().is_ok());
-    let items: Vec<_> = LogReader::new(bytes.as_slice()).with_max_record_bytes(64 << 10).collect();
+    let items: Vec<_> = LogReader::new(bytes.as_slice())
+        .with_max_record_bytes(64 << 10)
+        .collect();
     let err = items.last().unwrap().as_ref().unwrap_err();
-    assert!(err.to_string().starts_with("MCAP Chunk record at file offset"), "{err}");
-    assert!(err.to_string().contains("exceeds the record size limit of 65536 bytes"), "{err}");
-}
-
-fn fix_at(stamp_ns: i64) -> RosMessage {
-    RosMessage::PointStamped(PointStamped {
-        header: Header { seq: 0, stamp_ns, frame_id: String::new() },
-        point: Point3::origin(),
-    })
-}
-
-#[test]
-fn stamp_ordered_sorts_each_topic_by_its_own_stamps() {
-    // Two sensors on clocks 200 ms apart; each delivers with jitter, so log
-    // order is not stamp order within a topic.
-    let a = [0i64, 20, 10, 30, 50, 40, 60, 80, 70, 90];
-    let b = [200_000_005i64, 200_000_001, 200_000_003, 200_000_002, 200_000_009, 200_000_004];
-    let mut messages = Vec::new();
-    for i in 0..a.len().max(b.len()) {
-        if let Some(&s) = a.get(i) {
-            messages.push(("/a", messages.len() as u64, fix_at(s)));
-        }
-        if let Some(&s) = b.get(i) {
-            messages.push(("/b", messages.len() as u64, fix_at(s)));
-        }
-    }
-    let bytes = write_log(&messages, Encoding::Ros2Cdr, Compression::Zstd);
-    let ordered: Vec<_> = LogReader::new(bytes.as_slice()).stamp_ordered(2).map(Result::unwrap).collect();
-    let stamps = |topic: &str| -> Vec<i64> {
-        ordered.iter().filter(|m| &*m.topic == topic).map(|m| m.message.stamp_ns()).collect()
-    };
-    let (mut sorted_a, mut sorted_b) = (a.to_vec(), b.to_vec());
-    sorted_a.sort();
-    sorted_b.sort();
-    assert_eq!(stamps("/a"), sorted_a);
-    assert_eq!(stamps("/b"), sorted_b);
-
-    // Depth 0 cannot fix the disorder: late messages are reported, not hidden.
-    let items: Vec<_> = LogReader::new(bytes.as_slice()).stamp_ordered(0).collect();
-    assert_eq!(items.len(), messages.len());
-    let late = items.iter().filter(|i| matches!(i, Err(LogError::StampOutOfOrder { .. }))).count();
-    // Nothing is held back, so every message below its topic's newest stamp
-    // is late: /a: 10, 40, 70; /b: _001, _003, _002, _004 (all below _005).
-    assert_eq!(late, 3 + 4);
-}
-
-#[test]
-fn stamp_ordered_delivers_buffered_messages_before_a_fatal_error() {
-    // Stamps decreasing in log order; the buffer (100) holds them all until
-    // the damage, then they come out sorted, then the error.
-    let messages = big_clouds(30, |i| 1_000_000 - i as i64);
-    let bytes = write_log(&messages, Encoding::Ros1, Compression::None);
-    let cut = &bytes[..bytes.len() / 2];
-    let plain: Vec<_> = LogReader::new(cut).collect();
-    let ordered: Vec<_> = LogReader::new(cut).stamp_ordered(100).collect();
-    assert!(plain.len() > 5, "several chunks survive the cut");
-    assert_eq!(plain.len(), ordered.len());
-    assert!(ordered.last().unwrap().as_ref().unwrap_err().is_fatal());
-    let good: Vec<_> = ordered.iter().filter_map(|i| i.as_ref().ok()).collect();
-    assert_eq!(good.len(), plain.len() - 1);
-    for topic in ["/lidar/a", "/lidar/b"] {
-        let stamps: Vec<i64> = good.iter().filter(|m| &*m.topic == topic).map(|m| m.message.stamp_ns()).collect();
-        assert!(stamps.len() > 2 && stamps.windows(2).all(|w| w[0] <= w[1]), "{topic}: {stamps:?}");
-    }
+    assert!(
+        err.to_string()
+            .starts_with("MCAP Chunk record at file offset"),
+        "{err}"
+    );
+    assert!(
+        err.to_string()
+            .contains("exceeds the record size limit of 65536 bytes"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -314,6 +312,12 @@ fn streams_from_a_file_through_std_io() {
     std::io::Write::write_all(&mut file, &bytes).unwrap();
     std::io::Seek::rewind(&mut file).unwrap();
     let mut reader = LogReader::new(file);
-    assert_eq!(reader.by_ref().filter(Result::is_ok).count(), messages.len());
-    assert!(reader.bytes_read() <= bytes.len() as u64, "stops at DataEnd, before the summary");
+    assert_eq!(
+        reader.by_ref().filter(Result::is_ok).count(),
+        messages.len()
+    );
+    assert!(
+        reader.bytes_read() <= bytes.len() as u64,
+        "stops at DataEnd, before the summary"
+    );
 }

@@ -1,1 +1,175 @@
-fn main(){}
+//! Figures for the model part, printed (not asserted):
+//! - ONNX Runtime latency (p50 / p99 ms) of the full serving graph for one
+//!   crop at the default size, Mamba vs transformer encoder, 1 and 2 intra-op threads;
+//! - training step time (ms) per stage at the default size;
+//! - the training forward + backward through the native candle backend vs
+//!   the same graph interpreted by `candle_onnx::simple_eval` (weights as inputs).
+//!
+//! Run: `cargo bench -p uavcast-model` (needs the ONNX Runtime library; see ORT_DYLIB_PATH).
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use candle_core::{Device, Tensor};
+use uavcast_model::arch::detector;
+use uavcast_model::export::{TrainingDescription, export};
+use uavcast_model::graph::{CandleGraph, OnnxGraph, Params, WeightMode};
+use uavcast_model::ort_runtime::{OrtModel, OrtOptions};
+use uavcast_model::samples::{BoxTarget, DetectionSample, MotionSample, FutureTarget, Stage2Sample, Stage3Sample};
+use uavcast_model::serving::ServingInput;
+use uavcast_model::train::Trainer;
+use uavcast_model::{EncoderKind, ModelConfig, TrainConfig};
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+fn ort_library() -> PathBuf {
+    std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from).unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1")
+    })
+}
+
+fn serving_input(cfg: &ModelConfig) -> ServingInput {
+    let n = cfg.crop_px * cfg.crop_px;
+    ServingInput {
+        rgb: (0..3 * n).map(|i| ((i * 37 % 255) as f32) / 127.5 - 1.0).collect(),
+        event: (0..n).map(|i| if i % 97 == 0 { 0.5 } else { 0.0 }).collect(),
+        crop_origin_px: vec![[600.0, 300.0]],
+        x2_orb: vec![[630.0, 330.0, 4.0, -2.0, 0.0, 0.0]],
+        track_time_s: vec![3.0],
+    }
+}
+
+fn bench_ort(lib: &PathBuf, cfg: &ModelConfig, label: &str) {
+    let t = Trainer::new(cfg.clone(), TrainConfig::default()).expect("trainer");
+    let e = export(cfg, t.params(), TrainingDescription::default()).expect("export");
+    let input = serving_input(cfg);
+    for threads in [1, 2] {
+        let opts = OrtOptions { intra_threads: threads, spinning: false };
+        let mut m = match OrtModel::load(lib, &e.onnx, &e.manifest, opts) {
+            Ok(m) => m,
+            Err(err) => {
+                println!("ort: {err}");
+                return;
+            }
+        };
+        for _ in 0..20 {
+            m.run(&input).expect("run");
+        }
+        let mut ms: Vec<f64> = (0..200)
+            .map(|_| {
+                let s = Instant::now();
+                m.run(&input).expect("run");
+                s.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        println!(
+            "ort  {label:<44} threads {threads}: p50 {:6.2} ms  p99 {:6.2} ms  ({} params, {} kB onnx)",
+            percentile(&ms, 0.5),
+            percentile(&ms, 0.99),
+            e.manifest.parameters,
+            e.onnx.len() / 1024
+        );
+    }
+}
+
+fn bench_training(cfg: &ModelConfig, label: &str) {
+    let n = cfg.crop_px * cfg.crop_px;
+    let det: Vec<DetectionSample> = (0..16)
+        .map(|i| DetectionSample {
+            rgb: (0..3 * n).map(|j| (((i + j) * 31 % 255) as f32) / 127.5 - 1.0).collect(),
+            event: vec![0.0; n],
+            boxes: vec![BoxTarget { cxcywh: [0.3 + 0.02 * i as f32, 0.5, 0.05, 0.05], class: 0 }],
+        })
+        .collect();
+    let mut tc = TrainConfig::default();
+    tc.detector.steps = 4;
+    tc.detector.batch_size = 8;
+    for s in [&mut tc.stage2, &mut tc.stage3, &mut tc.motion] {
+        s.steps = 20;
+    }
+    let mut t = Trainer::new(cfg.clone(), tc).expect("trainer");
+    let r = t.train_detector(&det).expect("train");
+    println!("train {label:<43} detector batch 8: {:7.1} ms/step", r.step_ms);
+    let s2: Vec<Stage2Sample> = (0..256)
+        .map(|i| Stage2Sample { centre_px: [i as f32, 2.0 * i as f32], x2_orb: [i as f32; 6], x2_target: [i as f32 + 1.0; 6] })
+        .collect();
+    let s3: Vec<Stage3Sample> = (0..256)
+        .map(|i| Stage3Sample { x2: [i as f32; 6], box_size_px: [3.0, 3.0], class_prob: vec![0.9, 0.1], x3_target: [i as f32; 9] })
+        .collect();
+    let mo: Vec<MotionSample> = (0..256)
+        .map(|i| MotionSample {
+            x3: [i as f32; 9],
+            x2: [i as f32; 6],
+            x2_orb: [i as f32; 6],
+            track_time_s: 1.0,
+            futures: vec![FutureTarget { horizon_s: 1.0, position_m: [i as f32 + 1.0; 3] }],
+        })
+        .collect();
+    let r2 = t.train_stage2(&s2).expect("stage 2");
+    let r3 = t.train_stage3(&s3).expect("stage 3");
+    let r4 = t.train_motion(&mo).expect("motion");
+    println!(
+        "train {label:<43} batch 64: f2 {:.2} ms/step, f3 {:.2} ms/step, motion {:.2} ms/step",
+        r2.step_ms, r3.step_ms, r4.step_ms
+    );
+}
+
+fn bench_simple_eval(cfg: &ModelConfig, label: &str) {
+    let (b, s) = (8, cfg.crop_px);
+    let rgb = Tensor::randn(0f32, 1.0, (b, 3, s, s), &Device::Cpu).expect("rgb");
+    let evt = Tensor::randn(0f32, 1.0, (b, 1, s, s), &Device::Cpu).expect("evt");
+    let mut params = Params::new(0);
+    let time = |f: &mut dyn FnMut() -> Tensor| {
+        let _ = f().backward().expect("warm-up");
+        let start = Instant::now();
+        for _ in 0..3 {
+            let _ = f().backward().expect("backward");
+        }
+        start.elapsed().as_secs_f64() * 1e3 / 3.0
+    };
+    let native = time(&mut || {
+        let mut g = CandleGraph::new(&mut params);
+        let o = detector(&mut g, cfg, &rgb, &evt).expect("forward");
+        (o.boxes.sum_all().expect("sum") + o.logits.sqr().expect("sqr").sum_all().expect("sum")).expect("loss")
+    });
+    let mut g = OnnxGraph::new(&params, WeightMode::Inputs);
+    let (ri, ei) = (g.input("rgb", &[b, 3, s, s]), g.input("event", &[b, 1, s, s]));
+    let o = detector(&mut g, cfg, &ri, &ei).expect("trace");
+    g.output("boxes", &o.boxes);
+    g.output("logits", &o.logits);
+    let names = g.weight_inputs().to_vec();
+    let model = g.finish("detector", "");
+    let vars: HashMap<String, candle_core::Var> = params.vars_with_prefix("").into_iter().collect();
+    let interpreted = time(&mut || {
+        let mut inputs: HashMap<String, Tensor> = names.iter().map(|n| (n.clone(), vars[n].as_tensor().clone())).collect();
+        inputs.insert("rgb".into(), rgb.clone());
+        inputs.insert("event".into(), evt.clone());
+        let out = candle_onnx::simple_eval(&model, inputs).expect("simple_eval");
+        (out["boxes"].sum_all().expect("sum") + out["logits"].sqr().expect("sqr").sum_all().expect("sum")).expect("loss")
+    });
+    println!("fwd+bwd {label:<41} batch 8: native candle {native:7.1} ms, candle-onnx simple_eval {interpreted:7.1} ms");
+}
+
+fn main() {
+    let lib = ort_library();
+    let mamba = ModelConfig::default();
+    let tf = ModelConfig { encoder: EncoderKind::TransformerEncoder, ..ModelConfig::default() };
+    let describe = |c: &ModelConfig| {
+        format!("{:?} {}px/p{} D{} depth{}", c.encoder, c.crop_px, c.patch_px, c.dim, c.depth)
+    };
+    for cfg in [&mamba, &tf] {
+        bench_ort(&lib, cfg, &describe(cfg));
+    }
+    let big = ModelConfig { crop_px: 96, patch_px: 6, ..ModelConfig::default() };
+    bench_ort(&lib, &big, &describe(&big));
+    for cfg in [&mamba, &tf] {
+        bench_training(cfg, &describe(cfg));
+    }
+    for cfg in [&mamba, &tf] {
+        bench_simple_eval(cfg, &describe(cfg));
+    }
+}

@@ -256,7 +256,7 @@ impl Scene {
                 let floor = ((l.z - self.ground_z) / 3.2).floor() as i64;
                 let column = ((along + 100.0) / 2.8).floor() as i64;
                 let lit = unit(hash3(self.texture_key ^ u64::from(i) ^ ((face as u64) << 40), floor, column));
-                let e = if lit < 0.3 { [0.012, 0.009, 0.005] } else { [0.0; 3] };
+                let e = if lit < 0.3 { [1.2e-3, 0.9e-3, 0.5e-3] } else { [0.0; 3] };
                 Material { albedo: [0.03, 0.035, 0.045], nir_reflectivity: 0.05, night_emission: e }
             }
             Surface::Trunk(_) => Material { albedo: [0.09, 0.06, 0.04], nir_reflectivity: 0.3, night_emission: [0.0; 3] },

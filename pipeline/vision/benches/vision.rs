@@ -1,1 +1,120 @@
-fn main() {}
+//! Per-frame costs of the vision cues: `cargo bench -p uavcast-vision`.
+//!
+//! Prints the median and 90th-percentile wall time of: an event frame from a
+//! 1280x720 frame pair; ORB (500 features) on a 1280x720 frame and on a
+//! 256x256 crop of it; brute-force cross-checked Hamming matching of 500
+//! against 500 descriptors. Single thread. The frame is a deterministic
+//! synthetic scene (shaded background, shapes, noise); set
+//! `UAVCAST_BENCH_FRAME=path.pgm` to also write it, e.g. to time OpenCV on
+//! the same pixels.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use uavcast_vision::events::{EventConfig, EventSimulator};
+use uavcast_vision::orb::{MatchConfig, Orb, OrbConfig, match_descriptors};
+use uavcast_vision::{GrayView, Rect};
+
+const W: usize = 1280;
+const H: usize = 720;
+
+/// A textured scene; `shift` moves everything right by that many pixels.
+fn scene(seed: u64, shift: usize) -> Vec<u8> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut img: Vec<f32> = (0..W * H)
+        .map(|i| {
+            let (x, y) = ((i % W) as f32, (i / W) as f32);
+            100.0 + 50.0 * (x / 53.0).sin() * (y / 41.0).cos() + 0.05 * x
+        })
+        .collect();
+    for _ in 0..400 {
+        let (cx, cy) = (rng.gen_range(0..W) as f32, rng.gen_range(0..H) as f32);
+        let (rx, ry) = (rng.gen_range(3.0..40.0f32), rng.gen_range(3.0..40.0f32));
+        let value: f32 = rng.gen_range(0.0..255.0);
+        let round = rng.gen_bool(0.5);
+        let (x0, x1) = ((cx - rx).max(0.0) as usize, ((cx + rx) as usize).min(W - 1));
+        let (y0, y1) = ((cy - ry).max(0.0) as usize, ((cy + ry) as usize).min(H - 1));
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (dx, dy) = ((x as f32 - cx) / rx, (y as f32 - cy) / ry);
+                if !round || dx * dx + dy * dy <= 1.0 {
+                    img[y * W + x] = value;
+                }
+            }
+        }
+    }
+    let mut out = vec![0u8; W * H];
+    for y in 0..H {
+        for x in 0..W {
+            let src = img[y * W + x.saturating_sub(shift)];
+            let noise: f32 = rng.gen_range(-4.0..4.0);
+            out[y * W + x] = (src + noise).clamp(0.0, 255.0) as u8;
+        }
+    }
+    out
+}
+
+fn time<F: FnMut()>(name: &str, iterations: usize, mut f: F) {
+    for _ in 0..3 {
+        f();
+    }
+    let mut ms: Vec<f64> = (0..iterations)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    let p = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+    println!("{name:<44} median {:8.3} ms   p90 {:8.3} ms   ({iterations} runs)", p(0.5), p(0.9));
+}
+
+fn main() {
+    let a = scene(1, 0);
+    let b = scene(1, 2);
+    if let Some(path) = std::env::var_os("UAVCAST_BENCH_FRAME") {
+        let mut pgm = format!("P5\n{W} {H}\n255\n").into_bytes();
+        pgm.extend_from_slice(&a);
+        std::fs::write(&path, pgm).expect("writable UAVCAST_BENCH_FRAME path");
+    }
+    let va = GrayView::from_packed(W, H, &a).expect("frame");
+    let vb = GrayView::from_packed(W, H, &b).expect("frame");
+
+    let mut sim = EventSimulator::new(EventConfig::default()).expect("config");
+    sim.step(va).expect("frame");
+    let mut flip = false;
+    time("event frame 1280x720", 200, || {
+        flip = !flip;
+        black_box(sim.step(if flip { vb } else { va }).expect("frame"));
+    });
+    let noisy = EventConfig { threshold_mismatch_sigma: 0.03, shot_noise_probability: 1e-4, ..EventConfig::default() };
+    let mut sim = EventSimulator::new(noisy).expect("config");
+    sim.step(va).expect("frame");
+    time("event frame 1280x720, mismatch + shot noise", 200, || {
+        flip = !flip;
+        black_box(sim.step(if flip { vb } else { va }).expect("frame"));
+    });
+
+    let mut orb = Orb::new(OrbConfig::default()).expect("config");
+    let fa = orb.detect_and_compute(va).expect("frame");
+    let fb = orb.detect_and_compute(vb).expect("frame");
+    println!("ORB keypoints on the 1280x720 frame: {}", fa.len());
+    time("ORB 1280x720, 500 features", 50, || {
+        black_box(orb.detect_and_compute(va).expect("frame"));
+    });
+    let roi = Rect::new(512, 232, 256, 256);
+    println!("ORB keypoints on the 256x256 crop: {}", orb.detect_and_compute_roi(va, roi).expect("roi").len());
+    time("ORB 256x256 crop, 500 features", 200, || {
+        black_box(orb.detect_and_compute_roi(va, roi).expect("roi"));
+    });
+
+    let (qa, qb) = (&fa.descriptors()[..500.min(fa.len())], &fb.descriptors()[..500.min(fb.len())]);
+    let cfg = MatchConfig { cross_check: true, max_distance: None, ratio: None };
+    println!("matches {}x{}: {}", qa.len(), qb.len(), match_descriptors(qa, qb, &cfg).expect("cfg").len());
+    time("Hamming match 500x500, cross-check", 100, || {
+        black_box(match_descriptors(qa, qb, &cfg).expect("cfg"));
+    });
+}

@@ -200,18 +200,22 @@ fn keypoints_and_descriptors_match_opencv() {
             level0_ours == level0_cv,
             100.0 * identical,
         );
-        // Tolerances: the pipeline reproduces OpenCV's arithmetic, so nearly
-        // everything must agree; the slack covers OpenCV's approximate
-        // atan (fastAtan2) and its float-rounded blur, which can flip a
-        // sampled pixel or the rank of near-tied corners.
-        assert!(f.len().abs_diff(expected_len) <= 3, "{} vs {expected_len}", f.len());
-        assert!(exact >= 0.98, "only {:.1} % of keypoints co-located", 100.0 * exact);
-        assert!(two >= 0.99);
+        // Tolerances. The pipeline reproduces OpenCV's arithmetic, and on
+        // these images every keypoint and 98-99 % of the descriptors agree
+        // exactly; the few differing bits (at most 2 per descriptor) come
+        // from OpenCV's approximate atan (`fastAtan2`, up to 0.008 deg off our
+        // exact angle), which moves a rotated sample point across a pixel
+        // boundary. The bounds leave room for that, and for a near-tie in
+        // the corner ranking, but not for any systematic difference (a wrong
+        // pattern pair, blur or pyramid flips bits in most descriptors).
+        assert!(f.len().abs_diff(expected_len) <= 1, "{} vs {expected_len}", f.len());
+        assert!(exact >= 0.99, "only {:.1} % of keypoints co-located", 100.0 * exact);
+        assert!(two >= 0.995);
         assert_eq!(level0_ours, level0_cv, "level-0 keypoint positions differ");
         assert!(med == 0, "median descriptor distance {med} bits");
         assert!(identical >= 0.95, "only {:.1} % identical descriptors", 100.0 * identical);
-        assert!(max_dist <= 8, "a co-located descriptor differs by {max_dist} bits");
-        assert!(angle_err < 0.05, "angle differs by {angle_err} deg");
+        assert!(max_dist <= 4, "a co-located descriptor differs by {max_dist} bits");
+        assert!(angle_err < 0.02, "angle differs by {angle_err} deg");
         assert!(size_err < 1e-3);
     }
 }

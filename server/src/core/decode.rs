@@ -77,6 +77,12 @@ pub(crate) fn precheck(frame: &FrameInput, camera: (u32, u32)) -> Result<(), Ser
             if header != camera {
                 return Err(mismatch(&format!("the {} image", frame.format.as_str()), header, camera));
             }
+            // The JPEG decoder fills a truncated scan with grey rather than
+            // failing: require the end-of-image marker (trailing padding allowed).
+            let end = frame.data.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
+            if format == ImageFormat::Jpeg && !frame.data[..end].ends_with(&[0xFF, 0xD9]) {
+                return Err(ServiceError::UndecodableImage("the JPEG is truncated (no end-of-image marker)".into()));
+            }
         }
         (None, Some(channels)) => {
             if declared.is_none() {

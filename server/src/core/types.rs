@@ -142,6 +142,7 @@ pub struct CameraView {
     pub calibration: CalibrationFields,
     /// 4×4 row-major, `p_rig = T_rig_sensor · p_sensor`.
     #[serde(rename = "T_rig_sensor")]
+    #[schema(schema_with = matrix4_schema)]
     pub t_rig_sensor: Vec<Vec<f64>>,
     /// The canonical Kalibr camchain of the camera.
     pub camchain_yaml: String,
@@ -163,4 +164,17 @@ pub struct ModelView {
     pub active: bool,
     /// Loaded and estimating in this server process.
     pub serving: bool,
+}
+
+/// The OpenAPI schema of a 4×4 row-major matrix: 4 rows of 4 numbers.
+pub fn matrix4_schema() -> utoipa::openapi::schema::Array {
+    use utoipa::openapi::schema::{ArrayBuilder, KnownFormat, ObjectBuilder, SchemaFormat, Type};
+    let number = ObjectBuilder::new().schema_type(Type::Number).format(Some(SchemaFormat::KnownFormat(KnownFormat::Double)));
+    let row = ArrayBuilder::new().items(number).min_items(Some(4)).max_items(Some(4));
+    ArrayBuilder::new()
+        .items(row)
+        .min_items(Some(4))
+        .max_items(Some(4))
+        .description(Some("4×4 row-major rigid transform, `p_rig = T_rig_sensor · p_sensor`"))
+        .build()
 }

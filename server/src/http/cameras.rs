@@ -34,6 +34,7 @@ pub struct RegisterCameraRequest {
     pub calibration: Option<CalibrationFields>,
     /// 4×4 row-major rigid transform, `p_rig = T_rig_sensor · p_sensor`.
     #[serde(rename = "T_rig_sensor")]
+    #[schema(schema_with = crate::core::types::matrix4_schema)]
     pub t_rig_sensor: Vec<Vec<f64>>,
 }
 

@@ -125,6 +125,7 @@ pub struct FrameQuery {
     /// The camera's stamp of the frame, ns; strictly increasing per stream.
     pub timestamp_ns: i64,
     /// Pixel format; optional for JPEG/PNG sent with their `Content-Type`.
+    #[param(inline)]
     pub format: Option<PixelFormat>,
     /// Frame width, px; required for raw formats and with `events`; must equal the camera's.
     pub width: Option<u32>,
@@ -137,8 +138,9 @@ pub struct FrameQuery {
 #[schema(value_type = String, format = Binary)]
 pub struct FrameBytes(pub Vec<u8>);
 
-/// A frame with a real event frame beside it.
-#[derive(ToSchema)]
+/// A frame with a real event frame beside it (parts `image` and `events` only).
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct FrameWithEvents {
     /// The image: JPEG, PNG or raw, as `format` says.
     #[schema(value_type = String, format = Binary)]

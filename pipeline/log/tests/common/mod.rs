@@ -2,12 +2,14 @@
 
 #![allow(dead_code)]
 
+use std::io::Cursor;
+
 use nalgebra::{Point3, Quaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uavcast_log::{
-    CameraInfo, CompressedImage, Header, Image, LivoxCustomMsg, LivoxPoint, Point, PointCloud, PointStamped, Pose,
-    PoseStamped, RegionOfInterest, RosMessage,
+    CameraInfo, CompressedImage, Compression, Encoding, Header, Image, LivoxCustomMsg, LivoxPoint,
+    LogWriter, Point, PointCloud, PointStamped, Pose, PoseStamped, RegionOfInterest, RosMessage,
 };
 
 pub const STAMP0_NS: i64 = 1_700_000_000_123_456_789;
@@ -20,13 +22,23 @@ pub fn header(seq: u32, stamp_ns: i64, frame_id: &str) -> Header {
     }
 }
 
-pub fn cloud(rng: &mut ChaCha8Rng, n: usize, has_intensity: bool, has_time: bool, stamp_ns: i64) -> PointCloud {
+pub fn cloud(
+    rng: &mut ChaCha8Rng,
+    n: usize,
+    has_intensity: bool,
+    has_time: bool,
+    stamp_ns: i64,
+) -> PointCloud {
     let points = (0..n)
         .map(|i| Point {
             x: rng.gen_range(-50.0..50.0),
             y: rng.gen_range(-50.0..50.0),
             z: rng.gen_range(-5.0..20.0),
-            intensity: if has_intensity { rng.gen_range(0.0..255.0) } else { 0.0 },
+            intensity: if has_intensity {
+                rng.gen_range(0.0..255.0)
+            } else {
+                0.0
+            },
             time_offset_ns: if has_time { i as i64 * 10_000 } else { 0 },
         })
         .collect();
@@ -90,7 +102,9 @@ pub fn every_kind(seed: u64) -> Vec<RosMessage> {
             d: vec![-0.1, 0.01, 0.001, -0.002, 0.0],
             k: [600.0, 0.0, 640.0, 0.0, 601.0, 360.0, 0.0, 0.0, 1.0],
             r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p: [600.0, 0.0, 640.0, 0.0, 0.0, 601.0, 360.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            p: [
+                600.0, 0.0, 640.0, 0.0, 0.0, 601.0, 360.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ],
             binning_x: 1,
             binning_y: 2,
             roi: RegionOfInterest {
@@ -128,4 +142,44 @@ pub fn without_seq(mut message: RosMessage) -> RosMessage {
     };
     header.seq = 0;
     message
+}
+
+/// Writes `(topic, log_time_ns, message)`s to an in-memory MCAP file.
+pub fn write_log(
+    messages: &[(&str, u64, RosMessage)],
+    encoding: Encoding,
+    compression: Compression,
+) -> Vec<u8> {
+    let mut writer =
+        LogWriter::with_compression(Cursor::new(Vec::new()), encoding, compression).unwrap();
+    for (topic, log_time, message) in messages {
+        writer.write(topic, *log_time, message).unwrap();
+    }
+    writer.finish().unwrap().into_inner()
+}
+/// A PointStamped at `stamp_ns` (the smallest message with a header).
+pub fn fix_at(stamp_ns: i64) -> RosMessage {
+    RosMessage::PointStamped(PointStamped {
+        header: header(0, stamp_ns, ""),
+        point: Point3::origin(),
+    })
+}
+
+/// Clouds of 5000 points (~100 kB each) on two topics, so a log spans
+/// several 1 MiB chunks.
+pub fn big_clouds(
+    count: usize,
+    stamp: impl Fn(usize) -> i64,
+) -> Vec<(&'static str, u64, RosMessage)> {
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(9);
+    (0..count)
+        .map(|i| {
+            let cloud = cloud(&mut rng, 5000, true, true, stamp(i));
+            (
+                ["/lidar/a", "/lidar/b"][i % 2],
+                i as u64 * 1000,
+                RosMessage::PointCloud2(cloud),
+            )
+        })
+        .collect()
 }

@@ -4,7 +4,7 @@
 //!
 //! - f2 (stage 2): box centre `c` (full-image pixels) and the ORB-measured 2-D
 //!   motion state X2_ORB → X2 = (u, v, u̇, v̇, ü, v̈) of the LiDAR projection
-//!   (pixels, px/s, px/s²);
+//!   (pixels, px/s, px/s²), as a learned correction of `(c, u̇_ORB, ü_ORB)`;
 //! - f3 (stage 3): X2, box size (pixels), class probabilities → X3 =
 //!   (position, velocity, acceleration) in the rig frame (m, m/s, m/s²);
 //! - motion head: X3 (whose first three entries are the current position),
@@ -42,12 +42,27 @@ pub fn destandardise<G: Graph>(g: &mut G, name: &str, y: &G::T, d: usize) -> Res
     g.add(&s, &mean)
 }
 
-/// Stage 2: `centre_px [.., 2]`, `x2_orb [.., 6]` → X2 `[.., 6]` (leading shapes broadcast).
+/// The prediction f2 corrects: the box centre as the projection, ORB's
+/// velocity and acceleration as the motion: `(c, u̇_ORB, ü_ORB)`.
+pub fn f2_base<G: Graph>(g: &mut G, centre_px: &G::T, x2_orb: &G::T) -> Result<G::T> {
+    let last = g.shape(x2_orb).len() - 1;
+    let motion = g.slice(x2_orb, last, 2, X2_DIM)?;
+    let motion = g.pad_zeros(&motion, last, 2, 0)?;
+    let centre = g.pad_zeros(centre_px, g.shape(centre_px).len() - 1, 0, X2_DIM - 2)?;
+    g.add(&centre, &motion)
+}
+
+/// Stage 2: `centre_px [.., 2]`, `x2_orb [.., 6]` → X2 `[.., 6]` (leading
+/// shapes broadcast). The MLP predicts the standardised correction of
+/// [`f2_base`] (buffers `f2.norm_residual.*`), so the near-identity part of
+/// the mapping is exact and the network learns the alignment offsets.
 pub fn f2<G: Graph>(g: &mut G, cfg: &ModelConfig, centre_px: &G::T, x2_orb: &G::T) -> Result<G::T> {
     let c = standardise(g, "f2.norm_centre", centre_px, 2)?;
     let o = standardise(g, "f2.norm_orb", x2_orb, X2_DIM)?;
     let y = mlp_multi(g, "f2.mlp", &[("centre", &c), ("orb", &o)], &cfg.f2_hidden, X2_DIM, Act::Relu)?;
-    destandardise(g, "f2.norm_x2", &y, X2_DIM)
+    let correction = destandardise(g, "f2.norm_residual", &y, X2_DIM)?;
+    let base = f2_base(g, centre_px, x2_orb)?;
+    g.add(&base, &correction)
 }
 
 /// Stage 3: X2 `[.., 6]`, `box_size_px [.., 2]`, `class_prob [.., C + 1]` → X3 `[.., 9]`.

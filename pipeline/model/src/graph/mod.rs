@@ -15,7 +15,7 @@
 //! right) against batched ones.
 
 mod candle;
-mod onnx;
+pub mod onnx;
 
 pub use self::candle::{CandleGraph, Params};
 pub use self::onnx::{OnnxGraph, WeightMode};

@@ -1,25 +1,39 @@
 //! The 7x7, sigma 2 Gaussian smoothing ORB applies to each pyramid level
-//! before sampling descriptors, in OpenCV's fixed-point form.
+//! before sampling descriptors, computed as OpenCV 5 computes it.
 //!
 //! OpenCV smooths each level in place inside its pyramid buffer, so its
-//! `GaussianBlur` takes the generic separable-filter path: the float kernel
-//! is converted to integers with 8 fractional bits (`round(256 k_i)` =
-//! `[18, 34, 49, 55, 49, 34, 18]`, which sums to 257, not 256), rows and
-//! columns are filtered in integers and the result is rounded once from 16
-//! fractional bits and saturated. Borders reflect without repeating the edge
-//! pixel (`BORDER_REFLECT_101`). Only the region a caller needs is computed.
+//! `GaussianBlur` takes the generic separable-filter path rather than the
+//! bit-exact fixed-point one: an f32 kernel (the normalised Gaussian
+//! rounded to f32), f32 row and column passes, and a final round-to-nearest
+//! with saturation. Each pass is evaluated symmetrically
+//! (`k3 c + k2 (a2 + b2) + k1 (a1 + b1) + k0 (a0 + b0)`); against OpenCV 5.1
+//! on a million-pixel test image this differs by one grey level at about 2
+//! pixels in a million (OpenCV's AVX2 build fuses multiply-adds), which is
+//! what separates our descriptors from OpenCV's. Borders reflect without
+//! repeating the edge pixel (`BORDER_REFLECT_101`). Only the region a
+//! caller needs is computed.
 
 use crate::image::{GrayView, Rect};
 
-/// `round(256 * g_i)` of the normalised 7-tap Gaussian with sigma 2.
-pub(crate) const KERNEL: [u16; 7] = [18, 34, 49, 55, 49, 34, 18];
+/// The normalised 7-tap Gaussian with sigma 2 as f32, bit for bit
+/// `cv::getGaussianKernel(7, 2, CV_32F)` (checked against the formula in
+/// the tests).
+pub(crate) const KERNEL: [f32; 7] = [
+    f32::from_bits(0x3d8f_afb1),
+    f32::from_bits(0x3e06_387e),
+    f32::from_bits(0x3e43_4a39),
+    f32::from_bits(0x3e5d_4ae0),
+    f32::from_bits(0x3e43_4a39),
+    f32::from_bits(0x3e06_387e),
+    f32::from_bits(0x3d8f_afb1),
+];
 const RADIUS: usize = 3;
 
 /// Reusable buffers of [`gaussian7`].
 #[derive(Debug, Default, Clone)]
 pub(crate) struct BlurScratch {
-    padded: Vec<u8>,
-    rows: [Vec<u16>; 7],
+    padded: Vec<f32>,
+    rows: [Vec<f32>; 7],
 }
 
 /// Index `i` of a signal of length `n` under reflect-101 extension.
@@ -39,6 +53,24 @@ fn reflect101(mut i: isize, n: usize) -> usize {
     }
 }
 
+/// The symmetric 7-tap sum in the order documented above.
+#[inline(always)]
+fn taps(t: [f32; 7]) -> f32 {
+    let k = KERNEL;
+    let mut s = k[3] * t[3];
+    s += k[2] * (t[2] + t[4]);
+    s += k[1] * (t[1] + t[5]);
+    s += k[0] * (t[0] + t[6]);
+    s
+}
+
+/// Round half to even for 0 <= x < 2^22 without SSE4.1 (see `brief`).
+#[inline(always)]
+fn round_even(x: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0;
+    (x + MAGIC) - MAGIC
+}
+
 /// Smooths the pixels of `region` (which lies inside `src`), writing
 /// `region.width * region.height` values, row-major, into `out`.
 pub(crate) fn gaussian7(src: &GrayView<'_>, region: Rect, out: &mut Vec<u8>, s: &mut BlurScratch) {
@@ -48,28 +80,28 @@ pub(crate) fn gaussian7(src: &GrayView<'_>, region: Rect, out: &mut Vec<u8>, s: 
     out.resize(rw * rh, 0);
     for r in &mut s.rows {
         r.clear();
-        r.resize(rw, 0);
+        r.resize(rw, 0.0);
     }
+    s.padded.resize(rw + 2 * RADIUS, 0.0);
     let interior_x = region.x >= RADIUS && region.right() + RADIUS <= w;
     // Virtual rows region.y - 3 .. region.bottom() + 3, kept in a ring of 7.
     let first = region.y as isize - RADIUS as isize;
-    let horizontal = |v: isize, dst: &mut Vec<u16>, padded: &mut Vec<u8>| {
+    let horizontal = |v: isize, dst: &mut Vec<f32>, padded: &mut Vec<f32>| {
         let row = src.row_unchecked(reflect101(v, h));
-        let p: &[u8] = if interior_x {
-            &row[region.x - RADIUS..region.right() + RADIUS]
+        if interior_x {
+            let p = &row[region.x - RADIUS..region.right() + RADIUS];
+            for (d, &x) in padded.iter_mut().zip(p) {
+                *d = f32::from(x);
+            }
         } else {
-            padded.clear();
             let x0 = region.x as isize - RADIUS as isize;
-            padded.extend((0..rw + 2 * RADIUS).map(|i| row[reflect101(x0 + i as isize, w)]));
-            &padded[..]
-        };
-        let k = KERNEL;
+            for (i, d) in padded.iter_mut().enumerate() {
+                *d = f32::from(row[reflect101(x0 + i as isize, w)]);
+            }
+        }
         for (x, d) in dst.iter_mut().enumerate() {
-            // At most 255 * 257 = 65535: exact in u16.
-            *d = k[0] * (u16::from(p[x]) + u16::from(p[x + 6]))
-                + k[1] * (u16::from(p[x + 1]) + u16::from(p[x + 5]))
-                + k[2] * (u16::from(p[x + 2]) + u16::from(p[x + 4]))
-                + k[3] * u16::from(p[x + 3]);
+            let p = &padded[x..x + 7];
+            *d = taps([p[0], p[1], p[2], p[3], p[4], p[5], p[6]]);
         }
     };
     for i in 0..2 * RADIUS {
@@ -78,16 +110,12 @@ pub(crate) fn gaussian7(src: &GrayView<'_>, region: Rect, out: &mut Vec<u8>, s: 
     for y in 0..rh {
         let newest = (y + 2 * RADIUS) % 7;
         horizontal(first + (y + 2 * RADIUS) as isize, &mut s.rows[newest], &mut s.padded);
-        let r = |d: usize| &s.rows[(y + d) % 7];
+        let r = |d: usize| &s.rows[(y + d) % 7][..rw];
         let (r0, r1, r2, r3, r4, r5, r6) = (r(0), r(1), r(2), r(3), r(4), r(5), r(6));
-        let k = KERNEL.map(u32::from);
         let dst = &mut out[y * rw..(y + 1) * rw];
         for x in 0..rw {
-            let sum = k[0] * (u32::from(r0[x]) + u32::from(r6[x]))
-                + k[1] * (u32::from(r1[x]) + u32::from(r5[x]))
-                + k[2] * (u32::from(r2[x]) + u32::from(r4[x]))
-                + k[3] * u32::from(r3[x]);
-            dst[x] = ((sum + (1 << 15)) >> 16).min(255) as u8;
+            let v = taps([r0[x], r1[x], r2[x], r3[x], r4[x], r5[x], r6[x]]);
+            dst[x] = round_even(v).clamp(0.0, 255.0) as u8;
         }
     }
 }
@@ -97,28 +125,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn kernel_is_the_rounded_gaussian() {
+    fn kernel_is_the_normalised_gaussian() {
         let g: Vec<f64> = (-3..=3).map(|x: i32| (-f64::from(x * x) / 8.0).exp()).collect();
         let sum: f64 = g.iter().sum();
-        let k: Vec<u16> = g.iter().map(|v| ((v / sum) as f32 * 256.0).round() as u16).collect();
-        assert_eq!(k, KERNEL);
+        for (k, v) in KERNEL.iter().zip(&g) {
+            assert_eq!(*k, (v / sum) as f32);
+        }
     }
 
     #[test]
-    fn region_blur_equals_direct_convolution_with_reflection() {
+    fn region_blur_equals_direct_separable_convolution() {
         let (w, h) = (23, 17);
         let data: Vec<u8> = (0..w * h).map(|i| ((i * 131 + (i / w) * 17) % 256) as u8).collect();
         let src = GrayView::from_packed(w, h, &data).unwrap();
+        let px = |x: isize, y: isize| f32::from(data[reflect101(y, h) * w + reflect101(x, w)]);
         let direct = |x: usize, y: usize| -> u8 {
-            let mut sum = 0u32;
-            for (j, ky) in KERNEL.iter().enumerate() {
-                for (i, kx) in KERNEL.iter().enumerate() {
-                    let xx = reflect101(x as isize + i as isize - 3, w);
-                    let yy = reflect101(y as isize + j as isize - 3, h);
-                    sum += u32::from(*ky) * u32::from(*kx) * u32::from(data[yy * w + xx]);
-                }
-            }
-            ((sum + 32768) >> 16).min(255) as u8
+            let (x, y) = (x as isize, y as isize);
+            let row = |yy: isize| taps(std::array::from_fn(|i| px(x + i as isize - 3, yy)));
+            let v = taps(std::array::from_fn(|j| row(y + j as isize - 3)));
+            v.round_ties_even().clamp(0.0, 255.0) as u8
         };
         let mut out = Vec::new();
         let mut s = BlurScratch::default();
@@ -130,16 +155,15 @@ mod tests {
                 }
             }
         }
-        // White saturates instead of wrapping (the kernel sums to 257^2 / 2^16 > 1).
+        // Flat images stay flat, white stays white, one pixel reflects onto itself.
         let white = vec![255u8; 64];
         let src = GrayView::from_packed(8, 8, &white).unwrap();
         gaussian7(&src, Rect::new(0, 0, 8, 8), &mut out, &mut s);
         assert!(out.iter().all(|&v| v == 255));
-        // One-pixel images reflect onto themselves.
         let one = [77u8];
         let src = GrayView::from_packed(1, 1, &one).unwrap();
         gaussian7(&src, Rect::new(0, 0, 1, 1), &mut out, &mut s);
-        assert_eq!(out, vec![78]);
+        assert_eq!(out, vec![77]);
     }
 
     #[test]

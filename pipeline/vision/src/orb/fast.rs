@@ -202,6 +202,13 @@ fn score_row(
     }
 }
 
+/// Masks of the opposite-pair test for circle pixels `a` and `b`: lanes
+/// where one of them is brighter than `hi` / darker than `lo`.
+#[inline(always)]
+fn pair_test(a: &[u8; LANES], b: &[u8; LANES], hi: &[u8; LANES], lo: &[u8; LANES]) -> ([u8; LANES], [u8; LANES]) {
+    (or(greater(a, hi), greater(b, hi)), or(greater(lo, a), greater(lo, b)))
+}
+
 /// Sixteen columns `x..x + 16` of one row; lanes below `skip` were already
 /// done by the previous (overlapping) chunk.
 #[allow(clippy::too_many_arguments)]
@@ -219,48 +226,101 @@ fn chunk(
     let c = load16(data, centre + x);
     let hi = c.map(|v| v.saturating_add(t));
     let lo = c.map(|v| v.saturating_sub(t));
-    let mut p = [[0u8; LANES]; 16];
-    let pair = |k: usize, p: &mut [[u8; LANES]; 16]| -> ([u8; LANES], [u8; LANES]) {
-        p[k] = load16(data, base[k] + x - 3);
-        p[k + 8] = load16(data, base[k + 8] + x - 3);
-        let bright = or(greater(&p[k], &hi), greater(&p[k + 8], &hi));
-        let dark = or(greater(&lo, &p[k]), greater(&lo, &p[k + 8]));
-        (bright, dark)
-    };
-    let (b0, d0) = pair(0, &mut p);
-    let (b4, d4) = pair(4, &mut p);
-    let (mut mb, mut md) = (and(b0, b4), and(d0, d4));
+    let at = |k: usize| load16(data, base[k] + x - 3);
+    // (`base` holds every circle index shifted by 3 columns.)
+    // Stage 1: compass points, where flat pixels stop.
+    let (p0, p8, p4, p12) = (at(0), at(8), at(4), at(12));
+    let (b, d) = pair_test(&p0, &p8, &hi, &lo);
+    let (b2, d2) = pair_test(&p4, &p12, &hi, &lo);
+    let (mut mb, mut md) = (and(b, b2), and(d, d2));
     if !any(or(mb, md)) {
         return;
     }
-    for k in [2, 6] {
-        let (bk, dk) = pair(k, &mut p);
-        mb = and(mb, bk);
-        md = and(md, dk);
+    // Stages 2 and 3: the remaining opposite pairs.
+    let (p2, p10, p6, p14) = (at(2), at(10), at(6), at(14));
+    for (a, z) in [(&p2, &p10), (&p6, &p14)] {
+        let (b, d) = pair_test(a, z, &hi, &lo);
+        mb = and(mb, b);
+        md = and(md, d);
     }
     if !any(or(mb, md)) {
         return;
     }
-    for k in [1, 3, 5, 7] {
-        let (bk, dk) = pair(k, &mut p);
-        mb = and(mb, bk);
-        md = and(md, dk);
+    let (p1, p9, p3, p11, p5, p13, p7, p15) = (at(1), at(9), at(3), at(11), at(5), at(13), at(7), at(15));
+    for (a, z) in [(&p1, &p9), (&p3, &p11), (&p5, &p13), (&p7, &p15)] {
+        let (b, d) = pair_test(a, z, &hi, &lo);
+        mb = and(mb, b);
+        md = and(md, d);
     }
-    let m = or(mb, md);
-    if !any(m) {
+    if !any(or(mb, md)) {
         return;
     }
-    for i in skip..LANES {
-        if m[i] == 0 {
-            continue;
-        }
-        let circle: [u8; 16] = std::array::from_fn(|k| p[k][i]);
-        let score = corner_score(c[i], &circle, t);
-        if score > 0 {
-            scores[x + i] = score;
+    // Exact scores of all 16 lanes at once: with saturating differences a
+    // darker pixel counts 0 towards a bright arc (and vice versa), which
+    // never changes the result since only arcs above `t` matter.
+    let p = [p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13, p14, p15];
+    let mut above = [[0u8; LANES]; 16];
+    let mut below = [[0u8; LANES]; 16];
+    for k in 0..16 {
+        above[k] = sub_sat(&p[k], &c);
+        below[k] = sub_sat(&c, &p[k]);
+    }
+    let bright = arc_minimum(&above);
+    let dark = arc_minimum(&below);
+    let mut score = [0u8; LANES];
+    for i in 0..LANES {
+        let best = bright[i].max(dark[i]);
+        score[i] = if best > t && i >= skip { best - 1 } else { 0 };
+    }
+    if !any(score) {
+        return;
+    }
+    scores[x + skip..x + LANES].copy_from_slice(&score[skip..]);
+    for (i, &v) in score.iter().enumerate() {
+        if v != 0 {
             candidates.push((x + i) as u32);
         }
     }
+}
+
+#[inline(always)]
+fn sub_sat(a: &[u8; LANES], b: &[u8; LANES]) -> [u8; LANES] {
+    let mut r = [0u8; LANES];
+    for i in 0..LANES {
+        r[i] = a[i].saturating_sub(b[i]);
+    }
+    r
+}
+
+#[inline(always)]
+fn min16(a: &[u8; LANES], b: &[u8; LANES]) -> [u8; LANES] {
+    let mut r = [0u8; LANES];
+    for i in 0..LANES {
+        r[i] = a[i].min(b[i]);
+    }
+    r
+}
+
+/// Per lane, the largest minimum of `d` over the 16 arcs of 9 contiguous
+/// circle positions (sliding minimum by doubling windows: 2, 4, 8, 9).
+#[inline(always)]
+fn arc_minimum(d: &[[u8; LANES]; 16]) -> [u8; LANES] {
+    let mut m2 = [[0u8; LANES]; 22];
+    for k in 0..22 {
+        m2[k] = min16(&d[k & 15], &d[(k + 1) & 15]);
+    }
+    let mut m4 = [[0u8; LANES]; 20];
+    for k in 0..20 {
+        m4[k] = min16(&m2[k], &m2[k + 2]);
+    }
+    let mut best = [0u8; LANES];
+    for k in 0..16 {
+        let m9 = min16(&min16(&m4[k], &m4[k + 4]), &d[(k + 8) & 15]);
+        for i in 0..LANES {
+            best[i] = best[i].max(m9[i]);
+        }
+    }
+    best
 }
 
 /// OpenCV's FAST score of a pixel, 0 when it is not a corner at threshold `t`.

@@ -330,3 +330,55 @@ fn sampling_region(cands: &[Candidate], width: usize, height: usize) -> Option<R
 fn packed_view(data: &[u8], w: usize, h: usize) -> GrayView<'_> {
     GrayView::from_trusted_packed(w, h, data)
 }
+
+#[cfg(test)]
+mod timing_tmp {
+    use super::*;
+    use std::time::Instant;
+    fn med(mut v: Vec<f64>) -> f64 { v.sort_by(f64::total_cmp); v[v.len()/2] }
+    #[test]
+    #[ignore]
+    fn timing() {
+        let raw = std::fs::read("/tmp/vwork/frame.pgm").unwrap();
+        let data = &raw[raw.len() - 1280 * 720..];
+        let img = GrayView::from_packed(1280, 720, data).unwrap();
+        let geo = pyramid::level_geometry(1280, 720, 1.2, 8);
+        let mut levels: Vec<Vec<u8>> = vec![Vec::new(); 8];
+        let mut rs = pyramid::ResizeScratch::default();
+        let mut t = Vec::new();
+        for _ in 0..20 {
+            let s = Instant::now();
+            for l in 1..8 {
+                let (done, rest) = levels.split_at_mut(l);
+                let src = if l == 1 { img } else { GrayView::from_packed(geo[l-1].width, geo[l-1].height, &done[l-1]).unwrap() };
+                pyramid::resize_linear_exact(&src, geo[l].width, geo[l].height, &mut rest[0], &mut rs);
+            }
+            t.push(s.elapsed().as_secs_f64()*1e3);
+        }
+        println!("pyramid {:.3} ms", med(t));
+        let views: Vec<GrayView> = (0..8).map(|l| if l == 0 { img } else { GrayView::from_packed(geo[l].width, geo[l].height, &levels[l]).unwrap() }).collect();
+        let mut fs = fast::FastScratch::default();
+        let mut out = Vec::new();
+        let mut t = Vec::new();
+        let reps = if std::env::var("ONLY_FAST").is_ok() { 300 } else { 20 };
+        for _ in 0..reps {
+            let s = Instant::now();
+            for v in &views { fast::detect(v, 20, 31, &mut out, &mut fs); }
+            t.push(s.elapsed().as_secs_f64()*1e3);
+        }
+        println!("fast all levels {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
+        if reps == 300 { return; }
+        let mut bs = blur::BlurScratch::default(); let mut bout = Vec::new();
+        let mut t = Vec::new();
+        for _ in 0..20 {
+            let s = Instant::now();
+            for v in &views { blur::gaussian7(v, Rect::new(12, 12, v.width()-24, v.height()-24), &mut bout, &mut bs); }
+            t.push(s.elapsed().as_secs_f64()*1e3);
+        }
+        println!("blur all levels {:.3} ms", med(t));
+        let mut orb = Orb::new(OrbConfig::default()).unwrap();
+        let mut t = Vec::new();
+        for _ in 0..20 { let s = Instant::now(); orb.detect_and_compute(img).unwrap(); t.push(s.elapsed().as_secs_f64()*1e3); }
+        println!("orb {:.3} ms", med(t));
+    }
+}

@@ -1,0 +1,466 @@
+//! Cross-modal alignment (paper Algorithm 2), used to *estimate* what is
+//! wrong over the whole log: the camera's extrinsic rotation error and the
+//! offset of the camera clock against the reference range sensor's clock.
+//!
+//! For camera frame `k` (stamp `t_k`, camera clock) and a hypothesis
+//! θ = (ω, δ) — a rotation correction `camera_from_rig ← exp(ω)·camera_from_rig`
+//! and a clock offset `t_ref = t_k + δ` — the drone's 3-D track is evaluated
+//! at `t_k + δ`, `t_{k+1} + δ`, `t_{k+2} + δ` and each *endpoint* is projected
+//! (not the motion vector: the fisheye is far from linear). Finite
+//! differences give the projected state
+//! `X2 = [u_k, (u_{k+1} − u_k)/Δt₁, 2((u_{k+2} − u_{k+1})/Δt₂ − (u_{k+1} − u_k)/Δt₁)/(Δt₁ + Δt₂)]`,
+//! the same stencil the ORB states use. It is paired with the image motion
+//! of frame `k` (ORB or event cue) that minimises
+//!
+//! ```text
+//! L = 1 − cos(ṽ, w) + λ (‖Δu‖²/s_u² + ‖Δu̇‖²/s_v² + ‖Δü‖²/s_a²)
+//! ```
+//!
+//! (`ṽ`, `w` the projected and observed flow vectors; the scales `s` make
+//! pixels, px/s and px/s² commensurate — the paper's `‖X2 − X2_ORB‖²` with a
+//! diagonal metric), and each frame's `L` is capped so that frames whose
+//! drone was not seen cost the same at every θ.
+//!
+//! Estimation: a grid over δ; at each δ the rotation by annealed iterations
+//! of association and a weighted Kabsch (Wahba) fit of predicted rays to the
+//! lifted observed rays, with the position scale shrinking 8× → 1×; the best
+//! δ then seeds a Levenberg–Marquardt refinement of all four parameters on
+//! the full loss, re-associating at every step (iteratively reweighted with
+//! the cap as a hard outlier threshold).
+
+use nalgebra::{Isometry3, Matrix3, Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
+use uavcast_geometry::MeiCamera;
+
+use crate::cues::{CueSource, ImageMotion};
+
+/// The drone's position (rig frame) at a reference-clock time, where the
+/// track is certain enough.
+pub trait PositionSource {
+    fn position_at(&self, reference_time_s: f64) -> Option<Vector3<f64>>;
+}
+
+impl<F: Fn(f64) -> Option<Vector3<f64>>> PositionSource for F {
+    fn position_at(&self, t: f64) -> Option<Vector3<f64>> {
+        self(t)
+    }
+}
+
+/// Parameters of [`align`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlignParams {
+    pub max_offset_s: f64,
+    pub grid_step_s: f64,
+    pub max_rotation_rad: f64,
+    pub lambda: f64,
+    /// Position (px), velocity (px/s) and acceleration (px/s²) scales.
+    pub scale: [f64; 3],
+    pub loss_cap: f64,
+    pub min_frames: usize,
+    /// Flow shorter than this has no direction for the cosine term, px.
+    pub min_motion_px: f64,
+}
+
+/// The estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alignment {
+    /// `camera_from_rig(true) = rotation_correction · camera_from_rig(rig.yaml)`.
+    pub rotation_correction: UnitQuaternion<f64>,
+    /// `t_reference = t_camera + camera_offset_s`.
+    pub camera_offset_s: f64,
+    /// Frames whose loss is below the cap at the estimate.
+    pub frames_matched: usize,
+    /// Frames with cues and a track.
+    pub frames_considered: usize,
+    /// Mean capped loss per considered frame before and after.
+    pub loss_initial: f64,
+    pub loss_final: f64,
+    /// 1σ of the rotation (largest axis), degrees, and of the offset, s.
+    pub rotation_sigma_deg: f64,
+    pub offset_sigma_s: f64,
+}
+
+/// The projected states of one frame under one hypothesis.
+#[derive(Clone, Copy, Debug)]
+struct Projected {
+    pixel: Vector2<f64>,
+    velocity: Vector2<f64>,
+    acceleration: Option<Vector2<f64>>,
+    /// Predicted flow over the first interval, px.
+    flow: Vector2<f64>,
+    /// The ray of frame k before the correction (reported camera frame).
+    ray: Vector3<f64>,
+}
+
+/// One frame's data.
+struct FrameData<'a> {
+    times_s: [f64; 3],
+    cues: &'a [ImageMotion],
+}
+
+/// The problem: everything fixed while θ varies.
+pub struct AlignProblem<'a> {
+    camera: &'a MeiCamera,
+    camera_from_rig: Isometry3<f64>,
+    frames: Vec<FrameData<'a>>,
+    track: &'a dyn PositionSource,
+    params: AlignParams,
+}
+
+/// The state of one association.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    frame: usize,
+    cue: usize,
+    loss: f64,
+}
+
+fn rotation(omega: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_scaled_axis(*omega)
+}
+
+impl<'a> AlignProblem<'a> {
+    /// Frames are camera frames `k` with stamps `times_s[k]` (camera clock,
+    /// seconds since the epoch) and cues `cues[k]`.
+    pub fn new(
+        camera: &'a MeiCamera,
+        camera_from_rig: Isometry3<f64>,
+        times_s: &[f64],
+        cues: &'a [Vec<ImageMotion>],
+        track: &'a dyn PositionSource,
+        params: AlignParams,
+    ) -> Self {
+        let frames = (0..times_s.len().saturating_sub(2))
+            .filter(|&k| !cues[k].is_empty())
+            .map(|k| FrameData { times_s: [times_s[k], times_s[k + 1], times_s[k + 2]], cues: &cues[k] })
+            .collect();
+        Self { camera, camera_from_rig, frames, track, params }
+    }
+
+    fn project(&self, frame: &FrameData<'_>, omega: &Vector3<f64>, delta: f64) -> Option<Projected> {
+        let r = rotation(omega);
+        let mut px = [Vector2::zeros(); 3];
+        let mut ray = Vector3::zeros();
+        for i in 0..3 {
+            let p = self.track.position_at(frame.times_s[i] + delta)?;
+            let in_reported = self.camera_from_rig * nalgebra::Point3::from(p);
+            if i == 0 {
+                ray = in_reported.coords.normalize();
+            }
+            px[i] = self.camera.project_unbounded(&(r * in_reported.coords))?;
+        }
+        let [t0, t1, t2] = frame.times_s;
+        let (d1, d2) = (t1 - t0, t2 - t1);
+        if d1 <= 0.0 || d2 <= 0.0 {
+            return None;
+        }
+        let v1 = (px[1] - px[0]) / d1;
+        let v2 = (px[2] - px[1]) / d2;
+        Some(Projected {
+            pixel: px[0],
+            velocity: v1,
+            acceleration: Some((v2 - v1) * (2.0 / (d1 + d2))),
+            flow: px[1] - px[0],
+            ray,
+        })
+    }
+
+    /// `L` of one cue against a projection, with the position and velocity
+    /// scales multiplied by `anneal`.
+    fn loss(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> f64 {
+        self.residuals(p, cue, dt1, anneal).iter().map(|r| r * r).sum()
+    }
+
+    /// The residual vector whose squared norm is `L` (8 entries, unused ones 0).
+    fn residuals(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> [f64; 8] {
+        let s = self.params.scale;
+        let l = self.params.lambda.sqrt();
+        let du = (p.pixel - cue.position_px) * (l / (s[0] * anneal));
+        let dv = (p.velocity - cue.velocity_px_per_s) * (l / (s[1] * anneal));
+        let da = match (p.acceleration, cue.acceleration_px_per_s2) {
+            (Some(a), Some(b)) if cue.source == CueSource::Orb => (a - b) * (l / (s[2] * anneal)),
+            _ => Vector2::zeros(),
+        };
+        let w = cue.velocity_px_per_s * dt1;
+        let min = self.params.min_motion_px;
+        let dn = if p.flow.norm() >= min && w.norm() >= min {
+            (p.flow.normalize() - w.normalize()) / std::f64::consts::SQRT_2
+        } else {
+            Vector2::zeros()
+        };
+        [du.x, du.y, dv.x, dv.y, da.x, da.y, dn.x, dn.y]
+    }
+
+    /// The best cue of every frame under θ (frames without a projection or
+    /// whose best loss exceeds the cap get none) and the total capped loss.
+    fn associate(&self, omega: &Vector3<f64>, delta: f64, anneal: f64) -> (Vec<Pair>, f64, Vec<Option<Projected>>) {
+        let cap = self.params.loss_cap;
+        let mut pairs = Vec::new();
+        let mut total = 0.0;
+        let mut projections = Vec::with_capacity(self.frames.len());
+        for (f, frame) in self.frames.iter().enumerate() {
+            let proj = self.project(frame, omega, delta);
+            projections.push(proj);
+            let Some(p) = proj else {
+                total += cap;
+                continue;
+            };
+            let dt1 = frame.times_s[1] - frame.times_s[0];
+            let best = frame
+                .cues
+                .iter()
+                .enumerate()
+                .map(|(j, c)| (j, self.loss(&p, c, dt1, anneal)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            match best {
+                Some((j, l)) if l <= cap => {
+                    total += l;
+                    pairs.push(Pair { frame: f, cue: j, loss: l });
+                }
+                _ => total += cap,
+            }
+        }
+        (pairs, total, projections)
+    }
+
+    /// Weighted Kabsch: the rotation taking predicted rays onto the lifted
+    /// rays of the paired cues.
+    fn kabsch(&self, pairs: &[Pair], projections: &[Option<Projected>]) -> Option<UnitQuaternion<f64>> {
+        let mut h = Matrix3::zeros();
+        let mut n = 0;
+        for pair in pairs {
+            let Some(p) = projections[pair.frame] else { continue };
+            let cue = &self.frames[pair.frame].cues[pair.cue];
+            let Some(b) = self.camera.lift(&cue.position_px) else { continue };
+            h += b.into_inner() * p.ray.transpose();
+            n += 1;
+        }
+        if n < 3 {
+            return None;
+        }
+        let svd = h.svd(true, true);
+        let (u, v_t) = (svd.u?, svd.v_t?);
+        let mut d = Matrix3::identity();
+        if (u * v_t).determinant() < 0.0 {
+            d[(2, 2)] = -1.0;
+        }
+        let r = nalgebra::Rotation3::from_matrix_unchecked(u * d * v_t);
+        Some(UnitQuaternion::from_rotation_matrix(&r))
+    }
+
+    /// Rotation at a fixed offset by annealed association + Kabsch.
+    fn rotation_at(&self, delta: f64) -> (Vector3<f64>, f64) {
+        let mut omega = Vector3::zeros();
+        for anneal in [8.0, 4.0, 2.0, 1.0] {
+            for _ in 0..2 {
+                let (pairs, _, proj) = self.associate(&omega, delta, anneal);
+                let Some(r) = self.kabsch(&pairs, &proj) else { break };
+                let w = r.scaled_axis();
+                if w.norm() <= self.params.max_rotation_rad {
+                    omega = w;
+                }
+            }
+        }
+        let (_, loss, _) = self.associate(&omega, delta, 1.0);
+        (omega, loss)
+    }
+
+    fn stacked_residuals(&self, x: &Vector4<f64>, pairs: &[Pair]) -> Option<Vec<f64>> {
+        let omega = Vector3::new(x[0], x[1], x[2]);
+        let mut out = Vec::with_capacity(pairs.len() * 8);
+        for pair in pairs {
+            let frame = &self.frames[pair.frame];
+            let p = self.project(frame, &omega, x[3])?;
+            let dt1 = frame.times_s[1] - frame.times_s[0];
+            out.extend(self.residuals(&p, &frame.cues[pair.cue], dt1, 1.0));
+        }
+        Some(out)
+    }
+
+    /// Levenberg–Marquardt on θ with re-association; returns θ and the
+    /// Gauss–Newton covariance scale.
+    fn refine(&self, mut x: Vector4<f64>) -> (Vector4<f64>, Option<Matrix4<f64>>) {
+        let mut mu = 1e-3;
+        let mut cov = None;
+        for _ in 0..15 {
+            let (pairs, loss, _) = self.associate(&Vector3::new(x[0], x[1], x[2]), x[3], 1.0);
+            if pairs.len() < 4 {
+                break;
+            }
+            let Some(r0) = self.stacked_residuals(&x, &pairs) else { break };
+            let steps = [1e-5, 1e-5, 1e-5, 1e-4];
+            let mut jac = vec![[0.0; 4]; r0.len()];
+            let mut ok = true;
+            for (c, h) in steps.iter().enumerate() {
+                let mut xp = x;
+                let mut xm = x;
+                xp[c] += h;
+                xm[c] -= h;
+                match (self.stacked_residuals(&xp, &pairs), self.stacked_residuals(&xm, &pairs)) {
+                    (Some(a), Some(b)) => {
+                        for i in 0..r0.len() {
+                            jac[i][c] = (a[i] - b[i]) / (2.0 * h);
+                        }
+                    }
+                    _ => ok = false,
+                }
+            }
+            if !ok {
+                break;
+            }
+            let mut jtj = Matrix4::zeros();
+            let mut jtr = Vector4::zeros();
+            for (row, r) in jac.iter().zip(&r0) {
+                let j = Vector4::from_row_slice(row);
+                jtj += j * j.transpose();
+                jtr += j * *r;
+            }
+            let dof = (r0.len() as f64 - 4.0).max(1.0);
+            let sigma2 = r0.iter().map(|r| r * r).sum::<f64>() / dof;
+            cov = jtj.try_inverse().map(|inv| inv * sigma2);
+            let mut improved = false;
+            for _ in 0..6 {
+                let damped = jtj + Matrix4::from_diagonal(&jtj.diagonal()) * mu;
+                let Some(step) = damped.lu().solve(&(-jtr)) else { break };
+                let candidate = x + step;
+                let omega = Vector3::new(candidate[0], candidate[1], candidate[2]);
+                let in_range = omega.norm() <= self.params.max_rotation_rad && candidate[3].abs() <= self.params.max_offset_s;
+                let (_, new_loss, _) = self.associate(&omega, candidate[3], 1.0);
+                if in_range && new_loss < loss {
+                    x = candidate;
+                    mu = (mu * 0.3).max(1e-7);
+                    improved = true;
+                    break;
+                }
+                mu *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        (x, cov)
+    }
+
+    /// Frames with cues.
+    pub fn frames_considered(&self) -> usize {
+        self.frames.len()
+    }
+}
+
+/// Estimates the rotation correction and camera clock offset (see the module
+/// docs). `None` when fewer than `min_frames` frames match at the estimate.
+pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
+    let p = &problem.params;
+    let considered = problem.frames_considered();
+    if considered < p.min_frames {
+        return None;
+    }
+    let (_, loss0, _) = problem.associate(&Vector3::zeros(), 0.0, 1.0);
+    let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
+    let (best_delta, (best_omega, _)) = (-steps..=steps)
+        .map(|i| i as f64 * p.grid_step_s)
+        .map(|d| (d, problem.rotation_at(d)))
+        .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
+    let x0 = Vector4::new(best_omega.x, best_omega.y, best_omega.z, best_delta);
+    let (x, cov) = problem.refine(x0);
+    let omega = Vector3::new(x[0], x[1], x[2]);
+    let (pairs, loss, _) = problem.associate(&omega, x[3], 1.0);
+    if pairs.len() < p.min_frames {
+        return None;
+    }
+    let (rot_sigma, off_sigma) = cov.map_or((f64::NAN, f64::NAN), |c| {
+        let rc: Matrix3<f64> = c.fixed_view::<3, 3>(0, 0).into_owned();
+        (rc.symmetric_eigenvalues().max().max(0.0).sqrt().to_degrees(), c[(3, 3)].max(0.0).sqrt())
+    });
+    Some(Alignment {
+        rotation_correction: rotation(&omega),
+        camera_offset_s: x[3],
+        frames_matched: pairs.len(),
+        frames_considered: considered,
+        loss_initial: loss0 / considered as f64,
+        loss_final: loss / considered as f64,
+        rotation_sigma_deg: rot_sigma,
+        offset_sigma_s: off_sigma,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> MeiCamera {
+        MeiCamera::new(1.2, [700.0, 700.0, 640.0, 360.0], [-0.05, 0.01, 0.0, 0.0], [1280, 720]).unwrap()
+    }
+
+    /// A synthetic log: a drone on a curved path, a camera whose rig.yaml
+    /// rotation is 1.5° off and whose clock is 83 ms behind; cues are the
+    /// true projections (with 0.5 px noise) plus static and random clutter.
+    #[test]
+    fn recovers_rotation_and_clock_offset() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let cam = camera();
+        // Camera looking along rig +x: camera z = rig x, camera x = −rig y, camera y = −rig z.
+        let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+        let rig_from_camera = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.1, 0.0, 0.2),
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+        );
+        let error = UnitQuaternion::from_scaled_axis(Vector3::new(0.6, -0.5, 0.62).normalize() * 1.5f64.to_radians());
+        // rig.yaml reports rig_from_camera · error; the truth is camera_from_rig(true) = error · camera_from_rig(yaml).
+        let reported = Isometry3::from_parts(rig_from_camera.translation, rig_from_camera.rotation * error);
+        let camera_from_rig_reported = reported.inverse();
+        let camera_from_rig_true = rig_from_camera.inverse();
+        let path = |t: f64| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -12.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos());
+        let offset = 0.083; // t_ref = t_cam + offset
+        let times: Vec<f64> = (0..300).map(|k| f64::from(k) / 30.0).collect();
+        let truth_px = |t_cam: f64| {
+            let p = camera_from_rig_true * nalgebra::Point3::from(path(t_cam + offset));
+            cam.project(&p.coords).unwrap()
+        };
+        let mut cues = vec![Vec::new(); times.len()];
+        for k in 0..times.len() - 2 {
+            if k % 5 == 2 {
+                continue; // missed detections
+            }
+            let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+            let mut noise = || Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5);
+            let (u0, u1, u2) = (truth_px(t0) + noise(), truth_px(t1) + noise(), truth_px(t2) + noise());
+            let v1 = (u1 - u0) / (t1 - t0);
+            let v2 = (u2 - u1) / (t2 - t1);
+            cues[k].push(ImageMotion {
+                source: CueSource::Orb,
+                position_px: u0,
+                velocity_px_per_s: v1,
+                acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
+                size_px: 0.0,
+            });
+            // Clutter: a random mover near the drone.
+            let c = u0 + Vector2::new(rng.r#gen::<f64>() * 80.0 - 40.0, rng.r#gen::<f64>() * 80.0 - 40.0);
+            cues[k].push(ImageMotion {
+                source: CueSource::Orb,
+                position_px: c,
+                velocity_px_per_s: Vector2::new(rng.r#gen::<f64>() * 200.0 - 100.0, rng.r#gen::<f64>() * 200.0 - 100.0),
+                acceleration_px_per_s2: Some(Vector2::zeros()),
+                size_px: 0.0,
+            });
+        }
+        let track = |t: f64| (-1.0..12.0).contains(&t).then(|| path(t));
+        let params = AlignParams {
+            max_offset_s: 0.3,
+            grid_step_s: 0.01,
+            max_rotation_rad: 4f64.to_radians(),
+            lambda: 1.0,
+            scale: [3.0, 60.0, 2000.0],
+            loss_cap: 4.0,
+            min_frames: 20,
+            min_motion_px: 0.3,
+        };
+        let problem = AlignProblem::new(&cam, camera_from_rig_reported, &times, &cues, &track, params);
+        let a = align(&problem).unwrap();
+        let residual = (a.rotation_correction * error.inverse()).angle().to_degrees();
+        assert!(residual < 0.05, "rotation off by {residual}° ({a:?})");
+        assert!((a.camera_offset_s - offset).abs() < 0.002, "{a:?}");
+        assert!(a.frames_matched > 200, "{a:?}");
+        assert!(a.loss_final < a.loss_initial, "{a:?}");
+    }
+}

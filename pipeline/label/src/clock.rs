@@ -1,0 +1,286 @@
+//! Clocks: each range sensor stamps with its own clock. A sensor's offset
+//! (and, over long logs, drift) to the reference sensor's clock is estimated
+//! by aligning its moving clusters with the reference sensor's drone tracks:
+//! a clock offset δ displaces a moving target by `v·δ`, so the δ that brings
+//! the sensor's clusters onto the reference trajectory is the offset.
+//!
+//! The cost of δ is the truncated squared distance of every candidate
+//! cluster to the reference trajectory at `t + δ` (clusters with no track at
+//! that time cost the truncation, so no δ gains by pushing clusters out of
+//! the tracks' spans). A grid over `±max_offset_s` finds the basin; a
+//! golden-section search on a smooth (Geman–McClure) version refines it.
+
+use nalgebra::Vector3;
+
+use crate::cluster::Cluster;
+use crate::tracks::Track;
+
+/// Maps a sensor clock onto the reference clock:
+/// `t_ref = t + offset_s + drift · (t − epoch_s)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClockModel {
+    pub offset_s: f64,
+    /// Dimensionless rate error (s/s).
+    pub drift: f64,
+    pub epoch_s: f64,
+}
+
+impl ClockModel {
+    pub const IDENTITY: Self = Self { offset_s: 0.0, drift: 0.0, epoch_s: 0.0 };
+
+    pub fn to_reference(&self, sensor_time_s: f64) -> f64 {
+        sensor_time_s + self.offset_s + self.drift * (sensor_time_s - self.epoch_s)
+    }
+
+    /// The inverse map.
+    pub fn from_reference(&self, reference_time_s: f64) -> f64 {
+        (reference_time_s - self.offset_s + self.drift * self.epoch_s) / (1.0 + self.drift)
+    }
+}
+
+/// Parameters of [`estimate_offset`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetParams {
+    pub max_offset_s: f64,
+    pub grid_step_s: f64,
+    /// Distance beyond which a cluster is an outlier, m.
+    pub inlier_m: f64,
+    /// The largest speed of a target, to pre-select candidate clusters.
+    pub max_speed_mps: f64,
+    /// Fewest inlier clusters for an estimate.
+    pub min_inliers: usize,
+    /// Span of inliers above which a drift is estimated too, s.
+    pub drift_min_span_s: f64,
+}
+
+/// An estimated clock.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetEstimate {
+    pub clock: ClockModel,
+    pub inliers: usize,
+    /// RMS distance of the inliers to the reference trajectory, m.
+    pub rms_m: f64,
+}
+
+/// A trajectory's positions sampled on a fine grid, for fast lookups.
+pub struct SampledPath {
+    t0_s: f64,
+    dt_s: f64,
+    positions: Vec<Vector3<f64>>,
+}
+
+impl SampledPath {
+    pub fn new(track: &Track, dt_s: f64) -> Self {
+        let (t0, t1) = track.span_s();
+        let n = ((t1 - t0) / dt_s).ceil() as usize + 1;
+        let positions = (0..n).map(|i| track.trajectory.state_at(t0 + i as f64 * dt_s).position()).collect();
+        Self { t0_s: t0, dt_s, positions }
+    }
+
+    /// Linearly interpolated position; `None` outside the span.
+    pub fn at(&self, t: f64) -> Option<Vector3<f64>> {
+        let x = (t - self.t0_s) / self.dt_s;
+        if x < 0.0 || x > (self.positions.len() - 1) as f64 {
+            return None;
+        }
+        let i = (x.floor() as usize).min(self.positions.len().saturating_sub(2));
+        let f = x - i as f64;
+        let a = self.positions[i];
+        let b = self.positions.get(i + 1).copied().unwrap_or(a);
+        Some(a + (b - a) * f)
+    }
+
+    pub fn span_s(&self) -> (f64, f64) {
+        (self.t0_s, self.t0_s + (self.positions.len() - 1) as f64 * self.dt_s)
+    }
+}
+
+fn distance_at(paths: &[SampledPath], p: &Vector3<f64>, t: f64) -> Option<f64> {
+    paths.iter().filter_map(|path| path.at(t).map(|q| (q - p).norm())).reduce(f64::min)
+}
+
+/// Estimates the clock of a sensor whose clusters (times `sensor_time_s`
+/// on its own clock) see the targets the reference `tracks` follow. `None`
+/// when too few clusters agree at any offset.
+pub fn estimate_offset(tracks: &[Track], clusters: &[&Cluster], params: &OffsetParams) -> Option<OffsetEstimate> {
+    let paths: Vec<SampledPath> = tracks.iter().map(|t| SampledPath::new(t, 0.005)).collect();
+    if paths.is_empty() {
+        return None;
+    }
+    // Candidates: clusters that are near a trajectory at some offset.
+    let reach = params.inlier_m + params.max_speed_mps * params.max_offset_s;
+    let candidates: Vec<(Vector3<f64>, f64)> = clusters
+        .iter()
+        .filter_map(|c| {
+            let t = c.sensor_time_s;
+            let near = [-params.max_offset_s, 0.0, params.max_offset_s]
+                .iter()
+                .filter_map(|d| distance_at(&paths, &c.centroid_in_rig, t + d))
+                .any(|d| d <= reach);
+            near.then_some((c.centroid_in_rig, t))
+        })
+        .collect();
+    if candidates.len() < params.min_inliers {
+        return None;
+    }
+    let c2 = params.inlier_m * params.inlier_m;
+    let truncated = |clock: &ClockModel| -> f64 {
+        candidates
+            .iter()
+            .map(|(p, t)| distance_at(&paths, p, clock.to_reference(*t)).map_or(c2, |d| (d * d).min(c2)))
+            .sum()
+    };
+    let smooth = |clock: &ClockModel| -> f64 {
+        candidates
+            .iter()
+            .map(|(p, t)| distance_at(&paths, p, clock.to_reference(*t)).map_or(1.0, |d| d * d / (d * d + c2)))
+            .sum()
+    };
+    let offset_clock = |d: f64| ClockModel { offset_s: d, ..ClockModel::IDENTITY };
+    let steps = (params.max_offset_s / params.grid_step_s).round() as i64;
+    let best = (-steps..=steps)
+        .map(|i| i as f64 * params.grid_step_s)
+        .min_by(|a, b| truncated(&offset_clock(*a)).total_cmp(&truncated(&offset_clock(*b))))?;
+    let offset = golden_section(|d| smooth(&offset_clock(d)), best - params.grid_step_s, best + params.grid_step_s, 1e-5);
+    let mut clock = offset_clock(offset);
+
+    let inliers = |clock: &ClockModel| -> Vec<(f64, f64)> {
+        candidates
+            .iter()
+            .filter_map(|(p, t)| {
+                let d = distance_at(&paths, p, clock.to_reference(*t))?;
+                (d <= params.inlier_m).then_some((*t, d))
+            })
+            .collect()
+    };
+    let mut found = inliers(&clock);
+    if found.len() < params.min_inliers {
+        return None;
+    }
+    // Drift: refine offset and rate jointly when the inliers span long enough.
+    let (t_lo, t_hi) = found.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (t, _)| (a.min(*t), b.max(*t)));
+    if t_hi - t_lo >= params.drift_min_span_s {
+        let epoch = 0.5 * (t_lo + t_hi);
+        let mut drift = 0.0;
+        for _ in 0..3 {
+            let d = golden_section(
+                |r| smooth(&ClockModel { offset_s: offset_at(&clock, epoch), drift: r, epoch_s: epoch }),
+                drift - 2e-4,
+                drift + 2e-4,
+                1e-8,
+            );
+            drift = d;
+            let o = golden_section(
+                |o| smooth(&ClockModel { offset_s: o, drift, epoch_s: epoch }),
+                offset_at(&clock, epoch) - params.grid_step_s,
+                offset_at(&clock, epoch) + params.grid_step_s,
+                1e-5,
+            );
+            clock = ClockModel { offset_s: o, drift, epoch_s: epoch };
+        }
+        found = inliers(&clock);
+    }
+    let rms_m = (found.iter().map(|(_, d)| d * d).sum::<f64>() / found.len().max(1) as f64).sqrt();
+    Some(OffsetEstimate { clock, inliers: found.len(), rms_m })
+}
+
+/// The offset of `clock` at sensor time `t`.
+fn offset_at(clock: &ClockModel, t: f64) -> f64 {
+    clock.to_reference(t) - t
+}
+
+/// Minimises a unimodal function on `[a, b]` to `tol`.
+pub fn golden_section(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> f64 {
+    let r = (5f64.sqrt() - 1.0) / 2.0;
+    let mut c = b - r * (b - a);
+    let mut d = a + r * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    while (b - a).abs() > tol {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - r * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + r * (b - a);
+            fd = f(d);
+        }
+    }
+    0.5 * (a + b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cluster::TimedPoint;
+    use crate::kinematics::{KinematicModel, PositionMeasurement, Trajectory};
+    use nalgebra::Matrix3;
+
+    fn path(t: f64) -> Vector3<f64> {
+        Vector3::new(20.0 + 4.0 * (0.7 * t).sin(), -10.0 + 3.0 * t, 6.0 + (0.4 * t).cos())
+    }
+
+    fn cluster_at(t_sensor: f64, t_true: f64) -> Cluster {
+        let p = path(t_true);
+        Cluster {
+            sensor_index: 1,
+            scan_index: 0,
+            centroid_in_rig: p,
+            sensor_time_s: t_sensor,
+            time_s: t_sensor,
+            extent_m: 0.2,
+            points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t_sensor }],
+        }
+    }
+
+    #[test]
+    fn recovers_an_offset_among_clutter() {
+        let meas: Vec<_> = (0..200)
+            .map(|k| {
+                let t = f64::from(k) * 0.05;
+                PositionMeasurement { time_s: t, position_in_rig: path(t), covariance_m2: Matrix3::identity() * 1e-4 }
+            })
+            .collect();
+        let model = KinematicModel {
+            jerk_psd_m2_per_s5: 5.0,
+            initial_velocity_sigma_mps: 10.0,
+            initial_acceleration_sigma_mps2: 5.0,
+            gate_chi2: 16.0,
+        };
+        let track = Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap() };
+        let true_offset = 0.137; // t_ref = t_sensor + 0.137
+        let mut clusters: Vec<Cluster> =
+            (0..80).map(|k| 0.5 + f64::from(k) * 0.1).map(|t| cluster_at(t - true_offset, t)).collect();
+        for k in 0..50 {
+            let mut c = cluster_at(f64::from(k) * 0.15, 0.0);
+            c.centroid_in_rig = Vector3::new(f64::from(k % 7) * 3.0, f64::from(k % 5) * 4.0 - 8.0, 2.0);
+            clusters.push(c);
+        }
+        let refs: Vec<&Cluster> = clusters.iter().collect();
+        let params = OffsetParams {
+            max_offset_s: 0.3,
+            grid_step_s: 0.004,
+            inlier_m: 0.5,
+            max_speed_mps: 20.0,
+            min_inliers: 10,
+            drift_min_span_s: 1e9,
+        };
+        let est = estimate_offset(&[track], &refs, &params).unwrap();
+        assert!((est.clock.offset_s - true_offset).abs() < 0.002, "{est:?}");
+        assert!(est.inliers >= 75, "{est:?}");
+        assert!(est.rms_m < 0.05);
+    }
+
+    #[test]
+    fn clock_model_round_trips() {
+        let c = ClockModel { offset_s: -0.12, drift: 3e-5, epoch_s: 10.0 };
+        for t in [0.0, 7.5, 30.0] {
+            assert!((c.from_reference(c.to_reference(t)) - t).abs() < 1e-12);
+        }
+        assert!((golden_section(|x| (x - 0.3).powi(2), -1.0, 1.0, 1e-9) - 0.3).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,355 @@
+//! [`LabelConfig`]: every parameter of the labeller, with defaults chosen
+//! from physics and sensor specifications rather than from one rig: drone
+//! sizes (0.3–1 m), speeds (≤ 25 m/s) and accelerations (≤ 15 m/s²) of
+//! multirotors, LiDAR noise of centimetres, radar noise of decimetres and a
+//! degree, clock offsets of up to a few hundred milliseconds.
+
+use crate::LabelError;
+use crate::clock::OffsetParams;
+use crate::cluster::ClusterParams;
+use crate::kinematics::KinematicModel;
+use crate::static_map::StaticParams;
+use crate::tknn::TknnParams;
+use crate::tracks::TrackParams;
+
+/// Parameters of a labelling run. [`LabelConfig::default`] is what
+/// `uavcast label` uses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabelConfig {
+    // --- ablations -------------------------------------------------------
+    /// Temporal-KNN gradient filtering (`--no-tknn` clears it: plain
+    /// nearest-centroid linking instead).
+    pub temporal_knn: bool,
+    /// Cross-modal alignment (`--no-align` clears it: the rig.yaml extrinsic,
+    /// no camera clock correction, no snapping to image motion).
+    pub align: bool,
+
+    // --- range points ----------------------------------------------------
+    /// Returns closer than this to their sensor are dropped (self-returns,
+    /// spurious near-field points), m.
+    pub min_range_m: f64,
+    /// Returns farther than this are dropped, m.
+    pub max_range_m: f64,
+
+    // --- static structure (per sensor) -------------------------------------
+    /// Voxel edge of the occupancy map, m (about a drone's size).
+    pub voxel_m: f64,
+    /// Occupancy time slot, s.
+    pub static_slot_s: f64,
+    /// Half-width of the occupancy window, s (≤ 31 slots).
+    pub static_half_window_s: f64,
+    /// A voxel occupied in at least this many slots…
+    pub static_min_slots: u32,
+    /// …spread over at least this long is structure, s (a target that stays
+    /// in one voxel longer than this is lost as structure).
+    pub static_min_span_s: f64,
+
+    // --- clusters ------------------------------------------------------------
+    /// Single-linkage radius, m.
+    pub cluster_radius_m: f64,
+    /// Clusters larger than this are not a drone, m.
+    pub max_cluster_extent_m: f64,
+
+    // --- Temporal-KNN (Algorithm 1) -------------------------------------------
+    /// K: neighbours per cluster in frames t+Δt and t+Δt+1.
+    pub tknn_k: usize,
+    /// Δt, s.
+    pub tknn_dt_s: f64,
+    /// τ: largest mean temporal gradient g kept, m/s.
+    pub tknn_tau_mps: f64,
+    /// Slower vectors are static, m/s.
+    pub min_speed_mps: f64,
+    /// Fastest plausible target, m/s (neighbour gates, kinematic limits).
+    pub max_speed_mps: f64,
+    /// Largest plausible acceleration, m/s².
+    pub max_accel_mps2: f64,
+    /// Noise allowance added to neighbour gates, m.
+    pub gate_slack_m: f64,
+
+    // --- measurement noise ------------------------------------------------
+    /// LiDAR range σ, m.
+    pub lidar_range_sigma_m: f64,
+    /// LiDAR angular σ, rad.
+    pub lidar_angle_sigma_rad: f64,
+    /// Radar range σ, m.
+    pub radar_range_sigma_m: f64,
+    /// Radar angular σ, rad.
+    pub radar_angle_sigma_rad: f64,
+    /// σ of a cluster centroid about the target's centre (size, visible side), m.
+    pub target_sigma_m: f64,
+    /// Per-point time gap that splits a cluster into two measurements, s.
+    pub split_gap_s: f64,
+
+    // --- kinematics -------------------------------------------------------
+    /// White-jerk power spectral density of the constant-acceleration model, m²/s⁵.
+    pub jerk_psd_m2_per_s5: f64,
+    /// χ² gate (3 dof) for measurements and association.
+    pub gate_chi2: f64,
+    /// Fewest clusters of a tracklet.
+    pub min_tracklet_clusters: usize,
+    /// Tracklets this close in time may merge, s.
+    pub link_gap_s: f64,
+    /// Tracks gather gated clusters this far beyond their ends, s.
+    pub grow_s: f64,
+    /// Fewest clusters of a track.
+    pub min_track_clusters: usize,
+    /// Shortest track, s.
+    pub min_track_duration_s: f64,
+    /// Slowest mean speed of a track (else it is structure), m/s.
+    pub min_mean_speed_mps: f64,
+    /// A label needs a smoothed position σ at most this, m (how far gaps
+    /// are bridged).
+    pub max_position_sigma_m: f64,
+
+    // --- clocks -------------------------------------------------------------
+    /// Largest clock offset searched, s (range sensors and camera).
+    pub max_clock_offset_s: f64,
+    /// Grid step of the offset search, s.
+    pub clock_grid_step_s: f64,
+    /// Inlier distance of the range-sensor offset search, m.
+    pub clock_inlier_m: f64,
+    /// Fewest inliers for a range-sensor offset.
+    pub clock_min_inliers: usize,
+    /// Spans longer than this also estimate a drift, s.
+    pub drift_min_span_s: f64,
+
+    // --- image cues and alignment (Algorithm 2) ----------------------------
+    /// Largest extrinsic rotation error searched, degrees.
+    pub max_rotation_error_deg: f64,
+    /// Half-size of the ORB / event crop around the predicted drone, px,
+    /// before adding the margins for rotation and clock errors.
+    pub crop_half_px: usize,
+    /// Largest crop half-size, px.
+    pub max_crop_half_px: usize,
+    /// ORB features per crop.
+    pub orb_features: usize,
+    /// FAST threshold of ORB.
+    pub orb_fast_threshold: u8,
+    /// Image motion slower than this is background, px per frame.
+    pub min_image_motion_px: f64,
+    /// λ of the alignment loss `1 − cos + λ‖X2 − X2_ORB‖²`.
+    pub align_lambda: f64,
+    /// Scales that make the X2 components commensurate: position px,
+    /// velocity px/s, acceleration px/s².
+    pub x2_scale: [f64; 3],
+    /// A frame's loss is capped at this (outlier pairs count once), unitless.
+    pub align_loss_cap: f64,
+    /// Fewest matched frames for an alignment.
+    pub align_min_frames: usize,
+    /// Largest distance between the aligned projection and an image
+    /// observation that still snaps the label, px.
+    pub snap_max_px: f64,
+    /// Keypoint-to-centre σ of an image observation, as a fraction of the
+    /// drone's projected size (plus 1 px).
+    pub snap_size_fraction: f64,
+    /// Keep this many pixels inside the image border for a label, px.
+    pub image_margin_px: f64,
+}
+
+impl Default for LabelConfig {
+    fn default() -> Self {
+        Self {
+            temporal_knn: true,
+            align: true,
+            min_range_m: 1.5,
+            max_range_m: 150.0,
+            voxel_m: 0.5,
+            static_slot_s: 0.5,
+            static_half_window_s: 8.0,
+            static_min_slots: 4,
+            static_min_span_s: 6.0,
+            cluster_radius_m: 0.6,
+            max_cluster_extent_m: 2.0,
+            tknn_k: 2,
+            tknn_dt_s: 0.2,
+            tknn_tau_mps: 3.0,
+            min_speed_mps: 0.5,
+            max_speed_mps: 25.0,
+            max_accel_mps2: 15.0,
+            gate_slack_m: 0.6,
+            lidar_range_sigma_m: 0.03,
+            lidar_angle_sigma_rad: 0.002,
+            radar_range_sigma_m: 0.3,
+            radar_angle_sigma_rad: 0.02,
+            target_sigma_m: 0.1,
+            split_gap_s: 0.01,
+            jerk_psd_m2_per_s5: 20.0,
+            gate_chi2: 16.27,
+            min_tracklet_clusters: 4,
+            link_gap_s: 1.0,
+            grow_s: 0.5,
+            min_track_clusters: 10,
+            min_track_duration_s: 1.0,
+            min_mean_speed_mps: 0.3,
+            max_position_sigma_m: 0.3,
+            max_clock_offset_s: 0.3,
+            clock_grid_step_s: 0.004,
+            clock_inlier_m: 0.5,
+            clock_min_inliers: 10,
+            drift_min_span_s: 60.0,
+            max_rotation_error_deg: 4.0,
+            crop_half_px: 24,
+            max_crop_half_px: 160,
+            orb_features: 60,
+            orb_fast_threshold: 12,
+            min_image_motion_px: 0.3,
+            align_lambda: 1.0,
+            x2_scale: [3.0, 60.0, 2000.0],
+            align_loss_cap: 4.0,
+            align_min_frames: 20,
+            snap_max_px: 6.0,
+            snap_size_fraction: 0.25,
+            image_margin_px: 2.0,
+        }
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), LabelError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(LabelError::config(field, format!("must be a positive number, got {v}"))) }
+}
+
+impl LabelConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), LabelError> {
+        let positives = [
+            ("min_range_m", self.min_range_m),
+            ("max_range_m", self.max_range_m),
+            ("voxel_m", self.voxel_m),
+            ("static_slot_s", self.static_slot_s),
+            ("static_half_window_s", self.static_half_window_s),
+            ("static_min_span_s", self.static_min_span_s),
+            ("cluster_radius_m", self.cluster_radius_m),
+            ("max_cluster_extent_m", self.max_cluster_extent_m),
+            ("tknn_dt_s", self.tknn_dt_s),
+            ("tknn_tau_mps", self.tknn_tau_mps),
+            ("max_speed_mps", self.max_speed_mps),
+            ("max_accel_mps2", self.max_accel_mps2),
+            ("lidar_range_sigma_m", self.lidar_range_sigma_m),
+            ("lidar_angle_sigma_rad", self.lidar_angle_sigma_rad),
+            ("radar_range_sigma_m", self.radar_range_sigma_m),
+            ("radar_angle_sigma_rad", self.radar_angle_sigma_rad),
+            ("target_sigma_m", self.target_sigma_m),
+            ("split_gap_s", self.split_gap_s),
+            ("jerk_psd_m2_per_s5", self.jerk_psd_m2_per_s5),
+            ("gate_chi2", self.gate_chi2),
+            ("max_position_sigma_m", self.max_position_sigma_m),
+            ("max_clock_offset_s", self.max_clock_offset_s),
+            ("clock_grid_step_s", self.clock_grid_step_s),
+            ("clock_inlier_m", self.clock_inlier_m),
+            ("drift_min_span_s", self.drift_min_span_s),
+            ("max_rotation_error_deg", self.max_rotation_error_deg),
+            ("align_lambda", self.align_lambda),
+            ("align_loss_cap", self.align_loss_cap),
+            ("snap_max_px", self.snap_max_px),
+            ("snap_size_fraction", self.snap_size_fraction),
+        ];
+        for (field, v) in positives {
+            positive(field, v)?;
+        }
+        for (i, v) in self.x2_scale.iter().enumerate() {
+            positive(["x2_scale[0]", "x2_scale[1]", "x2_scale[2]"][i], *v)?;
+        }
+        if self.min_range_m >= self.max_range_m {
+            return Err(LabelError::config("min_range_m", format!("must be below max_range_m ({})", self.max_range_m)));
+        }
+        if self.static_half_window_s / self.static_slot_s > 31.0 {
+            return Err(LabelError::config("static_half_window_s", "may span at most 31 slots"));
+        }
+        if self.static_min_span_s > 2.0 * self.static_half_window_s {
+            return Err(LabelError::config("static_min_span_s", "must fit in the window (2 × static_half_window_s)"));
+        }
+        if self.tknn_k == 0 || self.tknn_k > 64 {
+            return Err(LabelError::config("tknn_k", format!("must be 1–64, got {}", self.tknn_k)));
+        }
+        if self.min_speed_mps < 0.0 || self.min_speed_mps >= self.max_speed_mps {
+            return Err(LabelError::config("min_speed_mps", "must be ≥ 0 and below max_speed_mps"));
+        }
+        if self.orb_features == 0 {
+            return Err(LabelError::config("orb_features", "must be at least 1"));
+        }
+        if self.crop_half_px < 24 || self.max_crop_half_px < self.crop_half_px {
+            return Err(LabelError::config("crop_half_px", "must be ≥ 24 px (ORB's border) and ≤ max_crop_half_px"));
+        }
+        if !(self.image_margin_px >= 0.0) {
+            return Err(LabelError::config("image_margin_px", "must be ≥ 0"));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn static_params(&self) -> StaticParams {
+        StaticParams {
+            voxel_m: self.voxel_m,
+            slot_s: self.static_slot_s,
+            half_window_s: self.static_half_window_s,
+            min_slots: self.static_min_slots,
+            min_span_s: self.static_min_span_s,
+        }
+    }
+
+    pub(crate) fn cluster_params(&self) -> ClusterParams {
+        ClusterParams { radius_m: self.cluster_radius_m, max_extent_m: self.max_cluster_extent_m, min_points: 1 }
+    }
+
+    pub(crate) fn tknn_params(&self) -> TknnParams {
+        TknnParams {
+            k: self.tknn_k,
+            dt_s: self.tknn_dt_s,
+            tau_mps: self.tknn_tau_mps,
+            max_speed_mps: self.max_speed_mps,
+            min_speed_mps: self.min_speed_mps,
+            gate_slack_m: self.gate_slack_m,
+        }
+    }
+
+    pub(crate) fn kinematic_model(&self) -> KinematicModel {
+        KinematicModel {
+            jerk_psd_m2_per_s5: self.jerk_psd_m2_per_s5,
+            initial_velocity_sigma_mps: self.max_speed_mps / 2.0,
+            initial_acceleration_sigma_mps2: self.max_accel_mps2 / 2.0,
+            gate_chi2: self.gate_chi2,
+        }
+    }
+
+    pub(crate) fn track_params(&self) -> TrackParams {
+        TrackParams {
+            model: self.kinematic_model(),
+            target_sigma_m: self.target_sigma_m,
+            split_gap_s: self.split_gap_s,
+            min_tracklet_clusters: self.min_tracklet_clusters,
+            link_gap_s: self.link_gap_s,
+            grow_s: self.grow_s,
+            min_track_clusters: self.min_track_clusters,
+            min_track_duration_s: self.min_track_duration_s,
+            min_mean_speed_mps: self.min_mean_speed_mps,
+            max_speed_mps: self.max_speed_mps,
+            max_accel_mps2: self.max_accel_mps2,
+        }
+    }
+
+    pub(crate) fn offset_params(&self) -> OffsetParams {
+        OffsetParams {
+            max_offset_s: self.max_clock_offset_s,
+            grid_step_s: self.clock_grid_step_s,
+            inlier_m: self.clock_inlier_m,
+            max_speed_mps: self.max_speed_mps,
+            min_inliers: self.clock_min_inliers,
+            drift_min_span_s: self.drift_min_span_s,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_bad_values_name_the_field() {
+        LabelConfig::default().validate().unwrap();
+        let bad = LabelConfig { tknn_tau_mps: -1.0, ..LabelConfig::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("tknn_tau_mps"));
+        let bad = LabelConfig { tknn_k: 0, ..LabelConfig::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("tknn_k"));
+        let bad = LabelConfig { static_half_window_s: 40.0, ..LabelConfig::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("static_half_window_s"));
+    }
+}

@@ -1,0 +1,152 @@
+//! Export and ONNX Runtime: the exported graph run by ORT agrees with the
+//! candle forward the trainer uses; manifests round-trip; the inference
+//! thread answers; a missing runtime library is an error, not a panic.
+
+mod common;
+
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use uavcast_model::export::{Manifest, TrainingDescription, export};
+use uavcast_model::ort_runtime::{InferenceHandle, OrtModel, OrtOptions};
+use uavcast_model::samples::TrainingSet;
+use uavcast_model::serving::{ServingInput, ServingOutput};
+use uavcast_model::train::Trainer;
+use uavcast_model::{EncoderKind, ModelConfig, ModelError, TrainConfig};
+
+fn input(cfg: &ModelConfig, batch: usize, seed: u64) -> ServingInput {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut inp = ServingInput::default();
+    for _ in 0..batch {
+        let s = common::blob_sample(cfg, &mut rng, true);
+        inp.rgb.extend(s.rgb);
+        inp.event.extend(s.event);
+        inp.crop_origin_px.push([rng.gen_range(0.0..1200.0), rng.gen_range(0.0..650.0)]);
+        inp.x2_orb.push(std::array::from_fn(|_| rng.gen_range(-30.0..30.0)));
+        inp.track_time_s.push(rng.gen_range(0.0..30.0));
+    }
+    inp
+}
+
+fn max_rel_err(a: &ServingOutput, b: &ServingOutput) -> (f32, &'static str) {
+    let mut worst = (0.0f32, "");
+    for ((name, x), (_, y)) in a.fields().into_iter().zip(b.fields()) {
+        assert_eq!(x.len(), y.len(), "{name}: lengths differ");
+        for (p, q) in x.iter().zip(y) {
+            let e = (p - q).abs() / (1.0 + q.abs());
+            if e > worst.0 || e.is_nan() {
+                worst = (e, name);
+            }
+        }
+    }
+    worst
+}
+
+/// A briefly trained tiny model (so the buffers are fitted, not defaults).
+fn trained(enc: EncoderKind) -> Trainer {
+    let cfg = ModelConfig::tiny(enc);
+    let mut tc = TrainConfig::default();
+    for s in [&mut tc.detector, &mut tc.stage2, &mut tc.stage3, &mut tc.motion] {
+        s.steps = 3;
+        s.batch_size = 8;
+    }
+    let set = TrainingSet {
+        detection: common::detection_set(&cfg, 8, 1),
+        stage2: common::stage2_set(32, 2),
+        stage3: common::stage3_set(32, 3),
+        motion: common::motion_set(16, 4, 0.5),
+    };
+    let mut t = Trainer::new(cfg, tc).unwrap();
+    t.train_all(&set).unwrap();
+    t
+}
+
+#[test]
+fn ort_matches_the_training_forward() {
+    let lib = common::ort_library();
+    for enc in [EncoderKind::Mamba, EncoderKind::TransformerEncoder] {
+        let mut t = trained(enc);
+        let exported = export(t.config(), t.params(), TrainingDescription::default()).unwrap();
+        let mut model = OrtModel::load(&lib, &exported.onnx, &exported.manifest, OrtOptions::default()).unwrap();
+        // Batch 1 and 3: the exported batch dimension is symbolic.
+        for batch in [1, 3] {
+            let inp = input(t.config(), batch, 10 + batch as u64);
+            let want = t.forward(&inp).unwrap();
+            let got = model.run(&inp).unwrap();
+            let (err, field) = max_rel_err(&got, &want);
+            eprintln!("{enc:?} batch {batch}: max relative difference {err:.2e} ({field})");
+            assert!(err < 1e-4, "{enc:?} batch {batch}: `{field}` differs by {err} (relative)");
+            assert!(got.best_query(batch - 1).is_some());
+        }
+    }
+}
+
+#[test]
+fn default_size_model_exports_and_matches() {
+    // The serving default (64 × 64 crop, 4 Mamba blocks), untrained.
+    let lib = common::ort_library();
+    let cfg = ModelConfig::default();
+    let mut t = Trainer::new(cfg.clone(), TrainConfig::default()).unwrap();
+    let exported = export(&cfg, t.params(), TrainingDescription::default()).unwrap();
+    let opts = OrtOptions { intra_threads: 2, spinning: false };
+    let mut model = OrtModel::load(&lib, &exported.onnx, &exported.manifest, opts).unwrap();
+    let inp = input(&cfg, 1, 3);
+    let (err, field) = max_rel_err(&model.run(&inp).unwrap(), &t.forward(&inp).unwrap());
+    assert!(err < 1e-4, "`{field}` differs by {err}");
+}
+
+#[test]
+fn manifest_round_trips_and_hash_tracks_architecture_only() {
+    let t = trained(EncoderKind::Mamba);
+    let desc = TrainingDescription { data: "synthetic blobs".into(), ..Default::default() };
+    let a = export(t.config(), t.params(), desc.clone()).unwrap();
+    let json = a.manifest.to_json().unwrap();
+    assert_eq!(Manifest::from_json(&json).unwrap(), a.manifest);
+    assert_eq!(a.manifest.inputs.len(), 5);
+    assert_eq!(a.manifest.outputs[5].shape, vec![None, Some(3), Some(5), Some(3)]);
+
+    // Same architecture, other weights: same architecture hash, other model hash.
+    let fresh = Trainer::new(t.config().clone(), TrainConfig { seed: 99, ..TrainConfig::default() }).unwrap();
+    let b = export(fresh.config(), fresh.params(), desc.clone()).unwrap();
+    assert_eq!(a.manifest.architecture_hash, b.manifest.architecture_hash);
+    assert_ne!(a.manifest.model_sha256, b.manifest.model_sha256);
+    // Another architecture: another hash.
+    let other = Trainer::new(ModelConfig::tiny(EncoderKind::TransformerEncoder), TrainConfig::default()).unwrap();
+    let c = export(other.config(), other.params(), desc).unwrap();
+    assert_ne!(a.manifest.architecture_hash, c.manifest.architecture_hash);
+}
+
+#[test]
+fn inference_thread_answers_every_request() {
+    let lib = common::ort_library();
+    let mut t = trained(EncoderKind::Mamba);
+    let e = export(t.config(), t.params(), TrainingDescription::default()).unwrap();
+    let model = OrtModel::load(&lib, &e.onnx, &e.manifest, OrtOptions::default()).unwrap();
+    let handle = InferenceHandle::spawn(model, 8).unwrap();
+    let inputs: Vec<ServingInput> = (0..4).map(|i| input(t.config(), 1, 100 + i)).collect();
+    let pending: Vec<_> = inputs.iter().map(|i| handle.submit(i.clone()).unwrap()).collect();
+    for (p, inp) in pending.into_iter().zip(&inputs) {
+        let got = p.wait().unwrap();
+        let (err, field) = max_rel_err(&got, &t.forward(inp).unwrap());
+        assert!(err < 1e-4, "`{field}` differs by {err}");
+    }
+    // Callback form, as an async server would use it; a wrong-sized input is an error reply.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut bad = inputs[0].clone();
+    bad.rgb.pop();
+    handle.submit_with(bad, move |r| tx.send(r.is_err()).unwrap()).unwrap();
+    assert!(rx.recv().unwrap());
+}
+
+#[test]
+fn missing_runtime_library_is_an_error() {
+    let t = Trainer::new(ModelConfig::tiny(EncoderKind::Mamba), TrainConfig::default()).unwrap();
+    let e = export(t.config(), t.params(), TrainingDescription::default()).unwrap();
+    let r = OrtModel::load(Path::new("/nonexistent/libonnxruntime.so"), &e.onnx, &e.manifest, OrtOptions::default());
+    match r {
+        Err(ModelError::OrtLibrary { path, .. }) => assert_eq!(path, Path::new("/nonexistent/libonnxruntime.so")),
+        Err(other) => panic!("expected OrtLibrary, got {other}"),
+        Ok(_) => panic!("loaded a model without a runtime library"),
+    }
+}

@@ -1,0 +1,221 @@
+//! From radiance to JPEG bytes: exposure, sensor noise, the ISP's noise
+//! reduction, gamma and compression.
+//!
+//! * Exposure: signal = (scene radiance · vignetting + lens glare) · k,
+//!   with k = 1 by day (3 ms) and 352 at night (33 ms, ×32 analog gain).
+//! * Noise, per pixel and channel: shot noise (Poisson, as a Gaussian of
+//!   variance signal · gain / full-well) plus read noise (2 e⁻), full well
+//!   10 000 e⁻ at unity gain. The ISP's spatial noise reduction is modelled
+//!   as an edge-preserving filter: the noise field is low-passed by a
+//!   binomial kernel (3 × 3 by day, 5 × 5 at night) while the signal is
+//!   kept, which leaves the correlated, blotchy noise of processed video.
+//! * sRGB transfer curve, 8 bits, baseline JPEG (4:2:0).
+
+use jpeg_encoder::{ColorType, Encoder};
+
+use crate::SimError;
+use crate::camera_render::Background;
+use crate::drone_render::Patch;
+use crate::rng::mix64;
+
+const LUT_SIZE: usize = 16_384;
+
+/// Camera exposure and sensor settings.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Exposure {
+    pub exposure_s: f64,
+    /// Sensor signal (1 = full scale) per unit radiance.
+    pub signal_per_radiance: f32,
+    pub analog_gain: f32,
+    pub full_well_e: f32,
+    pub read_noise_e: f32,
+    /// Radius of the ISP's binomial noise-reduction kernel.
+    pub nr_radius: usize,
+}
+
+impl Exposure {
+    pub fn for_lighting(night: bool) -> Self {
+        if night {
+            Self { exposure_s: 0.033, signal_per_radiance: 352.0, analog_gain: 32.0, full_well_e: 10_000.0, read_noise_e: 2.0, nr_radius: 2 }
+        } else {
+            Self { exposure_s: 0.003, signal_per_radiance: 1.0, analog_gain: 1.0, full_well_e: 10_000.0, read_noise_e: 2.0, nr_radius: 1 }
+        }
+    }
+}
+
+fn srgb(x: f64) -> f64 {
+    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+}
+
+/// Per-frame developing state: look-up tables and scratch buffers.
+pub(crate) struct Develop {
+    exposure: Exposure,
+    width: usize,
+    height: usize,
+    /// Noise σ (signal units) by quantised signal.
+    sigma_lut: Vec<f32>,
+    gamma_lut: Vec<u8>,
+    /// Background signal per pixel.
+    base: Vec<[f32; 3]>,
+    noise: Vec<[f32; 3]>,
+    scratch: Vec<[f32; 3]>,
+    rgb: Vec<u8>,
+    jpeg_quality: u8,
+}
+
+#[inline]
+fn lut_index(s: f32) -> usize {
+    ((s * (LUT_SIZE - 1) as f32 + 0.5) as usize).min(LUT_SIZE - 1)
+}
+
+impl Develop {
+    pub fn new(exposure: Exposure, bg: &Background, width: usize, height: usize, jpeg_quality: u8) -> Self {
+        let e_per_signal = exposure.full_well_e / exposure.analog_gain;
+        let sigma_lut = (0..LUT_SIZE)
+            .map(|i| {
+                let s = i as f32 / (LUT_SIZE - 1) as f32;
+                let read = exposure.read_noise_e / e_per_signal;
+                (s / e_per_signal + read * read).sqrt()
+            })
+            .collect();
+        let gamma_lut = (0..LUT_SIZE).map(|i| (255.0 * srgb(i as f64 / (LUT_SIZE - 1) as f64)).round() as u8).collect();
+        let k = exposure.signal_per_radiance;
+        let base = (0..width * height).map(|i| Self::signal(bg, i, bg.radiance[i], k)).collect();
+        Self {
+            exposure,
+            width,
+            height,
+            sigma_lut,
+            gamma_lut,
+            base,
+            noise: vec![[0.0; 3]; width * height],
+            scratch: vec![[0.0; 3]; width * height],
+            rgb: vec![0; width * height * 3],
+            jpeg_quality,
+        }
+    }
+
+    #[inline]
+    fn signal(bg: &Background, i: usize, radiance: [f32; 3], k: f32) -> [f32; 3] {
+        let (vig, glare) = (bg.vignetting[i], bg.glare[i]);
+        [0, 1, 2].map(|c| (radiance[c] * vig + glare[c]) * k)
+    }
+
+    /// A fresh noise field with the ISP's low-pass applied (unit variance
+    /// before filtering).
+    fn make_noise(&mut self, frame_key: u64) {
+        let (w, h) = (self.width, self.height);
+        const SCALE: f32 = 1.0 / 418.04; // 1/σ of a sum of two 10-bit uniforms
+        for (i, n) in self.noise.iter_mut().enumerate() {
+            let x = mix64(frame_key ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let draw = |s: u32| (((x >> s) & 0x3FF) + ((x >> (s + 10)) & 0x3FF)) as f32 - 1023.0;
+            *n = [draw(0) * SCALE, draw(20) * SCALE, draw(40) * SCALE];
+        }
+        let kernel: &[f32] = if self.exposure.nr_radius >= 2 { &[1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0] } else { &[0.25, 0.5, 0.25] };
+        let r = kernel.len() / 2;
+        // Horizontal pass into scratch, vertical pass back.
+        for y in 0..h {
+            let row = y * w;
+            for x in 0..w {
+                let mut acc = [0.0f32; 3];
+                for (k, wt) in kernel.iter().enumerate() {
+                    let xx = (x + k).saturating_sub(r).min(w - 1);
+                    let s = self.noise[row + xx];
+                    for c in 0..3 {
+                        acc[c] += wt * s[c];
+                    }
+                }
+                self.scratch[row + x] = acc;
+            }
+        }
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = [0.0f32; 3];
+                for (k, wt) in kernel.iter().enumerate() {
+                    let yy = (y + k).saturating_sub(r).min(h - 1);
+                    let s = self.scratch[yy * w + x];
+                    for c in 0..3 {
+                        acc[c] += wt * s[c];
+                    }
+                }
+                self.noise[y * w + x] = acc;
+            }
+        }
+    }
+
+    /// Develops one frame: background plus the drone patch, noise, gamma.
+    /// Returns 8-bit RGB.
+    pub fn develop(&mut self, bg: &Background, patch: Option<&Patch>, frame_key: u64) -> &[u8] {
+        self.make_noise(frame_key);
+        let k = self.exposure.signal_per_radiance;
+        let w = self.width;
+        for v in 0..self.height {
+            let in_patch = patch.filter(|p| v >= p.v0 && v < p.v0 + p.height);
+            for u in 0..w {
+                let i = v * w + u;
+                let s = match in_patch {
+                    Some(p) if u >= p.u0 && u < p.u0 + p.width => Self::signal(bg, i, p.radiance[(v - p.v0) * p.width + (u - p.u0)], k),
+                    _ => self.base[i],
+                };
+                let n = self.noise[i];
+                for c in 0..3 {
+                    let clean = s[c].clamp(0.0, 1.0);
+                    let noisy = clean + self.sigma_lut[lut_index(clean)] * n[c];
+                    self.rgb[i * 3 + c] = self.gamma_lut[lut_index(noisy.clamp(0.0, 1.0))];
+                }
+            }
+        }
+        &self.rgb
+    }
+
+    /// JPEG bytes of the last developed frame.
+    pub fn encode_jpeg(&self, frame: usize) -> Result<Vec<u8>, SimError> {
+        let mut out = Vec::with_capacity(96 * 1024);
+        let encoder = Encoder::new(&mut out, self.jpeg_quality);
+        encoder
+            .encode(&self.rgb, self.width as u16, self.height as u16, ColorType::Rgb)
+            .map_err(|e| SimError::Jpeg { frame, message: e.to_string() })?;
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(radiance: f32, n: usize) -> Background {
+        Background { radiance: vec![[radiance; 3]; n], depth_m: vec![f32::INFINITY; n], vignetting: vec![1.0; n], glare: vec![[0.0; 3]; n] }
+    }
+
+    fn stats(rgb: &[u8]) -> (f64, f64) {
+        let n = rgb.len() as f64;
+        let mean = rgb.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+        (mean, (rgb.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / n).sqrt())
+    }
+
+    #[test]
+    fn developed_noise_matches_the_sensor_model() {
+        let (w, h) = (200, 120);
+        // Night: full scale is 10 000 e⁻ / 32 = 312.5 e⁻, so signal 0.02 is
+        // 6.25 e⁻: σ = √(0.02/312.5 + (2/312.5)²) = 0.0102; the 5 × 5 binomial
+        // NR keeps Σw² = 70/256 of it: 0.0028; the sRGB slope at 0.02 is
+        // 1.055/2.4 · 0.02^(1/2.4 − 1) = 4.30, so σ ≈ 0.0028 · 4.30 · 255 = 3.1 DN.
+        let e = Exposure::for_lighting(true);
+        let bg = flat(0.02 / e.signal_per_radiance, w * h);
+        let mut d = Develop::new(e, &bg, w, h, 85);
+        let (mean, sd) = stats(d.develop(&bg, None, 7));
+        assert!((mean - 255.0 * srgb(0.02)).abs() < 1.0, "{mean}");
+        assert!((sd - 3.1).abs() < 0.4, "night σ {sd} DN");
+        // Day at half scale: far cleaner.
+        let e = Exposure::for_lighting(false);
+        let bg = flat(0.5, w * h);
+        let mut d = Develop::new(e, &bg, w, h, 85);
+        let (mean, sd) = stats(d.develop(&bg, None, 7));
+        assert!((mean - 255.0 * srgb(0.5)).abs() < 1.0 && sd < 1.0, "{mean} {sd}");
+        // A new frame key gives new noise; the same key the same noise.
+        let a = d.develop(&bg, None, 1).to_vec();
+        assert_ne!(a, d.develop(&bg, None, 2));
+        assert_eq!(a, d.develop(&bg, None, 1));
+        assert!(d.encode_jpeg(0).unwrap().starts_with(&[0xFF, 0xD8]));
+    }
+}
