@@ -56,7 +56,7 @@ impl TryFrom<&v1::Calibration> for MeiCamera {
                 GeometryError::InvalidField { field, problem } => {
                     GeometryError::InvalidField { field: format!("calibration.{field}"), problem }
                 }
-                other => other,
+                other @ (GeometryError::Yaml { .. } | GeometryError::Missing(_)) => other,
             }
             .into()
         })

@@ -202,4 +202,6 @@ async fn grpc_auth_health_and_reflection() {
     for expected in ["uavcast.v1.Cameras", "uavcast.v1.Forecast", "uavcast.v1.Models", "grpc.health.v1.Health"] {
         assert!(names.iter().any(|n| n == expected), "{expected} not in {names:?}");
     }
+    let metrics = server.http.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
+    assert!(metrics.contains(r#"transport="grpc""#) && metrics.contains("uavcast.v1.Cameras"), "{metrics}");
 }

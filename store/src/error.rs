@@ -28,9 +28,12 @@ pub enum StoreError {
 impl StoreError {
     /// Maps a unique-constraint violation to [`StoreError::Conflict`].
     pub(crate) fn conflict_or(source: sqlx::Error, what: &'static str, key: &str) -> Self {
-        match &source {
-            sqlx::Error::Database(db) if db.is_unique_violation() => Self::Conflict { what, key: key.to_owned() },
-            _ => Self::Database(source),
+        // `sqlx::Error` is non-exhaustive: test the one case of interest.
+        if let sqlx::Error::Database(db) = &source
+            && db.is_unique_violation()
+        {
+            return Self::Conflict { what, key: key.to_owned() };
         }
+        Self::Database(source)
     }
 }

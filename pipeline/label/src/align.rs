@@ -111,7 +111,6 @@ pub struct AlignProblem<'a> {
 struct Pair {
     frame: usize,
     cue: usize,
-    loss: f64,
 }
 
 fn rotation(omega: &Vector3<f64>) -> UnitQuaternion<f64> {
@@ -214,7 +213,7 @@ impl<'a> AlignProblem<'a> {
             match best {
                 Some((j, l)) if l <= cap => {
                     total += l;
-                    pairs.push(Pair { frame: f, cue: j, loss: l });
+                    pairs.push(Pair { frame: f, cue: j });
                 }
                 _ => total += cap,
             }

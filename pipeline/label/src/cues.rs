@@ -33,7 +33,7 @@ use crate::ingest::Counting;
 use crate::{LabelConfig, LabelError, Progress, Stage};
 
 /// Where an image motion came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum CueSource {
     /// A keypoint matched through frames `k, k+1, k+2`.
     Orb,

@@ -97,7 +97,10 @@ pub(crate) fn decode(r: &mut WireReader<'_>) -> Result<PointCloud, LogError> {
     let step = point_step as usize;
     let mut points =
         Vec::with_capacity(u64::from(height).saturating_mul(u64::from(width)) as usize);
-    for row in 0..height as usize {
+    // With no columns there is nothing to visit (and `height` alone may be
+    // four billion).
+    let rows = if width == 0 { 0 } else { height as usize };
+    for row in 0..rows {
         let row_start = row.saturating_mul(row_step as usize);
         for col in 0..width as usize {
             let start = row_start.saturating_add(col.saturating_mul(step));

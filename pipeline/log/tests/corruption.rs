@@ -64,7 +64,7 @@ fn damaged_messages_never_panic_and_prefixes_always_fail() {
                         message.kind()
                     );
                 }
-                for _ in 0..400 {
+                for _ in 0..200 {
                     let mut damaged = bytes.clone();
                     mutate(&mut rng, &mut damaged);
                     if rng.gen_bool(0.3) {

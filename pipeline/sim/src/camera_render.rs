@@ -31,19 +31,27 @@ pub(crate) struct CameraRays {
 }
 
 impl CameraRays {
-    /// Lifts every pixel centre once.
+    /// Lifts every pixel centre once (rows split over a few threads; the
+    /// result does not depend on how many).
     pub fn new(camera: MeiCamera, rig_from_camera: Isometry3<f64>) -> Self {
         let (width, height) = (camera.width_px as usize, camera.height_px as usize);
-        let mut rays = Vec::with_capacity(width * height);
-        let mut off_axis_rad = Vec::with_capacity(width * height);
-        for v in 0..height {
-            for u in 0..width {
-                let ray = camera.lift(&Vector2::new(u as f64, v as f64)).map_or(Vector3::z(), |r| r.into_inner());
-                let world = rig_from_camera.rotation * ray;
-                rays.push([world.x as f32, world.y as f32, world.z as f32]);
-                off_axis_rad.push(ray.z.clamp(-1.0, 1.0).acos() as f32);
+        let mut rays = vec![[0.0f32; 3]; width * height];
+        let mut off_axis_rad = vec![0.0f32; width * height];
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 4);
+        let rows_per = height.div_ceil(threads);
+        std::thread::scope(|scope| {
+            for (chunk, (ray_rows, angle_rows)) in rays.chunks_mut(rows_per * width).zip(off_axis_rad.chunks_mut(rows_per * width)).enumerate() {
+                scope.spawn(move || {
+                    for (i, (ray_out, angle_out)) in ray_rows.iter_mut().zip(angle_rows.iter_mut()).enumerate() {
+                        let (u, v) = (i % width, chunk * rows_per + i / width);
+                        let ray = camera.lift(&Vector2::new(u as f64, v as f64)).map_or(Vector3::z(), |r| r.into_inner());
+                        let world = rig_from_camera.rotation * ray;
+                        *ray_out = [world.x as f32, world.y as f32, world.z as f32];
+                        *angle_out = ray.z.clamp(-1.0, 1.0).acos() as f32;
+                    }
+                });
             }
-        }
+        });
         Self { camera, rig_from_camera, width, height, rays, off_axis_rad }
     }
 
@@ -95,8 +103,8 @@ pub(crate) struct Background {
 }
 
 /// Radiance along a ray that meets no drone: scene surfaces and crowns in
-/// front of the sky.
-pub(crate) fn scene_radiance(world: &World, sky: &Sky, ray: &Ray) -> ([f32; 3], f32) {
+/// front of the sky, textures averaged over a pixel of `pixel_rad`.
+pub(crate) fn scene_radiance(world: &World, sky: &Sky, ray: &Ray, pixel_rad: f64) -> ([f32; 3], f32) {
     let scene = &world.scene;
     let trace = scene.trace(ray, 20_000.0);
     let shadow = |p: &Vector3<f64>, n: &Vector3<f64>| -> f32 {
@@ -108,18 +116,19 @@ pub(crate) fn scene_radiance(world: &World, sky: &Sky, ray: &Ray) -> ([f32; 3], 
     };
     let mut behind = match trace.opaque {
         Some(hit) => {
-            let m = scene.material(&hit);
+            let footprint = hit.distance_m * pixel_rad / hit.normal.dot(&-ray.dir).abs().max(0.05);
+            let m = scene.material(&hit, footprint);
             let lit = sky.shade(m.albedo, &hit.normal, shadow(&hit.point, &hit.normal), m.night_emission);
             sky.haze(lit, hit.distance_m)
         }
-        None => sky.radiance(&ray.dir),
+        None => sky.radiance(&ray.dir, pixel_rad),
     };
     // Crowns, back to front: each is a uniform leaf medium.
     for span in trace.crowns().iter().rev() {
         let tree = &scene.trees[span.tree as usize];
         let opacity = 1.0 - (-(span.t_out - span.t_in) * tree.extinction_per_m).exp() as f32;
         let entry = scene.foliage_hit(ray, span.tree, span.t_in);
-        let m = scene.material(&entry);
+        let m = scene.material(&entry, span.t_in * pixel_rad);
         let n = crate::raycast::ellipsoid_normal(&entry.point, &tree.crown_center, &tree.crown_radii);
         let leaf = sky.haze(sky.shade(m.albedo, &n, 0.35 + 0.65 * shadow(&entry.point, &n), [0.0; 3]), span.t_in);
         behind = [0, 1, 2].map(|c| behind[c] * (1.0 - opacity) + leaf[c] * opacity);
@@ -136,7 +145,9 @@ impl Background {
         let mut depth_m = Vec::with_capacity(n);
         for v in 0..rays.height {
             for u in 0..rays.width {
-                let (l, d) = scene_radiance(world, sky, &Ray::new(origin, rays.ray(u, v)));
+                let dir = rays.ray(u, v);
+                let pixel_rad = dir.dot(&rays.ray(if u + 1 < rays.width { u + 1 } else { u - 1 }, v)).clamp(-1.0, 1.0).acos();
+                let (l, d) = scene_radiance(world, sky, &Ray::new(origin, dir), pixel_rad);
                 radiance.push(l);
                 depth_m.push(d);
             }

@@ -131,7 +131,7 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
                     (1.0, bg_l)
                 } else {
                     let sc = world.scene.trace(&ray, first_t);
-                    if sc.opaque.is_some() { (0.0, bg_l) } else { (sc.transmittance_to(&world.scene, first_t), if sc.crowns().is_empty() { bg_l } else { sky.radiance(&dir) }) }
+                    if sc.opaque.is_some() { (0.0, bg_l) } else { (sc.transmittance_to(&world.scene, first_t), if sc.crowns().is_empty() { bg_l } else { sky.radiance(&dir, 0.003) }) }
                 };
                 coverage += alpha;
                 visible_coverage += alpha * vis;

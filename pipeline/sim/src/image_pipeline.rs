@@ -55,10 +55,11 @@ pub(crate) struct Develop {
     /// Noise σ (signal units) by quantised signal.
     sigma_lut: Vec<f32>,
     gamma_lut: Vec<u8>,
-    /// Background signal per pixel.
-    base: Vec<[f32; 3]>,
-    noise: Vec<[f32; 3]>,
-    scratch: Vec<[f32; 3]>,
+    /// Background signal and its noise σ, interleaved RGB per pixel.
+    base: Vec<f32>,
+    base_sigma: Vec<f32>,
+    noise: Vec<f32>,
+    scratch: Vec<f32>,
     rgb: Vec<u8>,
     jpeg_quality: u8,
 }
@@ -68,10 +69,46 @@ fn lut_index(s: f32) -> usize {
     ((s * (LUT_SIZE - 1) as f32 + 0.5) as usize).min(LUT_SIZE - 1)
 }
 
+/// Binomial low-pass along each row of interleaved RGB (neighbours 3
+/// floats apart); edges clamp.
+fn filter_rows(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize) {
+    let r = kernel.len() / 2;
+    for (row_in, row_out) in src.chunks_exact(3 * width).zip(dst.chunks_exact_mut(3 * width)) {
+        // Interior: shifted slices, which vectorise.
+        let interior = 3 * (width - 2 * r);
+        let out = &mut row_out[3 * r..3 * r + interior];
+        out.iter_mut().for_each(|x| *x = 0.0);
+        for (k, wt) in kernel.iter().enumerate() {
+            for (x, y) in out.iter_mut().zip(&row_in[3 * k..3 * k + interior]) {
+                *x += wt * y;
+            }
+        }
+        for x in (0..r).chain(width - r..width) {
+            for c in 0..3 {
+                row_out[3 * x + c] = kernel.iter().enumerate().map(|(k, wt)| wt * row_in[3 * (x + k).saturating_sub(r).min(width - 1) + c]).sum();
+            }
+        }
+    }
+}
+
+/// Binomial low-pass across rows; edges clamp.
+fn filter_columns(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize, height: usize) {
+    let (r, row) = (kernel.len() / 2, 3 * width);
+    for (y, out) in dst.chunks_exact_mut(row).enumerate() {
+        out.iter_mut().for_each(|x| *x = 0.0);
+        for (k, wt) in kernel.iter().enumerate() {
+            let yy = (y + k).saturating_sub(r).min(height - 1);
+            for (x, v) in out.iter_mut().zip(&src[yy * row..(yy + 1) * row]) {
+                *x += wt * v;
+            }
+        }
+    }
+}
+
 impl Develop {
     pub fn new(exposure: Exposure, bg: &Background, width: usize, height: usize, jpeg_quality: u8) -> Self {
         let e_per_signal = exposure.full_well_e / exposure.analog_gain;
-        let sigma_lut = (0..LUT_SIZE)
+        let sigma_lut: Vec<f32> = (0..LUT_SIZE)
             .map(|i| {
                 let s = i as f32 / (LUT_SIZE - 1) as f32;
                 let read = exposure.read_noise_e / e_per_signal;
@@ -80,88 +117,55 @@ impl Develop {
             .collect();
         let gamma_lut = (0..LUT_SIZE).map(|i| (255.0 * srgb(i as f64 / (LUT_SIZE - 1) as f64)).round() as u8).collect();
         let k = exposure.signal_per_radiance;
-        let base = (0..width * height).map(|i| Self::signal(bg, i, bg.radiance[i], k)).collect();
-        Self {
-            exposure,
-            width,
-            height,
-            sigma_lut,
-            gamma_lut,
-            base,
-            noise: vec![[0.0; 3]; width * height],
-            scratch: vec![[0.0; 3]; width * height],
-            rgb: vec![0; width * height * 3],
-            jpeg_quality,
-        }
+        let base: Vec<f32> = (0..width * height).flat_map(|i| Self::signal(bg, i, bg.radiance[i], k)).collect();
+        let base_sigma = base.iter().map(|&s| sigma_lut[lut_index(s.clamp(0.0, 1.0))]).collect();
+        let n = width * height * 3;
+        Self { exposure, width, height, sigma_lut, gamma_lut, base, base_sigma, noise: vec![0.0; n], scratch: vec![0.0; n], rgb: vec![0; n], jpeg_quality }
     }
 
     #[inline]
     fn signal(bg: &Background, i: usize, radiance: [f32; 3], k: f32) -> [f32; 3] {
         let (vig, glare) = (bg.vignetting[i], bg.glare[i]);
-        [0, 1, 2].map(|c| (radiance[c] * vig + glare[c]) * k)
+        [0, 1, 2].map(|c| ((radiance[c] * vig + glare[c]) * k).clamp(0.0, 1.0))
     }
 
     /// A fresh noise field with the ISP's low-pass applied (unit variance
     /// before filtering).
     fn make_noise(&mut self, frame_key: u64) {
-        let (w, h) = (self.width, self.height);
         const SCALE: f32 = 1.0 / 418.04; // 1/σ of a sum of two 10-bit uniforms
-        for (i, n) in self.noise.iter_mut().enumerate() {
+        for (i, n) in self.noise.chunks_exact_mut(3).enumerate() {
             let x = mix64(frame_key ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             let draw = |s: u32| (((x >> s) & 0x3FF) + ((x >> (s + 10)) & 0x3FF)) as f32 - 1023.0;
-            *n = [draw(0) * SCALE, draw(20) * SCALE, draw(40) * SCALE];
+            n[0] = draw(0) * SCALE;
+            n[1] = draw(20) * SCALE;
+            n[2] = draw(40) * SCALE;
         }
         let kernel: &[f32] = if self.exposure.nr_radius >= 2 { &[1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0] } else { &[0.25, 0.5, 0.25] };
-        let r = kernel.len() / 2;
-        // Horizontal pass into scratch, vertical pass back.
-        for y in 0..h {
-            let row = y * w;
-            for x in 0..w {
-                let mut acc = [0.0f32; 3];
-                for (k, wt) in kernel.iter().enumerate() {
-                    let xx = (x + k).saturating_sub(r).min(w - 1);
-                    let s = self.noise[row + xx];
-                    for c in 0..3 {
-                        acc[c] += wt * s[c];
-                    }
-                }
-                self.scratch[row + x] = acc;
-            }
-        }
-        for y in 0..h {
-            for x in 0..w {
-                let mut acc = [0.0f32; 3];
-                for (k, wt) in kernel.iter().enumerate() {
-                    let yy = (y + k).saturating_sub(r).min(h - 1);
-                    let s = self.scratch[yy * w + x];
-                    for c in 0..3 {
-                        acc[c] += wt * s[c];
-                    }
-                }
-                self.noise[y * w + x] = acc;
-            }
-        }
+        let (w, h) = (self.width, self.height);
+        // Along rows (neighbours 3 floats apart), then across rows (whole
+        // rows at once).
+        filter_rows(&self.noise, &mut self.scratch, kernel, w);
+        filter_columns(&self.scratch, &mut self.noise, kernel, w, h);
     }
 
     /// Develops one frame: background plus the drone patch, noise, gamma.
     /// Returns 8-bit RGB.
     pub fn develop(&mut self, bg: &Background, patch: Option<&Patch>, frame_key: u64) -> &[u8] {
         self.make_noise(frame_key);
-        let k = self.exposure.signal_per_radiance;
-        let w = self.width;
-        for v in 0..self.height {
-            let in_patch = patch.filter(|p| v >= p.v0 && v < p.v0 + p.height);
-            for u in 0..w {
-                let i = v * w + u;
-                let s = match in_patch {
-                    Some(p) if u >= p.u0 && u < p.u0 + p.width => Self::signal(bg, i, p.radiance[(v - p.v0) * p.width + (u - p.u0)], k),
-                    _ => self.base[i],
-                };
-                let n = self.noise[i];
-                for c in 0..3 {
-                    let clean = s[c].clamp(0.0, 1.0);
-                    let noisy = clean + self.sigma_lut[lut_index(clean)] * n[c];
-                    self.rgb[i * 3 + c] = self.gamma_lut[lut_index(noisy.clamp(0.0, 1.0))];
+        let gamma = &self.gamma_lut;
+        for ((out, (&s, &sigma)), &n) in self.rgb.iter_mut().zip(self.base.iter().zip(&self.base_sigma)).zip(&self.noise) {
+            *out = gamma[lut_index((s + sigma * n).clamp(0.0, 1.0))];
+        }
+        if let Some(p) = patch {
+            let k = self.exposure.signal_per_radiance;
+            for pv in 0..p.height {
+                for pu in 0..p.width {
+                    let i = (p.v0 + pv) * self.width + p.u0 + pu;
+                    let s = Self::signal(bg, i, p.radiance[pv * p.width + pu], k);
+                    for c in 0..3 {
+                        let noisy = s[c] + self.sigma_lut[lut_index(s[c])] * self.noise[3 * i + c];
+                        self.rgb[3 * i + c] = gamma[lut_index(noisy.clamp(0.0, 1.0))];
+                    }
                 }
             }
         }

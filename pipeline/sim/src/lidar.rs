@@ -165,7 +165,7 @@ impl Lidar {
             }
             if echo.is_none() {
                 if let Some(hit) = surface {
-                    let rho = world.scene.material(&hit).nir_reflectivity;
+                    let rho = world.scene.material(&hit, hit.distance_m * div_h).nir_reflectivity;
                     let rho_cos = rho * hit.normal.dot(&-dir).max(0.0);
                     if self.rng.gen_bool(self.detection_probability(rho_cos, hit.distance_m)) {
                         echo = Some((hit.distance_m, rho_cos, false));

@@ -6,7 +6,7 @@
 //!
 //! Rig frame: x forward, y left, z up, origin at the mounting plate. The
 //! camera looks forward with its optical axis tilted 35° up, so the sky where
-//! drones fly fills most of the image; the Avia is tilted 20° up; the Mid-360
+//! drones fly fills most of the image; the Avia is tilted 30° up; the Mid-360
 //! stands upright on top; the radar faces forward, tilted 10° up.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
@@ -78,7 +78,7 @@ impl Mounts {
             rig_from_camera_reported,
             extrinsic_error_deg: angle_deg,
             extrinsic_error_axis: axis,
-            rig_from_avia: pose([0.15, 0.0, 0.05], pitch(20.0)),
+            rig_from_avia: pose([0.15, 0.0, 0.05], pitch(30.0)),
             rig_from_mid360: pose([0.0, 0.0, 0.42], UnitQuaternion::identity()),
             rig_from_radar: pose([0.18, 0.0, -0.12], pitch(10.0)),
         })

@@ -74,12 +74,19 @@ pub(crate) fn value_noise(key: u64, x: f64, y: f64) -> f64 {
     a + (b - a) * ty
 }
 
-/// Fractal sum of `octaves` value-noise layers (lacunarity 2, gain 0.5),
-/// normalised to [0, 1].
-pub(crate) fn fbm(key: u64, x: f64, y: f64, octaves: u32) -> f64 {
+/// Fractal sum of `octaves` value-noise layers (lacunarity 2.03, gain 0.5),
+/// normalised to [0, 1], band-limited to a sample footprint of
+/// `footprint` noise units: an octave whose period is shorter than about
+/// four footprints is faded to its mean, as a box filter over the footprint
+/// (a pixel's or a beam's) would average it away. `footprint = 0` keeps
+/// every octave.
+pub(crate) fn fbm(key: u64, x: f64, y: f64, octaves: u32, footprint: f64) -> f64 {
     let (mut sum, mut norm, mut amp, mut freq) = (0.0, 0.0, 1.0, 1.0);
     for o in 0..octaves {
-        sum += amp * value_noise(key.wrapping_add(u64::from(o) * 0x51ED), x * freq, y * freq);
+        let cycles = freq * footprint;
+        let keep = (2.0 - 8.0 * cycles).clamp(0.0, 1.0);
+        let v = if keep > 0.0 { value_noise(key.wrapping_add(u64::from(o) * 0x51ED), x * freq, y * freq) } else { 0.5 };
+        sum += amp * (0.5 + keep * (v - 0.5));
         norm += amp;
         amp *= 0.5;
         freq *= 2.03;
@@ -115,8 +122,10 @@ mod tests {
     fn value_noise_is_bounded_and_continuous() {
         for i in 0..1000 {
             let x = f64::from(i) * 0.0137;
-            let v = fbm(3, x, 2.0 * x, 5);
+            let v = fbm(3, x, 2.0 * x, 5, 0.0);
             assert!((0.0..=1.0).contains(&v));
+            // a wide footprint averages the detail away
+            assert!((fbm(3, x, 2.0 * x, 5, 10.0) - 0.5).abs() < 1e-12);
             assert!((value_noise(3, x, 0.5) - value_noise(3, x + 1e-6, 0.5)).abs() < 1e-4);
         }
     }

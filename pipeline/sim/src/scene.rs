@@ -120,8 +120,8 @@ fn paint(rng: &mut ChaCha8Rng, palette: &[[f32; 3]]) -> [f32; 3] {
 }
 
 impl Scene {
-    /// Generates a scene: 5–12 buildings 35–200 m away, 3–8 vehicles, 12–40
-    /// trees, all clear of the rig's immediate surroundings.
+    /// Generates a scene: 4–10 buildings 35–200 m away, 3–8 vehicles, 10–28
+    /// trees 14–140 m away, all clear of the rig's immediate surroundings.
     pub fn generate(rng: &mut ChaCha8Rng, texture_key: u64) -> Self {
         let ground_z = -RIG_HEIGHT_M;
         let mut boxes: Vec<BoxObject> = Vec::new();
@@ -137,7 +137,7 @@ impl Scene {
         };
         let walls = [[0.45, 0.43, 0.40], [0.55, 0.50, 0.42], [0.40, 0.22, 0.16], [0.35, 0.36, 0.38], [0.60, 0.58, 0.55]];
         let paints = [[0.02, 0.02, 0.02], [0.6, 0.6, 0.6], [0.35, 0.03, 0.03], [0.05, 0.1, 0.3], [0.3, 0.3, 0.32]];
-        let n_buildings = rng.gen_range(5..=12);
+        let n_buildings = rng.gen_range(4..=10);
         let n_vehicles = rng.gen_range(3..=8);
         for _ in 0..(n_buildings + n_vehicles) * 20 {
             let building = boxes.iter().filter(|b| b.kind == BoxKind::Building).count() < n_buildings;
@@ -168,12 +168,12 @@ impl Scene {
                 });
             }
         }
-        let n_trees = rng.gen_range(12..=40);
+        let n_trees = rng.gen_range(10..=28);
         for _ in 0..n_trees * 20 {
             if trees.len() >= n_trees {
                 break;
             }
-            let base = polar(rng, 10.0, 140.0, 0.4);
+            let base = polar(rng, 14.0, 140.0, 0.4);
             let crown_r = rng.gen_range(1.5..4.5);
             if !clear(&boxes, &trees, base, crown_r, 0.5) {
                 continue;
@@ -187,7 +187,7 @@ impl Scene {
                 trunk_top_z: trunk_top + crown_rz * 0.8,
                 crown_center: Vector3::new(base.x, base.y, trunk_top + crown_rz * 0.9),
                 crown_radii: Vector3::new(crown_r, crown_r, crown_rz),
-                extinction_per_m: rng.gen_range(0.5..1.5),
+                extinction_per_m: rng.gen_range(0.8..2.0),
                 foliage_albedo: [0.045 * g, 0.09 * g, 0.03 * g],
             });
         }
@@ -229,15 +229,16 @@ impl Scene {
         })
     }
 
-    /// Surface properties at a hit.
-    pub fn material(&self, hit: &SurfaceHit) -> Material {
+    /// Surface properties at a hit, averaged over a footprint of
+    /// `footprint_m` (a pixel's or a beam's size on the surface).
+    pub fn material(&self, hit: &SurfaceHit, footprint_m: f64) -> Material {
         let p = &hit.point;
         match hit.surface {
             Surface::Ground => {
                 // Grass with paved patches; the patch map is shared by the
                 // camera and the LiDAR.
-                let patch = fbm(self.texture_key, p.x / 45.0, p.y / 45.0, 3);
-                let grain = 0.8 + 0.4 * fbm(self.texture_key ^ 0xA5, p.x / 1.7, p.y / 1.7, 3) as f32;
+                let patch = fbm(self.texture_key, p.x / 45.0, p.y / 45.0, 3, footprint_m / 45.0);
+                let grain = 0.8 + 0.4 * fbm(self.texture_key ^ 0xA5, p.x / 1.7, p.y / 1.7, 3, footprint_m / 1.7) as f32;
                 let (albedo, nir) = if patch > 0.62 { ([0.17, 0.17, 0.16], 0.18) } else { ([0.06, 0.10, 0.035], 0.42) };
                 Material { albedo: albedo.map(|c| c * grain), nir_reflectivity: nir * f64::from(grain), night_emission: [0.0; 3] }
             }
@@ -262,7 +263,7 @@ impl Scene {
             Surface::Trunk(_) => Material { albedo: [0.09, 0.06, 0.04], nir_reflectivity: 0.3, night_emission: [0.0; 3] },
             Surface::Foliage(i) => {
                 let t = &self.trees[i as usize];
-                let v = 0.75 + 0.5 * fbm(self.texture_key ^ 0x7E, p.x / 0.8, p.z / 0.8 + p.y / 0.8, 2) as f32;
+                let v = 0.75 + 0.5 * fbm(self.texture_key ^ 0x7E, p.x / 0.8, p.z / 0.8 + p.y / 0.8, 2, footprint_m / 0.8) as f32;
                 Material { albedo: t.foliage_albedo.map(|c| c * v), nir_reflectivity: 0.45, night_emission: [0.0; 3] }
             }
         }

@@ -47,14 +47,17 @@ impl Sky {
         if self.lighting.night { [1.2e-4, 0.8e-4, 0.5e-4] } else { [0.62, 0.68, 0.78] }
     }
 
-    /// Cloud opacity (0–1) and colour along a direction from near the ground.
-    fn cloud(&self, d: &Vector3<f64>) -> (f32, [f32; 3]) {
+    /// Cloud opacity (0–1) and colour along a direction from near the
+    /// ground, averaged over a pixel of `pixel_rad`.
+    fn cloud(&self, d: &Vector3<f64>, pixel_rad: f64) -> (f32, [f32; 3]) {
         if d.z < 0.015 {
             return (0.0, [0.0; 3]);
         }
         let t = CLOUD_BASE_M / d.z;
-        let (x, y) = (d.x * t / 1000.0, d.y * t / 1000.0);
-        let n = fbm(self.key, x / 1.3, y / 1.3, 5);
+        let (x, y) = (d.x * t, d.y * t);
+        // The pixel's footprint on the cloud layer, stretched by obliquity.
+        let footprint_m = t * pixel_rad / d.z;
+        let n = fbm(self.key, x / 1300.0, y / 1300.0, 5, footprint_m / 1300.0);
         let cover = self.lighting.cloud_cover;
         let density = smoothstep(1.0 - cover - 0.12, 1.0 - cover + 0.18, n);
         let opacity = (density * (-t / 45_000.0).exp()) as f32;
@@ -70,18 +73,19 @@ impl Sky {
 
     /// Fraction of the sun's light reaching the ground through the clouds.
     pub fn sun_transmittance(&self) -> f32 {
-        if self.lighting.night { 0.0 } else { 1.0 - 0.85 * self.cloud(&self.lighting.sun_dir).0 }
+        if self.lighting.night { 0.0 } else { 1.0 - 0.85 * self.cloud(&self.lighting.sun_dir, 0.0).0 }
     }
 
     /// Radiance of the sky along world direction `d` (unit), seen from the
-    /// rig. Directions below the horizon return the horizon colour.
-    pub fn radiance(&self, d: &Vector3<f64>) -> [f32; 3] {
+    /// rig by a pixel of `pixel_rad` (0: a point sample). Directions below
+    /// the horizon return the horizon colour.
+    pub fn radiance(&self, d: &Vector3<f64>, pixel_rad: f64) -> [f32; 3] {
         let el = d.z.clamp(-1.0, 1.0).asin().max(0.0);
         let (clear, cloud_opacity, cloud_color);
         if self.lighting.night {
             let glow = (-el / 0.18).exp() as f32;
             clear = mix([2.2e-5, 2.6e-5, 4.0e-5], self.horizon(), glow);
-            (cloud_opacity, cloud_color) = self.cloud(d);
+            (cloud_opacity, cloud_color) = self.cloud(d, pixel_rad);
             let star = hash3(self.key ^ 0x57A2, (d.x * 2000.0).floor() as i64, (d.y * 2000.0 + d.z * 7000.0).floor() as i64);
             let star_flux = if el > 0.15 && unit(star) < 3e-4 { 4e-4 * unit(star.rotate_left(17)) as f32 } else { 0.0 };
             let sky = mix(clear, cloud_color, cloud_opacity);
@@ -92,7 +96,7 @@ impl Sky {
         let gamma = d.dot(&self.lighting.sun_dir).clamp(-1.0, 1.0).acos();
         let mie = (0.8 * (-gamma / 0.10).exp() + 0.22 * (-gamma / 0.6).exp()) as f32;
         clear = [base[0] + mie, base[1] + 0.95 * mie, base[2] + 0.85 * mie];
-        (cloud_opacity, cloud_color) = self.cloud(d);
+        (cloud_opacity, cloud_color) = self.cloud(d, pixel_rad);
         let mut sky = mix(clear, cloud_color, cloud_opacity);
         if gamma < SUN_RADIUS_RAD {
             let disc = 60.0 * (1.0 - cloud_opacity).powi(3);
@@ -151,12 +155,12 @@ mod tests {
     #[test]
     fn day_sky_is_brighter_at_the_horizon_and_around_the_sun() {
         let sky = Sky::new(lighting(false, 0.0), 4);
-        let away = sky.radiance(&Vector3::new(-0.5, 0.0, 0.866));
-        let low = sky.radiance(&Vector3::new(-0.99, 0.0, 0.14).normalize());
+        let away = sky.radiance(&Vector3::new(-0.5, 0.0, 0.866), 0.0);
+        let low = sky.radiance(&Vector3::new(-0.99, 0.0, 0.14).normalize(), 0.0);
         assert!(low[0] > 2.0 * away[0] && away[2] > away[0], "{low:?} vs {away:?}");
-        let near_sun = sky.radiance(&Vector3::new(0.55, 0.0, 0.835).normalize());
+        let near_sun = sky.radiance(&Vector3::new(0.55, 0.0, 0.835).normalize(), 0.0);
         assert!(near_sun[0] > away[0] + 0.3, "{near_sun:?}");
-        let sun = sky.radiance(&sky.lighting.sun_dir);
+        let sun = sky.radiance(&sky.lighting.sun_dir, 0.0);
         assert!(sun[0] > 1.0, "the sun disc saturates: {sun:?}");
     }
 
@@ -164,7 +168,7 @@ mod tests {
     fn night_is_five_orders_darker_than_day() {
         let (day, night) = (Sky::new(lighting(false, 0.3), 4), Sky::new(lighting(true, 0.3), 4));
         let d = Vector3::new(0.6, 0.3, 0.5).normalize();
-        let (a, b) = (day.radiance(&d), night.radiance(&d));
+        let (a, b) = (day.radiance(&d, 0.0), night.radiance(&d, 0.0));
         assert!(b[1] < a[1] * 1e-3 && b[1] > 0.0, "{a:?} vs {b:?}");
         assert_eq!(night.sun_irradiance(), [0.0; 3]);
         // a sunlit white wall is near saturation by day

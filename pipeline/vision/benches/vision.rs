@@ -1,9 +1,10 @@
 //! Per-frame costs of the vision cues: `cargo bench -p uavcast-vision`.
 //!
-//! Prints the median and 90th-percentile wall time of: an event frame from a
+//! Prints the minimum, median and 90th-percentile wall time of: an event frame from a
 //! 1280x720 frame pair; ORB (500 features) on a 1280x720 frame and on a
 //! 256x256 crop of it; brute-force cross-checked Hamming matching of 500
-//! against 500 descriptors. Single thread. The frame is a deterministic
+//! against 500 descriptors. Single thread. On a shared machine the minimum
+//! is the figure least disturbed by other processes. The frame is a deterministic
 //! synthetic scene (shaded background, shapes, noise); set
 //! `UAVCAST_BENCH_FRAME=path.pgm` to also write it, e.g. to time OpenCV on
 //! the same pixels.
@@ -69,7 +70,7 @@ fn time<F: FnMut()>(name: &str, iterations: usize, mut f: F) {
         .collect();
     ms.sort_by(f64::total_cmp);
     let p = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
-    println!("{name:<44} median {:8.3} ms   p90 {:8.3} ms   ({iterations} runs)", p(0.5), p(0.9));
+    println!("{name:<44} min {:7.3} ms   median {:7.3} ms   p90 {:7.3} ms   ({iterations} runs)", ms[0], p(0.5), p(0.9));
 }
 
 fn main() {
@@ -89,6 +90,12 @@ fn main() {
     time("event frame 1280x720", 200, || {
         flip = !flip;
         black_box(sim.step(if flip { vb } else { va }).expect("frame"));
+    });
+    let mut frame = sim.step(va).expect("frame");
+    time("event frame 1280x720, reused buffer", 200, || {
+        flip = !flip;
+        sim.step_into(if flip { vb } else { va }, &mut frame).expect("frame");
+        black_box(&frame);
     });
     let noisy = EventConfig { threshold_mismatch_sigma: 0.03, shot_noise_probability: 1e-4, ..EventConfig::default() };
     let mut sim = EventSimulator::new(noisy).expect("config");

@@ -183,7 +183,10 @@ impl ForecastService {
         let new = NewCamera { name: spec.name.clone(), camchain_yaml, t_rig_sensor };
         let stored = self.store().insert_camera(&new).await.map_err(|e| match e {
             StoreError::Conflict { .. } => ServiceError::CameraExists(spec.name.clone()),
-            other => other.into(),
+            other @ (StoreError::Open { .. }
+            | StoreError::Migrate(_)
+            | StoreError::Corrupt { .. }
+            | StoreError::Database(_)) => other.into(),
         })?;
         tracing::info!(camera_id = %stored.id, name = %stored.name, "camera registered");
         view(stored)

@@ -63,10 +63,10 @@ pub(crate) fn precheck(frame: &FrameInput, camera: (u32, u32)) -> Result<(), Ser
             return Err(ServiceError::InvalidRequest("width and height: give both or neither".into()));
         }
     };
-    if let Some(size) = declared {
-        if size != camera {
-            return Err(mismatch("the declared frame size", size, camera));
-        }
+    if let Some(size) = declared
+        && size != camera
+    {
+        return Err(mismatch("the declared frame size", size, camera));
     }
     match (encoded_format(frame.format), frame.format.raw_channels()) {
         (Some(format), _) => {
@@ -163,10 +163,11 @@ pub(crate) fn decode(frame: &FrameInput, camera: (u32, u32)) -> Result<DecodedFr
             if (image.width(), image.height()) != camera {
                 return Err(mismatch("the decoded image", (image.width(), image.height()), camera));
             }
-            Ok(match image {
-                image::DynamicImage::ImageLuma8(gray) => from_gray(ts, camera, gray.into_raw()),
-                other => from_rgb(ts, camera, other.into_rgb8().into_raw()),
-            })
+            // `DynamicImage` is non-exhaustive: gray stays gray, all else becomes RGB.
+            if let image::DynamicImage::ImageLuma8(gray) = image {
+                return Ok(from_gray(ts, camera, gray.into_raw()));
+            }
+            Ok(from_rgb(ts, camera, image.into_rgb8().into_raw()))
         }
     }
 }

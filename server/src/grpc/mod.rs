@@ -95,7 +95,28 @@ pub fn router(service: ForecastService) -> Result<axum::Router, tonic_reflection
     );
     let router = mount(router, ModelsServer::new(models::ModelsGrpc { service }).max_decoding_message_size(max));
     let router = mount(router, health);
-    Ok(mount(router, reflection))
+    Ok(mount(router, reflection).layer(axum::middleware::from_fn(record_metrics)))
+}
+
+/// Records `uavcast_requests_total` / `_duration_seconds` per service
+/// (the matched route, so unknown method names cannot grow the label set).
+/// For streaming calls the duration is the time to the response headers and
+/// the status is the `grpc-status` of a headers-only (error) response, else `ok`.
+async fn record_metrics(request: axum::extract::Request, next: axum::middleware::Next) -> axum::response::Response {
+    let route = request
+        .extensions()
+        .get::<axum::extract::MatchedPath>()
+        .map_or_else(|| "unmatched".to_owned(), |p| p.as_str().trim_end_matches("/{*rest}").trim_start_matches('/').to_owned());
+    let started = std::time::Instant::now();
+    let response = next.run(request).await;
+    let status = response
+        .headers()
+        .get("grpc-status")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<i32>().ok())
+        .map_or_else(|| "ok".to_owned(), |code| format!("{:?}", tonic::Code::from(code)));
+    crate::telemetry::request("grpc", route, status, started.elapsed());
+    response
 }
 
 /// Keeps the health service in step with readiness until shutdown.

@@ -16,6 +16,7 @@
 
 mod candle;
 pub mod onnx;
+mod onnx_proto;
 
 pub use self::candle::{CandleGraph, Params};
 pub use self::onnx::{OnnxGraph, WeightMode};

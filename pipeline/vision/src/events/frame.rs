@@ -91,6 +91,24 @@ impl EventFrame {
         Ok(frame)
     }
 
+    /// Makes this an empty `width`x`height` frame, reusing the buffer.
+    pub(crate) fn reset(&mut self, width: usize, height: usize) -> Result<(), VisionError> {
+        let n = pixel_count(width, height)?;
+        self.counts.clear();
+        self.counts.resize(n, 0);
+        (self.width, self.height) = (width, height);
+        Ok(())
+    }
+
+    /// Gives this frame the size `width`x`height` and returns its counts for
+    /// the caller to overwrite entirely (their values are left as they were).
+    pub(crate) fn resize_for_overwrite(&mut self, width: usize, height: usize) -> Result<&mut [i8], VisionError> {
+        let n = pixel_count(width, height)?;
+        self.counts.resize(n, 0);
+        (self.width, self.height) = (width, height);
+        Ok(&mut self.counts)
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> usize {
         self.width

@@ -103,33 +103,46 @@ impl EventConfig {
 /// events without a division.
 #[derive(Debug, Clone, Copy)]
 struct Threshold {
-    units: i32,
+    units: i16,
     inv: f32,
 }
 
 impl Threshold {
     fn from_log(c: f32) -> Self {
-        let units = (c.clamp(MIN_THRESHOLD, MAX_THRESHOLD) * LOG_SCALE).round() as i32;
-        // A reciprocal enlarged by 2^-20 makes `(d as f32 * inv) as i32` equal
-        // `d / units` for every |d| <= 32767: the enlargement exceeds the f32
-        // rounding error yet stays below 1 / (d * units) (tested exhaustively).
+        let units = (c.clamp(MIN_THRESHOLD, MAX_THRESHOLD) * LOG_SCALE).round() as i16;
+        // A reciprocal enlarged by 2^-20 puts every exact multiple of the
+        // threshold strictly above its quotient and keeps every other value
+        // more than 1/units below the next one, for all |d| <= 32767; the
+        // count is then the nearest integer to `d * inv - 0.5` (tested
+        // exhaustively).
         let inv = ((1.0 + 1.0 / 1_048_576.0) / f64::from(units)) as f32;
         Self { units, inv }
     }
 
     /// `floor(d / units)` for `d >= 0`, 0 for `d < 0`.
     #[inline(always)]
-    fn count(&self, d: i32) -> i32 {
-        ((d as f32 * self.inv) as i32).max(0)
+    fn count(&self, d: i16) -> i16 {
+        count_events(d, self.inv)
     }
+}
+
+/// `floor(d / C)` for `d >= 0` (0 for `d < 0`) given `inv` from
+/// [`Threshold::from_log`]. The rounding uses the 1.5 * 2^23 trick (the
+/// rounded value lands in the low mantissa bits), which keeps the loop in
+/// vector registers where a saturating float-to-int cast would not.
+#[inline(always)]
+fn count_events(d: i16, inv: f32) -> i16 {
+    const MAGIC: f32 = 12_582_912.0;
+    let x = f32::from(d.max(0)) * inv - 0.5;
+    ((x + MAGIC).to_bits() as i32 - MAGIC.to_bits() as i32) as i16
 }
 
 /// Per-pixel thresholds, present when threshold mismatch is enabled.
 #[derive(Debug, Clone)]
 struct PixelThresholds {
-    positive_units: Vec<i32>,
+    positive_units: Vec<i16>,
     positive_inv: Vec<f32>,
-    negative_units: Vec<i32>,
+    negative_units: Vec<i16>,
     negative_inv: Vec<f32>,
 }
 
@@ -190,12 +203,21 @@ impl EventSimulator {
     /// The first frame of a stream initialises the reference and yields an
     /// empty event frame. Every later frame must have the same size.
     pub fn step(&mut self, gray: GrayView<'_>) -> Result<EventFrame, VisionError> {
+        let mut frame = EventFrame::empty(1, 1)?;
+        self.step_into(gray, &mut frame)?;
+        Ok(frame)
+    }
+
+    /// As [`EventSimulator::step`], writing into `frame` (resized as needed)
+    /// so that a stream reuses one buffer.
+    pub fn step_into(&mut self, gray: GrayView<'_>, frame: &mut EventFrame) -> Result<(), VisionError> {
         gray.validate()?;
         let (width, height) = (gray.width(), gray.height());
         let Some(state) = self.state.as_mut() else {
             let state = self.start_stream(gray);
             self.state = Some(state);
-            return EventFrame::empty(width, height);
+            frame.reset(width, height)?;
+            return Ok(());
         };
         if (state.width, state.height) != (width, height) {
             return Err(VisionError::SizeMismatch {
@@ -205,7 +227,8 @@ impl EventSimulator {
                 actual_height: height,
             });
         }
-        let mut counts = vec![0i8; width * height];
+        // Every count is overwritten below, so the buffer is only resized.
+        let counts = frame.resize_for_overwrite(width, height)?;
         for y in 0..height {
             let log_row = &mut state.log_row[..width];
             for (l, &g) in log_row.iter_mut().zip(gray.row_unchecked(y)) {
@@ -215,15 +238,15 @@ impl EventSimulator {
             let reference = &mut state.reference[span.clone()];
             let out = &mut counts[span.clone()];
             match &state.mismatch {
-                None => fire_uniform(log_row, reference, out, self.positive, self.negative),
+                None => fire_uniform_fused(gray.row_unchecked(y), &self.lut, reference, out, self.positive, self.negative),
                 Some(t) => fire_per_pixel(log_row, reference, out, t, span),
             }
         }
         let p = self.config.shot_noise_probability;
         if p > 0.0 {
-            add_shot_noise(&mut counts, p, &mut self.rng);
+            add_shot_noise(counts, p, &mut self.rng);
         }
-        EventFrame::from_counts(width, height, counts)
+        Ok(())
     }
 
     fn start_stream(&mut self, gray: GrayView<'_>) -> StreamState {
@@ -267,19 +290,33 @@ impl EventSimulator {
     }
 }
 
-/// One row with the nominal thresholds; written so that it vectorises.
+/// One row with the nominal thresholds. All arithmetic is 16-bit integer
+/// (exact: `d` stays within +-30892 and `n * C <= |d|`) but for one float
+/// multiply, so the loop vectorises.
 #[inline(never)]
 fn fire_uniform(log: &[i16], reference: &mut [i16], out: &mut [i8], pos: Threshold, neg: Threshold) {
     for ((&l, r), o) in log.iter().zip(reference.iter_mut()).zip(out.iter_mut()) {
-        let d = i32::from(l) - i32::from(*r);
+        let d = l.wrapping_sub(*r);
         let on = pos.count(d);
-        let off = neg.count(-d);
-        *r = (i32::from(*r) + on * pos.units - off * neg.units) as i16;
-        *o = (on - off).clamp(-127, 127) as i8;
+        let off = neg.count(d.wrapping_neg());
+        *r = r.wrapping_add(on.wrapping_mul(pos.units)).wrapping_sub(off.wrapping_mul(neg.units));
+        *o = on.wrapping_sub(off).clamp(-127, 127) as i8;
     }
 }
 
-/// One row with per-pixel (mismatched) thresholds.
+#[inline(never)]
+fn fire_uniform_fused(gray: &[u8], lut: &[i16; 256], reference: &mut [i16], out: &mut [i8], pos: Threshold, neg: Threshold) {
+    for ((&g, r), o) in gray.iter().zip(reference.iter_mut()).zip(out.iter_mut()) {
+        let l = lut[usize::from(g)];
+        let d = l.wrapping_sub(*r);
+        let on = pos.count(d);
+        let off = neg.count(d.wrapping_neg());
+        *r = r.wrapping_add(on.wrapping_mul(pos.units)).wrapping_sub(off.wrapping_mul(neg.units));
+        *o = on.wrapping_sub(off).clamp(-127, 127) as i8;
+    }
+}
+
+/// One row with per-pixel (mismatched) thresholds; as [`fire_uniform`].
 fn fire_per_pixel(
     log: &[i16],
     reference: &mut [i16],
@@ -291,12 +328,14 @@ fn fire_per_pixel(
     let pi = &t.positive_inv[span.clone()];
     let nu = &t.negative_units[span.clone()];
     let ni = &t.negative_inv[span];
-    for i in 0..log.len().min(reference.len()).min(out.len()).min(pu.len()) {
-        let d = i32::from(log[i]) - i32::from(reference[i]);
-        let on = Threshold { units: pu[i], inv: pi[i] }.count(d);
-        let off = Threshold { units: nu[i], inv: ni[i] }.count(-d);
-        reference[i] = (i32::from(reference[i]) + on * pu[i] - off * nu[i]) as i16;
-        out[i] = (on - off).clamp(-127, 127) as i8;
+    let n = log.len().min(reference.len()).min(out.len()).min(pu.len()).min(pi.len()).min(nu.len()).min(ni.len());
+    let (log, reference, out) = (&log[..n], &mut reference[..n], &mut out[..n]);
+    for i in 0..n {
+        let d = log[i].wrapping_sub(reference[i]);
+        let on = count_events(d, pi[i]);
+        let off = count_events(d.wrapping_neg(), ni[i]);
+        reference[i] = reference[i].wrapping_add(on.wrapping_mul(pu[i])).wrapping_sub(off.wrapping_mul(nu[i]));
+        out[i] = on.wrapping_sub(off).clamp(-127, 127) as i8;
     }
 }
 
@@ -347,7 +386,7 @@ mod tests {
     fn reciprocal_counting_is_exact_floor_division() {
         for c in [0.01f32, 0.0123, 0.1, 0.15, 0.2, 0.25, 0.3, 0.333, 0.5, 0.77, 1.0, 1.3, 2.0] {
             let t = Threshold::from_log(c);
-            for d in -32768..=32767i32 {
+            for d in i16::MIN..=i16::MAX {
                 let expect = if d >= 0 { d / t.units } else { 0 };
                 assert_eq!(t.count(d), expect, "c={c} d={d}");
             }

@@ -64,11 +64,15 @@ fn taps(t: [f32; 7]) -> f32 {
     s
 }
 
-/// Round half to even for 0 <= x < 2^22 without SSE4.1 (see `brief`).
+/// `x` rounded half to even and saturated to a byte, for |x| < 2^22:
+/// adding 1.5 * 2^23 leaves the rounded integer in the low mantissa bits,
+/// so the conversion is integer arithmetic that vectorises (a saturating
+/// `as u8` of a float does not, and `round_ties_even` needs SSE4.1).
 #[inline(always)]
-fn round_even(x: f32) -> f32 {
+fn to_byte(x: f32) -> u8 {
     const MAGIC: f32 = 12_582_912.0;
-    (x + MAGIC) - MAGIC
+    let rounded = (x + MAGIC).to_bits() as i32 - MAGIC.to_bits() as i32;
+    rounded.clamp(0, 255) as u8
 }
 
 /// Smooths the pixels of `region` (which lies inside `src`), writing
@@ -115,7 +119,7 @@ pub(crate) fn gaussian7(src: &GrayView<'_>, region: Rect, out: &mut Vec<u8>, s: 
         let dst = &mut out[y * rw..(y + 1) * rw];
         for x in 0..rw {
             let v = taps([r0[x], r1[x], r2[x], r3[x], r4[x], r5[x], r6[x]]);
-            dst[x] = round_even(v).clamp(0.0, 255.0) as u8;
+            dst[x] = to_byte(v);
         }
     }
 }
@@ -164,6 +168,13 @@ mod tests {
         let src = GrayView::from_packed(1, 1, &one).unwrap();
         gaussian7(&src, Rect::new(0, 0, 1, 1), &mut out, &mut s);
         assert_eq!(out, vec![77]);
+    }
+
+    #[test]
+    fn byte_conversion_rounds_half_to_even_and_saturates() {
+        for (x, b) in [(0.5f32, 0), (1.5, 2), (2.5, 2), (254.49, 254), (254.5, 254), (255.7, 255), (-3.0, 0), (1e6, 255)] {
+            assert_eq!(to_byte(x), b, "{x}");
+        }
     }
 
     #[test]

@@ -65,14 +65,30 @@ impl Descriptor {
 }
 
 /// Round to nearest, ties to even, for |x| < 2^22 (the sampling offsets are
-/// below 19): adding and removing 1.5 * 2^23 leaves the integer the FPU's
-/// default rounding picks, and unlike `round_ties_even` it vectorises
-/// without SSE4.1.
+/// below 19), as an integer: adding 1.5 * 2^23 leaves the rounded value in
+/// the low mantissa bits. Unlike `round_ties_even` plus a saturating cast,
+/// this vectorises without SSE4.1.
 #[inline(always)]
-fn round_even(x: f32) -> f32 {
+fn round_even(x: f32) -> i32 {
     const MAGIC: f32 = 12_582_912.0;
-    (x + MAGIC) - MAGIC
+    (x + MAGIC).to_bits() as i32 - MAGIC.to_bits() as i32
 }
+
+/// The pattern's 512 points as f32 coordinate columns (even index: first
+/// point of a pair, odd: second).
+const POINTS: ([f32; 512], [f32; 512]) = {
+    let (mut xs, mut ys) = ([0f32; 512], [0f32; 512]);
+    let mut k = 0;
+    while k < 256 {
+        let p = BIT_PATTERN_31[k];
+        xs[2 * k] = p[0] as f32;
+        ys[2 * k] = p[1] as f32;
+        xs[2 * k + 1] = p[2] as f32;
+        ys[2 * k + 1] = p[3] as f32;
+        k += 1;
+    }
+    (xs, ys)
+};
 
 /// The descriptor of the keypoint at index `centre` of `smoothed` (a row-major
 /// buffer with row length `stride`) with orientation `angle_deg`. The caller
@@ -81,17 +97,16 @@ pub(crate) fn describe(smoothed: &[u8], stride: usize, centre: usize, angle_deg:
     // OpenCV converts with the f32 value of the f64 pi / 180.
     let angle = angle_deg * (std::f64::consts::PI / 180.0) as f32;
     let (a, b) = (angle.cos(), angle.sin());
-    let mut offsets = [0isize; 512];
-    for (k, pair) in BIT_PATTERN_31.iter().enumerate() {
-        for j in 0..2 {
-            let (px, py) = (f32::from(pair[2 * j]), f32::from(pair[2 * j + 1]));
-            let x = round_even(px * a - py * b) as isize;
-            let y = round_even(px * b + py * a) as isize;
-            offsets[2 * k + j] = y * stride as isize + x;
-        }
+    let (xs, ys) = (&POINTS.0, &POINTS.1);
+    let stride = stride as i32;
+    let mut offsets = [0i32; 512];
+    for ((o, &px), &py) in offsets.iter_mut().zip(xs).zip(ys) {
+        let x = round_even(px * a - py * b);
+        let y = round_even(px * b + py * a);
+        *o = y * stride + x;
     }
     let c = centre as isize;
-    let sample = |o: isize| smoothed[(c + o) as usize];
+    let sample = |o: i32| smoothed[(c + o as isize) as usize];
     let mut words = [0u64; 4];
     for (i, o) in offsets.chunks_exact(2).enumerate() {
         let bit = u64::from(sample(o[0]) < sample(o[1]));
@@ -120,7 +135,7 @@ mod tests {
 
     #[test]
     fn rounding_is_ties_to_even() {
-        for (x, r) in [(0.5f32, 0.0), (1.5, 2.0), (2.5, 2.0), (-0.5, 0.0), (-1.5, -2.0), (1.49, 1.0), (-18.7, -19.0)] {
+        for (x, r) in [(0.5f32, 0), (1.5, 2), (2.5, 2), (-0.5, 0), (-1.5, -2), (1.49, 1), (-18.7, -19), (18.5, 18)] {
             assert_eq!(round_even(x), r, "{x}");
         }
     }

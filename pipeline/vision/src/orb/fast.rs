@@ -14,6 +14,8 @@
 //! `k + 8` must pass, since a 9-arc always holds one of them) rejects flat
 //! pixels in three stages before the exact scalar score is computed.
 
+use wide::u8x16;
+
 use crate::error::VisionError;
 use crate::image::GrayView;
 
@@ -121,42 +123,17 @@ pub(crate) fn detect(
 }
 
 #[inline(always)]
-fn load16(data: &[u8], i: usize) -> [u8; LANES] {
+fn load16(data: &[u8], i: usize) -> u8x16 {
     let mut a = [0u8; LANES];
     a.copy_from_slice(&data[i..i + LANES]);
-    a
+    u8x16::from(a)
 }
 
+/// Lanes that are non-zero, as a bit mask (adding 127 with saturation sets
+/// the sign bit exactly for non-zero bytes).
 #[inline(always)]
-fn greater(a: &[u8; LANES], b: &[u8; LANES]) -> [u8; LANES] {
-    let mut r = [0u8; LANES];
-    for i in 0..LANES {
-        r[i] = if a[i] > b[i] { 0xFF } else { 0 };
-    }
-    r
-}
-
-#[inline(always)]
-fn or(a: [u8; LANES], b: [u8; LANES]) -> [u8; LANES] {
-    let mut r = [0u8; LANES];
-    for i in 0..LANES {
-        r[i] = a[i] | b[i];
-    }
-    r
-}
-
-#[inline(always)]
-fn and(a: [u8; LANES], b: [u8; LANES]) -> [u8; LANES] {
-    let mut r = [0u8; LANES];
-    for i in 0..LANES {
-        r[i] = a[i] & b[i];
-    }
-    r
-}
-
-#[inline(always)]
-fn any(a: [u8; LANES]) -> bool {
-    u128::from_ne_bytes(a) != 0
+fn nonzero_mask(v: u8x16) -> u32 {
+    v.saturating_add(u8x16::splat(127)).to_bitmask()
 }
 
 /// Scores of row `y` over columns `[x0, x1)` (which keep the circle inside
@@ -202,11 +179,13 @@ fn score_row(
     }
 }
 
-/// Masks of the opposite-pair test for circle pixels `a` and `b`: lanes
-/// where one of them is brighter than `hi` / darker than `lo`.
+/// The opposite-pair test for circle pixels `a` and `b`: per lane, non-zero
+/// when one of them is brighter than `hi` (first) / darker than `lo`
+/// (second). With saturating differences, "non-zero" is "passes", `max` is
+/// "or" and `min` is "and".
 #[inline(always)]
-fn pair_test(a: &[u8; LANES], b: &[u8; LANES], hi: &[u8; LANES], lo: &[u8; LANES]) -> ([u8; LANES], [u8; LANES]) {
-    (or(greater(a, hi), greater(b, hi)), or(greater(lo, a), greater(lo, b)))
+fn pair_test(a: u8x16, b: u8x16, hi: u8x16, lo: u8x16) -> (u8x16, u8x16) {
+    (a.saturating_sub(hi).max(b.saturating_sub(hi)), lo.saturating_sub(a).max(lo.saturating_sub(b)))
 }
 
 /// Sixteen columns `x..x + 16` of one row; lanes below `skip` were already
@@ -224,101 +203,72 @@ fn chunk(
     candidates: &mut Vec<u32>,
 ) {
     let c = load16(data, centre + x);
-    let hi = c.map(|v| v.saturating_add(t));
-    let lo = c.map(|v| v.saturating_sub(t));
-    let at = |k: usize| load16(data, base[k] + x - 3);
+    let tv = u8x16::splat(t);
+    let (hi, lo) = (c.saturating_add(tv), c.saturating_sub(tv));
     // (`base` holds every circle index shifted by 3 columns.)
+    let at = |k: usize| load16(data, base[k] + x - 3);
     // Stage 1: compass points, where flat pixels stop.
     let (p0, p8, p4, p12) = (at(0), at(8), at(4), at(12));
-    let (b, d) = pair_test(&p0, &p8, &hi, &lo);
-    let (b2, d2) = pair_test(&p4, &p12, &hi, &lo);
-    let (mut mb, mut md) = (and(b, b2), and(d, d2));
-    if !any(or(mb, md)) {
+    let (b, d) = pair_test(p0, p8, hi, lo);
+    let (b2, d2) = pair_test(p4, p12, hi, lo);
+    let (mut mb, mut md) = (b.min(b2), d.min(d2));
+    if nonzero_mask(mb.max(md)) == 0 {
         return;
     }
     // Stages 2 and 3: the remaining opposite pairs.
     let (p2, p10, p6, p14) = (at(2), at(10), at(6), at(14));
-    for (a, z) in [(&p2, &p10), (&p6, &p14)] {
-        let (b, d) = pair_test(a, z, &hi, &lo);
-        mb = and(mb, b);
-        md = and(md, d);
+    for (a, z) in [(p2, p10), (p6, p14)] {
+        let (b, d) = pair_test(a, z, hi, lo);
+        mb = mb.min(b);
+        md = md.min(d);
     }
-    if !any(or(mb, md)) {
+    if nonzero_mask(mb.max(md)) == 0 {
         return;
     }
     let (p1, p9, p3, p11, p5, p13, p7, p15) = (at(1), at(9), at(3), at(11), at(5), at(13), at(7), at(15));
-    for (a, z) in [(&p1, &p9), (&p3, &p11), (&p5, &p13), (&p7, &p15)] {
-        let (b, d) = pair_test(a, z, &hi, &lo);
-        mb = and(mb, b);
-        md = and(md, d);
+    for (a, z) in [(p1, p9), (p3, p11), (p5, p13), (p7, p15)] {
+        let (b, d) = pair_test(a, z, hi, lo);
+        mb = mb.min(b);
+        md = md.min(d);
     }
-    if !any(or(mb, md)) {
+    if nonzero_mask(mb.max(md)) == 0 {
         return;
     }
     // Exact scores of all 16 lanes at once: with saturating differences a
     // darker pixel counts 0 towards a bright arc (and vice versa), which
     // never changes the result since only arcs above `t` matter.
     let p = [p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13, p14, p15];
-    let mut above = [[0u8; LANES]; 16];
-    let mut below = [[0u8; LANES]; 16];
-    for k in 0..16 {
-        above[k] = sub_sat(&p[k], &c);
-        below[k] = sub_sat(&c, &p[k]);
-    }
-    let bright = arc_minimum(&above);
-    let dark = arc_minimum(&below);
-    let mut score = [0u8; LANES];
-    for i in 0..LANES {
-        let best = bright[i].max(dark[i]);
-        score[i] = if best > t && i >= skip { best - 1 } else { 0 };
-    }
-    if !any(score) {
+    let bright = arc_minimum(&p.map(|pk| pk.saturating_sub(c)));
+    let dark = arc_minimum(&p.map(|pk| c.saturating_sub(pk)));
+    // best > t  <=>  best - t > 0; the score is best - 1.
+    let best = bright.max(dark);
+    let corners = nonzero_mask(best.saturating_sub(tv)) >> skip << skip;
+    if corners == 0 {
         return;
     }
-    scores[x + skip..x + LANES].copy_from_slice(&score[skip..]);
-    for (i, &v) in score.iter().enumerate() {
-        if v != 0 {
-            candidates.push((x + i) as u32);
-        }
+    let best = best.to_array();
+    let mut bits = corners;
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        scores[x + i] = best[i] - 1;
+        candidates.push((x + i) as u32);
     }
-}
-
-#[inline(always)]
-fn sub_sat(a: &[u8; LANES], b: &[u8; LANES]) -> [u8; LANES] {
-    let mut r = [0u8; LANES];
-    for i in 0..LANES {
-        r[i] = a[i].saturating_sub(b[i]);
-    }
-    r
-}
-
-#[inline(always)]
-fn min16(a: &[u8; LANES], b: &[u8; LANES]) -> [u8; LANES] {
-    let mut r = [0u8; LANES];
-    for i in 0..LANES {
-        r[i] = a[i].min(b[i]);
-    }
-    r
 }
 
 /// Per lane, the largest minimum of `d` over the 16 arcs of 9 contiguous
-/// circle positions (sliding minimum by doubling windows: 2, 4, 8, 9).
+/// circle positions: pairwise minima `m2[k] = min(d[k], d[k+1])`, four of
+/// them cover 8 positions, one more position makes 9 (indices cyclic).
 #[inline(always)]
-fn arc_minimum(d: &[[u8; LANES]; 16]) -> [u8; LANES] {
-    let mut m2 = [[0u8; LANES]; 22];
-    for k in 0..22 {
-        m2[k] = min16(&d[k & 15], &d[(k + 1) & 15]);
-    }
-    let mut m4 = [[0u8; LANES]; 20];
-    for k in 0..20 {
-        m4[k] = min16(&m2[k], &m2[k + 2]);
-    }
-    let mut best = [0u8; LANES];
+fn arc_minimum(d: &[u8x16; 16]) -> u8x16 {
+    let mut m2 = [u8x16::ZERO; 16];
     for k in 0..16 {
-        let m9 = min16(&min16(&m4[k], &m4[k + 4]), &d[(k + 8) & 15]);
-        for i in 0..LANES {
-            best[i] = best[i].max(m9[i]);
-        }
+        m2[k] = d[k].min(d[(k + 1) & 15]);
+    }
+    let mut best = u8x16::ZERO;
+    for k in 0..16 {
+        let m8 = m2[k].min(m2[(k + 2) & 15]).min(m2[(k + 4) & 15].min(m2[(k + 6) & 15]));
+        best = best.max(m8.min(d[(k + 8) & 15]));
     }
     best
 }

@@ -346,7 +346,7 @@ mod timing_tmp {
         let mut levels: Vec<Vec<u8>> = vec![Vec::new(); 8];
         let mut rs = pyramid::ResizeScratch::default();
         let mut t = Vec::new();
-        for _ in 0..20 {
+        for _ in 0..60 {
             let s = Instant::now();
             for l in 1..8 {
                 let (done, rest) = levels.split_at_mut(l);
@@ -355,7 +355,7 @@ mod timing_tmp {
             }
             t.push(s.elapsed().as_secs_f64()*1e3);
         }
-        println!("pyramid {:.3} ms", med(t));
+        println!("pyramid {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
         let views: Vec<GrayView> = (0..8).map(|l| if l == 0 { img } else { GrayView::from_packed(geo[l].width, geo[l].height, &levels[l]).unwrap() }).collect();
         let mut fs = fast::FastScratch::default();
         let mut out = Vec::new();
@@ -370,15 +370,15 @@ mod timing_tmp {
         if reps == 300 { return; }
         let mut bs = blur::BlurScratch::default(); let mut bout = Vec::new();
         let mut t = Vec::new();
-        for _ in 0..20 {
+        for _ in 0..60 {
             let s = Instant::now();
             for v in &views { blur::gaussian7(v, Rect::new(12, 12, v.width()-24, v.height()-24), &mut bout, &mut bs); }
             t.push(s.elapsed().as_secs_f64()*1e3);
         }
-        println!("blur all levels {:.3} ms", med(t));
+        println!("blur all levels {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
         let mut orb = Orb::new(OrbConfig::default()).unwrap();
         let mut t = Vec::new();
-        for _ in 0..20 { let s = Instant::now(); orb.detect_and_compute(img).unwrap(); t.push(s.elapsed().as_secs_f64()*1e3); }
-        println!("orb {:.3} ms", med(t));
+        for _ in 0..60 { let s = Instant::now(); orb.detect_and_compute(img).unwrap(); t.push(s.elapsed().as_secs_f64()*1e3); }
+        println!("orb {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
     }
 }

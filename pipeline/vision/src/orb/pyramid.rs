@@ -86,6 +86,8 @@ fn axis_taps(src: usize, dst: usize, taps: &mut Vec<Tap>) {
 #[derive(Debug, Default, Clone)]
 pub(crate) struct ResizeScratch {
     x_taps: Vec<Tap>,
+    /// `x_taps` packed small for the per-output loop: (i0, i1, [w0, w1]).
+    x_pairs: Vec<(u32, u32, [u16; 2])>,
     y_taps: Vec<Tap>,
     column_sums: Vec<u16>,
 }
@@ -103,6 +105,8 @@ pub(crate) fn resize_linear_exact(
     out.resize(dst_w * dst_h, 0);
     axis_taps(src.width(), dst_w, &mut s.x_taps);
     axis_taps(src.height(), dst_h, &mut s.y_taps);
+    s.x_pairs.clear();
+    s.x_pairs.extend(s.x_taps.iter().map(|t| (t.i0 as u32, t.i1 as u32, [t.w0, t.w1])));
     s.column_sums.clear();
     s.column_sums.resize(src.width(), 0);
     for (y, ty) in s.y_taps.iter().enumerate() {
@@ -116,8 +120,9 @@ pub(crate) fn resize_linear_exact(
         // Horizontal pass (16 fractional bits), one rounding.
         let row = &mut out[y * dst_w..(y + 1) * dst_w];
         let v = &s.column_sums;
-        for (o, tx) in row.iter_mut().zip(&s.x_taps) {
-            let sum = u32::from(tx.w0) * u32::from(v[tx.i0]) + u32::from(tx.w1) * u32::from(v[tx.i1]);
+        for (o, tx) in row.iter_mut().zip(&s.x_pairs) {
+            let (i0, i1, w) = (tx.0 as usize, tx.1 as usize, tx.2);
+            let sum = u32::from(w[0]) * u32::from(v[i0]) + u32::from(w[1]) * u32::from(v[i1]);
             *o = ((sum + (1 << 15)) >> 16) as u8;
         }
     }

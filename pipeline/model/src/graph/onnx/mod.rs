@@ -10,16 +10,18 @@
 use std::collections::HashSet;
 
 use candle_onnx::onnx::{
-    AttributeProto, GraphProto, ModelProto, NodeProto, OperatorSetIdProto, TensorProto, TensorShapeProto,
-    TypeProto, ValueInfoProto, attribute_proto::AttributeType, tensor_proto::DataType, tensor_shape_proto,
-    type_proto,
+    AttributeProto, GraphProto, ModelProto, NodeProto, OperatorSetIdProto, TensorProto, ValueInfoProto,
+    tensor_proto::DataType,
 };
 
+use super::onnx_proto::{attr_float, attr_int, attr_ints, broadcast, value_info};
 use super::{Graph, Init, Params, Unary};
 use crate::error::{ModelError, Result};
 
 /// ONNX opset the exporter targets.
 pub const OPSET: i64 = 17;
+
+mod lowering;
 
 /// Where parameters go in the recorded graph.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,64 +61,6 @@ pub struct OnnxGraph<'a> {
     known: HashSet<String>,
     weight_inputs: Vec<String>,
     counter: usize,
-}
-
-fn value_info(name: &str, shape: &[usize], batched: bool) -> ValueInfoProto {
-    let dim = shape
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| tensor_shape_proto::Dimension {
-            value: Some(if i == 0 && batched {
-                tensor_shape_proto::dimension::Value::DimParam("batch".to_string())
-            } else {
-                tensor_shape_proto::dimension::Value::DimValue(d as i64)
-            }),
-            denotation: String::new(),
-        })
-        .collect();
-    ValueInfoProto {
-        name: name.to_string(),
-        r#type: Some(TypeProto {
-            value: Some(type_proto::Value::TensorType(type_proto::Tensor {
-                elem_type: DataType::Float as i32,
-                shape: Some(TensorShapeProto { dim }),
-            })),
-            denotation: String::new(),
-        }),
-        doc_string: String::new(),
-    }
-}
-
-fn attr_int(name: &str, i: i64) -> AttributeProto {
-    AttributeProto { name: name.into(), r#type: AttributeType::Int as i32, i, ..Default::default() }
-}
-
-fn attr_ints(name: &str, ints: Vec<i64>) -> AttributeProto {
-    AttributeProto { name: name.into(), r#type: AttributeType::Ints as i32, ints, ..Default::default() }
-}
-
-fn attr_float(name: &str, f: f32) -> AttributeProto {
-    AttributeProto { name: name.into(), r#type: AttributeType::Float as i32, f, ..Default::default() }
-}
-
-fn broadcast(a: &[usize], b: &[usize]) -> Result<Vec<usize>> {
-    let r = a.len().max(b.len());
-    let mut out = vec![0; r];
-    for (i, o) in out.iter_mut().enumerate() {
-        let da = (i + a.len()).checked_sub(r).map_or(1, |j| a[j]);
-        let db = (i + b.len()).checked_sub(r).map_or(1, |j| b[j]);
-        *o = match (da, db) {
-            (x, y) if x == y => x,
-            (1, y) => y,
-            (x, 1) => x,
-            _ => {
-                return Err(ModelError::Tensor(candle_core::Error::Msg(format!(
-                    "shapes {a:?} and {b:?} do not broadcast"
-                ))));
-            }
-        };
-    }
-    Ok(out)
 }
 
 impl<'a> OnnxGraph<'a> {
@@ -344,27 +288,7 @@ impl Graph for OnnxGraph<'_> {
         shape.push(b.shape[rb - 1]);
         let needs_lowering = batch.len() > 1 || a.shape[..ra - 2] != b.shape[..rb - 2];
         if self.mode == WeightMode::Inputs && needs_lowering {
-            // candle's MatMul takes ≤ 2 batch axes and no broadcast strides:
-            // expand both operands and fold the batch axes into one.
-            let nb: usize = batch.iter().product();
-            let fold = |g: &mut Self, x: &OnnxValue, rows: usize, cols: usize| -> Result<OnnxValue> {
-                let mut full = batch.clone();
-                full.extend_from_slice(&[rows, cols]);
-                let x = if x.shape != full {
-                    let dims: Vec<i64> = full.iter().map(|&d| d as i64).collect();
-                    let s = g.ints(&dims);
-                    let name = g.node("Expand", vec![x.name.clone(), s], vec![], None);
-                    OnnxValue { name, shape: full, batched: x.batched }
-                } else {
-                    x.clone()
-                };
-                g.reshape(&x, &[nb, rows, cols])
-            };
-            let a3 = fold(self, a, a.shape[ra - 2], a.shape[ra - 1])?;
-            let b3 = fold(self, b, b.shape[rb - 2], b.shape[rb - 1])?;
-            let name = self.node("MatMul", vec![a3.name.clone(), b3.name.clone()], vec![], None);
-            let y = OnnxValue { name, shape: vec![nb, shape[shape.len() - 2], shape[shape.len() - 1]], batched: a.batched || b.batched };
-            return self.reshape(&y, &shape);
+            return self.folded_matmul(a, b, &batch, &shape);
         }
         let name = self.node("MatMul", vec![a.name.clone(), b.name.clone()], vec![], None);
         Ok(OnnxValue { name, shape, batched: a.batched || b.batched })
@@ -422,27 +346,7 @@ impl Graph for OnnxGraph<'_> {
     fn pad_zeros(&mut self, x: &OnnxValue, axis: usize, before: usize, after: usize) -> Result<OnnxValue> {
         let r = x.shape.len();
         if self.mode == WeightMode::Inputs {
-            // candle-onnx has no constant-mode Pad: concatenate zeros of the
-            // traced shape (this mode's graphs are traced at a fixed batch).
-            let mut parts = Vec::new();
-            for (side, n) in [("b", before), ("a", after)] {
-                if n > 0 {
-                    let mut zs = x.shape.clone();
-                    zs[axis] = n;
-                    let count: usize = zs.iter().product();
-                    let key = format!("zeros{side}{zs:?}");
-                    parts.push((side, self.constant(&key, &vec![0.0; count], &zs)?));
-                }
-            }
-            let mut list: Vec<&OnnxValue> = Vec::new();
-            if let Some((_, z)) = parts.iter().find(|(s, _)| *s == "b") {
-                list.push(z);
-            }
-            list.push(x);
-            if let Some((_, z)) = parts.iter().find(|(s, _)| *s == "a") {
-                list.push(z);
-            }
-            return self.concat(&list, axis);
+            return self.pad_by_concat(x, axis, before, after);
         }
         let mut pads = vec![0i64; 2 * r];
         pads[axis] = before as i64;

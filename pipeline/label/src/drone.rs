@@ -1,0 +1,85 @@
+//! The drone's trajectory as the labeller uses it: the selected tracks (on
+//! the reference clock) behind one query that returns the smoothed state
+//! only where the motion model is certain enough, and a sampled copy of the
+//! positions for the many lookups of the alignment.
+
+use nalgebra::Vector3;
+
+use crate::align::PositionSource;
+use crate::kinematics::SmoothedState;
+use crate::tracks::Track;
+
+/// Time-disjoint drone tracks with an uncertainty limit.
+pub struct DroneTrajectory {
+    pub tracks: Vec<Track>,
+    /// Largest smoothed position σ for which a state is returned, m.
+    pub max_position_sigma_m: f64,
+    /// How far beyond a track's ends a state may be bridged at most, s.
+    pub max_extrapolation_s: f64,
+}
+
+impl DroneTrajectory {
+    /// The most certain track's smoothed state at `t` (reference clock), if
+    /// its position σ is within the limit.
+    pub fn state_at(&self, t: f64) -> Option<SmoothedState> {
+        self.tracks
+            .iter()
+            .filter(|tr| {
+                let (a, b) = tr.span_s();
+                t >= a - self.max_extrapolation_s && t <= b + self.max_extrapolation_s
+            })
+            .map(|tr| tr.trajectory.state_at(t))
+            .filter(|s| s.position_sigma_m() <= self.max_position_sigma_m)
+            .min_by(|a, b| a.position_sigma_m().total_cmp(&b.position_sigma_m()))
+    }
+
+    /// The track that gives [`Self::state_at`].
+    pub fn track_at(&self, t: f64) -> Option<&Track> {
+        self.tracks
+            .iter()
+            .filter(|tr| {
+                let (a, b) = tr.span_s();
+                t >= a - self.max_extrapolation_s && t <= b + self.max_extrapolation_s
+            })
+            .map(|tr| (tr, tr.trajectory.state_at(t).position_sigma_m()))
+            .filter(|(_, s)| *s <= self.max_position_sigma_m)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(tr, _)| tr)
+    }
+
+    /// Positions sampled every `dt_s` over the tracks' spans (±extrapolation).
+    pub fn sampled(&self, dt_s: f64) -> SampledTrajectory {
+        let (t0, t1) = self.tracks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), tr| {
+            let (s, e) = tr.span_s();
+            (a.min(s - self.max_extrapolation_s), b.max(e + self.max_extrapolation_s))
+        });
+        if !(t1 > t0) {
+            return SampledTrajectory { t0_s: 0.0, dt_s, positions: Vec::new() };
+        }
+        let n = ((t1 - t0) / dt_s).ceil() as usize + 1;
+        let positions = (0..n).map(|i| self.state_at(t0 + i as f64 * dt_s).map(|s| s.position())).collect();
+        SampledTrajectory { t0_s: t0, dt_s, positions }
+    }
+}
+
+/// Positions on a regular time grid (`None` where the track is uncertain),
+/// linearly interpolated.
+pub struct SampledTrajectory {
+    t0_s: f64,
+    dt_s: f64,
+    positions: Vec<Option<Vector3<f64>>>,
+}
+
+impl PositionSource for SampledTrajectory {
+    fn position_at(&self, t: f64) -> Option<Vector3<f64>> {
+        let x = (t - self.t0_s) / self.dt_s;
+        if !(x >= 0.0) || x > (self.positions.len() as f64 - 1.0) {
+            return None;
+        }
+        let i = (x.floor() as usize).min(self.positions.len().saturating_sub(2));
+        let f = x - i as f64;
+        let a = (*self.positions.get(i)?)?;
+        let b = self.positions.get(i + 1).copied().flatten().unwrap_or(a);
+        Some(a + (b - a) * f)
+    }
+}

@@ -1,0 +1,119 @@
+//! One label per camera frame: the smoothed 3-D state at the frame's time on
+//! the reference clock, projected with the aligned extrinsic, and snapped to
+//! the frame's image motion where the two agree.
+//!
+//! Snapping is a precision-weighted fusion: the projection's pixel σ (the
+//! smoothed position covariance through the projection Jacobian, plus the
+//! rotation estimate's σ) against the observation's (1 px plus a fraction of
+//! the drone's projected size, since a keypoint or event blob sits somewhere
+//! on the silhouette). Only an observation within `snap_max_px` — and, for
+//! moving drones, with a consistent image velocity — is used.
+//!
+//! Score = track certainty · image agreement, with track certainty
+//! `exp(−(σ_p / σ_max)²)` (σ_p the smoothed position σ) and image agreement 1
+//! when snapped, 0.8 without an observation, and lower as the observation
+//! disagrees.
+
+use nalgebra::{Isometry3, Matrix2, Point3};
+use uavcast_geometry::MeiCamera;
+
+use crate::cues::ImageMotion;
+use crate::drone::DroneTrajectory;
+use crate::output::{ImageEvidence, LabelRow};
+use crate::LabelConfig;
+
+/// Why a frame got no label.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reject {
+    NoTrack,
+    Uncertain,
+    NotVisible,
+}
+
+pub(crate) struct Labeller<'a> {
+    pub camera: &'a MeiCamera,
+    pub camera_from_rig: Isometry3<f64>,
+    pub drone: &'a DroneTrajectory,
+    pub config: &'a LabelConfig,
+    /// The drone's size, m (NaN when unknown).
+    pub extent_m: f64,
+    pub rotation_sigma_rad: f64,
+}
+
+impl Labeller<'_> {
+    pub fn label(&self, stamp_ns: i64, reference_time_s: f64, cues: &[ImageMotion]) -> Result<LabelRow, Reject> {
+        let cfg = self.config;
+        let Some(track) = self.drone.track_at(reference_time_s) else {
+            let any = self.drone.tracks.iter().any(|t| {
+                let (a, b) = t.span_s();
+                reference_time_s >= a - self.drone.max_extrapolation_s && reference_time_s <= b + self.drone.max_extrapolation_s
+            });
+            return Err(if any { Reject::Uncertain } else { Reject::NoTrack });
+        };
+        let state = track.trajectory.state_at(reference_time_s);
+        let p_rig = state.position();
+        let pc = (self.camera_from_rig * Point3::from(p_rig)).coords;
+        let Some((pixel, j)) = self.camera.project_with_jacobian(&pc) else { return Err(Reject::NotVisible) };
+        let m = cfg.image_margin_px;
+        let size = self.camera.size_px();
+        if pixel.x < m || pixel.y < m || pixel.x >= size.x - m || pixel.y >= size.y - m {
+            return Err(Reject::NotVisible);
+        }
+        let r_cam = self.camera_from_rig.rotation.to_rotation_matrix();
+        let cov_cam = r_cam.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r_cam.matrix().transpose();
+        let cov_px: Matrix2<f64> = j * cov_cam * j.transpose();
+        let px_per_rad = j.singular_values().max() * pc.norm();
+        let sigma_pred = (cov_px.symmetric_eigenvalues().max().max(0.0) + (px_per_rad * self.rotation_sigma_rad).powi(2)).sqrt();
+        let px_per_m = j.singular_values().max();
+        let projected_size_px = if self.extent_m.is_finite() { self.extent_m * px_per_m } else { f64::NAN };
+        let velocity_cam = r_cam * state.velocity();
+        let pixel_velocity = j * velocity_cam;
+
+        // Snap to the closest agreeing observation.
+        let obs_sigma = |c: &ImageMotion| {
+            let size = if c.size_px > 0.0 { c.size_px } else { projected_size_px.max(0.0) };
+            1.0 + cfg.snap_size_fraction * if size.is_finite() { size } else { 0.0 }
+        };
+        let agree = |c: &ImageMotion| {
+            let d = (c.position_px - pixel).norm();
+            let dv = (c.velocity_px_per_s - pixel_velocity).norm();
+            d <= cfg.snap_max_px && dv <= 3.0 * cfg.x2_scale[1]
+        };
+        let best = cues.iter().filter(|c| agree(c)).min_by(|a, b| {
+            (a.position_px - pixel).norm().total_cmp(&(b.position_px - pixel).norm())
+        });
+        let (label_px, evidence, image_agreement, sigma_px) = match best {
+            Some(c) => {
+                let (wp, wo) = (1.0 / sigma_pred.max(0.3).powi(2), 1.0 / obs_sigma(c).powi(2));
+                let fused = (pixel * wp + c.position_px * wo) / (wp + wo);
+                let ev = ImageEvidence {
+                    source: c.source,
+                    pixel: [c.position_px.x, c.position_px.y],
+                    offset_px: [c.position_px.x - pixel.x, c.position_px.y - pixel.y],
+                    size_px: c.size_px,
+                };
+                let d = (c.position_px - pixel).norm() / cfg.snap_max_px;
+                (fused, Some(ev), 1.0 - 0.3 * d * d, (1.0 / (wp + wo)).sqrt())
+            }
+            None => (pixel, None, 0.8, sigma_pred),
+        };
+        let certainty = (-(state.position_sigma_m() / cfg.max_position_sigma_m).powi(2)).exp();
+        let v = state.velocity();
+        let a = state.acceleration();
+        Ok(LabelRow {
+            timestamp_ns: stamp_ns,
+            pixel: [label_px.x, label_px.y],
+            position_in_rig_m: [p_rig.x, p_rig.y, p_rig.z],
+            velocity_in_rig_mps: [v.x, v.y, v.z],
+            acceleration_in_rig_mps2: [a.x, a.y, a.z],
+            score: (certainty * image_agreement).clamp(1e-6, 1.0),
+            pixel_velocity_px_per_s: [pixel_velocity.x, pixel_velocity.y],
+            pixel_sigma_px: sigma_px,
+            position_sigma_m: state.position_sigma_m(),
+            range_m: pc.norm(),
+            extent_m: self.extent_m,
+            projected_size_px,
+            evidence,
+        })
+    }
+}

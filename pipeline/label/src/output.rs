@@ -1,0 +1,161 @@
+//! What a labelling run returns: one [`LabelRow`] per labelled camera frame
+//! and a [`LabelSummary`] of the run, plus [`Progress`] reports on the way.
+
+use serde::Serialize;
+
+use crate::cues::CueSource;
+
+/// Pipeline stages, for progress reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Stage {
+    /// First pass over the log (unit: bytes).
+    ReadingRangeSensors,
+    /// Per-sensor tracks, clock offsets, merged tracks (unit: steps).
+    Tracking,
+    /// Second pass: camera frames near the track (unit: bytes).
+    ReadingCamera,
+    /// Cross-modal alignment (unit: steps).
+    Aligning,
+    /// Emitting labels (unit: camera frames).
+    Labelling,
+}
+
+/// A progress report: `done` of `total` units of the stage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Progress {
+    pub stage: Stage,
+    pub done: u64,
+    pub total: u64,
+}
+
+/// The image observation a label was snapped to.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ImageEvidence {
+    pub source: CueSource,
+    /// The observed position, px.
+    pub pixel: [f64; 2],
+    /// Observed minus aligned projection, px.
+    pub offset_px: [f64; 2],
+    /// Event blob's larger box side (0 for ORB), px.
+    pub size_px: f64,
+}
+
+/// One label: the drone at a camera frame's stamp.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LabelRow {
+    /// The camera frame's stamp (camera clock), ns.
+    pub timestamp_ns: i64,
+    /// Label pixel `[u, v]`: the aligned projection, fused with the matched
+    /// image motion where they agree.
+    pub pixel: [f64; 2],
+    /// X3 in the rig frame at the frame's time (re-timed to the camera clock).
+    pub position_in_rig_m: [f64; 3],
+    pub velocity_in_rig_mps: [f64; 3],
+    pub acceleration_in_rig_mps2: [f64; 3],
+    /// Confidence in (0, 1]: track certainty times image agreement.
+    pub score: f64,
+    // ---- not in labels.csv ----
+    /// Image velocity of the aligned projection, px/s.
+    pub pixel_velocity_px_per_s: [f64; 2],
+    /// 1σ of the label pixel, px.
+    pub pixel_sigma_px: f64,
+    /// 1σ (largest axis) of the smoothed position, m.
+    pub position_sigma_m: f64,
+    /// Distance from the camera, m.
+    pub range_m: f64,
+    /// Box extent evidence: the drone's size from its LiDAR clusters (m) and
+    /// that size projected at this range (px).
+    pub extent_m: f64,
+    pub projected_size_px: f64,
+    /// The image observation the pixel was snapped to, if any.
+    pub evidence: Option<ImageEvidence>,
+}
+
+/// The clock of one range sensor.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SensorClockEstimate {
+    pub name: String,
+    pub topic: String,
+    /// Camera clock minus this sensor's clock (at the log epoch), ns:
+    /// `t_camera = t_sensor + offset_to_camera_ns`.
+    pub offset_to_camera_ns: i64,
+    /// Sensor clock minus reference clock rate error, ppm (0 when not estimated).
+    pub drift_ppm: f64,
+    /// Whether the offset was estimated (the reference sensor's is 0 by definition).
+    pub estimated: bool,
+    pub reference: bool,
+    /// Clusters that agree with the reference tracks at the estimate.
+    pub inliers: usize,
+    /// Their RMS distance to the reference tracks, m.
+    pub rms_m: f64,
+}
+
+/// The camera correction the alignment found.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RotationCorrection {
+    /// Axis-angle ω (camera frame, rad): `camera_from_rig = exp(ω) · camera_from_rig(rig.yaml)`.
+    pub axis_angle_rad: [f64; 3],
+    /// |ω|, degrees.
+    pub angle_deg: f64,
+    /// 1σ of the rotation, degrees (NaN when not estimated).
+    pub sigma_deg: f64,
+}
+
+/// Why camera frames got no label.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct RejectCounts {
+    /// No track near the frame's time.
+    pub no_track: usize,
+    /// A track, but the position is too uncertain (gap too long to bridge).
+    pub uncertain: usize,
+    /// The drone projects outside the image or behind the camera.
+    pub not_visible: usize,
+}
+
+/// What happened in a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LabelSummary {
+    pub frames: usize,
+    pub labelled: usize,
+    pub rejected: RejectCounts,
+    /// Labels whose pixel was snapped to image motion.
+    pub snapped: usize,
+    /// Whether the alignment ran and succeeded (`false` with `--no-align`
+    /// or when too few frames matched).
+    pub aligned: bool,
+    pub rotation_correction: Option<RotationCorrection>,
+    /// `t_reference = t_camera + camera_to_reference_ns` (the reference
+    /// range sensor's clock), ns.
+    pub camera_to_reference_ns: i64,
+    pub camera_offset_sigma_ns: f64,
+    pub sensor_clocks: Vec<SensorClockEstimate>,
+    /// Range points read, and those left after static removal.
+    pub points_total: u64,
+    pub points_moving: u64,
+    pub clusters: usize,
+    /// Temporal-KNN on the merged frames.
+    pub tknn_vectors_kept: usize,
+    pub tknn_rejected_gradient: usize,
+    pub tknn_rejected_static: usize,
+    /// Selected drone tracks and their total duration, s.
+    pub tracks: usize,
+    pub track_seconds: f64,
+    /// Alignment frames with cues, matched, and mean loss before and after.
+    pub align_frames_considered: usize,
+    pub align_frames_matched: usize,
+    pub align_loss_initial: f64,
+    pub align_loss_final: f64,
+    /// Camera frames decoded in the second pass, ORB crops and their cost.
+    pub frames_decoded: usize,
+    pub orb_crops: usize,
+    pub orb_seconds: f64,
+    /// Messages skipped (undecodable or out of stamp order).
+    pub skipped_messages: usize,
+}
+
+/// Labels and summary.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LabelOutput {
+    pub rows: Vec<LabelRow>,
+    pub summary: LabelSummary,
+}

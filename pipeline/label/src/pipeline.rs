@@ -1,0 +1,352 @@
+//! The labelling run, stage by stage:
+//!
+//! 1. [`crate::ingest`]: range scans → rig frame → static removal → clusters;
+//!    camera stamps.
+//! 2. Per range sensor, on its own clock: Temporal-KNN and tracks.
+//! 3. The sensor with the best-supported tracks (a LiDAR first) is the
+//!    reference clock; every other sensor's offset is estimated against its
+//!    tracks ([`crate::clock`]); a sensor whose offset cannot be estimated is
+//!    left out rather than merged on a wrong clock.
+//! 4. All sensors' frames merged by corrected stamp: Temporal-KNN, tracks,
+//!    kinematics ([`crate::tracks`], [`crate::kinematics`]).
+//! 5. Second pass: ORB and event cues in crops around the projected track
+//!    ([`crate::cues`]).
+//! 6. Alignment: camera rotation correction and camera clock offset
+//!    ([`crate::align`]).
+//! 7. One label per camera frame where the track is certain and the drone
+//!    projects into the image.
+
+use std::io::{Read, Seek, SeekFrom};
+
+use nalgebra::{Isometry3, Point3, Vector2};
+use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_vision::Rect;
+
+use crate::align::{AlignParams, AlignProblem, PositionSource, align};
+use crate::clock::{ClockModel, estimate_offset};
+use crate::cluster::Cluster;
+use crate::cues::{Cues, ImageMotion, collect_cues};
+use crate::labels::{Labeller, Reject};
+use crate::drone::DroneTrajectory;
+use crate::ingest::{RangeData, read_range_data};
+use crate::output::*;
+use crate::tknn::{Frame, TknnStats, temporal_knn};
+use crate::tracks::{SensorNoise, Track, build_tracks, nearest_centroid_links};
+use crate::{LabelConfig, LabelError};
+
+const NS: f64 = 1e-9;
+
+fn noise_models(rig: &Rig, config: &LabelConfig) -> Vec<SensorNoise> {
+    let lidar = rig.lidars.iter().map(|s| SensorNoise {
+        origin_in_rig: s.rig_from_sensor.translation.vector,
+        range_sigma_m: config.lidar_range_sigma_m,
+        angle_sigma_rad: config.lidar_angle_sigma_rad,
+    });
+    let radar = rig.radars.iter().map(|s| SensorNoise {
+        origin_in_rig: s.rig_from_sensor.translation.vector,
+        range_sigma_m: config.radar_range_sigma_m,
+        angle_sigma_rad: config.radar_angle_sigma_rad,
+    });
+    lidar.chain(radar).collect()
+}
+
+/// Frames (one per scan) of the given sensors, times through their clocks;
+/// returns frames over indices into `clusters`.
+fn frames_of(data: &RangeData, clusters: &[Cluster], clocks: &[Option<ClockModel>]) -> Vec<Frame> {
+    let mut frames: Vec<Vec<Frame>> = data
+        .scans
+        .iter()
+        .enumerate()
+        .map(|(s, scans)| {
+            let clock = clocks[s];
+            scans
+                .iter()
+                .map(|sc| Frame {
+                    time_s: clock.map_or(f64::NAN, |c| c.to_reference((sc.stamp_ns - data.epoch_ns) as f64 * NS)),
+                    clusters: Vec::new(),
+                })
+                .collect()
+        })
+        .collect();
+    for (i, c) in clusters.iter().enumerate() {
+        if clocks[c.sensor_index].is_some() {
+            frames[c.sensor_index][c.scan_index].clusters.push(i);
+        }
+    }
+    let mut all: Vec<Frame> = frames
+        .into_iter()
+        .enumerate()
+        .filter(|(s, _)| clocks[*s].is_some())
+        .flat_map(|(_, f)| f)
+        .collect();
+    all.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    all
+}
+
+fn link_and_track(
+    clusters: &[Cluster],
+    frames: &[Frame],
+    noise: &[SensorNoise],
+    config: &LabelConfig,
+) -> (Vec<Track>, TknnStats) {
+    let (vectors, stats) = if config.temporal_knn {
+        temporal_knn(clusters, frames, &config.tknn_params())
+    } else {
+        let v = nearest_centroid_links(clusters, frames, config.max_speed_mps, config.gate_slack_m);
+        let stats = TknnStats { kept: v.len(), ..TknnStats::default() };
+        (v, stats)
+    };
+    (build_tracks(clusters, &vectors, noise, &config.track_params()), stats)
+}
+
+struct Clocks {
+    models: Vec<Option<ClockModel>>,
+    estimates: Vec<SensorClockEstimate>,
+}
+
+/// Steps 2–3: per-sensor tracks and clock offsets.
+fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &LabelConfig) -> Clocks {
+    let sensors: Vec<_> = rig.range_sensors().collect();
+    let n = sensors.len();
+    let mut per_sensor: Vec<Vec<Track>> = Vec::with_capacity(n);
+    for s in 0..n {
+        let own: Vec<Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).cloned().collect();
+        let mut clocks = vec![None; n];
+        clocks[s] = Some(ClockModel::IDENTITY);
+        let frames = frames_of(data, &own, &clocks);
+        per_sensor.push(link_and_track(&own, &frames, noise, config).0);
+    }
+    let support = |s: usize| per_sensor[s].iter().map(|t| t.clusters.len()).sum::<usize>();
+    // A LiDAR with tracks is preferred as the reference; radar only if no LiDAR has any.
+    let lidars = rig.lidars.len();
+    let reference = (0..lidars)
+        .filter(|&s| support(s) > 0)
+        .max_by_key(|&s| support(s))
+        .or_else(|| (0..n).max_by_key(|&s| support(s)))
+        .unwrap_or(0);
+    let mut models = vec![None; n];
+    models[reference] = Some(ClockModel::IDENTITY);
+    let mut fits = vec![None; n];
+    for s in (0..n).filter(|&s| s != reference) {
+        let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
+        if let Some(e) = estimate_offset(&per_sensor[reference], &own, &config.offset_params()) {
+            models[s] = Some(e.clock);
+            fits[s] = Some(e);
+        }
+    }
+    let estimates = sensors
+        .iter()
+        .enumerate()
+        .map(|(s, m)| SensorClockEstimate {
+            name: m.name.clone(),
+            topic: m.topic.clone(),
+            offset_to_camera_ns: 0,
+            drift_ppm: models[s].map_or(0.0, |c| c.drift * 1e6),
+            estimated: models[s].is_some(),
+            reference: s == reference,
+            inliers: fits[s].map_or(if s == reference { support(s) } else { 0 }, |f| f.inliers),
+            rms_m: fits[s].map_or(0.0, |f| f.rms_m),
+        })
+        .collect();
+    Clocks { models, estimates }
+}
+
+/// The crop of camera frame `k`: the projected track over the possible
+/// camera offsets, grown by the rotation margin and the crop half-size.
+fn crop_for(
+    t_cam_s: f64,
+    drone: &dyn PositionSource,
+    camera: &MeiCamera,
+    camera_from_rig: &Isometry3<f64>,
+    offsets_s: &[f64],
+    rotation_margin_rad: f64,
+    config: &LabelConfig,
+) -> Option<Rect> {
+    let (mut lo, mut hi) = (Vector2::repeat(f64::INFINITY), Vector2::repeat(f64::NEG_INFINITY));
+    let mut margin: f64 = 0.0;
+    for d in offsets_s {
+        let Some(p) = drone.position_at(t_cam_s + d) else { continue };
+        let pc = (camera_from_rig * Point3::from(p)).coords;
+        let Some((px, j)) = camera.project_with_jacobian(&pc) else { continue };
+        // Pixels per radian at this point: the Jacobian's largest singular value times the range.
+        let px_per_rad = j.singular_values().max() * pc.norm();
+        margin = margin.max(px_per_rad * rotation_margin_rad);
+        lo = lo.inf(&px);
+        hi = hi.sup(&px);
+    }
+    if !lo.x.is_finite() {
+        return None;
+    }
+    let half = config.crop_half_px as f64 + margin;
+    let (w, h) = (f64::from(camera.width_px), f64::from(camera.height_px));
+    let cap = config.max_crop_half_px as f64;
+    let centre = (lo + hi) / 2.0;
+    let half_w = ((hi.x - lo.x) / 2.0 + half).min(cap);
+    let half_h = ((hi.y - lo.y) / 2.0 + half).min(cap);
+    let x0 = (centre.x - half_w).max(0.0);
+    let y0 = (centre.y - half_h).max(0.0);
+    let x1 = (centre.x + half_w).min(w);
+    let y1 = (centre.y + half_h).min(h);
+    let min = 2.0 * uavcast_vision::orb::MIN_EDGE_THRESHOLD as f64 + 2.0;
+    if x1 - x0 < min || y1 - y0 < min {
+        return None;
+    }
+    Some(Rect::new(x0 as usize, y0 as usize, (x1 - x0) as usize, (y1 - y0) as usize))
+}
+
+/// Runs the whole labeller on a log (see the module docs).
+pub fn label_log<R: Read + Seek>(
+    mut log: R,
+    rig: &Rig,
+    camera: &MeiCamera,
+    config: &LabelConfig,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<LabelOutput, LabelError> {
+    config.validate()?;
+    let total_bytes = log.seek(SeekFrom::End(0))?;
+    log.seek(SeekFrom::Start(0))?;
+    let data = read_range_data(&mut log, total_bytes, rig, config, progress)?;
+    let noise = noise_models(rig, config);
+    let mut summary = LabelSummary {
+        frames: data.camera_stamps_ns.len(),
+        skipped_messages: data.skipped_messages,
+        clusters: data.clusters.len(),
+        points_total: data.scans.iter().flatten().map(|s| s.total_points as u64).sum(),
+        points_moving: data.scans.iter().flatten().map(|s| s.moving_points as u64).sum(),
+        ..LabelSummary::default()
+    };
+
+    // Clocks, then merged tracking.
+    progress(Progress { stage: Stage::Tracking, done: 0, total: 2 });
+    let clocks = estimate_clocks(&data, rig, &noise, config);
+    let mut clusters = data.clusters.clone();
+    for c in &mut clusters {
+        if let Some(clock) = clocks.models[c.sensor_index] {
+            c.time_s = clock.to_reference(c.sensor_time_s);
+        }
+    }
+    let frames = frames_of(&data, &clusters, &clocks.models);
+    progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
+    let (tracks, stats) = link_and_track(&clusters, &frames, &noise, config);
+    summary.tknn_vectors_kept = stats.kept;
+    summary.tknn_rejected_gradient = stats.rejected_gradient;
+    summary.tknn_rejected_static = stats.rejected_static;
+    summary.tracks = tracks.len();
+    summary.track_seconds = tracks.iter().map(Track::duration_s).sum();
+    progress(Progress { stage: Stage::Tracking, done: 2, total: 2 });
+    let extent_m = drone_extent_m(&tracks, &clusters);
+    let drone = DroneTrajectory {
+        tracks,
+        max_position_sigma_m: config.max_position_sigma_m,
+        max_extrapolation_s: config.grow_s,
+    };
+    let sampled = drone.sampled(0.002);
+    let camera_from_rig = rig.camera.rig_from_camera.inverse();
+    let times_s: Vec<f64> = data.camera_stamps_ns.iter().map(|t| (t - data.epoch_ns) as f64 * NS).collect();
+
+    // Cues and alignment.
+    let mut correction = nalgebra::UnitQuaternion::identity();
+    let mut camera_offset_s = 0.0;
+    let mut cues = Cues { frames: vec![Vec::new(); times_s.len()], ..Cues::default() };
+    if config.align && !drone.tracks.is_empty() {
+        let m = config.max_clock_offset_s;
+        let offsets: Vec<f64> = (-4..=4).map(|i| f64::from(i) * m / 4.0).collect();
+        let rot = config.max_rotation_error_deg.to_radians();
+        let rois: Vec<Option<Rect>> = times_s
+            .iter()
+            .map(|&t| crop_for(t, &sampled, camera, &camera_from_rig, &offsets, rot, config))
+            .collect();
+        log.seek(SeekFrom::Start(0))?;
+        cues = collect_cues(&mut log, total_bytes, &rig.camera.topic, &data.camera_stamps_ns, &|k| rois[k], config, progress)?;
+        summary.frames_decoded = cues.decoded;
+        summary.orb_crops = cues.orb_crops;
+        summary.orb_seconds = cues.orb_seconds;
+        progress(Progress { stage: Stage::Aligning, done: 0, total: 1 });
+        let params = AlignParams {
+            max_offset_s: config.max_clock_offset_s,
+            grid_step_s: config.clock_grid_step_s.max(0.005),
+            max_rotation_rad: rot,
+            lambda: config.align_lambda,
+            scale: config.x2_scale,
+            loss_cap: config.align_loss_cap,
+            min_frames: config.align_min_frames,
+            min_motion_px: config.min_image_motion_px,
+        };
+        let problem = AlignProblem::new(camera, camera_from_rig, &times_s, &cues.frames, &sampled, params);
+        summary.align_frames_considered = problem.frames_considered();
+        if let Some(a) = align(&problem) {
+            correction = a.rotation_correction;
+            camera_offset_s = a.camera_offset_s;
+            summary.aligned = true;
+            summary.align_frames_matched = a.frames_matched;
+            summary.align_loss_initial = a.loss_initial;
+            summary.align_loss_final = a.loss_final;
+            summary.camera_offset_sigma_ns = a.offset_sigma_s * 1e9;
+            let w = a.rotation_correction.scaled_axis();
+            summary.rotation_correction = Some(RotationCorrection {
+                axis_angle_rad: [w.x, w.y, w.z],
+                angle_deg: w.norm().to_degrees(),
+                sigma_deg: a.rotation_sigma_deg,
+            });
+        }
+        progress(Progress { stage: Stage::Aligning, done: 1, total: 1 });
+    }
+    summary.camera_to_reference_ns = (camera_offset_s * 1e9).round() as i64;
+    summary.sensor_clocks = clocks.estimates;
+    for (s, est) in summary.sensor_clocks.iter_mut().enumerate() {
+        // t_ref = t_s + o_s (at the epoch) and t_ref = t_cam + δ ⇒ t_cam = t_s + o_s − δ.
+        if let Some(c) = clocks.models[s] {
+            est.offset_to_camera_ns = ((c.to_reference(0.0) - camera_offset_s) * 1e9).round() as i64;
+        }
+    }
+
+    // Labels.
+    let camera_from_rig_aligned = Isometry3::from_parts(
+        nalgebra::Translation3::from(correction * camera_from_rig.translation.vector),
+        correction * camera_from_rig.rotation,
+    );
+    let labeller = Labeller {
+        camera,
+        camera_from_rig: camera_from_rig_aligned,
+        drone: &drone,
+        config,
+        extent_m,
+        rotation_sigma_rad: summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians()),
+    };
+    let n = times_s.len();
+    let mut rows = Vec::new();
+    for (k, (&t, &stamp_ns)) in times_s.iter().zip(&data.camera_stamps_ns).enumerate() {
+        let frame_cues: &[ImageMotion] = if config.align { &cues.frames[k] } else { &[] };
+        match labeller.label(stamp_ns, t + camera_offset_s, frame_cues) {
+            Ok(row) => {
+                summary.snapped += usize::from(row.evidence.is_some());
+                rows.push(row);
+            }
+            Err(Reject::NoTrack) => summary.rejected.no_track += 1,
+            Err(Reject::Uncertain) => summary.rejected.uncertain += 1,
+            Err(Reject::NotVisible) => summary.rejected.not_visible += 1,
+        }
+        if k % 64 == 0 || k + 1 == n {
+            progress(Progress { stage: Stage::Labelling, done: k as u64 + 1, total: n as u64 });
+        }
+    }
+    summary.labelled = rows.len();
+    Ok(LabelOutput { rows, summary })
+}
+
+/// The drone's size from its clusters: the 90th percentile of the extents
+/// of clusters with several points (one return has no extent), m.
+fn drone_extent_m(tracks: &[Track], clusters: &[Cluster]) -> f64 {
+    let mut e: Vec<f64> = tracks
+        .iter()
+        .flat_map(|t| t.clusters.iter())
+        .map(|&c| &clusters[c])
+        .filter(|c| c.points.len() >= 3)
+        .map(|c| c.extent_m)
+        .collect();
+    if e.is_empty() {
+        return f64::NAN;
+    }
+    e.sort_by(f64::total_cmp);
+    e[((e.len() - 1) as f64 * 0.9).round() as usize]
+}
