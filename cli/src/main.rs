@@ -5,7 +5,10 @@
 //! only place that reads files, environment variables and arguments; every
 //! subcommand hands bytes and parsed values to the pipeline crates.
 
+mod progress;
 mod project;
+mod serve;
+mod sim;
 
 use std::process::ExitCode;
 
@@ -24,16 +27,19 @@ struct Cli {
 enum Command {
     /// Project camera-frame points through a Kalibr camchain (stdin JSON → stdout JSON).
     Project(project::ProjectArgs),
-    /// Write a simulated rig log with ground truth (not yet wired: issue 2).
-    Sim,
+    /// Write a simulated rig log (MCAP) with rig.yaml, camchain.yaml and ground truth.
+    Sim(sim::SimArgs),
     /// Label-free pseudo-labels from a rig log (issue 3).
     Label,
     /// Train the forecaster on pseudo-labels (issue 4).
     Train,
     /// Evaluate a model on a log against ground truth (issue 4).
     Eval,
-    /// Run the REST and gRPC service (issue 5).
-    Serve,
+    /// Run the REST and gRPC service.
+    Serve(serve::ServeArgs),
+    /// Manage API keys.
+    #[command(subcommand)]
+    Keys(serve::KeysCommand),
     /// Run the background job worker (issue 6).
     Worker,
 }
@@ -46,11 +52,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Project(args) => project::run(&args),
-        Command::Sim => not_yet("sim", 2),
+        Command::Sim(args) => sim::run(&args),
         Command::Label => not_yet("label", 3),
         Command::Train => not_yet("train", 4),
         Command::Eval => not_yet("eval", 4),
-        Command::Serve => not_yet("serve", 5),
+        Command::Serve(args) => serve::serve(args),
+        Command::Keys(command) => serve::keys(command),
         Command::Worker => not_yet("worker", 6),
     };
     match result {

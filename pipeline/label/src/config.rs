@@ -43,6 +43,9 @@ pub struct LabelConfig {
     /// …spread over at least this long is structure, s (a target that stays
     /// in one voxel longer than this is lost as structure).
     pub static_min_span_s: f64,
+    /// …or over this fraction of the time the log offers around the point
+    /// (short logs and log ends).
+    pub static_min_span_fraction: f64,
 
     // --- clusters ------------------------------------------------------------
     /// Single-linkage radius, m.
@@ -158,6 +161,7 @@ impl Default for LabelConfig {
             static_half_window_s: 8.0,
             static_min_slots: 4,
             static_min_span_s: 6.0,
+            static_min_span_fraction: 0.6,
             cluster_radius_m: 0.6,
             max_cluster_extent_m: 2.0,
             tknn_k: 2,
@@ -218,6 +222,7 @@ impl LabelConfig {
             ("static_slot_s", self.static_slot_s),
             ("static_half_window_s", self.static_half_window_s),
             ("static_min_span_s", self.static_min_span_s),
+            ("static_min_span_fraction", self.static_min_span_fraction),
             ("cluster_radius_m", self.cluster_radius_m),
             ("max_cluster_extent_m", self.max_cluster_extent_m),
             ("tknn_dt_s", self.tknn_dt_s),
@@ -283,6 +288,7 @@ impl LabelConfig {
             half_window_s: self.static_half_window_s,
             min_slots: self.static_min_slots,
             min_span_s: self.static_min_span_s,
+            min_span_fraction: self.static_min_span_fraction,
         }
     }
 

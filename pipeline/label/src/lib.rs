@@ -58,7 +58,7 @@ pub use csv::{CSV_HEADER, write_labels_csv};
 pub use error::LabelError;
 pub use output::{
     ImageEvidence, LabelOutput, LabelRow, LabelSummary, Progress, RejectCounts, RotationCorrection,
-    SensorClockEstimate, Stage,
+    SensorClockEstimate, Stage, StageSeconds,
 };
 pub use pipeline::label_log;
 

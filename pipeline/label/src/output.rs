@@ -151,6 +151,20 @@ pub struct LabelSummary {
     pub orb_seconds: f64,
     /// Messages skipped (undecodable or out of stamp order).
     pub skipped_messages: usize,
+    /// Wall-clock time of each stage.
+    pub seconds: StageSeconds,
+}
+
+/// Wall-clock seconds per stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StageSeconds {
+    pub read_range_sensors: f64,
+    pub per_sensor_tracking: f64,
+    pub clock_offsets: f64,
+    pub merged_tracking: f64,
+    pub read_camera: f64,
+    pub align: f64,
+    pub labels: f64,
 }
 
 /// Labels and summary.

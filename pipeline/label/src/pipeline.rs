@@ -102,12 +102,15 @@ fn link_and_track(
 struct Clocks {
     models: Vec<Option<ClockModel>>,
     estimates: Vec<SensorClockEstimate>,
+    tracking_s: f64,
+    offsets_s: f64,
 }
 
 /// Steps 2–3: per-sensor tracks and clock offsets.
 fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &LabelConfig) -> Clocks {
     let sensors: Vec<_> = rig.range_sensors().collect();
     let n = sensors.len();
+    let t0 = std::time::Instant::now();
     let mut per_sensor: Vec<Vec<Track>> = Vec::with_capacity(n);
     for s in 0..n {
         let own: Vec<Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).cloned().collect();
@@ -124,6 +127,7 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
         .max_by_key(|&s| support(s))
         .or_else(|| (0..n).max_by_key(|&s| support(s)))
         .unwrap_or(0);
+    let tracking_s = t0.elapsed().as_secs_f64();
     let mut models = vec![None; n];
     models[reference] = Some(ClockModel::IDENTITY);
     let mut fits = vec![None; n];
@@ -148,7 +152,7 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
             rms_m: fits[s].map_or(0.0, |f| f.rms_m),
         })
         .collect();
-    Clocks { models, estimates }
+    Clocks { models, estimates, tracking_s, offsets_s: t0.elapsed().as_secs_f64() - tracking_s }
 }
 
 /// The crop of camera frame `k`: the projected track over the possible
@@ -205,7 +209,15 @@ pub fn label_log<R: Read + Seek>(
     config.validate()?;
     let total_bytes = log.seek(SeekFrom::End(0))?;
     log.seek(SeekFrom::Start(0))?;
+    let clock = std::time::Instant::now();
+    let lap = |since: &mut std::time::Instant| {
+        let s = since.elapsed().as_secs_f64();
+        *since = std::time::Instant::now();
+        s
+    };
+    let mut since = clock;
     let data = read_range_data(&mut log, total_bytes, rig, config, progress)?;
+    let read_range_s = lap(&mut since);
     let noise = noise_models(rig, config);
     let mut summary = LabelSummary {
         frames: data.camera_stamps_ns.len(),
@@ -219,6 +231,10 @@ pub fn label_log<R: Read + Seek>(
     // Clocks, then merged tracking.
     progress(Progress { stage: Stage::Tracking, done: 0, total: 2 });
     let clocks = estimate_clocks(&data, rig, &noise, config);
+    summary.seconds.read_range_sensors = read_range_s;
+    summary.seconds.per_sensor_tracking = clocks.tracking_s;
+    summary.seconds.clock_offsets = clocks.offsets_s;
+    lap(&mut since);
     let mut clusters = data.clusters.clone();
     for c in &mut clusters {
         if let Some(clock) = clocks.models[c.sensor_index] {
@@ -233,6 +249,7 @@ pub fn label_log<R: Read + Seek>(
     summary.tknn_rejected_static = stats.rejected_static;
     summary.tracks = tracks.len();
     summary.track_seconds = tracks.iter().map(Track::duration_s).sum();
+    summary.seconds.merged_tracking = lap(&mut since);
     progress(Progress { stage: Stage::Tracking, done: 2, total: 2 });
     let extent_m = drone_extent_m(&tracks, &clusters);
     let drone = DroneTrajectory {
@@ -258,6 +275,7 @@ pub fn label_log<R: Read + Seek>(
             .collect();
         log.seek(SeekFrom::Start(0))?;
         cues = collect_cues(&mut log, total_bytes, &rig.camera.topic, &data.camera_stamps_ns, &|k| rois[k], config, progress)?;
+        summary.seconds.read_camera = lap(&mut since);
         summary.frames_decoded = cues.decoded;
         summary.orb_crops = cues.orb_crops;
         summary.orb_seconds = cues.orb_seconds;
@@ -290,6 +308,7 @@ pub fn label_log<R: Read + Seek>(
             });
         }
         progress(Progress { stage: Stage::Aligning, done: 1, total: 1 });
+        summary.seconds.align = lap(&mut since);
     }
     summary.camera_to_reference_ns = (camera_offset_s * 1e9).round() as i64;
     summary.sensor_clocks = clocks.estimates;
@@ -331,6 +350,7 @@ pub fn label_log<R: Read + Seek>(
         }
     }
     summary.labelled = rows.len();
+    summary.seconds.labels = lap(&mut since);
     Ok(LabelOutput { rows, summary })
 }
 

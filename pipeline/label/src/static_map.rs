@@ -6,7 +6,9 @@
 //! stamp order, cuts time into slots (`slot_s`), and remembers for every
 //! voxel in which slots it was occupied. A point is static when its voxel,
 //! within `±half_window_s` of the point's slot, was occupied in at least
-//! `min_slots` slots spanning at least `min_span_s` seconds. Counting
+//! `min_slots` slots spanning at least `min_span_s` seconds — or, where the
+//! log offers less than the full window (short logs, the ends of a log),
+//! at least `min_span_fraction` of what it offers. Counting
 //! slots rather than scans copes with a non-repetitive (Livox) pattern that
 //! hits a background voxel only in some scans, and requiring a *span*
 //! rather than a fraction keeps a drone that hovers for a few seconds: it
@@ -82,6 +84,8 @@ pub struct StaticParams {
     pub half_window_s: f64,
     pub min_slots: u32,
     pub min_span_s: f64,
+    /// Fraction of the available window that suffices as span.
+    pub min_span_fraction: f64,
 }
 
 /// Occupancy history of a voxel: bit `i` is slot `last_slot − i`.
@@ -136,6 +140,7 @@ pub struct StaticFilter {
     history: VoxelMap<History>,
     buffer: VecDeque<Buffered>,
     first_stamp_ns: Option<i64>,
+    newest_slot: i64,
 }
 
 impl StaticFilter {
@@ -149,6 +154,7 @@ impl StaticFilter {
             history: VoxelMap::default(),
             buffer: VecDeque::new(),
             first_stamp_ns: None,
+            newest_slot: 0,
         }
     }
 
@@ -169,6 +175,7 @@ impl StaticFilter {
                 out.push(self.judge(b));
             }
         }
+        self.newest_slot = self.newest_slot.max(slot);
         let keys: Vec<u64> = scan.points_in_rig.iter().map(|p| voxel_key(p, self.inv_voxel)).collect();
         for k in &keys {
             self.history.entry(*k).or_default().mark(slot);
@@ -188,6 +195,8 @@ impl StaticFilter {
 
     fn judge(&self, b: Buffered) -> MovingScan {
         let (lo, hi) = (b.slot - self.half_window_slots, b.slot + self.half_window_slots);
+        let available = (hi.min(self.newest_slot) - lo.max(0) + 1) as f64;
+        let min_span = (self.min_span_slots as f64).min((self.params.min_span_fraction * available).ceil()) as i64;
         let mut moving = MovingScan {
             sensor_index: b.scan.sensor_index,
             stamp_ns: b.scan.stamp_ns,
@@ -196,7 +205,7 @@ impl StaticFilter {
         };
         for (i, k) in b.keys.iter().enumerate() {
             let (count, oldest, newest) = self.history.get(k).map_or((0, 0, 0), |h| h.in_window(lo, hi));
-            let is_static = count >= self.params.min_slots && newest - oldest + 1 >= self.min_span_slots;
+            let is_static = count >= self.params.min_slots && newest - oldest + 1 >= min_span;
             if !is_static {
                 moving.points_in_rig.push(b.scan.points_in_rig[i]);
                 moving.point_offset_s.push(b.scan.point_offset_s.get(i).copied().unwrap_or(0.0));
@@ -213,7 +222,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn params() -> StaticParams {
-        StaticParams { voxel_m: 0.5, slot_s: 0.5, half_window_s: 8.0, min_slots: 4, min_span_s: 6.0 }
+        StaticParams { voxel_m: 0.5, slot_s: 0.5, half_window_s: 8.0, min_slots: 4, min_span_s: 6.0, min_span_fraction: 0.6 }
     }
 
     /// A wall sampled sparsely (30 % of its voxels per scan, as a
@@ -279,6 +288,25 @@ mod tests {
                 assert!(kept < 70, "{kept} of {hover_scans} kept");
             }
         }
+    }
+
+    /// In a 5 s log the window is the log: structure seen throughout it is
+    /// still structure.
+    #[test]
+    fn structure_of_a_short_log_is_removed() {
+        let mut filter = StaticFilter::new(params());
+        let mut out = Vec::new();
+        for s in 0..50i64 {
+            let mut scan = RangeScan { sensor_index: 0, stamp_ns: s * 100_000_000, ..Default::default() };
+            for y in 0..20 {
+                scan.points_in_rig.push([15.0, y as f32 * 0.5, 0.2]);
+                scan.point_offset_s.push(0.0);
+            }
+            out.extend(filter.push(scan));
+        }
+        out.extend(filter.finish());
+        let kept: usize = out.iter().map(|m| m.points_in_rig.len()).sum();
+        assert_eq!(kept, 0);
     }
 
     #[test]

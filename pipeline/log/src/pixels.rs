@@ -41,7 +41,9 @@ impl Image {
         }
         let row = row as usize;
         let mut packed = Vec::with_capacity(row.saturating_mul(self.height as usize));
-        for r in 0..self.height as usize {
+        // Zero-width images have no rows to copy (and `height` may be huge).
+        let rows = if row == 0 { 0 } else { self.height as usize };
+        for r in 0..rows {
             let start = r * self.step as usize;
             let line = self
                 .data

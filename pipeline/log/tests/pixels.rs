@@ -95,3 +95,17 @@ fn compressed_png_and_jpeg_decode() {
             .starts_with("CompressedImage (jpeg): ")
     );
 }
+
+#[test]
+fn zero_width_images_with_absurd_heights_are_cheap() {
+    let start = std::time::Instant::now();
+    let empty = image("mono8", 0, u32::MAX, 0, Vec::new())
+        .to_dynamic_image()
+        .unwrap();
+    assert_eq!(empty.width(), 0);
+    assert!(
+        start.elapsed() < std::time::Duration::from_millis(500),
+        "{:?}",
+        start.elapsed()
+    );
+}

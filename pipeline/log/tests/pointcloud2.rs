@@ -350,3 +350,42 @@ fn truncated_data_error_names_field_offset_and_sizes() {
         "PointCloud2.data: expected 4096 bytes at offset 88, only 12 remain"
     );
 }
+
+#[test]
+fn empty_clouds_with_absurd_heights_are_cheap() {
+    // Found by the corruption corpus: height 4e9 with width 0 once meant a
+    // four-billion-step empty loop.
+    let xyz = [("x", 0, F32), ("y", 4, F32), ("z", 8, F32)];
+    let start = std::time::Instant::now();
+    let cloud = decode_cloud(&ros1_cloud(
+        (0, 0),
+        "f",
+        u32::MAX,
+        0,
+        &xyz,
+        false,
+        12,
+        0,
+        &[],
+    ))
+    .unwrap();
+    assert!(cloud.points.is_empty());
+    let cloud = decode_cloud(&ros1_cloud(
+        (0, 0),
+        "f",
+        0,
+        u32::MAX,
+        &xyz,
+        false,
+        12,
+        0,
+        &[],
+    ))
+    .unwrap();
+    assert!(cloud.points.is_empty());
+    assert!(
+        start.elapsed() < std::time::Duration::from_millis(500),
+        "{:?}",
+        start.elapsed()
+    );
+}

@@ -42,36 +42,42 @@ fn serving_input(cfg: &ModelConfig) -> ServingInput {
     }
 }
 
-fn bench_ort(lib: &PathBuf, cfg: &ModelConfig, label: &str) {
-    let t = Trainer::new(cfg.clone(), TrainConfig::default()).expect("trainer");
-    let e = export(cfg, t.params(), TrainingDescription::default()).expect("export");
-    let input = serving_input(cfg);
-    for threads in [1, 2] {
-        let opts = OrtOptions { intra_threads: threads, spinning: false };
-        let mut m = match OrtModel::load(lib, &e.onnx, &e.manifest, opts) {
-            Ok(m) => m,
-            Err(err) => {
-                println!("ort: {err}");
-                return;
+/// All sessions are timed round-robin so load from other processes hits them alike.
+fn bench_ort(lib: &PathBuf, cfgs: &[(String, ModelConfig)]) {
+    let mut sessions = Vec::new();
+    for (label, cfg) in cfgs {
+        let t = Trainer::new(cfg.clone(), TrainConfig::default()).expect("trainer");
+        let e = export(cfg, t.params(), TrainingDescription::default()).expect("export");
+        for threads in [1, 2] {
+            let opts = OrtOptions { intra_threads: threads, spinning: false };
+            match OrtModel::load(lib, &e.onnx, &e.manifest, opts) {
+                Ok(m) => sessions.push((label.clone(), threads, m, e.manifest.parameters, e.onnx.len(), serving_input(cfg))),
+                Err(err) => {
+                    println!("ort: {err}");
+                    return;
+                }
             }
-        };
-        for _ in 0..20 {
-            m.run(&input).expect("run");
         }
-        let mut ms: Vec<f64> = (0..200)
-            .map(|_| {
+    }
+    let mut ms = vec![Vec::new(); sessions.len()];
+    for round in 0..60 {
+        for (i, (_, _, m, _, _, input)) in sessions.iter_mut().enumerate() {
+            for _ in 0..4 {
                 let s = Instant::now();
-                m.run(&input).expect("run");
-                s.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
-        ms.sort_by(f64::total_cmp);
+                m.run(input).expect("run");
+                if round >= 5 {
+                    ms[i].push(s.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+        }
+    }
+    for ((label, threads, _, params, bytes, _), mut t) in sessions.into_iter().zip(ms) {
+        t.sort_by(f64::total_cmp);
         println!(
-            "ort  {label:<44} threads {threads}: p50 {:6.2} ms  p99 {:6.2} ms  ({} params, {} kB onnx)",
-            percentile(&ms, 0.5),
-            percentile(&ms, 0.99),
-            e.manifest.parameters,
-            e.onnx.len() / 1024
+            "ort  {label:<44} threads {threads}: p50 {:6.2} ms  p99 {:6.2} ms  ({params} params, {} kB onnx)",
+            percentile(&t, 0.5),
+            percentile(&t, 0.99),
+            bytes / 1024
         );
     }
 }
@@ -161,11 +167,8 @@ fn main() {
     let describe = |c: &ModelConfig| {
         format!("{:?} {}px/p{} D{} depth{}", c.encoder, c.crop_px, c.patch_px, c.dim, c.depth)
     };
-    for cfg in [&mamba, &tf] {
-        bench_ort(&lib, cfg, &describe(cfg));
-    }
     let big = ModelConfig { crop_px: 96, patch_px: 6, ..ModelConfig::default() };
-    bench_ort(&lib, &big, &describe(&big));
+    bench_ort(&lib, &[mamba.clone(), tf.clone(), big].map(|c| (describe(&c), c)));
     for cfg in [&mamba, &tf] {
         bench_training(cfg, &describe(cfg));
     }

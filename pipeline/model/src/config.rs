@@ -73,7 +73,9 @@ pub struct ModelConfig {
 
 impl Default for ModelConfig {
     /// The serving default: a 64 × 64 crop, 4-px patches (256 tokens + class
-    /// token), D = 64, 4 bidirectional Mamba blocks per branch.
+    /// token), D = 64, 4 bidirectional Mamba blocks per branch (E = 128, two
+    /// SSD heads of 64, N = 16, chunks of 32), ~0.5 M parameters; ~9 ms per
+    /// crop on one core with ONNX Runtime (see the bench).
     fn default() -> Self {
         Self {
             encoder: EncoderKind::Mamba,
@@ -82,7 +84,7 @@ impl Default for ModelConfig {
             dim: 64,
             depth: 4,
             mamba_expand: 2,
-            mamba_head_dim: 32,
+            mamba_head_dim: 64,
             mamba_state: 16,
             mamba_conv_kernel: 4,
             ssd_chunk: 32,

@@ -9,6 +9,7 @@
 //!   chunked SSD form or the transformer ablation, cross-attention fusion,
 //!   DETR decoder, f2, f3, motion head);
 //! - [`samples`]: what a data builder must provide, and input conventions;
+//! - [`serving`]: typed inputs/outputs of the per-crop serving graph;
 //! - [`hungarian`], [`losses`], [`train`]: stage-wise training;
 //! - [`checkpoint`]: parameters as safetensors bytes;
 //! - [`export`]: `model.onnx` bytes and the [`export::Manifest`];
@@ -17,6 +18,25 @@
 //!
 //! The library does no file or network I/O of its own: bytes in, typed values
 //! out (ONNX Runtime reads its shared library from a path the caller gives).
+//!
+//! # Design notes
+//!
+//! - One definition: [`arch`] is generic over [`graph::Graph`]. Training runs
+//!   it eagerly on candle tensors ([`graph::CandleGraph`]); export records the
+//!   same calls as ONNX nodes ([`graph::OnnxGraph`]); a test checks ONNX
+//!   Runtime against the candle forward (relative difference ~1e−7).
+//!   Interpreting the exported graph with `candle_onnx::simple_eval` for
+//!   training was measured too: it needs two rewrites (candle's MatMul takes
+//!   ≤ 2 batch axes and no broadcast strides; candle-onnx has no
+//!   constant-mode Pad — see `graph/onnx/lowering.rs`) and is no faster than
+//!   the native backend (both are bound by the same candle kernels), so the
+//!   native backend trains and the interpreter is kept for the bench only.
+//! - The Mamba encoder is Vim's bidirectional block with Mamba-2's selective
+//!   SSM (scalar A per head; Δ, B, C from the input) in the chunked SSD form,
+//!   the four streams (2 branches × 2 directions) batched in one set of ops.
+//! - Serving graph: one call per crop runs detector, f2, f3 and the motion
+//!   head for every query; the caller picks the query (highest
+//!   `object_prob`, or the one its tracker gates).
 
 pub mod arch;
 pub mod checkpoint;

@@ -262,6 +262,17 @@ impl Flight {
         Ok(Self { segments, wobble })
     }
 
+    /// A drone flying a straight line at constant velocity, at
+    /// `position_m` at t = 0 (tests; zero velocity hovers).
+    #[cfg(test)]
+    pub fn straight(position_m: Vector3<f64>, velocity_mps: Vector3<f64>) -> Self {
+        let z = Vector3::zeros();
+        let yaw = velocity_mps.y.atan2(velocity_mps.x);
+        let seg = Segment { t0_s: -1e3, duration_s: 1e6, c: [position_m - velocity_mps * 1e3, velocity_mps, z, z, z, z], yaw0: yaw, yaw1: yaw };
+        let still = Wobble { amplitude_m: z, omega: z, phase: z };
+        Self { segments: vec![seg], wobble: [still; 3] }
+    }
+
     fn segment_at(&self, t_s: f64) -> &Segment {
         let i = self.segments.partition_point(|s| s.t0_s <= t_s);
         &self.segments[i.saturating_sub(1)]

@@ -70,11 +70,28 @@ impl World {
         trace
     }
 
-    /// Whether a world ray passes within `margin_m` of the sphere swept by
-    /// the drone's bounding sphere between two states (cheap culling).
+    /// Whether a world ray passes within `radius_m` of `center` (cheap
+    /// culling against the sphere the drone sweeps during a scan).
     pub fn may_hit_drone(&self, ray: &Ray, center: &Vector3<f64>, radius_m: f64) -> bool {
         let rel = center - ray.origin;
         let along = rel.dot(&ray.dir);
         along > -radius_m && (rel - ray.dir * along).norm_squared() <= radius_m * radius_m
+    }
+}
+
+/// Worlds built by hand for tests.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use super::*;
+    use crate::DroneType;
+
+    /// Day, clear sky, sun 40° up behind the rig (no glare in the camera).
+    pub fn day() -> Lighting {
+        let el = 40f64.to_radians();
+        Lighting { night: false, sun_dir: Vector3::new(-el.cos(), 0.0, el.sin()), cloud_cover: 0.0 }
+    }
+
+    pub fn world(scene: Scene, flight: Flight, drone: DroneType, lighting: Lighting) -> World {
+        World { scene, flight, drone: DroneModel::new(drone), lighting }
     }
 }

@@ -25,13 +25,14 @@
 //! repeatable_inside: 455
 //! repeated: 396
 //! tolerance_px: 3.0
+//! fast_corners: 661
 //! ```
 
 use std::path::PathBuf;
 
 use serde_json::Value;
 use uavcast_vision::GrayView;
-use uavcast_vision::orb::{Descriptor, Features, MatchConfig, Orb, OrbConfig, match_descriptors};
+use uavcast_vision::orb::{Descriptor, Features, MatchConfig, Orb, OrbConfig, fast_corners, match_descriptors};
 
 const OPENCV_VERSION: &str = "5.1.0";
 const OPENCV_BASE_KEYPOINTS: usize = 459;
@@ -41,6 +42,8 @@ const OPENCV_CROSS_CHECKED_MATCHES: usize = 226;
 const OPENCV_CORRECT_MATCHES: usize = 198;
 const OPENCV_REPEATABLE_INSIDE: usize = 455;
 const OPENCV_REPEATED: usize = 396;
+/// `cv2.FastFeatureDetector_create(20, True)` corners of the base image.
+const OPENCV_FAST_CORNERS: usize = 661;
 /// Correct-match and repeatability radius of the script, pixels.
 const TOLERANCE_PX: f32 = 3.0;
 
@@ -146,11 +149,36 @@ fn reference_figures_are_the_quoted_ones() {
     assert_eq!(f["correct_matches"], OPENCV_CORRECT_MATCHES);
     assert_eq!(f["repeatable_inside"], OPENCV_REPEATABLE_INSIDE);
     assert_eq!(f["repeated"], OPENCV_REPEATED);
+    assert_eq!(f["fast_corners"], OPENCV_FAST_CORNERS);
+    assert_eq!(r.doc["fast"].as_array().map(Vec::len), Some(OPENCV_FAST_CORNERS));
     assert_eq!(r.base.len(), OPENCV_BASE_KEYPOINTS);
     assert_eq!(r.warped.len(), OPENCV_WARPED_KEYPOINTS);
     let mut per_octave = [0usize; 8];
     r.base.iter().for_each(|k| per_octave[usize::from(k.octave)] += 1);
     assert_eq!(per_octave, OPENCV_BASE_PER_OCTAVE);
+}
+
+#[test]
+fn fast_corners_are_opencv_s() {
+    let r = reference();
+    let img = load_image("textured_320x240.png");
+    let ours: Vec<[u64; 3]> = fast_corners(GrayView::from(&img), 20)
+        .unwrap()
+        .iter()
+        .map(|c| [u64::from(c.x), u64::from(c.y), u64::from(c.score)])
+        .collect();
+    let mut ours_sorted = ours.clone();
+    ours_sorted.sort_unstable();
+    let cv: Vec<[u64; 3]> = r.doc["fast"]
+        .as_array()
+        .expect("fast rows")
+        .iter()
+        .map(|row| std::array::from_fn(|i| row[i].as_u64().expect("integer")))
+        .collect();
+    println!("FAST-9 threshold 20: ours {} corners, OpenCV {}", ours.len(), cv.len());
+    // Same corners, same scores: the segment test, score and suppression
+    // are integer arithmetic, so nothing less than equality is right.
+    assert_eq!(ours_sorted, cv);
 }
 
 #[test]

@@ -279,9 +279,17 @@ impl Trainer {
         if n == 0 {
             return Err(ModelError::NoSamples(stage.label()));
         }
-        let vars: Vec<Var> = self.params.vars_with_prefix(stage.prefix()).into_iter().map(|(_, v)| v).collect();
-        let adamw = ParamsAdamW { lr: sc.learning_rate, weight_decay: sc.weight_decay, ..Default::default() };
-        let mut opt = AdamW::new(vars.clone(), adamw)?;
+        let named = self.params.vars_with_prefix(stage.prefix());
+        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
+        // Decoupled weight decay on weight matrices only; norms, biases,
+        // embeddings, queries and the SSM's A, Δ bias and D are not decayed
+        // (as in Mamba and DETR).
+        let (decayed, plain): (Vec<_>, Vec<_>) = named.into_iter().partition(|(n, _)| decays(n));
+        let lr = sc.learning_rate;
+        let mut opts = [
+            AdamW::new(decayed.into_iter().map(|(_, v)| v).collect(), ParamsAdamW { lr, weight_decay: sc.weight_decay, ..Default::default() })?,
+            AdamW::new(plain.into_iter().map(|(_, v)| v).collect(), ParamsAdamW { lr, weight_decay: 0.0, ..Default::default() })?,
+        ];
         let mut rng = ChaCha8Rng::seed_from_u64(self.train.seed ^ crate::graph::fnv1a(stage.label().as_bytes()));
         let mut order: Vec<usize> = Vec::new();
         let mut report = StageReport {
@@ -302,7 +310,9 @@ impl Trainer {
                 }
                 idx.push(order.pop().unwrap_or(0));
             }
-            opt.set_learning_rate(schedule(sc, step));
+            for o in &mut opts {
+                o.set_learning_rate(schedule(sc, step));
+            }
             let bl = batch_loss(&mut self.params, &idx)?;
             let loss = bl.total.to_scalar::<f32>()?;
             if !loss.is_finite() {
@@ -310,7 +320,9 @@ impl Trainer {
             }
             let mut grads = bl.total.backward()?;
             clip(&mut grads, &vars, sc.grad_clip_norm)?;
-            opt.step(&grads)?;
+            for o in &mut opts {
+                o.step(&grads)?;
+            }
             report.loss.push(loss);
             for (name, v) in bl.components {
                 match report.components.iter_mut().find(|(n, _)| n == name) {
@@ -323,6 +335,11 @@ impl Trainer {
         report.step_ms = 1e3 * report.seconds / sc.steps.max(1) as f64;
         Ok(report)
     }
+}
+
+/// Whether a parameter gets weight decay: the weight matrices of linear layers and the convolution.
+fn decays(name: &str) -> bool {
+    name.ends_with(".w") || name.contains(".w_")
 }
 
 /// Learning rate at `step`: linear warm-up, then cosine decay to 10 %.
@@ -359,3 +376,6 @@ fn clip(grads: &mut GradStore, vars: &[Var], max_norm: f32) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

@@ -10,6 +10,7 @@
 //!   blobs (box, size, centroids) and pair them across frames.
 
 mod blobs;
+mod contrast;
 mod frame;
 mod simulator;
 

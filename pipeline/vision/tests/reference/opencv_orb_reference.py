@@ -15,7 +15,8 @@ Images (320x240, 8-bit gray, committed next to this script):
   textured_rot30_s090.png   the same warped by `AFFINE` (30 deg about the
                             centre, scale 0.9, bilinear, black outside)
 
-The JSON holds OpenCV's keypoints as rows [x, y, size, angle, response,
+The JSON also holds `cv2.FastFeatureDetector_create(20, True)` corners of
+the base image as rows [x, y, score]. It holds OpenCV's ORB keypoints as rows [x, y, size, angle, response,
 octave, descriptor] (floats exact as float32, descriptor as 64 hex digits in
 OpenCV byte order) for both images, the affine map, and the figures printed
 here. The Rust test
@@ -124,6 +125,10 @@ def main():
             if np.min(np.linalg.norm(pw - p, axis=1)) <= TOLERANCE_PX:
                 repeated += 1
 
+    # Plain FAST-9 with non-maximum suppression, threshold 20 (ORB's).
+    fast = cv2.FastFeatureDetector_create(threshold=20, nonmaxSuppression=True).detect(base)
+    fast_rows = sorted([int(k.pt[0]), int(k.pt[1]), int(k.response)] for k in fast)
+
     octaves = np.bincount([k.octave for k in kb], minlength=8).tolist()
     level0 = sorted((int(round(k.pt[0])), int(round(k.pt[1]))) for k in kb if k.octave == 0)
     figures = {
@@ -138,6 +143,7 @@ def main():
         "repeatable_inside": inside,
         "repeated": repeated,
         "tolerance_px": TOLERANCE_PX,
+        "fast_corners": len(fast_rows),
     }
     for key, value in figures.items():
         print(f"{key}: {value}")
@@ -148,6 +154,7 @@ def main():
         "keypoint_row": ["x", "y", "size", "angle", "response", "octave", "descriptor"],
         "affine": a.tolist(),
         "figures": figures,
+        "fast": fast_rows,
         "base": keypoint_json(kb, db),
         "warped": keypoint_json(kw, dw),
     }

@@ -1,0 +1,161 @@
+//! Shared helpers of the integration tests: simulated logs (uavcast-sim,
+//! in process) and the accuracy figures of a labelling run against the
+//! simulator's truth. Only the tests read the truth; the labeller never does.
+
+#![allow(dead_code)]
+
+use nalgebra::{UnitQuaternion, Vector3};
+use uavcast_geometry::{MeiCamera, Rig, camchain};
+use uavcast_label::{LabelConfig, LabelOutput, label_log_bytes};
+use uavcast_sim::{DroneType, SimConfig, SimTruth, simulate};
+
+/// A simulated log with its rig, camera and truth.
+pub struct SimLog {
+    pub bytes: Vec<u8>,
+    pub rig: Rig,
+    pub camera: MeiCamera,
+    pub truth: SimTruth,
+    pub config: SimConfig,
+}
+
+pub fn sim(seed: u64, seconds: f64, drone: DroneType, night: bool, ros1: bool) -> SimLog {
+    let config = SimConfig::cli(seed, seconds, drone, night, ros1);
+    let mut cursor = std::io::Cursor::new(Vec::new());
+    let out = simulate(&config, &mut cursor).expect("simulate");
+    let rig = Rig::from_yaml(&out.rig_yaml).expect("rig.yaml");
+    let camera = camchain::parse(&out.camchain_yaml).expect("camchain").camera;
+    SimLog { bytes: cursor.into_inner(), rig, camera, truth: out.truth, config }
+}
+
+/// [`sim`], cached in a directory (exploration runs only).
+pub fn sim_cached(dir: &std::path::Path, seed: u64, seconds: f64, drone: DroneType, night: bool, ros1: bool) -> SimLog {
+    let name = format!("{seed}_{seconds}_{}_{night}_{ros1}", drone.name());
+    let base = dir.join(name);
+    if let (Ok(bytes), Ok(rig), Ok(cam), Ok(truth)) = (
+        std::fs::read(base.with_extension("mcap")),
+        std::fs::read_to_string(base.with_extension("rig")),
+        std::fs::read_to_string(base.with_extension("cam")),
+        std::fs::read_to_string(base.with_extension("json")),
+    ) {
+        return SimLog {
+            bytes,
+            rig: Rig::from_yaml(&rig).unwrap(),
+            camera: camchain::parse(&cam).unwrap().camera,
+            truth: serde_json::from_str(&truth).unwrap(),
+            config: SimConfig::cli(seed, seconds, drone, night, ros1),
+        };
+    }
+    let config = SimConfig::cli(seed, seconds, drone, night, ros1);
+    let mut cursor = std::io::Cursor::new(Vec::new());
+    let out = simulate(&config, &mut cursor).expect("simulate");
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(base.with_extension("mcap"), cursor.get_ref()).unwrap();
+    std::fs::write(base.with_extension("rig"), &out.rig_yaml).unwrap();
+    std::fs::write(base.with_extension("cam"), &out.camchain_yaml).unwrap();
+    std::fs::write(base.with_extension("json"), out.truth.to_json().unwrap()).unwrap();
+    let rig = Rig::from_yaml(&out.rig_yaml).expect("rig.yaml");
+    let camera = camchain::parse(&out.camchain_yaml).expect("camchain").camera;
+    SimLog { bytes: cursor.into_inner(), rig, camera, truth: out.truth, config }
+}
+
+pub fn label(log: &SimLog, config: &LabelConfig) -> LabelOutput {
+    label_log_bytes(&log.bytes, &log.rig, &log.camera, config, &mut |_| {}).expect("label")
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Accuracy of a run against the truth.
+#[derive(Clone, Debug, Default)]
+pub struct Figures {
+    pub labels: usize,
+    pub median_px: f64,
+    pub p90_px: f64,
+    /// Within 50 m of the camera.
+    pub median_pos_m: f64,
+    pub median_vel_mps: f64,
+    pub p90_pos_m: f64,
+    /// Labelled fraction of frames where the drone is visible within 50 m.
+    pub coverage: f64,
+    pub visible_frames_50m: usize,
+    /// Labels on frames where the drone is not in the image / not visible.
+    pub labels_not_in_image: usize,
+    pub labels_not_visible: usize,
+    /// Angle between the estimated and the true rotation correction, degrees.
+    pub rotation_error_deg: f64,
+    /// |estimated − true| camera offset against the reference sensor, ms.
+    pub camera_offset_error_ms: f64,
+    /// Largest |estimated − true| range-sensor offset to the camera, ms.
+    pub sensor_offset_error_ms: f64,
+}
+
+pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
+    let truth = &log.truth;
+    let by_stamp: std::collections::HashMap<i64, &uavcast_sim::FrameTruth> =
+        truth.frames.iter().map(|f| (f.timestamp_ns, f)).collect();
+    let mut px = Vec::new();
+    let mut pos = Vec::new();
+    let mut vel = Vec::new();
+    let mut f = Figures { labels: out.rows.len(), ..Figures::default() };
+    let mut labelled = std::collections::HashSet::new();
+    for r in &out.rows {
+        let Some(t) = by_stamp.get(&r.timestamp_ns) else { continue };
+        labelled.insert(r.timestamp_ns);
+        if !t.in_image {
+            f.labels_not_in_image += 1;
+        }
+        if !t.visible {
+            f.labels_not_visible += 1;
+        }
+        if let (Some(p), true) = (t.pixel, t.in_image) {
+            px.push(((r.pixel[0] - p[0]).powi(2) + (r.pixel[1] - p[1]).powi(2)).sqrt());
+        }
+        if t.range_m <= 50.0 {
+            let e = |a: [f64; 3], b: [f64; 3]| Vector3::from(a).metric_distance(&Vector3::from(b));
+            pos.push(e(r.position_in_rig_m, t.position_m));
+            vel.push(e(r.velocity_in_rig_mps, t.velocity_mps));
+        }
+    }
+    let visible: Vec<_> = truth.frames.iter().filter(|t| t.visible && t.range_m <= 50.0).collect();
+    f.visible_frames_50m = visible.len();
+    f.coverage = visible.iter().filter(|t| labelled.contains(&t.timestamp_ns)).count() as f64 / visible.len().max(1) as f64;
+    f.median_px = quantile(&mut px.clone(), 0.5);
+    f.p90_px = quantile(&mut px, 0.9);
+    f.median_pos_m = quantile(&mut pos.clone(), 0.5);
+    f.p90_pos_m = quantile(&mut pos, 0.9);
+    f.median_vel_mps = quantile(&mut vel, 0.5);
+    // Rotation: camera_from_rig(true) = E · camera_from_rig(reported), E = exp(axis · angle).
+    let axis = Vector3::from(truth.camera.extrinsic_error_axis_in_camera);
+    let e_true = UnitQuaternion::from_scaled_axis(axis * truth.camera.extrinsic_error_deg.to_radians());
+    let s = &out.summary;
+    let e_est = s.rotation_correction.as_ref().map_or(UnitQuaternion::identity(), |r| {
+        UnitQuaternion::from_scaled_axis(Vector3::from(r.axis_angle_rad))
+    });
+    f.rotation_error_deg = (e_est * e_true.inverse()).angle().to_degrees();
+    // Clocks: sensor_ns = camera_ns + offset ⇒ t_camera = t_sensor − offset.
+    let mut worst: f64 = 0.0;
+    let mut cam_err = f64::NAN;
+    for est in &s.sensor_clocks {
+        let Some(st) = truth.sensors.iter().find(|t| t.topic == est.topic) else { continue };
+        if !est.estimated {
+            continue;
+        }
+        let err_ms = (est.offset_to_camera_ns as f64 + st.clock.offset_ns as f64).abs() * 1e-6;
+        worst = worst.max(err_ms);
+        if est.reference {
+            cam_err = err_ms;
+        }
+    }
+    f.sensor_offset_error_ms = worst;
+    f.camera_offset_error_ms = cam_err;
+    f
+}
+
+pub fn drone_name(d: DroneType) -> &'static str {
+    d.name()
+}

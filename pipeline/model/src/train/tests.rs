@@ -1,0 +1,91 @@
+//! Unit tests of the training loop: gradients reach every parameter of each
+//! stage from that stage's own loss; weight-decay groups; the LR schedule.
+
+use super::*;
+use crate::config::EncoderKind;
+use crate::samples::{BoxTarget, FutureTarget};
+
+fn assert_all_grads(params: &Params, loss: &Tensor, prefix: &str) {
+    let grads = loss.backward().unwrap();
+    let vars = params.vars_with_prefix(prefix);
+    assert!(!vars.is_empty());
+    for (name, v) in vars {
+        let g = grads.get(v.as_tensor()).unwrap_or_else(|| panic!("`{name}`: no gradient from the {prefix} loss"));
+        let n = g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(n > 0.0 && n.is_finite(), "`{name}`: gradient norm² {n}");
+    }
+}
+
+/// Every trainable parameter of each stage gets a gradient from that stage's own loss.
+#[test]
+fn each_stage_loss_reaches_all_its_parameters() {
+    for enc in [EncoderKind::Mamba, EncoderKind::TransformerEncoder] {
+        let cfg = ModelConfig::tiny(enc);
+        let tc = TrainConfig::default();
+        let mut t = Trainer::new(cfg.clone(), tc.clone()).unwrap();
+        let n = cfg.crop_px * cfg.crop_px;
+        let det: Vec<DetectionSample> = (0..4)
+            .map(|i| DetectionSample {
+                rgb: (0..3 * n).map(|j| ((i * 7 + j * 13) % 17) as f32 / 8.0 - 1.0).collect(),
+                event: (0..n).map(|j| ((j * 5 + i) % 3) as f32 - 1.0).collect(),
+                boxes: vec![BoxTarget { cxcywh: [0.2 + 0.15 * i as f32, 0.5, 0.1, 0.2], class: 0 }],
+            })
+            .collect();
+        let l = stages::detector_loss(&mut t.params, &cfg, &tc, &det, &[0, 1, 2, 3]).unwrap();
+        assert_all_grads(&t.params, &l.total, "det.");
+
+        let s2: Vec<Stage2Sample> = (0..8)
+            .map(|i| {
+                let v = i as f32;
+                Stage2Sample { centre_px: [v, 2.0 * v], x2_orb: [v, v, 1.0, -v, 0.5, v], x2_target: [v + 1.0, 2.0, v, 0.0, 1.0, -v] }
+            })
+            .collect();
+        stages::fit_stage2(&mut t.params, &s2).unwrap();
+        let l = stages::stage2_loss(&mut t.params, &cfg, &tc, &s2, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
+        assert_all_grads(&t.params, &l.total, "f2.");
+
+        let s3: Vec<Stage3Sample> = (0..8)
+            .map(|i| {
+                let v = i as f32;
+                Stage3Sample { x2: [v, 1.0, -v, 2.0, v, 0.0], box_size_px: [v + 1.0, 2.0], class_prob: vec![0.7, 0.3], x3_target: [v; 9] }
+            })
+            .collect();
+        stages::fit_stage3(&mut t.params, &cfg, &s3).unwrap();
+        let l = stages::stage3_loss(&mut t.params, &cfg, &s3, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
+        assert_all_grads(&t.params, &l.total, "f3.");
+
+        let mo: Vec<MotionSample> = (0..8)
+            .map(|i| {
+                let v = i as f32;
+                MotionSample {
+                    x3: [v, 1.0, 20.0, 1.0, 0.0, v, 0.0, 0.1, 0.0],
+                    x2: [v; 6],
+                    x2_orb: [v; 6],
+                    track_time_s: v,
+                    futures: vec![FutureTarget { horizon_s: 1.0 + v, position_m: [2.0 * v, 1.0, 19.0] }],
+                }
+            })
+            .collect();
+        let rows = stages::motion_rows(&mo).unwrap();
+        stages::fit_motion(&mut t.params, &rows).unwrap();
+        let l = stages::motion_loss(&mut t.params, &cfg, &rows, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
+        assert_all_grads(&t.params, &l.total, "motion.");
+    }
+}
+
+#[test]
+fn only_weight_matrices_are_decayed() {
+    assert!(decays("det.mamba0.in_proj.w") && decays("det.mamba0.conv.w") && decays("f2.mlp.l0.w_centre"));
+    for n in ["det.mamba0.a_log", "det.mamba0.dt_bias", "det.mamba0.d", "det.mamba0.norm.g", "det.embed_img.pos", "det.dec.queries", "f3.mlp.out.b"] {
+        assert!(!decays(n), "{n}");
+    }
+}
+
+#[test]
+fn schedule_warms_up_then_decays() {
+    let sc = StageConfig { steps: 100, batch_size: 1, learning_rate: 1.0, weight_decay: 0.0, grad_clip_norm: 0.0, warmup_steps: 10 };
+    assert!((schedule(&sc, 0) - 0.1).abs() < 1e-12);
+    assert!((schedule(&sc, 10) - 1.0).abs() < 1e-12);
+    assert!(schedule(&sc, 55) < 1.0 && schedule(&sc, 55) > schedule(&sc, 99));
+    assert!(schedule(&sc, 99) >= 0.1);
+}
