@@ -345,6 +345,20 @@ impl<'a> AlignProblem<'a> {
     }
 }
 
+/// The grid stage's profile: for each offset δ, the capped total loss
+/// after solving the rotation at that δ, and that rotation (axis-angle, rad).
+pub fn offset_profile(problem: &AlignProblem<'_>) -> Vec<(f64, f64, [f64; 3])> {
+    let p = &problem.params;
+    let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
+    (-steps..=steps)
+        .map(|i| i as f64 * p.grid_step_s)
+        .map(|d| {
+            let (w, l) = problem.rotation_at(d);
+            (d, l, [w.x, w.y, w.z])
+        })
+        .collect()
+}
+
 /// Estimates the rotation correction and camera clock offset (see the module
 /// docs). `None` when fewer than `min_frames` frames match at the estimate.
 pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {

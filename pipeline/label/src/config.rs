@@ -147,6 +147,8 @@ pub struct LabelConfig {
     pub snap_size_fraction: f64,
     /// Keep this many pixels inside the image border for a label, px.
     pub image_margin_px: f64,
+    /// Return [`crate::Diagnostics`] with the output (costs one more grid pass).
+    pub diagnostics: bool,
 }
 
 impl Default for LabelConfig {
@@ -204,6 +206,7 @@ impl Default for LabelConfig {
             snap_max_px: 6.0,
             snap_size_fraction: 0.25,
             image_margin_px: 2.0,
+            diagnostics: false,
         }
     }
 }

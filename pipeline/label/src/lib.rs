@@ -57,8 +57,8 @@ pub use config::LabelConfig;
 pub use csv::{CSV_HEADER, write_labels_csv};
 pub use error::LabelError;
 pub use output::{
-    ImageEvidence, LabelOutput, LabelRow, LabelSummary, Progress, RejectCounts, RotationCorrection,
-    SensorClockEstimate, Stage, StageSeconds,
+    Diagnostics, ImageEvidence, LabelOutput, LabelRow, LabelSummary, Progress, RejectCounts, RotationCorrection,
+    SensorClockEstimate, Stage, StageSeconds, TrackInfo,
 };
 pub use pipeline::label_log;
 

@@ -138,6 +138,7 @@ pub struct LabelSummary {
     pub tknn_rejected_gradient: usize,
     pub tknn_rejected_static: usize,
     /// Selected drone tracks and their total duration, s.
+    pub track_list: Vec<TrackInfo>,
     pub tracks: usize,
     pub track_seconds: f64,
     /// Alignment frames with cues, matched, and mean loss before and after.
@@ -153,6 +154,19 @@ pub struct LabelSummary {
     pub skipped_messages: usize,
     /// Wall-clock time of each stage.
     pub seconds: StageSeconds,
+}
+
+/// One selected drone track.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct TrackInfo {
+    /// First and last measurement, camera clock, ns.
+    pub start_ns: i64,
+    pub end_ns: i64,
+    pub clusters: usize,
+    /// Clusters per range sensor (rig order: LiDARs, then radars).
+    pub clusters_per_sensor: Vec<usize>,
+    pub mean_range_m: f64,
+    pub mean_speed_mps: f64,
 }
 
 /// Wall-clock seconds per stage.
@@ -172,4 +186,15 @@ pub struct StageSeconds {
 pub struct LabelOutput {
     pub rows: Vec<LabelRow>,
     pub summary: LabelSummary,
+    /// With [`crate::LabelConfig::diagnostics`]: the alignment's inner workings.
+    pub diagnostics: Option<Diagnostics>,
+}
+
+/// How the alignment saw the log.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Diagnostics {
+    /// Grid stage: (camera offset δ s, capped loss, rotation ω rad).
+    pub offset_profile: Vec<(f64, f64, [f64; 3])>,
+    /// Image cues per camera frame (ORB, event).
+    pub cues_per_frame: Vec<(usize, usize)>,
 }

@@ -22,7 +22,7 @@ use nalgebra::{Isometry3, Point3, Vector2};
 use uavcast_geometry::{MeiCamera, Rig};
 use uavcast_vision::Rect;
 
-use crate::align::{AlignParams, AlignProblem, PositionSource, align};
+use crate::align::{AlignParams, AlignProblem, PositionSource, align, offset_profile};
 use crate::clock::{ClockModel, estimate_offset};
 use crate::cluster::Cluster;
 use crate::cues::{Cues, ImageMotion, collect_cues};
@@ -265,6 +265,7 @@ pub fn label_log<R: Read + Seek>(
     let mut correction = nalgebra::UnitQuaternion::identity();
     let mut camera_offset_s = 0.0;
     let mut cues = Cues { frames: vec![Vec::new(); times_s.len()], ..Cues::default() };
+    let mut diagnostics = None;
     if config.align && !drone.tracks.is_empty() {
         let m = config.max_clock_offset_s;
         let offsets: Vec<f64> = (-4..=4).map(|i| f64::from(i) * m / 4.0).collect();
@@ -292,6 +293,19 @@ pub fn label_log<R: Read + Seek>(
         };
         let problem = AlignProblem::new(camera, camera_from_rig, &times_s, &cues.frames, &sampled, params);
         summary.align_frames_considered = problem.frames_considered();
+        if config.diagnostics {
+            diagnostics = Some(Diagnostics {
+                offset_profile: offset_profile(&problem),
+                cues_per_frame: cues
+                    .frames
+                    .iter()
+                    .map(|f| {
+                        let orb = f.iter().filter(|c| c.source == crate::cues::CueSource::Orb).count();
+                        (orb, f.len() - orb)
+                    })
+                    .collect(),
+            });
+        }
         if let Some(a) = align(&problem) {
             correction = a.rotation_correction;
             camera_offset_s = a.camera_offset_s;
@@ -351,7 +365,29 @@ pub fn label_log<R: Read + Seek>(
     }
     summary.labelled = rows.len();
     summary.seconds.labels = lap(&mut since);
-    Ok(LabelOutput { rows, summary })
+    let n_sensors = rig.range_sensors().count();
+    summary.track_list = drone
+        .tracks
+        .iter()
+        .map(|t| {
+            let (a, b) = t.span_s();
+            let to_ns = |s: f64| data.epoch_ns + ((s - camera_offset_s) * 1e9).round() as i64;
+            let states: Vec<_> = t.trajectory.smoothed().collect();
+            let mut per_sensor = vec![0; n_sensors];
+            for &c in &t.clusters {
+                per_sensor[clusters[c].sensor_index] += 1;
+            }
+            TrackInfo {
+                start_ns: to_ns(a),
+                end_ns: to_ns(b),
+                clusters: t.clusters.len(),
+                clusters_per_sensor: per_sensor,
+                mean_range_m: states.iter().map(|s| s.position().norm()).sum::<f64>() / states.len().max(1) as f64,
+                mean_speed_mps: states.iter().map(|s| s.velocity().norm()).sum::<f64>() / states.len().max(1) as f64,
+            }
+        })
+        .collect();
+    Ok(LabelOutput { rows, summary, diagnostics })
 }
 
 /// The drone's size from its clusters: the 90th percentile of the extents

@@ -14,9 +14,26 @@ fn explore() {
     let log = common::sim_cached(std::path::Path::new("/tmp/uavcast_label_explore"), seed, secs, DroneType::Mavic2, night, false);
     eprintln!("sim {:?}, {} bytes", t0.elapsed(), log.bytes.len());
     let t0 = std::time::Instant::now();
-    let out = common::label(&log, &LabelConfig::default());
+    let out = common::label(&log, &LabelConfig { diagnostics: true, ..LabelConfig::default() });
     eprintln!("label {:?}", t0.elapsed());
     eprintln!("{:#?}", out.summary);
+    let by: std::collections::HashMap<i64, &uavcast_sim::FrameTruth> = log.truth.frames.iter().map(|f| (f.timestamp_ns, f)).collect();
+    for (i, r) in out.rows.iter().enumerate() {
+        let t = by[&r.timestamp_ns];
+        let e = t.pixel.map(|p| ((r.pixel[0] - p[0]).powi(2) + (r.pixel[1] - p[1]).powi(2)).sqrt()).unwrap_or(f64::NAN);
+        let d = ((r.position_in_rig_m[0] - t.position_m[0]).powi(2) + (r.position_in_rig_m[1] - t.position_m[1]).powi(2) + (r.position_in_rig_m[2] - t.position_m[2]).powi(2)).sqrt();
+        if i % 10 == 0 || e > 5.0 {
+            eprintln!("{:.3}s px_err {e:.2} pos_err {d:.2} range {:.1} truth {:?} label {:?} ev {:?} sz {:.1}/{:?}", (r.timestamp_ns - log.truth.log_start_ns) as f64 * 1e-9, t.range_m, t.position_m.map(|x| (x * 10.0).round() / 10.0), r.position_in_rig_m.map(|x| (x * 10.0).round() / 10.0), r.evidence.map(|e| (e.source, e.offset_px)), r.projected_size_px, t.size_px);
+        }
+    }
+    if let Some(d) = &out.diagnostics {
+        for (dl, l, w) in &d.offset_profile {
+            if (dl * 1000.0).round() as i64 % 20 == 0 || *l < d.offset_profile.iter().map(|x| x.1).fold(f64::INFINITY, f64::min) + 3.0 {
+                eprintln!("delta {:.3} loss {l:.2} w_deg {:.2} {:.2} {:.2}", dl, w[0].to_degrees(), w[1].to_degrees(), w[2].to_degrees());
+            }
+        }
+        eprintln!("cues {:?}", d.cues_per_frame);
+    }
     let f = common::figures(&log, &out);
     eprintln!("{f:#?}");
     let naive = common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() });

@@ -1,7 +1,7 @@
 //! Resolving a `PointCloud2` field layout: which bytes of a point hold x, y,
 //! z, intensity and time, checked against `point_step`, and how a time value
-//! becomes nanoseconds after the stamp. The rules are documented in
-//! [`crate::pointcloud2`].
+//! becomes nanoseconds after the stamp. The rules are documented on
+//! [`crate::PointCloud`].
 
 use crate::error::LogError;
 use crate::wire::{NANOS_PER_SEC, WireReader};

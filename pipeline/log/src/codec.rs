@@ -1,11 +1,11 @@
 //! Encoding and decoding [`RosMessage`]s in `ros1` and `cdr`, and dispatch by
 //! (message encoding, schema name).
 //!
-//! Decoders are hand-written over [`WireReader`], which bounds-checks every
+//! Decoders are hand-written over a bounds-checked reader (`wire.rs`) that checks every
 //! read; they never panic on malformed input and return errors naming the
 //! field and byte offset. Bytes after the last field are ignored (CDR
 //! writers may pad). `sensor_msgs/PointCloud2` has its own module,
-//! [`crate::pointcloud2`].
+//! `pointcloud2.rs`; the layouts it accepts are described on [`crate::PointCloud`].
 
 use nalgebra::{Point3, Quaternion};
 

@@ -13,7 +13,7 @@
 //! * [`read`]: [`LogReader`], a streaming, constant-memory MCAP reader over
 //!   any `std::io::Read`, with a topic filter; [`ordered`]: per-topic header
 //!   stamp order; [`summary`]: [`list_channels`].
-//! * [`write`]: [`LogWriter`], for the simulator.
+//! * [`mod@write`]: [`LogWriter`], for the simulator.
 //!
 //! The library opens no files: callers hand it readers, writers or bytes.
 //! Every failure is a [`LogError`] saying what was expected, what was found

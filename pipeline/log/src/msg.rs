@@ -46,10 +46,22 @@ impl Point {
 /// A LiDAR or radar scan: `sensor_msgs/PointCloud2` of any field layout, or a
 /// Livox `CustomMsg` converted with [`LivoxCustomMsg::to_point_cloud`].
 ///
-/// Points whose x, y or z (or per-point time) is not finite are dropped on
-/// decoding. Written as `sensor_msgs/PointCloud2` with float32 `x, y, z`,
-/// float32 `intensity` when `has_intensity`, and uint32 `t` (nanoseconds
-/// after the stamp, the Ouster convention) when `has_time`.
+/// Decoding a `PointCloud2` accepts any layout with `x, y, z` as float32 (or
+/// float64), honouring `point_step`, `row_step`, `height` and `is_bigendian`:
+///
+/// * intensity: the field `intensity`, of any numeric type, as f32;
+/// * per-point time: the first of `t`, `offset_time`, `time`, `timestamp`,
+///   read by type — uint32/int32: nanoseconds after the stamp (Ouster `t`);
+///   float32: seconds after the stamp (Velodyne `time`); float64, by
+///   magnitude since drivers disagree: |v| ≥ 1e15 absolute nanoseconds
+///   (livox_ros_driver2), 1e6 ≤ |v| < 1e15 absolute seconds (Hesai,
+///   Robosense), smaller a seconds offset. Absolute times become offsets from
+///   the header stamp; other types are an error.
+///
+/// Points whose x, y, z or time is not finite are dropped. Written as
+/// `sensor_msgs/PointCloud2` with float32 `x, y, z`, float32 `intensity` when
+/// `has_intensity`, and uint32 `t` (nanoseconds after the stamp, so
+/// `0..=u32::MAX`) when `has_time`; little endian, `height` 1.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct PointCloud {
     /// Header; the stamp is the scan's reference time.

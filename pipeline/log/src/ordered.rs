@@ -18,6 +18,7 @@
 
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BinaryHeap, HashMap, VecDeque};
+use std::iter::FusedIterator;
 use std::sync::Arc;
 
 use crate::error::LogError;
@@ -189,3 +190,6 @@ where
         }
     }
 }
+
+/// Once the source has ended (or failed) and the buffers are empty, `None` forever.
+impl<I> FusedIterator for StampOrdered<I> where I: Iterator<Item = Result<LogMessage, LogError>> {}

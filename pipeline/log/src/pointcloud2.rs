@@ -1,28 +1,7 @@
-//! `sensor_msgs/PointCloud2` of any field layout, to and from [`PointCloud`].
-//!
-//! Reading accepts every layout that has `x`, `y`, `z` as float32 (or
-//! float64), honouring `point_step`, `row_step`, `height` and
-//! `is_bigendian`, and skips points whose coordinates are not finite.
-//!
-//! * Intensity: the field `intensity`, of any numeric type (float32, uint8,
-//!   uint16, ...), converted to f32.
-//! * Per-point time: the first of `t`, `offset_time`, `time`, `timestamp`
-//!   present, interpreted by type:
-//!   - uint32 / int32: nanoseconds after the header stamp (Ouster `t`,
-//!     Livox `offset_time`);
-//!   - float32: seconds after the header stamp (Velodyne `time`);
-//!   - float64: by magnitude, since drivers disagree: |v| ≥ 1e15 is an
-//!     absolute time in nanoseconds (livox_ros_driver2 `timestamp`),
-//!     1e6 ≤ |v| < 1e15 an absolute time in seconds (Hesai, Robosense
-//!     `timestamp`), smaller a seconds offset after the stamp. No scan lasts
-//!     1e6 s (11 days), and absolute epoch times are ≥ 1e9 s.
-//!
-//!   Absolute times become offsets from the header stamp. A point whose time
-//!   is not finite is skipped like a NaN point. Other time types are an error.
-//!
-//! Writing produces float32 `x, y, z` (+ float32 `intensity`) (+ uint32 `t`,
-//! nanoseconds after the stamp, which must then be in `0..=u32::MAX`),
-//! little endian, `height` 1.
+//! `sensor_msgs/PointCloud2` of any field layout, to and from
+//! [`PointCloud`]. What layouts are accepted and how per-point times are read
+//! is documented on [`PointCloud`]; the field resolution itself is in
+//! `cloud_layout.rs`.
 
 use crate::cloud_layout::{FLOAT32, LayoutContext, RawField, UINT32, time_offset_ns};
 use crate::error::LogError;

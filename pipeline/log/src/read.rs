@@ -5,7 +5,7 @@
 //! (start magic, record lengths against a size limit, the data-section CRC
 //! at DataEnd) with `emit_chunks`, so each chunk arrives whole; this module
 //! decompresses it into one reused buffer and walks the records inside
-//! itself ([`crate::records`]). Memory is therefore bounded by the largest
+//! itself (`records.rs`). Memory is therefore bounded by the largest
 //! record or chunk (and by [`LogReader::with_max_record_bytes`]), not by the
 //! file: a multi-GB log streams through a few MB. memmap2 + `MessageStream`
 //! was not chosen: the mapping's resident pages grow with the file as it is
@@ -20,6 +20,7 @@
 //! then one error naming the file offset (and chunk offset), then ends.
 
 use std::io::{ErrorKind, Read};
+use std::iter::FusedIterator;
 
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
@@ -266,3 +267,6 @@ impl<R: Read> Iterator for LogReader<R> {
         }
     }
 }
+
+/// After its last message (or its one error) a reader yields `None` forever.
+impl<R: Read> FusedIterator for LogReader<R> {}

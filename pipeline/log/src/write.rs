@@ -4,8 +4,9 @@
 //! matching profile, schema encoding and schema names, so the files read
 //! like those of `ros2 bag record` / `mcap convert` in other tools. Each
 //! topic gets its schema and channel on first use. Chunks are compressed
-//! with zstd (default), lz4 or not at all; the summary (with per-channel
-//! message counts) is written by [`LogWriter::finish`].
+//! with zstd (default, single-threaded so that a seed gives the same bytes
+//! on any machine), lz4 or not at all; the summary (with per-channel message
+//! counts) is written by [`LogWriter::finish`].
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::{Seek, Write};
@@ -67,6 +68,9 @@ impl<W: Write + Seek> LogWriter<W> {
             .profile(encoding.profile())
             .library(concat!("uavcast-log/", env!("CARGO_PKG_VERSION")))
             .compression(compression)
+            // Single-threaded zstd: the same bytes on every machine, and no
+            // worker threads spawned by a library call.
+            .compression_threads(0)
             .create(sink)
             .map_err(mcap_error("the file header".to_owned()))?;
         Ok(LogWriter {

@@ -6,6 +6,7 @@
 mod common;
 
 use std::io::Cursor;
+use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -51,6 +52,7 @@ fn mutate(rng: &mut ChaCha8Rng, bytes: &mut [u8]) {
 #[test]
 fn damaged_messages_never_panic_and_prefixes_always_fail() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x5eed);
+    let mut slowest = Duration::ZERO;
     let mut decoded_ok = 0usize;
     for seed in 0..3 {
         for message in common::every_kind(seed) {
@@ -64,7 +66,7 @@ fn damaged_messages_never_panic_and_prefixes_always_fail() {
                         message.kind()
                     );
                 }
-                for _ in 0..200 {
+                for _ in 0..400 {
                     let mut damaged = bytes.clone();
                     mutate(&mut rng, &mut damaged);
                     if rng.gen_bool(0.3) {
@@ -73,7 +75,10 @@ fn damaged_messages_never_panic_and_prefixes_always_fail() {
                     // Decode as every type, in both encodings: type confusion too.
                     for kind in MessageKind::ALL {
                         for as_encoding in [Encoding::Ros1, Encoding::Ros2Cdr] {
-                            if let Ok(decoded) = decode_kind(as_encoding, kind, &damaged) {
+                            let start = Instant::now();
+                            let result = decode_kind(as_encoding, kind, &damaged);
+                            slowest = slowest.max(start.elapsed());
+                            if let Ok(decoded) = result {
                                 decoded_ok += 1;
                                 let _ = encode(as_encoding, &decoded);
                                 let _ = exercise(decoded);
@@ -87,6 +92,12 @@ fn damaged_messages_never_panic_and_prefixes_always_fail() {
     assert!(
         decoded_ok > 0,
         "some damage (e.g. in point data) still decodes"
+    );
+    // A decode takes microseconds; a damaged length must not turn it into a
+    // long loop (height 4e9 × width 0 once did).
+    assert!(
+        slowest < Duration::from_millis(200),
+        "slowest decode: {slowest:?}"
     );
 }
 
@@ -184,7 +195,13 @@ fn data_end_offset(bytes: &[u8]) -> usize {
 /// Reads `bytes` fully; checks that at most one error is yielded, last, and
 /// that the messages before it are the file's first messages, unaltered.
 fn check_read(bytes: &[u8], originals: &[mcap::Message<'static>], context: &str) -> (usize, bool) {
+    let start = Instant::now();
     let items: Vec<_> = LogReader::new(bytes).collect();
+    let took = start.elapsed();
+    assert!(
+        took < Duration::from_secs(2),
+        "{context}: reading took {took:?}"
+    );
     let errors = items.iter().filter(|item| item.is_err()).count();
     assert!(errors <= 1, "{context}: {errors} errors");
     if errors == 1 {

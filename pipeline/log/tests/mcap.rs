@@ -321,3 +321,16 @@ fn streams_from_a_file_through_std_io() {
         "stops at DataEnd, before the summary"
     );
 }
+
+#[test]
+fn writing_is_deterministic() {
+    let messages = rig_messages(10);
+    for compression in [Compression::Zstd, Compression::Lz4, Compression::None] {
+        let a = write_log(&messages, Encoding::Ros2Cdr, compression);
+        let b = write_log(&messages, Encoding::Ros2Cdr, compression);
+        assert!(
+            a == b,
+            "{compression:?}: two writes of the same messages differ"
+        );
+    }
+}

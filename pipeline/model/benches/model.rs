@@ -8,7 +8,7 @@
 //! Run: `cargo bench -p uavcast-model` (needs the ONNX Runtime library; see ORT_DYLIB_PATH).
 
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
@@ -43,7 +43,7 @@ fn serving_input(cfg: &ModelConfig) -> ServingInput {
 }
 
 /// All sessions are timed round-robin so load from other processes hits them alike.
-fn bench_ort(lib: &PathBuf, cfgs: &[(String, ModelConfig)]) {
+fn bench_ort(lib: &Path, cfgs: &[(String, ModelConfig)]) {
     let mut sessions = Vec::new();
     for (label, cfg) in cfgs {
         let t = Trainer::new(cfg.clone(), TrainConfig::default()).expect("trainer");

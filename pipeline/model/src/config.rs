@@ -184,13 +184,13 @@ impl ModelConfig {
                 return bad(format!("{name} must be positive, got 0"));
             }
         }
-        if self.crop_px % self.patch_px != 0 {
+        if !self.crop_px.is_multiple_of(self.patch_px) {
             return bad(format!(
                 "crop_px ({}) must be a multiple of patch_px ({})",
                 self.crop_px, self.patch_px
             ));
         }
-        if self.mamba_inner() % self.mamba_head_dim != 0 {
+        if !self.mamba_inner().is_multiple_of(self.mamba_head_dim) {
             return bad(format!(
                 "mamba inner width {} (expand {} × dim {}) must be a multiple of mamba_head_dim {}",
                 self.mamba_inner(),
@@ -199,7 +199,7 @@ impl ModelConfig {
                 self.mamba_head_dim
             ));
         }
-        if self.dim % self.attn_heads != 0 {
+        if !self.dim.is_multiple_of(self.attn_heads) {
             return bad(format!(
                 "dim ({}) must be a multiple of attn_heads ({})",
                 self.dim, self.attn_heads

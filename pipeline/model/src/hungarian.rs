@@ -52,7 +52,7 @@ pub fn match_queries(
     if targets.is_empty() {
         return Ok(Vec::new());
     }
-    if targets.len() > m || m == 0 || class_prob.len() % m != 0 {
+    if targets.len() > m || m == 0 || !class_prob.len().is_multiple_of(m) {
         return Err(ModelError::InvalidConfig(format!(
             "cannot match {} targets to {m} queries ({} class probabilities)",
             targets.len(),

@@ -241,7 +241,7 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
 }
 
 /// The truth record of one camera frame.
-fn frame_record(world: &World, rays: &CameraRays, t_s: f64, render: &crate::drone_render::DroneRender) -> FrameTruth {
+pub(crate) fn frame_record(world: &World, rays: &CameraRays, t_s: f64, render: &crate::drone_render::DroneRender) -> FrameTruth {
     let st = world.drone_state(t_s);
     let outline = drone_outline_px(world, rays, &st);
     let pixel = rays.project(&st.position_m);

@@ -70,7 +70,12 @@ fn time<F: FnMut()>(name: &str, iterations: usize, mut f: F) {
         .collect();
     ms.sort_by(f64::total_cmp);
     let p = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
-    println!("{name:<44} min {:7.3} ms   median {:7.3} ms   p90 {:7.3} ms   ({iterations} runs)", ms[0], p(0.5), p(0.9));
+    println!(
+        "{name:<44} min {:7.3} ms   median {:7.3} ms   p90 {:7.3} ms   ({iterations} runs)",
+        ms[0],
+        p(0.5),
+        p(0.9)
+    );
 }
 
 fn main() {
@@ -94,10 +99,15 @@ fn main() {
     let mut frame = sim.step(va).expect("frame");
     time("event frame 1280x720, reused buffer", 200, || {
         flip = !flip;
-        sim.step_into(if flip { vb } else { va }, &mut frame).expect("frame");
+        sim.step_into(if flip { vb } else { va }, &mut frame)
+            .expect("frame");
         black_box(&frame);
     });
-    let noisy = EventConfig { threshold_mismatch_sigma: 0.03, shot_noise_probability: 1e-4, ..EventConfig::default() };
+    let noisy = EventConfig {
+        threshold_mismatch_sigma: 0.03,
+        shot_noise_probability: 1e-4,
+        ..EventConfig::default()
+    };
     let mut sim = EventSimulator::new(noisy).expect("config");
     sim.step(va).expect("frame");
     time("event frame 1280x720, mismatch + shot noise", 200, || {
@@ -113,14 +123,29 @@ fn main() {
         black_box(orb.detect_and_compute(va).expect("frame"));
     });
     let roi = Rect::new(512, 232, 256, 256);
-    println!("ORB keypoints on the 256x256 crop: {}", orb.detect_and_compute_roi(va, roi).expect("roi").len());
+    println!(
+        "ORB keypoints on the 256x256 crop: {}",
+        orb.detect_and_compute_roi(va, roi).expect("roi").len()
+    );
     time("ORB 256x256 crop, 500 features", 200, || {
         black_box(orb.detect_and_compute_roi(va, roi).expect("roi"));
     });
 
-    let (qa, qb) = (&fa.descriptors()[..500.min(fa.len())], &fb.descriptors()[..500.min(fb.len())]);
-    let cfg = MatchConfig { cross_check: true, max_distance: None, ratio: None };
-    println!("matches {}x{}: {}", qa.len(), qb.len(), match_descriptors(qa, qb, &cfg).expect("cfg").len());
+    let (qa, qb) = (
+        &fa.descriptors()[..500.min(fa.len())],
+        &fb.descriptors()[..500.min(fb.len())],
+    );
+    let cfg = MatchConfig {
+        cross_check: true,
+        max_distance: None,
+        ratio: None,
+    };
+    println!(
+        "matches {}x{}: {}",
+        qa.len(),
+        qb.len(),
+        match_descriptors(qa, qb, &cfg).expect("cfg").len()
+    );
     time("Hamming match 500x500, cross-check", 100, || {
         black_box(match_descriptors(qa, qb, &cfg).expect("cfg"));
     });

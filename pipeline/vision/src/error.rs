@@ -64,7 +64,9 @@ pub enum VisionError {
     },
 
     /// A frame whose size differs from the stream it is fed into.
-    #[error("frame is {actual_width}x{actual_height} but the stream is {expected_width}x{expected_height}")]
+    #[error(
+        "frame is {actual_width}x{actual_height} but the stream is {expected_width}x{expected_height}"
+    )]
     SizeMismatch {
         /// Size the stream was started with.
         expected_width: usize,

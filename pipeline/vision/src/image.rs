@@ -266,7 +266,6 @@ impl<'a> GrayView<'a> {
         let start = y * self.stride;
         &self.data[start..start + self.width]
     }
-
 }
 
 impl<'a> From<&'a image::GrayImage> for GrayView<'a> {
@@ -372,7 +371,10 @@ mod tests {
     #[test]
     fn rect_algebra() {
         let a = Rect::new(2, 2, 4, 4);
-        assert_eq!(a.intersection(&Rect::new(4, 0, 10, 3)), Some(Rect::new(4, 2, 2, 1)));
+        assert_eq!(
+            a.intersection(&Rect::new(4, 0, 10, 3)),
+            Some(Rect::new(4, 2, 2, 1))
+        );
         assert_eq!(a.intersection(&Rect::new(6, 0, 1, 10)), None);
         assert_eq!(a.expanded(3, 7, 100), Some(Rect::new(0, 0, 7, 9)));
         assert!(a.contains(5, 5) && !a.contains(6, 5));

@@ -32,7 +32,9 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 use uavcast_vision::GrayView;
-use uavcast_vision::orb::{Descriptor, Features, MatchConfig, Orb, OrbConfig, fast_corners, match_descriptors};
+use uavcast_vision::orb::{
+    Descriptor, Features, MatchConfig, Orb, OrbConfig, fast_corners, match_descriptors,
+};
 
 const OPENCV_VERSION: &str = "5.1.0";
 const OPENCV_BASE_KEYPOINTS: usize = 459;
@@ -70,7 +72,9 @@ fn dir() -> PathBuf {
 }
 
 fn load_image(name: &str) -> image::GrayImage {
-    image::open(dir().join(name)).expect("committed test image").to_luma8()
+    image::open(dir().join(name))
+        .expect("committed test image")
+        .to_luma8()
 }
 
 fn parse_keypoints(v: &Value) -> Vec<CvKeypoint> {
@@ -96,10 +100,12 @@ fn parse_keypoints(v: &Value) -> Vec<CvKeypoint> {
 }
 
 fn reference() -> Reference {
-    let text = std::fs::read_to_string(dir().join("opencv_orb_reference.json")).expect("committed JSON");
+    let text =
+        std::fs::read_to_string(dir().join("opencv_orb_reference.json")).expect("committed JSON");
     let doc: Value = serde_json::from_str(&text).expect("valid JSON");
     let a = &doc["affine"];
-    let affine = std::array::from_fn(|r| std::array::from_fn(|c| a[r][c].as_f64().expect("affine entry")));
+    let affine =
+        std::array::from_fn(|r| std::array::from_fn(|c| a[r][c].as_f64().expect("affine entry")));
     Reference {
         base: parse_keypoints(&doc["base"]),
         warped: parse_keypoints(&doc["warped"]),
@@ -110,7 +116,8 @@ fn reference() -> Reference {
 
 fn ours(img: &image::GrayImage) -> Features {
     let mut orb = Orb::new(OrbConfig::default()).expect("default config");
-    orb.detect_and_compute(GrayView::from(img)).expect("valid image")
+    orb.detect_and_compute(GrayView::from(img))
+        .expect("valid image")
 }
 
 /// Per keypoint of ours, the nearest OpenCV keypoint of the same octave.
@@ -135,7 +142,10 @@ fn median(v: &mut [u32]) -> u32 {
 
 fn map(a: &[[f64; 3]; 2], x: f32, y: f32) -> (f32, f32) {
     let (x, y) = (f64::from(x), f64::from(y));
-    ((a[0][0] * x + a[0][1] * y + a[0][2]) as f32, (a[1][0] * x + a[1][1] * y + a[1][2]) as f32)
+    (
+        (a[0][0] * x + a[0][1] * y + a[0][2]) as f32,
+        (a[1][0] * x + a[1][1] * y + a[1][2]) as f32,
+    )
 }
 
 #[test]
@@ -150,11 +160,16 @@ fn reference_figures_are_the_quoted_ones() {
     assert_eq!(f["repeatable_inside"], OPENCV_REPEATABLE_INSIDE);
     assert_eq!(f["repeated"], OPENCV_REPEATED);
     assert_eq!(f["fast_corners"], OPENCV_FAST_CORNERS);
-    assert_eq!(r.doc["fast"].as_array().map(Vec::len), Some(OPENCV_FAST_CORNERS));
+    assert_eq!(
+        r.doc["fast"].as_array().map(Vec::len),
+        Some(OPENCV_FAST_CORNERS)
+    );
     assert_eq!(r.base.len(), OPENCV_BASE_KEYPOINTS);
     assert_eq!(r.warped.len(), OPENCV_WARPED_KEYPOINTS);
     let mut per_octave = [0usize; 8];
-    r.base.iter().for_each(|k| per_octave[usize::from(k.octave)] += 1);
+    r.base
+        .iter()
+        .for_each(|k| per_octave[usize::from(k.octave)] += 1);
     assert_eq!(per_octave, OPENCV_BASE_PER_OCTAVE);
 }
 
@@ -175,7 +190,11 @@ fn fast_corners_are_opencv_s() {
         .iter()
         .map(|row| std::array::from_fn(|i| row[i].as_u64().expect("integer")))
         .collect();
-    println!("FAST-9 threshold 20: ours {} corners, OpenCV {}", ours.len(), cv.len());
+    println!(
+        "FAST-9 threshold 20: ours {} corners, OpenCV {}",
+        ours.len(),
+        cv.len()
+    );
     // Same corners, same scores: the segment test, score and suppression
     // are integer arithmetic, so nothing less than equality is right.
     assert_eq!(ours_sorted, cv);
@@ -186,7 +205,11 @@ fn keypoints_and_descriptors_match_opencv() {
     let r = reference();
     for (name, cv, expected_len) in [
         ("textured_320x240.png", &r.base, OPENCV_BASE_KEYPOINTS),
-        ("textured_rot30_s090.png", &r.warped, OPENCV_WARPED_KEYPOINTS),
+        (
+            "textured_rot30_s090.png",
+            &r.warped,
+            OPENCV_WARPED_KEYPOINTS,
+        ),
     ] {
         let img = load_image(name);
         let f = ours(&img);
@@ -213,8 +236,11 @@ fn keypoints_and_descriptors_match_opencv() {
             .filter(|k| k.octave == 0)
             .map(|k| (k.x.round() as i64, k.y.round() as i64))
             .collect();
-        let mut level0_cv: Vec<(i64, i64)> =
-            cv.iter().filter(|k| k.octave == 0).map(|k| (k.x.round() as i64, k.y.round() as i64)).collect();
+        let mut level0_cv: Vec<(i64, i64)> = cv
+            .iter()
+            .filter(|k| k.octave == 0)
+            .map(|k| (k.x.round() as i64, k.y.round() as i64))
+            .collect();
         level0_ours.sort_unstable();
         level0_cv.sort_unstable();
         println!(
@@ -236,13 +262,28 @@ fn keypoints_and_descriptors_match_opencv() {
         // boundary. The bounds leave room for that, and for a near-tie in
         // the corner ranking, but not for any systematic difference (a wrong
         // pattern pair, blur or pyramid flips bits in most descriptors).
-        assert!(f.len().abs_diff(expected_len) <= 1, "{} vs {expected_len}", f.len());
-        assert!(exact >= 0.99, "only {:.1} % of keypoints co-located", 100.0 * exact);
+        assert!(
+            f.len().abs_diff(expected_len) <= 1,
+            "{} vs {expected_len}",
+            f.len()
+        );
+        assert!(
+            exact >= 0.99,
+            "only {:.1} % of keypoints co-located",
+            100.0 * exact
+        );
         assert!(two >= 0.995);
         assert_eq!(level0_ours, level0_cv, "level-0 keypoint positions differ");
         assert!(med == 0, "median descriptor distance {med} bits");
-        assert!(identical >= 0.95, "only {:.1} % identical descriptors", 100.0 * identical);
-        assert!(max_dist <= 4, "a co-located descriptor differs by {max_dist} bits");
+        assert!(
+            identical >= 0.95,
+            "only {:.1} % identical descriptors",
+            100.0 * identical
+        );
+        assert!(
+            max_dist <= 4,
+            "a co-located descriptor differs by {max_dist} bits"
+        );
         assert!(angle_err < 0.02, "angle differs by {angle_err} deg");
         assert!(size_err < 1e-3);
     }
@@ -253,7 +294,11 @@ fn rotation_and_scale_matching_is_as_good_as_opencv() {
     let r = reference();
     let base = ours(&load_image("textured_320x240.png"));
     let warped = ours(&load_image("textured_rot30_s090.png"));
-    let plain = MatchConfig { cross_check: true, max_distance: None, ratio: None };
+    let plain = MatchConfig {
+        cross_check: true,
+        max_distance: None,
+        ratio: None,
+    };
     let matches = match_descriptors(base.descriptors(), warped.descriptors(), &plain).unwrap();
     let correct = matches
         .iter()
@@ -268,7 +313,11 @@ fn rotation_and_scale_matching_is_as_good_as_opencv() {
         let (x, y) = map(&r.affine, k.x, k.y);
         if (31.0..320.0 - 31.0).contains(&x) && (31.0..240.0 - 31.0).contains(&y) {
             inside += 1;
-            if warped.keypoints().iter().any(|q| (q.x - x).hypot(q.y - y) <= TOLERANCE_PX) {
+            if warped
+                .keypoints()
+                .iter()
+                .any(|q| (q.x - x).hypot(q.y - y) <= TOLERANCE_PX)
+            {
                 repeated += 1;
             }
         }
@@ -284,9 +333,15 @@ fn rotation_and_scale_matching_is_as_good_as_opencv() {
         100.0 * cv_precision,
     );
     // Same keypoints and descriptors give the same matches; allow 3 % slack.
-    assert!(correct as f64 >= 0.97 * OPENCV_CORRECT_MATCHES as f64, "{correct} correct matches");
+    assert!(
+        correct as f64 >= 0.97 * OPENCV_CORRECT_MATCHES as f64,
+        "{correct} correct matches"
+    );
     assert!(precision >= cv_precision - 0.03, "precision {precision}");
-    assert!(repeated as f64 >= 0.97 * OPENCV_REPEATED as f64, "repeated {repeated}");
+    assert!(
+        repeated as f64 >= 0.97 * OPENCV_REPEATED as f64,
+        "repeated {repeated}"
+    );
     // And far better than chance: unrelated descriptors would almost never
     // land within 3 px.
     assert!(correct as f64 / base.len() as f64 > 0.35);

@@ -14,6 +14,9 @@ use rand_chacha::ChaCha8Rng;
 use super::{Graph, Init, Unary, fnv1a};
 use crate::error::{ModelError, Result};
 
+/// A tensor's name, shape and row-major values.
+pub type NamedTensor = (String, Vec<usize>, Vec<f32>);
+
 /// Trainable parameters (candle `Var`s) and buffers, by name, on the CPU.
 #[derive(Debug, Clone)]
 pub struct Params {
@@ -70,7 +73,7 @@ impl Params {
     }
 
     /// All tensors (parameters and buffers) as row-major `f32` with shapes, in name order.
-    pub fn export_tensors(&self) -> Result<Vec<(String, Vec<usize>, Vec<f32>)>> {
+    pub fn export_tensors(&self) -> Result<Vec<NamedTensor>> {
         let mut out = Vec::with_capacity(self.vars.len() + self.buffers.len());
         for (n, v) in &self.vars {
             out.push((n.clone(), v.dims().to_vec(), v.as_tensor().flatten_all()?.to_vec1::<f32>()?));
@@ -82,8 +85,7 @@ impl Params {
         Ok(out)
     }
 
-    /// Inserts tensors, as trainable unless listed as a buffer name prefix in
-    /// `is_buffer`.
+    /// Inserts a tensor, as a buffer or as a trainable parameter.
     pub(crate) fn insert_tensor(&mut self, name: &str, shape: &[usize], data: &[f32], buffer: bool) -> Result<()> {
         let t = Tensor::from_slice(data, shape, &Device::Cpu)?;
         if buffer {

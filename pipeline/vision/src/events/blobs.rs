@@ -1,6 +1,5 @@
 //! Event blobs: connected groups of pixels with events, with their boxes,
-//! sizes and centroids, and matching of blobs between consecutive frames to
-//! measure image motion.
+//! sizes and centroids.
 //!
 //! Pixels are linked when their Chebyshev distance is at most
 //! `link_radius` (1 = ordinary 8-connectivity; larger values bridge the
@@ -53,17 +52,6 @@ pub struct EventBlob {
     pub negative_centroid: Option<[f32; 2]>,
 }
 
-/// A blob seen in two consecutive frames.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BlobMatch {
-    /// Index into the earlier frame's blobs.
-    pub previous: usize,
-    /// Index into the later frame's blobs.
-    pub current: usize,
-    /// `current.centroid - previous.centroid`, in pixels.
-    pub displacement_px: [f32; 2],
-}
-
 #[derive(Debug, Clone, Copy)]
 struct Run {
     x0: usize,
@@ -107,7 +95,12 @@ impl Acc {
         };
         let n = self.pos + self.neg;
         EventBlob {
-            bbox: Rect::new(self.x0, self.y0, self.x1 - self.x0 + 1, self.y1 - self.y0 + 1),
+            bbox: Rect::new(
+                self.x0,
+                self.y0,
+                self.x1 - self.x0 + 1,
+                self.y1 - self.y0 + 1,
+            ),
             pixels: self.pixels,
             events: n,
             positive_events: self.pos,
@@ -141,7 +134,10 @@ impl EventFrame {
     pub fn blobs(&self, config: &BlobConfig) -> Result<Vec<EventBlob>, VisionError> {
         let r = config.link_radius;
         if r == 0 {
-            return Err(VisionError::invalid("link_radius", "must be at least 1, found 0"));
+            return Err(VisionError::invalid(
+                "link_radius",
+                "must be at least 1, found 0",
+            ));
         }
         let mut runs: Vec<Run> = Vec::new();
         let mut accs: Vec<Acc> = Vec::new();
@@ -157,7 +153,12 @@ impl EventFrame {
                     x += 1;
                     continue;
                 }
-                let mut acc = Acc { x0: x, y0: y, y1: y, ..Acc::default() };
+                let mut acc = Acc {
+                    x0: x,
+                    y0: y,
+                    y1: y,
+                    ..Acc::default()
+                };
                 while x < row.len() && row[x] != 0 {
                     let c = row[x];
                     let n = u64::from(c.unsigned_abs());
@@ -176,7 +177,10 @@ impl EventFrame {
                 }
                 acc.x1 = x - 1;
                 let id = runs.len();
-                let run = Run { x0: acc.x0, x1: acc.x1 };
+                let run = Run {
+                    x0: acc.x0,
+                    x1: acc.x1,
+                };
                 runs.push(run);
                 accs.push(acc);
                 parent.push(id);
@@ -198,11 +202,11 @@ impl EventFrame {
             }
         }
         let mut roots: Vec<Option<Acc>> = vec![None; runs.len()];
-        for i in 0..runs.len() {
+        for (i, acc) in accs.iter().enumerate() {
             let root = find(&mut parent, i);
             match &mut roots[root] {
-                Some(acc) => acc.merge(&accs[i]),
-                slot @ None => *slot = Some(accs[i]),
+                Some(total) => total.merge(acc),
+                slot @ None => *slot = Some(*acc),
             }
         }
         let mut blobs: Vec<EventBlob> = roots
@@ -219,41 +223,6 @@ impl EventFrame {
         });
         Ok(blobs)
     }
-}
-
-/// Pairs blobs of consecutive frames whose centroids are mutual nearest
-/// neighbours no more than `max_distance_px` apart; the displacement of a
-/// pair is the blob's image motion over the interval.
-pub fn match_blobs(previous: &[EventBlob], current: &[EventBlob], max_distance_px: f32) -> Vec<BlobMatch> {
-    let d2 = |a: &EventBlob, b: &EventBlob| {
-        let dx = b.centroid[0] - a.centroid[0];
-        let dy = b.centroid[1] - a.centroid[1];
-        dx * dx + dy * dy
-    };
-    let nearest = |from: &EventBlob, among: &[EventBlob]| -> Option<(usize, f32)> {
-        among
-            .iter()
-            .enumerate()
-            .map(|(i, b)| (i, d2(from, b)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    let limit = max_distance_px * max_distance_px;
-    let mut out = Vec::new();
-    for (i, p) in previous.iter().enumerate() {
-        let Some((j, dist)) = nearest(p, current) else {
-            break;
-        };
-        if dist > limit || nearest(&current[j], previous).map(|(k, _)| k) != Some(i) {
-            continue;
-        }
-        let c = &current[j];
-        out.push(BlobMatch {
-            previous: i,
-            current: j,
-            displacement_px: [c.centroid[0] - p.centroid[0], c.centroid[1] - p.centroid[1]],
-        });
-    }
-    out
 }
 
 #[cfg(test)]
@@ -274,7 +243,18 @@ mod tests {
     fn components_boxes_and_centroids() {
         // An L of ON events, a diagonal neighbour (8-connected), and an
         // isolated OFF pair two columns away.
-        let f = frame(10, 6, &[(1, 1, 2), (2, 1, 2), (1, 2, 2), (3, 2, 1), (6, 2, -1), (6, 3, -3)]);
+        let f = frame(
+            10,
+            6,
+            &[
+                (1, 1, 2),
+                (2, 1, 2),
+                (1, 2, 2),
+                (3, 2, 1),
+                (6, 2, -1),
+                (6, 3, -3),
+            ],
+        );
         let blobs = f.blobs(&BlobConfig::default()).unwrap();
         assert_eq!(blobs.len(), 2);
         let a = &blobs[0];
@@ -287,14 +267,26 @@ mod tests {
         assert_eq!((b.bbox, b.negative_events), (Rect::new(6, 2, 1, 2), 4));
         assert_eq!(b.negative_centroid, Some([6.0, 2.75]));
         // Radius 3 bridges the gap (column 3 to 6) and joins them.
-        let cfg = BlobConfig { link_radius: 3, min_pixels: 1 };
+        let cfg = BlobConfig {
+            link_radius: 3,
+            min_pixels: 1,
+        };
         let joined = f.blobs(&cfg).unwrap();
         assert_eq!(joined.len(), 1);
         assert_eq!(joined[0].bbox, Rect::new(1, 1, 6, 3));
         // min_pixels drops the pair.
-        let cfg = BlobConfig { link_radius: 1, min_pixels: 3 };
+        let cfg = BlobConfig {
+            link_radius: 1,
+            min_pixels: 3,
+        };
         assert_eq!(f.blobs(&cfg).unwrap().len(), 1);
-        assert!(f.blobs(&BlobConfig { link_radius: 0, min_pixels: 1 }).is_err());
+        assert!(
+            f.blobs(&BlobConfig {
+                link_radius: 0,
+                min_pixels: 1
+            })
+            .is_err()
+        );
     }
 
     /// Flood fill over the pixel grid as an independent oracle.
@@ -335,12 +327,21 @@ mod tests {
             let (w, h) = (rng.gen_range(1..40), rng.gen_range(1..30));
             let density = rng.gen_range(0.02..0.5);
             let counts: Vec<i8> = (0..w * h)
-                .map(|_| if rng.gen_bool(density) { rng.gen_range(-3..=3) } else { 0 })
+                .map(|_| {
+                    if rng.gen_bool(density) {
+                        rng.gen_range(-3..=3)
+                    } else {
+                        0
+                    }
+                })
                 .collect();
             let f = EventFrame::from_counts(w, h, counts).unwrap();
             for r in 1..=3 {
                 let mut got: Vec<(Rect, usize)> = f
-                    .blobs(&BlobConfig { link_radius: r, min_pixels: 1 })
+                    .blobs(&BlobConfig {
+                        link_radius: r,
+                        min_pixels: 1,
+                    })
                     .unwrap()
                     .iter()
                     .map(|b| (b.bbox, b.pixels))
@@ -349,19 +350,5 @@ mod tests {
                 assert_eq!(got, oracle(&f, r), "trial {trial} radius {r}");
             }
         }
-    }
-
-    #[test]
-    fn blob_matching_measures_motion() {
-        let a = frame(40, 20, &[(5, 5, 1), (6, 5, 1), (30, 10, -1)]);
-        let b = frame(40, 20, &[(8, 6, 1), (9, 6, 1), (31, 12, -1)]);
-        let pa = a.blobs(&BlobConfig::default()).unwrap();
-        let pb = b.blobs(&BlobConfig::default()).unwrap();
-        let m = match_blobs(&pa, &pb, 5.0);
-        assert_eq!(m.len(), 2);
-        let first = m.iter().find(|m| pa[m.previous].bbox.x == 5).unwrap();
-        assert_eq!(first.displacement_px, [3.0, 1.0]);
-        assert!(match_blobs(&pa, &pb, 2.0).len() < 2);
-        assert!(match_blobs(&pa, &[], 5.0).is_empty());
     }
 }

@@ -62,12 +62,20 @@ pub(crate) struct PixelThresholds {
 /// (exact: `d` stays within +-30892 and `n * C <= |d|`) but for one float
 /// multiply, so the loop vectorises.
 #[inline(never)]
-pub(crate) fn fire_uniform(log: &[i16], reference: &mut [i16], out: &mut [i8], pos: Threshold, neg: Threshold) {
+pub(crate) fn fire_uniform(
+    log: &[i16],
+    reference: &mut [i16],
+    out: &mut [i8],
+    pos: Threshold,
+    neg: Threshold,
+) {
     for ((&l, r), o) in log.iter().zip(reference.iter_mut()).zip(out.iter_mut()) {
         let d = l.wrapping_sub(*r);
         let on = pos.count(d);
         let off = neg.count(d.wrapping_neg());
-        *r = r.wrapping_add(on.wrapping_mul(pos.units)).wrapping_sub(off.wrapping_mul(neg.units));
+        *r = r
+            .wrapping_add(on.wrapping_mul(pos.units))
+            .wrapping_sub(off.wrapping_mul(neg.units));
         *o = on.wrapping_sub(off).clamp(-127, 127) as i8;
     }
 }
@@ -84,13 +92,22 @@ pub(crate) fn fire_per_pixel(
     let pi = &t.positive_inv[span.clone()];
     let nu = &t.negative_units[span.clone()];
     let ni = &t.negative_inv[span];
-    let n = log.len().min(reference.len()).min(out.len()).min(pu.len()).min(pi.len()).min(nu.len()).min(ni.len());
+    let n = log
+        .len()
+        .min(reference.len())
+        .min(out.len())
+        .min(pu.len())
+        .min(pi.len())
+        .min(nu.len())
+        .min(ni.len());
     let (log, reference, out) = (&log[..n], &mut reference[..n], &mut out[..n]);
     for i in 0..n {
         let d = log[i].wrapping_sub(reference[i]);
         let on = count_events(d, pi[i]);
         let off = count_events(d.wrapping_neg(), ni[i]);
-        reference[i] = reference[i].wrapping_add(on.wrapping_mul(pu[i])).wrapping_sub(off.wrapping_mul(nu[i]));
+        reference[i] = reference[i]
+            .wrapping_add(on.wrapping_mul(pu[i]))
+            .wrapping_sub(off.wrapping_mul(nu[i]));
         out[i] = on.wrapping_sub(off).clamp(-127, 127) as i8;
     }
 }
@@ -114,7 +131,9 @@ mod tests {
 
     #[test]
     fn reciprocal_counting_is_exact_floor_division() {
-        for c in [0.01f32, 0.0123, 0.1, 0.15, 0.2, 0.25, 0.3, 0.333, 0.5, 0.77, 1.0, 1.3, 2.0] {
+        for c in [
+            0.01f32, 0.0123, 0.1, 0.15, 0.2, 0.25, 0.3, 0.333, 0.5, 0.77, 1.0, 1.3, 2.0,
+        ] {
             let t = Threshold::from_log(c);
             for d in i16::MIN..=i16::MAX {
                 let expect = if d >= 0 { d / t.units } else { 0 };

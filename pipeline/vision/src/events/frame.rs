@@ -84,7 +84,7 @@ impl EventFrame {
             }
             let c = &mut frame.counts[y * width + x];
             *c = match e.polarity {
-                Polarity::Positive => c.saturating_add(1).min(127),
+                Polarity::Positive => c.saturating_add(1),
                 Polarity::Negative => c.saturating_sub(1).max(-127),
             };
         }
@@ -102,7 +102,11 @@ impl EventFrame {
 
     /// Gives this frame the size `width`x`height` and returns its counts for
     /// the caller to overwrite entirely (their values are left as they were).
-    pub(crate) fn resize_for_overwrite(&mut self, width: usize, height: usize) -> Result<&mut [i8], VisionError> {
+    pub(crate) fn resize_for_overwrite(
+        &mut self,
+        width: usize,
+        height: usize,
+    ) -> Result<&mut [i8], VisionError> {
         let n = pixel_count(width, height)?;
         self.counts.resize(n, 0);
         (self.width, self.height) = (width, height);
@@ -146,12 +150,19 @@ impl EventFrame {
 
     /// Number of events, both polarities.
     pub fn total_events(&self) -> u64 {
-        self.counts.iter().map(|&c| u64::from(c.unsigned_abs())).sum()
+        self.counts
+            .iter()
+            .map(|&c| u64::from(c.unsigned_abs()))
+            .sum()
     }
 
     /// Number of ON events.
     pub fn positive_events(&self) -> u64 {
-        self.counts.iter().filter(|&&c| c > 0).map(|&c| c as u64).sum()
+        self.counts
+            .iter()
+            .filter(|&&c| c > 0)
+            .map(|&c| c as u64)
+            .sum()
     }
 
     /// Number of OFF events.
@@ -214,7 +225,11 @@ mod tests {
     fn buffers_are_validated() {
         assert!(matches!(
             EventFrame::from_counts(3, 2, vec![0; 5]),
-            Err(VisionError::EventBufferLength { expected: 6, actual: 5, .. })
+            Err(VisionError::EventBufferLength {
+                expected: 6,
+                actual: 5,
+                ..
+            })
         ));
         assert!(matches!(
             EventFrame::from_counts(0, 2, vec![]),
@@ -224,7 +239,11 @@ mod tests {
             EventFrame::empty(usize::MAX, 2),
             Err(VisionError::ImageTooLarge { .. })
         ));
-        let e = Event { x: 3, y: 0, polarity: Polarity::Positive };
+        let e = Event {
+            x: 3,
+            y: 0,
+            polarity: Polarity::Positive,
+        };
         assert!(matches!(
             EventFrame::from_events(3, 2, [e]),
             Err(VisionError::EventOutOfBounds { x: 3, .. })
@@ -233,8 +252,16 @@ mod tests {
 
     #[test]
     fn binning_real_events_counts_and_saturates() {
-        let on = |x, y| Event { x, y, polarity: Polarity::Positive };
-        let off = |x, y| Event { x, y, polarity: Polarity::Negative };
+        let on = |x, y| Event {
+            x,
+            y,
+            polarity: Polarity::Positive,
+        };
+        let off = |x, y| Event {
+            x,
+            y,
+            polarity: Polarity::Negative,
+        };
         let mut events = vec![on(1, 1), on(1, 1), off(2, 0), off(1, 1)];
         events.extend(std::iter::repeat_n(on(0, 0), 300));
         let f = EventFrame::from_events(3, 2, events).unwrap();

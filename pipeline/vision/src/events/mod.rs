@@ -12,8 +12,11 @@
 mod blobs;
 mod contrast;
 mod frame;
+mod motion;
+mod noise;
 mod simulator;
 
-pub use blobs::{BlobConfig, BlobMatch, EventBlob, match_blobs};
+pub use blobs::{BlobConfig, EventBlob};
 pub use frame::{Event, EventFrame, Polarity};
+pub use motion::{BlobMatch, match_blobs};
 pub use simulator::{EventConfig, EventSimulator};

@@ -18,15 +18,16 @@
 //! (`C` drawn once per pixel from a normal distribution around the nominal
 //! value) and shot noise (spurious single events at random pixels).
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 
 use crate::error::VisionError;
 use crate::events::contrast::{
-    MAX_THRESHOLD, MIN_THRESHOLD, PixelThresholds, Threshold, fire_per_pixel, fire_uniform, log_table, LOG_SCALE,
+    LOG_SCALE, MAX_THRESHOLD, MIN_THRESHOLD, PixelThresholds, Threshold, fire_per_pixel,
+    fire_uniform, log_table,
 };
 use crate::events::frame::EventFrame;
+use crate::events::noise::{add_shot_noise, mismatched_thresholds};
 use crate::image::GrayView;
 
 /// Parameters of an [`EventSimulator`].
@@ -159,7 +160,11 @@ impl EventSimulator {
 
     /// As [`EventSimulator::step`], writing into `frame` (resized as needed)
     /// so that a stream reuses one buffer.
-    pub fn step_into(&mut self, gray: GrayView<'_>, frame: &mut EventFrame) -> Result<(), VisionError> {
+    pub fn step_into(
+        &mut self,
+        gray: GrayView<'_>,
+        frame: &mut EventFrame,
+    ) -> Result<(), VisionError> {
         gray.validate()?;
         let (width, height) = (gray.width(), gray.height());
         let Some(state) = self.state.as_mut() else {
@@ -202,32 +207,19 @@ impl EventSimulator {
         let (width, height) = (gray.width(), gray.height());
         let mut reference = Vec::with_capacity(width * height);
         for y in 0..height {
-            reference.extend(gray.row_unchecked(y).iter().map(|&g| self.lut[usize::from(g)]));
+            reference.extend(
+                gray.row_unchecked(y)
+                    .iter()
+                    .map(|&g| self.lut[usize::from(g)]),
+            );
         }
         let sigma = self.config.threshold_mismatch_sigma;
         let mismatch = (sigma > 0.0).then(|| {
-            let n = width * height;
-            let mut t = PixelThresholds {
-                positive_units: Vec::with_capacity(n),
-                positive_inv: Vec::with_capacity(n),
-                negative_units: Vec::with_capacity(n),
-                negative_inv: Vec::with_capacity(n),
-            };
-            let draw = |rng: &mut ChaCha8Rng, mean: f32| -> Threshold {
-                // sigma was validated finite and positive, so Normal::new succeeds;
-                // fall back to the nominal threshold rather than panic regardless.
-                let c = Normal::new(mean, sigma).map_or(mean, |d| d.sample(rng));
-                Threshold::from_log(c)
-            };
-            for _ in 0..n {
-                let p = draw(&mut self.rng, self.config.positive_threshold);
-                let q = draw(&mut self.rng, self.config.negative_threshold);
-                t.positive_units.push(p.units);
-                t.positive_inv.push(p.inv);
-                t.negative_units.push(q.units);
-                t.negative_inv.push(q.inv);
-            }
-            t
+            let (pos, neg) = (
+                self.config.positive_threshold,
+                self.config.negative_threshold,
+            );
+            mismatched_thresholds(width * height, pos, neg, sigma, &mut self.rng)
         });
         StreamState {
             width,
@@ -235,28 +227,6 @@ impl EventSimulator {
             reference,
             mismatch,
             log_row: vec![0; width],
-        }
-    }
-}
-
-/// Adds spurious single events with probability `p` per pixel, visiting
-/// only the noisy pixels (geometric gaps between them).
-fn add_shot_noise(counts: &mut [i8], p: f64, rng: &mut ChaCha8Rng) {
-    let ln_q = (1.0 - p).ln();
-    let mut i = 0usize;
-    loop {
-        // 1 - u lies in (0, 1], so the logarithm is finite.
-        let u: f64 = rng.r#gen();
-        let gap = ((1.0 - u).ln() / ln_q).floor();
-        if !gap.is_finite() || gap >= (counts.len() - i) as f64 {
-            break;
-        }
-        i += gap as usize;
-        let delta: i8 = if rng.r#gen::<bool>() { 1 } else { -1 };
-        counts[i] = counts[i].saturating_add(delta).clamp(-127, 127);
-        i += 1;
-        if i >= counts.len() {
-            break;
         }
     }
 }
@@ -321,10 +291,22 @@ mod tests {
             Err(VisionError::SizeMismatch { .. })
         ));
         for cfg in [
-            EventConfig { positive_threshold: 0.0, ..EventConfig::default() },
-            EventConfig { negative_threshold: f32::NAN, ..EventConfig::default() },
-            EventConfig { threshold_mismatch_sigma: -0.1, ..EventConfig::default() },
-            EventConfig { shot_noise_probability: 1.0, ..EventConfig::default() },
+            EventConfig {
+                positive_threshold: 0.0,
+                ..EventConfig::default()
+            },
+            EventConfig {
+                negative_threshold: f32::NAN,
+                ..EventConfig::default()
+            },
+            EventConfig {
+                threshold_mismatch_sigma: -0.1,
+                ..EventConfig::default()
+            },
+            EventConfig {
+                shot_noise_probability: 1.0,
+                ..EventConfig::default()
+            },
         ] {
             assert!(matches!(
                 EventSimulator::new(cfg),
@@ -334,59 +316,4 @@ mod tests {
         let empty = image::GrayImage::new(0, 0);
         assert!(sim.step(GrayView::from(&empty)).is_err());
     }
-
-    #[test]
-    fn noise_is_seeded_and_has_the_requested_rate() {
-        let cfg = EventConfig {
-            shot_noise_probability: 0.01,
-            threshold_mismatch_sigma: 0.03,
-            seed: 7,
-            ..EventConfig::default()
-        };
-        let (w, h) = (200, 100);
-        let a = flat(w, h, 120);
-        let run = |cfg: EventConfig| {
-            let mut sim = EventSimulator::new(cfg).unwrap();
-            let v = GrayView::from_packed(w, h, &a).unwrap();
-            sim.step(v).unwrap();
-            (0..10).map(|_| sim.step(v).unwrap()).collect::<Vec<_>>()
-        };
-        let first = run(cfg.clone());
-        let again = run(cfg.clone());
-        assert_eq!(first, again);
-        let other = run(EventConfig { seed: 8, ..cfg });
-        assert_ne!(first, other);
-        let active: usize = first.iter().map(EventFrame::active_pixels).sum();
-        let expected = 0.01 * (w * h * 10) as f64;
-        // Binomial with n = 200 000, p = 0.01: sd = 44.5, allow about 5 sd.
-        assert!((active as f64 - expected).abs() < 230.0, "{active} vs {expected}");
-        let pos: u64 = first.iter().map(EventFrame::positive_events).sum();
-        assert!((pos as f64 / active as f64 - 0.5).abs() < 0.05);
-    }
-
-    #[test]
-    fn mismatch_spreads_the_response_of_a_uniform_step() {
-        let (w, h) = (100, 100);
-        let cfg = EventConfig {
-            threshold_mismatch_sigma: 0.05,
-            seed: 3,
-            ..EventConfig::default()
-        };
-        let mut sim = EventSimulator::new(cfg).unwrap();
-        let a = flat(w, h, 100);
-        sim.step(GrayView::from_packed(w, h, &a).unwrap()).unwrap();
-        // ln(1.3) = 0.262: just above the nominal 0.25, so with mismatch only
-        // pixels whose threshold came out below 0.262 fire (about 60 %).
-        let b = flat(w, h, 130);
-        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
-        let fraction = e.active_pixels() as f64 / (w * h) as f64;
-        assert!((0.45..0.75).contains(&fraction), "{fraction}");
-        // Without mismatch every pixel fires exactly once.
-        let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
-        sim.step(GrayView::from_packed(w, h, &a).unwrap()).unwrap();
-        let e = sim.step(GrayView::from_packed(w, h, &b).unwrap()).unwrap();
-        assert_eq!(e.active_pixels(), w * h);
-    }
-
-
 }

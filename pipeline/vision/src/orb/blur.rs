@@ -113,7 +113,11 @@ pub(crate) fn gaussian7(src: &GrayView<'_>, region: Rect, out: &mut Vec<u8>, s: 
     }
     for y in 0..rh {
         let newest = (y + 2 * RADIUS) % 7;
-        horizontal(first + (y + 2 * RADIUS) as isize, &mut s.rows[newest], &mut s.padded);
+        horizontal(
+            first + (y + 2 * RADIUS) as isize,
+            &mut s.rows[newest],
+            &mut s.padded,
+        );
         let r = |d: usize| &s.rows[(y + d) % 7][..rw];
         let (r0, r1, r2, r3, r4, r5, r6) = (r(0), r(1), r(2), r(3), r(4), r(5), r(6));
         let dst = &mut out[y * rw..(y + 1) * rw];
@@ -130,7 +134,9 @@ mod tests {
 
     #[test]
     fn kernel_is_the_normalised_gaussian() {
-        let g: Vec<f64> = (-3..=3).map(|x: i32| (-f64::from(x * x) / 8.0).exp()).collect();
+        let g: Vec<f64> = (-3..=3)
+            .map(|x: i32| (-f64::from(x * x) / 8.0).exp())
+            .collect();
         let sum: f64 = g.iter().sum();
         for (k, v) in KERNEL.iter().zip(&g) {
             assert_eq!(*k, (v / sum) as f32);
@@ -140,7 +146,9 @@ mod tests {
     #[test]
     fn region_blur_equals_direct_separable_convolution() {
         let (w, h) = (23, 17);
-        let data: Vec<u8> = (0..w * h).map(|i| ((i * 131 + (i / w) * 17) % 256) as u8).collect();
+        let data: Vec<u8> = (0..w * h)
+            .map(|i| ((i * 131 + (i / w) * 17) % 256) as u8)
+            .collect();
         let src = GrayView::from_packed(w, h, &data).unwrap();
         let px = |x: isize, y: isize| f32::from(data[reflect101(y, h) * w + reflect101(x, w)]);
         let direct = |x: usize, y: usize| -> u8 {
@@ -151,11 +159,18 @@ mod tests {
         };
         let mut out = Vec::new();
         let mut s = BlurScratch::default();
-        for region in [Rect::new(0, 0, w, h), Rect::new(5, 4, 9, 6), Rect::new(20, 15, 3, 2)] {
+        for region in [
+            Rect::new(0, 0, w, h),
+            Rect::new(5, 4, 9, 6),
+            Rect::new(20, 15, 3, 2),
+        ] {
             gaussian7(&src, region, &mut out, &mut s);
             for y in 0..region.height {
                 for x in 0..region.width {
-                    assert_eq!(out[y * region.width + x], direct(region.x + x, region.y + y));
+                    assert_eq!(
+                        out[y * region.width + x],
+                        direct(region.x + x, region.y + y)
+                    );
                 }
             }
         }
@@ -172,7 +187,16 @@ mod tests {
 
     #[test]
     fn byte_conversion_rounds_half_to_even_and_saturates() {
-        for (x, b) in [(0.5f32, 0), (1.5, 2), (2.5, 2), (254.49, 254), (254.5, 254), (255.7, 255), (-3.0, 0), (1e6, 255)] {
+        for (x, b) in [
+            (0.5f32, 0),
+            (1.5, 2),
+            (2.5, 2),
+            (254.49, 254),
+            (254.5, 254),
+            (255.7, 255),
+            (-3.0, 0),
+            (1e6, 255),
+        ] {
             assert_eq!(to_byte(x), b, "{x}");
         }
     }

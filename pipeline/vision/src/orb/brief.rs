@@ -93,7 +93,12 @@ const POINTS: ([f32; 512], [f32; 512]) = {
 /// The descriptor of the keypoint at index `centre` of `smoothed` (a row-major
 /// buffer with row length `stride`) with orientation `angle_deg`. The caller
 /// keeps the centre at least 19 pixels from the buffer's edges.
-pub(crate) fn describe(smoothed: &[u8], stride: usize, centre: usize, angle_deg: f32) -> Descriptor {
+pub(crate) fn describe(
+    smoothed: &[u8],
+    stride: usize,
+    centre: usize,
+    angle_deg: f32,
+) -> Descriptor {
     // OpenCV converts with the f32 value of the f64 pi / 180.
     let angle = angle_deg * (std::f64::consts::PI / 180.0) as f32;
     let (a, b) = (angle.cos(), angle.sin());
@@ -135,7 +140,16 @@ mod tests {
 
     #[test]
     fn rounding_is_ties_to_even() {
-        for (x, r) in [(0.5f32, 0), (1.5, 2), (2.5, 2), (-0.5, 0), (-1.5, -2), (1.49, 1), (-18.7, -19), (18.5, 18)] {
+        for (x, r) in [
+            (0.5f32, 0),
+            (1.5, 2),
+            (2.5, 2),
+            (-0.5, 0),
+            (-1.5, -2),
+            (1.49, 1),
+            (-18.7, -19),
+            (18.5, 18),
+        ] {
             assert_eq!(round_even(x), r, "{x}");
         }
     }

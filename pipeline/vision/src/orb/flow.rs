@@ -42,19 +42,26 @@ pub struct FlowVector {
 impl FlowVector {
     /// `w = to - from`, pixels.
     pub fn displacement_px(&self) -> [f32; 2] {
-        [self.to_px[0] - self.from_px[0], self.to_px[1] - self.from_px[1]]
+        [
+            self.to_px[0] - self.from_px[0],
+            self.to_px[1] - self.from_px[1],
+        ]
     }
 }
 
 /// Flow vectors from `prev` to `next`, in `prev` keypoint order.
-pub fn flow_vectors(prev: &Features, next: &Features, config: &FlowConfig) -> Result<Vec<FlowVector>, VisionError> {
+pub fn flow_vectors(
+    prev: &Features,
+    next: &Features,
+    config: &FlowConfig,
+) -> Result<Vec<FlowVector>, VisionError> {
     let (pk, nk) = (prev.keypoints(), next.keypoints());
     let limit = config.max_displacement_px;
-    if let Some(r) = limit {
-        if !(r >= 0.0 && r.is_finite()) {
-            let reason = format!("must be finite and non-negative, found {r}");
-            return Err(VisionError::invalid("max_displacement_px", reason));
-        }
+    if let Some(r) = limit
+        && !(r >= 0.0 && r.is_finite())
+    {
+        let reason = format!("must be finite and non-negative, found {r}");
+        return Err(VisionError::invalid("max_displacement_px", reason));
     }
     let admissible = |q: usize, t: usize| {
         limit.is_none_or(|r| {
@@ -62,7 +69,12 @@ pub fn flow_vectors(prev: &Features, next: &Features, config: &FlowConfig) -> Re
             dx * dx + dy * dy <= r * r
         })
     };
-    let matches = match_descriptors_where(prev.descriptors(), next.descriptors(), &config.matching, admissible)?;
+    let matches = match_descriptors_where(
+        prev.descriptors(),
+        next.descriptors(),
+        &config.matching,
+        admissible,
+    )?;
     Ok(matches
         .into_iter()
         .map(|m| FlowVector {
@@ -99,7 +111,11 @@ impl OrbMotionState {
     /// equation stacks it: position (px), flow over one interval (px) and
     /// acceleration (px/s^2).
     pub fn paper_state(&self) -> [f32; 6] {
-        let (o, w, a) = (self.position_px, self.displacement_px, self.acceleration_px_per_s2);
+        let (o, w, a) = (
+            self.position_px,
+            self.displacement_px,
+            self.acceleration_px_per_s2,
+        );
         [o[0], o[1], w[0], w[1], a[0], a[1]]
     }
 }
@@ -115,24 +131,40 @@ pub struct StampedFeatures<'a> {
 
 /// Motion states of every keypoint matched through three frames
 /// (`t`, `t + dt1`, `t + dt1 + dt2`), in frame-`t` keypoint order.
-pub fn motion_states(frames: [StampedFeatures<'_>; 3], config: &FlowConfig) -> Result<Vec<OrbMotionState>, VisionError> {
+pub fn motion_states(
+    frames: [StampedFeatures<'_>; 3],
+    config: &FlowConfig,
+) -> Result<Vec<OrbMotionState>, VisionError> {
     let [f0, f1, f2] = frames;
     check_order(f0.timestamp_ns, f1.timestamp_ns)?;
     check_order(f1.timestamp_ns, f2.timestamp_ns)?;
     let first = flow_vectors(f0.features, f1.features, config)?;
     let second = flow_vectors(f1.features, f2.features, config)?;
-    Ok(chain(&first, &second, f1.features.len(), [f0.timestamp_ns, f1.timestamp_ns, f2.timestamp_ns]))
+    Ok(chain(
+        &first,
+        &second,
+        f1.features.len(),
+        [f0.timestamp_ns, f1.timestamp_ns, f2.timestamp_ns],
+    ))
 }
 
 fn check_order(previous_ns: i64, next_ns: i64) -> Result<(), VisionError> {
     if next_ns <= previous_ns {
-        return Err(VisionError::NonIncreasingTimestamps { previous_ns, next_ns });
+        return Err(VisionError::NonIncreasingTimestamps {
+            previous_ns,
+            next_ns,
+        });
     }
     Ok(())
 }
 
 /// Joins flow `t -> t+1` with flow `t+1 -> t+2` through the shared frame.
-fn chain(first: &[FlowVector], second: &[FlowVector], middle_len: usize, stamps: [i64; 3]) -> Vec<OrbMotionState> {
+fn chain(
+    first: &[FlowVector],
+    second: &[FlowVector],
+    middle_len: usize,
+    stamps: [i64; 3],
+) -> Vec<OrbMotionState> {
     let mut by_from: Vec<Option<&FlowVector>> = vec![None; middle_len];
     for f in second {
         if let Some(slot) = by_from.get_mut(f.from) {
@@ -143,7 +175,9 @@ fn chain(first: &[FlowVector], second: &[FlowVector], middle_len: usize, stamps:
     let dt2 = (stamps[2] - stamps[1]) as f64 * 1e-9;
     let mut out = Vec::new();
     for a in first {
-        let Some(Some(b)) = by_from.get(a.to) else { continue };
+        let Some(Some(b)) = by_from.get(a.to) else {
+            continue;
+        };
         let o0 = a.from_px.map(f64::from);
         let o1 = a.to_px.map(f64::from);
         let o2 = b.to_px.map(f64::from);
@@ -177,12 +211,22 @@ pub struct OrbTracker {
 impl OrbTracker {
     /// A tracker with its own extractor.
     pub fn new(orb: OrbConfig, flow: FlowConfig) -> Result<Self, VisionError> {
-        Ok(Self { orb: Orb::new(orb)?, flow, history: VecDeque::with_capacity(2), last_flow: None })
+        Ok(Self {
+            orb: Orb::new(orb)?,
+            flow,
+            history: VecDeque::with_capacity(2),
+            last_flow: None,
+        })
     }
 
     /// Extracts ORB on the frame (or on `roi` of it, e.g. around a predicted
     /// track) and returns the new motion states.
-    pub fn push(&mut self, timestamp_ns: i64, image: GrayView<'_>, roi: Option<Rect>) -> Result<Vec<OrbMotionState>, VisionError> {
+    pub fn push(
+        &mut self,
+        timestamp_ns: i64,
+        image: GrayView<'_>,
+        roi: Option<Rect>,
+    ) -> Result<Vec<OrbMotionState>, VisionError> {
         if let Some((last, _)) = self.history.back() {
             check_order(*last, timestamp_ns)?;
         }
@@ -194,7 +238,11 @@ impl OrbTracker {
     }
 
     /// As [`OrbTracker::push`] with features extracted elsewhere.
-    pub fn push_features(&mut self, timestamp_ns: i64, features: Features) -> Result<Vec<OrbMotionState>, VisionError> {
+    pub fn push_features(
+        &mut self,
+        timestamp_ns: i64,
+        features: Features,
+    ) -> Result<Vec<OrbMotionState>, VisionError> {
         let Some((last_ns, last)) = self.history.back() else {
             self.history.push_back((timestamp_ns, features));
             return Ok(Vec::new());
@@ -202,9 +250,12 @@ impl OrbTracker {
         check_order(*last_ns, timestamp_ns)?;
         let flow = flow_vectors(last, &features, &self.flow)?;
         let states = match (&self.last_flow, self.history.front()) {
-            (Some(previous), Some((first_ns, _))) if self.history.len() == 2 => {
-                chain(previous, &flow, last.len(), [*first_ns, *last_ns, timestamp_ns])
-            }
+            (Some(previous), Some((first_ns, _))) if self.history.len() == 2 => chain(
+                previous,
+                &flow,
+                last.len(),
+                [*first_ns, *last_ns, timestamp_ns],
+            ),
             _ => Vec::new(),
         };
         self.last_flow = Some(flow);

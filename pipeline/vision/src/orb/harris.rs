@@ -23,8 +23,10 @@ pub(crate) fn harris_response(img: &GrayView<'_>, x: usize, y: usize) -> f32 {
         let down = &data[(yy + 1) * stride..];
         for xx in x - r..=x + r {
             let p = |row: &[u8], dx: usize| i32::from(row[xx + dx - 1]);
-            let ix = (p(mid, 2) - p(mid, 0)) * 2 + (p(up, 2) - p(up, 0)) + (p(down, 2) - p(down, 0));
-            let iy = (p(down, 1) - p(up, 1)) * 2 + (p(down, 0) - p(up, 0)) + (p(down, 2) - p(up, 2));
+            let ix =
+                (p(mid, 2) - p(mid, 0)) * 2 + (p(up, 2) - p(up, 0)) + (p(down, 2) - p(down, 0));
+            let iy =
+                (p(down, 1) - p(up, 1)) * 2 + (p(down, 0) - p(up, 0)) + (p(down, 2) - p(up, 2));
             a += ix * ix;
             b += iy * iy;
             c += ix * iy;

@@ -38,10 +38,11 @@ impl Default for MatchConfig {
 
 impl MatchConfig {
     fn validate(&self) -> Result<(), VisionError> {
-        if let Some(r) = self.ratio {
-            if !(r > 0.0 && r <= 1.0) {
-                return Err(VisionError::invalid("ratio", format!("must lie in (0, 1], found {r}")));
-            }
+        if let Some(r) = self.ratio
+            && !(r > 0.0 && r <= 1.0)
+        {
+            let reason = format!("must lie in (0, 1], found {r}");
+            return Err(VisionError::invalid("ratio", reason));
         }
         Ok(())
     }
@@ -84,7 +85,8 @@ where
     if query.is_empty() || train.is_empty() {
         return Ok(Vec::new());
     }
-    let columns: [Vec<u64>; 4] = std::array::from_fn(|w| train.iter().map(|d| d.words()[w]).collect());
+    let columns: [Vec<u64>; 4] =
+        std::array::from_fn(|w| train.iter().map(|d| d.words()[w]).collect());
     let mut row = vec![0u32; train.len()];
     // Per train descriptor: nearest query (distance, index), first on ties.
     let mut col_best = vec![(u32::MAX, usize::MAX); train.len()];
@@ -122,12 +124,17 @@ where
         if config.max_distance.is_some_and(|m| best > m) {
             continue;
         }
-        if let Some(r) = config.ratio {
-            if second != u32::MAX && best as f32 >= r * second as f32 {
-                continue;
-            }
+        if let Some(r) = config.ratio
+            && second != u32::MAX
+            && best as f32 >= r * second as f32
+        {
+            continue;
         }
-        out.push(Match { query: qi, train: ti, distance: best });
+        out.push(Match {
+            query: qi,
+            train: ti,
+            distance: best,
+        });
     }
     Ok(out)
 }
@@ -138,7 +145,10 @@ fn distances(q: &Descriptor, columns: &[Vec<u64>; 4], out: &mut [u32]) {
     let [q0, q1, q2, q3] = q.words();
     let [c0, c1, c2, c3] = columns;
     for ((((o, &a), &b), &c), &d) in out.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
-        *o = (a ^ q0).count_ones() + (b ^ q1).count_ones() + (c ^ q2).count_ones() + (d ^ q3).count_ones();
+        *o = (a ^ q0).count_ones()
+            + (b ^ q1).count_ones()
+            + (c ^ q2).count_ones()
+            + (d ^ q3).count_ones();
     }
 }
 
@@ -167,18 +177,40 @@ mod tests {
         let query: Vec<Descriptor> = train
             .iter()
             .rev()
-            .map(|d| flip(d, &[rng.gen_range(0..256), rng.gen_range(0..256), rng.gen_range(0..256)]))
+            .map(|d| {
+                flip(
+                    d,
+                    &[
+                        rng.gen_range(0..256),
+                        rng.gen_range(0..256),
+                        rng.gen_range(0..256),
+                    ],
+                )
+            })
             .collect();
-        let cfg = MatchConfig { cross_check: false, max_distance: None, ratio: None };
+        let cfg = MatchConfig {
+            cross_check: false,
+            max_distance: None,
+            ratio: None,
+        };
         let m = match_descriptors(&query, &train, &cfg).unwrap();
         assert_eq!(m.len(), 200);
         for mm in &m {
             assert_eq!(mm.train, 199 - mm.query);
             assert!(mm.distance <= 3);
-            let brute = train.iter().map(|t| t.distance(&query[mm.query])).min().unwrap();
+            let brute = train
+                .iter()
+                .map(|t| t.distance(&query[mm.query]))
+                .min()
+                .unwrap();
             assert_eq!(mm.distance, brute);
         }
-        assert_eq!(match_descriptors(&query, &train, &MatchConfig::default()).unwrap().len(), 200);
+        assert_eq!(
+            match_descriptors(&query, &train, &MatchConfig::default())
+                .unwrap()
+                .len(),
+            200
+        );
     }
 
     #[test]
@@ -189,18 +221,44 @@ mod tests {
         // Query 0 equals train 0; query 1 is 2 bits from train 0 and 3 from
         // train 1, so it loses train 0 to query 0 under cross-check.
         let query = vec![a, flip(&a, &[7, 9])];
-        let plain = MatchConfig { cross_check: false, max_distance: None, ratio: None };
+        let plain = MatchConfig {
+            cross_check: false,
+            max_distance: None,
+            ratio: None,
+        };
         let m = match_descriptors(&query, &train, &plain).unwrap();
-        assert_eq!(m.iter().map(|m| (m.query, m.train)).collect::<Vec<_>>(), vec![(0, 0), (1, 0)]);
-        let cc = MatchConfig { cross_check: true, ..plain };
+        assert_eq!(
+            m.iter().map(|m| (m.query, m.train)).collect::<Vec<_>>(),
+            vec![(0, 0), (1, 0)]
+        );
+        let cc = MatchConfig {
+            cross_check: true,
+            ..plain
+        };
         assert_eq!(match_descriptors(&query, &train, &cc).unwrap().len(), 1);
         // Ratio: query 0 has best 0 and second 1 -> kept; query 1 has 2 vs 3 -> dropped at 0.6.
-        let ratio = MatchConfig { ratio: Some(0.6), ..plain };
+        let ratio = MatchConfig {
+            ratio: Some(0.6),
+            ..plain
+        };
         let m = match_descriptors(&query, &train, &ratio).unwrap();
         assert_eq!(m.iter().map(|m| m.query).collect::<Vec<_>>(), vec![0]);
-        let near = MatchConfig { max_distance: Some(1), ..plain };
+        let near = MatchConfig {
+            max_distance: Some(1),
+            ..plain
+        };
         assert_eq!(match_descriptors(&query, &train, &near).unwrap().len(), 1);
-        assert!(match_descriptors(&query, &train, &MatchConfig { ratio: Some(1.5), ..plain }).is_err());
+        assert!(
+            match_descriptors(
+                &query,
+                &train,
+                &MatchConfig {
+                    ratio: Some(1.5),
+                    ..plain
+                }
+            )
+            .is_err()
+        );
         assert!(match_descriptors(&[], &train, &plain).unwrap().is_empty());
         // Gating: forbid train 0 for everybody.
         let m = match_descriptors_where(&query, &train, &plain, |_, t| t != 0).unwrap();
@@ -211,6 +269,13 @@ mod tests {
     fn ties_pick_the_lowest_index() {
         let d = Descriptor::from_words([5, 6, 7, 8]);
         let m = match_descriptors(&[d], &[d, d, d], &MatchConfig::default()).unwrap();
-        assert_eq!(m, vec![Match { query: 0, train: 0, distance: 0 }]);
+        assert_eq!(
+            m,
+            vec![Match {
+                query: 0,
+                train: 0,
+                distance: 0
+            }]
+        );
     }
 }

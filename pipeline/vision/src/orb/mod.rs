@@ -20,6 +20,7 @@
 mod blur;
 mod brief;
 mod fast;
+mod fast_scan;
 mod flow;
 mod harris;
 mod matcher;
@@ -30,7 +31,10 @@ mod quotas;
 
 pub use brief::Descriptor;
 pub use fast::{FastCorner, fast_corners};
-pub use flow::{FlowConfig, FlowVector, OrbMotionState, OrbTracker, StampedFeatures, flow_vectors, motion_states};
+pub use flow::{
+    FlowConfig, FlowVector, OrbMotionState, OrbTracker, StampedFeatures, flow_vectors,
+    motion_states,
+};
 pub use matcher::{Match, MatchConfig, match_descriptors, match_descriptors_where};
 
 use crate::error::VisionError;
@@ -92,14 +96,20 @@ impl OrbConfig {
         }
         let s = self.scale_factor;
         if !(s > 1.0 && s <= 4.0) {
-            return Err(VisionError::invalid("scale_factor", format!("must lie in (1, 4], found {s}")));
+            return Err(VisionError::invalid(
+                "scale_factor",
+                format!("must lie in (1, 4], found {s}"),
+            ));
         }
         if !(1..=32).contains(&self.n_levels) {
             let reason = format!("must lie in [1, 32], found {}", self.n_levels);
             return Err(VisionError::invalid("n_levels", reason));
         }
         if !(MIN_EDGE_THRESHOLD..=4096).contains(&self.edge_threshold) {
-            let reason = format!("must lie in [{MIN_EDGE_THRESHOLD}, 4096], found {}", self.edge_threshold);
+            let reason = format!(
+                "must lie in [{MIN_EDGE_THRESHOLD}, 4096], found {}",
+                self.edge_threshold
+            );
             return Err(VisionError::invalid("edge_threshold", reason));
         }
         Ok(())
@@ -132,14 +142,20 @@ pub struct Features {
 
 impl Features {
     /// Pairs keypoints with descriptors; fails when the lengths differ.
-    pub fn new(keypoints: Vec<Keypoint>, descriptors: Vec<Descriptor>) -> Result<Self, VisionError> {
+    pub fn new(
+        keypoints: Vec<Keypoint>,
+        descriptors: Vec<Descriptor>,
+    ) -> Result<Self, VisionError> {
         if keypoints.len() != descriptors.len() {
             return Err(VisionError::FeatureLengthMismatch {
                 keypoints: keypoints.len(),
                 descriptors: descriptors.len(),
             });
         }
-        Ok(Self { keypoints, descriptors })
+        Ok(Self {
+            keypoints,
+            descriptors,
+        })
     }
 
     /// The keypoints.
@@ -230,7 +246,11 @@ impl Orb {
     /// were the image: keypoints keep `edge_threshold` from the crop's edges),
     /// reported in `image` coordinates. Fails when `roi` is empty or not
     /// inside the image.
-    pub fn detect_and_compute_roi(&mut self, image: GrayView<'_>, roi: Rect) -> Result<Features, VisionError> {
+    pub fn detect_and_compute_roi(
+        &mut self,
+        image: GrayView<'_>,
+        roi: Rect,
+    ) -> Result<Features, VisionError> {
         image.validate()?;
         let crop = image.crop(roi)?;
         Ok(self.run(&crop, roi.x, roi.y))
@@ -239,7 +259,8 @@ impl Orb {
     fn run(&mut self, img: &GrayView<'_>, ox: usize, oy: usize) -> Features {
         let cfg = &self.config;
         let edge = cfg.edge_threshold;
-        let geometry = pyramid::level_geometry(img.width(), img.height(), cfg.scale_factor, cfg.n_levels);
+        let geometry =
+            pyramid::level_geometry(img.width(), img.height(), cfg.scale_factor, cfg.n_levels);
         let s = &mut self.scratch;
         if s.levels.len() < geometry.len() {
             s.levels.resize(geometry.len(), Vec::new());
@@ -258,7 +279,11 @@ impl Orb {
                 };
                 pyramid::resize_linear_exact(&src, g.width, g.height, &mut rest[0], &mut s.resize);
             }
-            let view = if l == 0 { *img } else { packed_view(&s.levels[l - 1], g.width, g.height) };
+            let view = if l == 0 {
+                *img
+            } else {
+                packed_view(&s.levels[l - 1], g.width, g.height)
+            };
             fast::detect(&view, cfg.fast_threshold, edge, &mut s.corners, &mut s.fast);
             let mut cands: Vec<Candidate> = s
                 .corners
@@ -285,7 +310,12 @@ impl Orb {
             for c in &mut cands {
                 c.angle_deg = orientation::intensity_centroid_angle(&view, c.x, c.y, &self.umax);
             }
-            cands.sort_by(|a, b| b.response.total_cmp(&a.response).then(a.y.cmp(&b.y)).then(a.x.cmp(&b.x)));
+            cands.sort_by(|a, b| {
+                b.response
+                    .total_cmp(&a.response)
+                    .then(a.y.cmp(&b.y))
+                    .then(a.x.cmp(&b.x))
+            });
             per_level.push(cands);
         }
 
@@ -296,11 +326,20 @@ impl Orb {
                 continue;
             };
             let g = geometry[l];
-            let view = if l == 0 { *img } else { packed_view(&s.levels[l - 1], g.width, g.height) };
+            let view = if l == 0 {
+                *img
+            } else {
+                packed_view(&s.levels[l - 1], g.width, g.height)
+            };
             blur::gaussian7(&view, region, &mut s.smoothed, &mut s.blur);
             for c in cands {
                 let centre = (c.y - region.y) * region.width + (c.x - region.x);
-                descriptors.push(brief::describe(&s.smoothed, region.width, centre, c.angle_deg));
+                descriptors.push(brief::describe(
+                    &s.smoothed,
+                    region.width,
+                    centre,
+                    c.angle_deg,
+                ));
                 keypoints.push(Keypoint {
                     x: c.x as f32 * g.scale + ox as f32,
                     y: c.y as f32 * g.scale + oy as f32,
@@ -311,7 +350,10 @@ impl Orb {
                 });
             }
         }
-        Features { keypoints, descriptors }
+        Features {
+            keypoints,
+            descriptors,
+        }
     }
 }
 
@@ -329,56 +371,4 @@ fn sampling_region(cands: &[Candidate], width: usize, height: usize) -> Option<R
 /// A packed level buffer (always `w * h` bytes, written by the resize) as a view.
 fn packed_view(data: &[u8], w: usize, h: usize) -> GrayView<'_> {
     GrayView::from_trusted_packed(w, h, data)
-}
-
-#[cfg(test)]
-mod timing_tmp {
-    use super::*;
-    use std::time::Instant;
-    fn med(mut v: Vec<f64>) -> f64 { v.sort_by(f64::total_cmp); v[v.len()/2] }
-    #[test]
-    #[ignore]
-    fn timing() {
-        let raw = std::fs::read("/tmp/vwork/frame.pgm").unwrap();
-        let data = &raw[raw.len() - 1280 * 720..];
-        let img = GrayView::from_packed(1280, 720, data).unwrap();
-        let geo = pyramid::level_geometry(1280, 720, 1.2, 8);
-        let mut levels: Vec<Vec<u8>> = vec![Vec::new(); 8];
-        let mut rs = pyramid::ResizeScratch::default();
-        let mut t = Vec::new();
-        for _ in 0..60 {
-            let s = Instant::now();
-            for l in 1..8 {
-                let (done, rest) = levels.split_at_mut(l);
-                let src = if l == 1 { img } else { GrayView::from_packed(geo[l-1].width, geo[l-1].height, &done[l-1]).unwrap() };
-                pyramid::resize_linear_exact(&src, geo[l].width, geo[l].height, &mut rest[0], &mut rs);
-            }
-            t.push(s.elapsed().as_secs_f64()*1e3);
-        }
-        println!("pyramid {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
-        let views: Vec<GrayView> = (0..8).map(|l| if l == 0 { img } else { GrayView::from_packed(geo[l].width, geo[l].height, &levels[l]).unwrap() }).collect();
-        let mut fs = fast::FastScratch::default();
-        let mut out = Vec::new();
-        let mut t = Vec::new();
-        let reps = if std::env::var("ONLY_FAST").is_ok() { 300 } else { 20 };
-        for _ in 0..reps {
-            let s = Instant::now();
-            for v in &views { fast::detect(v, 20, 31, &mut out, &mut fs); }
-            t.push(s.elapsed().as_secs_f64()*1e3);
-        }
-        println!("fast all levels {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
-        if reps == 300 { return; }
-        let mut bs = blur::BlurScratch::default(); let mut bout = Vec::new();
-        let mut t = Vec::new();
-        for _ in 0..60 {
-            let s = Instant::now();
-            for v in &views { blur::gaussian7(v, Rect::new(12, 12, v.width()-24, v.height()-24), &mut bout, &mut bs); }
-            t.push(s.elapsed().as_secs_f64()*1e3);
-        }
-        println!("blur all levels {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
-        let mut orb = Orb::new(OrbConfig::default()).unwrap();
-        let mut t = Vec::new();
-        for _ in 0..60 { let s = Instant::now(); orb.detect_and_compute(img).unwrap(); t.push(s.elapsed().as_secs_f64()*1e3); }
-        println!("orb {:.3} ms min {:.3}", med(t.clone()), t.iter().cloned().fold(f64::MAX, f64::min));
-    }
 }

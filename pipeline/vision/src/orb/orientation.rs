@@ -51,12 +51,15 @@ pub(crate) fn intensity_centroid_angle(
     for u in -half..=half {
         m10 += u * i32::from(centre[(x as i32 + u) as usize]);
     }
-    for v in 1..=HALF_PATCH {
+    for (v, &d) in umax.iter().enumerate().skip(1) {
         let below = img.row_unchecked(y + v);
         let above = img.row_unchecked(y - v);
-        let d = umax[v];
         let mut v_sum = 0i32;
-        for (i, (&p, &m)) in below[x - d..=x + d].iter().zip(&above[x - d..=x + d]).enumerate() {
+        for (i, (&p, &m)) in below[x - d..=x + d]
+            .iter()
+            .zip(&above[x - d..=x + d])
+            .enumerate()
+        {
             let u = i as i32 - d as i32;
             let (p, m) = (i32::from(p), i32::from(m));
             v_sum += p - m;
@@ -65,7 +68,11 @@ pub(crate) fn intensity_centroid_angle(
         m01 += v as i32 * v_sum;
     }
     let deg = f64::from(m01).atan2(f64::from(m10)).to_degrees() as f32;
-    if deg < 0.0 { (deg + 360.0) % 360.0 } else { deg }
+    if deg < 0.0 {
+        (deg + 360.0) % 360.0
+    } else {
+        deg
+    }
 }
 
 #[cfg(test)]
@@ -89,7 +96,12 @@ mod tests {
     fn gradient_direction_gives_the_angle() {
         let (w, h) = (41, 41);
         let umax = disc_half_widths();
-        for (dx, dy, expect) in [(1.0, 0.0, 0.0), (0.0, 1.0, 90.0), (-1.0, 0.0, 180.0), (1.0, -1.0, 315.0)] {
+        for (dx, dy, expect) in [
+            (1.0, 0.0, 0.0),
+            (0.0, 1.0, 90.0),
+            (-1.0, 0.0, 180.0),
+            (1.0, -1.0, 315.0),
+        ] {
             let data: Vec<u8> = (0..w * h)
                 .map(|i| {
                     let (x, y) = ((i % w) as f32 - 20.0, (i / w) as f32 - 20.0);

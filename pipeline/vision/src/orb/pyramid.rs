@@ -71,12 +71,27 @@ fn axis_taps(src: usize, dst: usize, taps: &mut Vec<Tap>) {
             let i0 = i as usize;
             if i0 < src - 1 {
                 let w1 = ((f - i) * 256.0).round_ties_even() as u16;
-                Tap { i0, i1: i0 + 1, w0: 256 - w1, w1 }
+                Tap {
+                    i0,
+                    i1: i0 + 1,
+                    w0: 256 - w1,
+                    w1,
+                }
             } else {
-                Tap { i0: src - 1, i1: src - 1, w0: 256, w1: 0 }
+                Tap {
+                    i0: src - 1,
+                    i1: src - 1,
+                    w0: 256,
+                    w1: 0,
+                }
             }
         } else {
-            Tap { i0: 0, i1: 0, w0: 256, w1: 0 }
+            Tap {
+                i0: 0,
+                i1: 0,
+                w0: 256,
+                w1: 0,
+            }
         };
         taps.push(tap);
     }
@@ -106,7 +121,11 @@ pub(crate) fn resize_linear_exact(
     axis_taps(src.width(), dst_w, &mut s.x_taps);
     axis_taps(src.height(), dst_h, &mut s.y_taps);
     s.x_pairs.clear();
-    s.x_pairs.extend(s.x_taps.iter().map(|t| (t.i0 as u32, t.i1 as u32, [t.w0, t.w1])));
+    s.x_pairs.extend(
+        s.x_taps
+            .iter()
+            .map(|t| (t.i0 as u32, t.i1 as u32, [t.w0, t.w1])),
+    );
     s.column_sums.clear();
     s.column_sums.resize(src.width(), 0);
     for (y, ty) in s.y_taps.iter().enumerate() {
@@ -164,9 +183,33 @@ mod tests {
         assert_eq!((taps[266].i0, taps[266].i1), (318, 319));
         // Upscaling clamps the outputs beyond the first and last input centres.
         axis_taps(2, 8, &mut taps);
-        assert_eq!(taps[0], Tap { i0: 0, i1: 0, w0: 256, w1: 0 });
-        assert_eq!(taps[7], Tap { i0: 1, i1: 1, w0: 256, w1: 0 });
-        assert_eq!(taps[3], Tap { i0: 0, i1: 1, w0: 160, w1: 96 });
+        assert_eq!(
+            taps[0],
+            Tap {
+                i0: 0,
+                i1: 0,
+                w0: 256,
+                w1: 0
+            }
+        );
+        assert_eq!(
+            taps[7],
+            Tap {
+                i0: 1,
+                i1: 1,
+                w0: 256,
+                w1: 0
+            }
+        );
+        assert_eq!(
+            taps[3],
+            Tap {
+                i0: 0,
+                i1: 1,
+                w0: 160,
+                w1: 96
+            }
+        );
         axis_taps(1, 3, &mut taps);
         assert!(taps.iter().all(|t| t.i0 == 0 && t.i1 == 0));
     }
@@ -175,7 +218,9 @@ mod tests {
     fn resize_is_exact_bilinear_with_one_rounding() {
         // Compare with the four-tap sum evaluated directly.
         let (w, h) = (37, 23);
-        let data: Vec<u8> = (0..w * h).map(|i| ((i * 97 + i / w * 31) % 256) as u8).collect();
+        let data: Vec<u8> = (0..w * h)
+            .map(|i| ((i * 97 + i / w * 31) % 256) as u8)
+            .collect();
         let src = GrayView::from_packed(w, h, &data).unwrap();
         let (dw, dh) = (31, 19);
         let mut out = Vec::new();
@@ -187,8 +232,10 @@ mod tests {
             for x in 0..dw {
                 let p = |xx: usize, yy: usize| u32::from(data[yy * w + xx]);
                 let (a, b) = (tx[x], ty[y]);
-                let sum = u32::from(b.w0) * (u32::from(a.w0) * p(a.i0, b.i0) + u32::from(a.w1) * p(a.i1, b.i0))
-                    + u32::from(b.w1) * (u32::from(a.w0) * p(a.i0, b.i1) + u32::from(a.w1) * p(a.i1, b.i1));
+                let sum = u32::from(b.w0)
+                    * (u32::from(a.w0) * p(a.i0, b.i0) + u32::from(a.w1) * p(a.i1, b.i0))
+                    + u32::from(b.w1)
+                        * (u32::from(a.w0) * p(a.i0, b.i1) + u32::from(a.w1) * p(a.i1, b.i1));
                 assert_eq!(u32::from(out[y * dw + x]), (sum + 32768) >> 16);
             }
         }
