@@ -79,20 +79,29 @@ pub struct Alignment {
     pub offset_sigma_s: f64,
 }
 
-/// The projected states of one frame under one hypothesis.
+/// The projected states of one frame under one hypothesis, on both cue
+/// stencils (see [`CueSource`]).
 #[derive(Clone, Copy, Debug)]
 struct Projected {
+    /// Forward stencil at frame k: pixel, velocity, acceleration, flow over
+    /// the next interval, and the ray before the correction.
     pixel: Vector2<f64>,
     velocity: Vector2<f64>,
-    acceleration: Option<Vector2<f64>>,
-    /// Predicted flow over the first interval, px.
+    acceleration: Vector2<f64>,
     flow: Vector2<f64>,
-    /// The ray of frame k before the correction (reported camera frame).
     ray: Vector3<f64>,
+    /// Mid-interval stencil: pixel at `(t_{k−1} + t_k)/2`, velocity over
+    /// `t_{k−1} … t_{k+1}`, half the flow over that span, and the ray.
+    mid_pixel: Option<Vector2<f64>>,
+    mid_velocity: Option<Vector2<f64>>,
+    mid_flow: Option<Vector2<f64>>,
+    mid_ray: Option<Vector3<f64>>,
 }
 
 /// One frame's data.
 struct FrameData<'a> {
+    /// `t_{k−1}` (absent for the first frame), `t_k`, `t_{k+1}`, `t_{k+2}`.
+    previous_s: Option<f64>,
     times_s: [f64; 3],
     cues: &'a [ImageMotion],
 }
@@ -130,63 +139,87 @@ impl<'a> AlignProblem<'a> {
     ) -> Self {
         let frames = (0..times_s.len().saturating_sub(2))
             .filter(|&k| !cues[k].is_empty())
-            .map(|k| FrameData { times_s: [times_s[k], times_s[k + 1], times_s[k + 2]], cues: &cues[k] })
+            .map(|k| FrameData {
+                previous_s: k.checked_sub(1).map(|j| times_s[j]),
+                times_s: [times_s[k], times_s[k + 1], times_s[k + 2]],
+                cues: &cues[k],
+            })
             .collect();
         Self { camera, camera_from_rig, frames, track, params }
     }
 
     fn project(&self, frame: &FrameData<'_>, omega: &Vector3<f64>, delta: f64) -> Option<Projected> {
         let r = rotation(omega);
-        let mut px = [Vector2::zeros(); 3];
-        let mut ray = Vector3::zeros();
-        for i in 0..3 {
-            let p = self.track.position_at(frame.times_s[i] + delta)?;
-            let in_reported = self.camera_from_rig * nalgebra::Point3::from(p);
-            if i == 0 {
-                ray = in_reported.coords.normalize();
-            }
-            px[i] = self.camera.project_unbounded(&(r * in_reported.coords))?;
-        }
+        let point = |t: f64| -> Option<(Vector2<f64>, Vector3<f64>)> {
+            let p = self.track.position_at(t + delta)?;
+            let in_reported = (self.camera_from_rig * nalgebra::Point3::from(p)).coords;
+            Some((self.camera.project_unbounded(&(r * in_reported))?, in_reported.normalize()))
+        };
         let [t0, t1, t2] = frame.times_s;
         let (d1, d2) = (t1 - t0, t2 - t1);
         if d1 <= 0.0 || d2 <= 0.0 {
             return None;
         }
-        let v1 = (px[1] - px[0]) / d1;
-        let v2 = (px[2] - px[1]) / d2;
+        let (u0, ray) = point(t0)?;
+        let (u1, _) = point(t1)?;
+        let (u2, _) = point(t2)?;
+        let v1 = (u1 - u0) / d1;
+        let v2 = (u2 - u1) / d2;
+        let previous = frame.previous_s.filter(|tp| *tp < t0).and_then(|tp| point(tp).map(|x| (tp, x)));
+        let (mid_pixel, mid_velocity, mid_flow, mid_ray) = match previous {
+            Some((tp, (up, rp))) => (
+                Some((up + u0) * 0.5),
+                Some((u1 - up) / (t1 - tp)),
+                Some((u1 - up) * 0.5),
+                Some((rp + ray).normalize()),
+            ),
+            None => (None, None, None, None),
+        };
         Some(Projected {
-            pixel: px[0],
+            pixel: u0,
             velocity: v1,
-            acceleration: Some((v2 - v1) * (2.0 / (d1 + d2))),
-            flow: px[1] - px[0],
+            acceleration: (v2 - v1) * (2.0 / (d1 + d2)),
+            flow: u1 - u0,
             ray,
+            mid_pixel,
+            mid_velocity,
+            mid_flow,
+            mid_ray,
         })
     }
 
     /// `L` of one cue against a projection, with the position and velocity
     /// scales multiplied by `anneal`.
     fn loss(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> f64 {
-        self.residuals(p, cue, dt1, anneal).iter().map(|r| r * r).sum()
+        self.residuals(p, cue, dt1, anneal).map_or(f64::INFINITY, |r| r.iter().map(|x| x * x).sum())
     }
 
-    /// The residual vector whose squared norm is `L` (8 entries, unused ones 0).
-    fn residuals(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> [f64; 8] {
+    /// The residual vector whose squared norm is `L` (8 entries, unused
+    /// ones 0); `None` when the cue's stencil has no projection.
+    fn residuals(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> Option<[f64; 8]> {
         let s = self.params.scale;
         let l = self.params.lambda.sqrt();
-        let du = (p.pixel - cue.position_px) * (l / (s[0] * anneal));
-        let dv = (p.velocity - cue.velocity_px_per_s) * (l / (s[1] * anneal));
-        let da = match (p.acceleration, cue.acceleration_px_per_s2) {
-            (Some(a), Some(b)) if cue.source == CueSource::Orb => (a - b) * (l / (s[2] * anneal)),
-            _ => Vector2::zeros(),
+        let (pixel, velocity, flow, observed_flow, da) = match cue.source {
+            CueSource::Orb => {
+                let da = cue.acceleration_px_per_s2.map_or(Vector2::zeros(), |b| (p.acceleration - b) * (l / (s[2] * anneal)));
+                (p.pixel, p.velocity, p.flow, cue.velocity_px_per_s * dt1, da)
+            }
+            CueSource::Event => {
+                let (pixel, velocity, flow) = (p.mid_pixel?, p.mid_velocity?, p.mid_flow?);
+                // Observed flow over the same span as the predicted one.
+                let span = if velocity.norm() > 0.0 { flow.norm() / velocity.norm() } else { dt1 };
+                (pixel, velocity, flow, cue.velocity_px_per_s * span, Vector2::zeros())
+            }
         };
-        let w = cue.velocity_px_per_s * dt1;
+        let du = (pixel - cue.position_px) * (l / (s[0] * anneal));
+        let dv = (velocity - cue.velocity_px_per_s) * (l / (s[1] * anneal));
         let min = self.params.min_motion_px;
-        let dn = if p.flow.norm() >= min && w.norm() >= min {
-            (p.flow.normalize() - w.normalize()) / std::f64::consts::SQRT_2
+        let dn = if flow.norm() >= min && observed_flow.norm() >= min {
+            (flow.normalize() - observed_flow.normalize()) / std::f64::consts::SQRT_2
         } else {
             Vector2::zeros()
         };
-        [du.x, du.y, dv.x, dv.y, da.x, da.y, dn.x, dn.y]
+        Some([du.x, du.y, dv.x, dv.y, da.x, da.y, dn.x, dn.y])
     }
 
     /// The best cue of every frame under θ (frames without a projection or
@@ -230,7 +263,14 @@ impl<'a> AlignProblem<'a> {
             let Some(p) = projections[pair.frame] else { continue };
             let cue = &self.frames[pair.frame].cues[pair.cue];
             let Some(b) = self.camera.lift(&cue.position_px) else { continue };
-            h += b.into_inner() * p.ray.transpose();
+            let ray = match cue.source {
+                CueSource::Orb => p.ray,
+                CueSource::Event => {
+                    let Some(r) = p.mid_ray else { continue };
+                    r
+                }
+            };
+            h += b.into_inner() * ray.transpose();
             n += 1;
         }
         if n < 3 {
@@ -270,7 +310,7 @@ impl<'a> AlignProblem<'a> {
             let frame = &self.frames[pair.frame];
             let p = self.project(frame, &omega, x[3])?;
             let dt1 = frame.times_s[1] - frame.times_s[0];
-            out.extend(self.residuals(&p, &frame.cues[pair.cue], dt1, 1.0));
+            out.extend(self.residuals(&p, &frame.cues[pair.cue], dt1, 1.0)?);
         }
         Some(out)
     }

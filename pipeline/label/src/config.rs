@@ -128,8 +128,13 @@ pub struct LabelConfig {
     pub orb_features: usize,
     /// FAST threshold of ORB.
     pub orb_fast_threshold: u8,
-    /// Image motion slower than this is background, px per frame.
+    /// Flow vectors shorter than this have no direction for the cosine term, px.
     pub min_image_motion_px: f64,
+    /// ORB matches moving less than this are background (keypoints sit on
+    /// integer pixels), px per frame.
+    pub min_orb_motion_px: f64,
+    /// Event blobs moving less than this are not tracked targets, px per frame.
+    pub min_event_motion_px: f64,
     /// λ of the alignment loss `1 − cos + λ‖X2 − X2_ORB‖²`.
     pub align_lambda: f64,
     /// Scales that make the X2 components commensurate: position px,
@@ -199,6 +204,8 @@ impl Default for LabelConfig {
             orb_features: 60,
             orb_fast_threshold: 12,
             min_image_motion_px: 0.3,
+            min_orb_motion_px: 1.5,
+            min_event_motion_px: 0.3,
             align_lambda: 1.0,
             x2_scale: [3.0, 60.0, 2000.0],
             align_loss_cap: 4.0,

@@ -4,55 +4,68 @@
 //!
 //! Every decoded frame feeds an [`EventSimulator`], whose event frame `E_k`
 //! holds the log-intensity changes from frame `k−1` to `k`. Where the caller
-//! predicts the drone (a crop `roi_k` around the projected track, wide
-//! enough for the calibration and clock errors still unknown):
+//! expects the drone (a [`Crop`] around the projected track, wide enough for
+//! the calibration and clock errors still unknown):
 //!
-//! * **ORB**: oriented FAST + rotated BRIEF on the crop, matched with
-//!   cross-check across frames `k, k+1, k+2` — the paper's
-//!   `X2_ORB = [o, w, (o'' − 2o' + o)/Δt²]` ([`motion_states`]); keypoints
-//!   that do not move (static background) are dropped.
-//! * **Events**: a moving target changes its pixels when it arrives (in
-//!   `E_k`) and changes them back when it leaves (in `E_{k+1}`), with the
-//!   opposite polarity whatever its contrast. The pixels whose polarity
-//!   reverses between `E_k` and `E_{k+1}` are therefore the target *at frame
-//!   k* — for fast motion (separate arrival and departure lobes) as for slow
-//!   (overlapping ones). Their blobs give positions and sizes at frame `k`;
-//!   mutual nearest blobs of frames `k` and `k+1` give the velocity, with the
-//!   same forward difference as ORB.
+//! * **ORB** (the paper's cue): oriented FAST + rotated BRIEF on the crop,
+//!   matched with cross-check across frames `k, k+1, k+2` — the paper's
+//!   `X2_ORB = [o, w, (o'' − 2o' + o)/Δt²]` ([`motion_states`]). Keypoints
+//!   are integer pixels, so matches that move less than
+//!   `min_orb_motion_px` are background jitter and dropped.
+//! * **Events**: a moving target darkens the pixels it arrives on and
+//!   brightens those it leaves (or the reverse), so its blob in `E_k` holds
+//!   both polarities in equal measure, arranged symmetrically about its
+//!   position at the *middle* of the interval: the event-weighted centroid is
+//!   the target's position at `(t_{k−1} + t_k)/2`, for fast motion (two lobes,
+//!   linked by a radius that follows the expected motion) as for slow (two
+//!   crescents). Blobs of `E_k` and `E_{k+1}` paired as mutual nearest give
+//!   the velocity over `t_{k−1} … t_{k+1}`. Blobs of one polarity only
+//!   (edges of a brightness change, noise) are not targets.
 
 use std::collections::VecDeque;
 use std::io::Read;
 
 use nalgebra::Vector2;
 use uavcast_log::{LogReader, RosMessage, DEFAULT_REORDER_DEPTH};
-use uavcast_vision::events::{BlobConfig, EventConfig, EventFrame, EventSimulator};
+use uavcast_vision::events::{BlobConfig, EventBlob, EventConfig, EventFrame, EventSimulator, match_blobs};
 use uavcast_vision::orb::{Features, FlowConfig, MatchConfig, Orb, OrbConfig, ScoreType, StampedFeatures, motion_states};
 use uavcast_vision::{GrayView, Rect};
 
 use crate::ingest::Counting;
 use crate::{LabelConfig, LabelError, Progress, Stage};
 
-/// Where an image motion came from.
+/// Where an image motion came from, which also fixes its time stencil.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum CueSource {
-    /// A keypoint matched through frames `k, k+1, k+2`.
+    /// A keypoint matched through frames `k, k+1, k+2`: position at `t_k`,
+    /// velocity `(o_{k+1} − o_k)/(t_{k+1} − t_k)`, acceleration the second
+    /// difference over the three frames.
     Orb,
-    /// A blob of polarity reversals between `E_k` and `E_{k+1}`.
+    /// An event blob of `E_k` paired with one of `E_{k+1}`: position at
+    /// `(t_{k−1} + t_k)/2`, velocity over `t_{k−1} … t_{k+1}`.
     Event,
 }
 
-/// One observed image motion at camera frame `k`.
+/// One observed image motion attached to camera frame `k`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ImageMotion {
     pub source: CueSource,
-    /// Position at frame `k`, px.
+    /// Position, px (at the time the source's stencil says).
     pub position_px: Vector2<f64>,
-    /// `(o_{k+1} − o_k)/Δt`, px/s.
     pub velocity_px_per_s: Vector2<f64>,
-    /// ORB only: the second difference over `k … k+2`, px/s².
+    /// ORB only, px/s².
     pub acceleration_px_per_s2: Option<Vector2<f64>>,
-    /// Events: the larger side of the blob's box; ORB: 0, px.
+    /// Events: the blob's larger box side less the motion over the
+    /// interval (the target's own extent); ORB: 0. px.
     pub size_px: f64,
+}
+
+/// Where to look in one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Crop {
+    pub rect: Rect,
+    /// Expected image motion per frame interval, px (links event lobes).
+    pub motion_px: f64,
 }
 
 /// The cues of every camera frame, indexed like the stamps.
@@ -71,71 +84,66 @@ pub struct Cues {
 struct Held {
     index: usize,
     stamp_ns: i64,
-    roi: Option<Rect>,
     features: Option<Features>,
-    events: Option<EventFrame>,
-    /// Event positions at this frame (centroid, box size), once `E_{k+1}` is in.
-    event_positions: Option<Vec<(Vector2<f64>, f64)>>,
+    /// Two-polarity blobs of `E_k` in the crop, image coordinates.
+    blobs: Vec<EventBlob>,
 }
 
 fn orb_config(config: &LabelConfig) -> OrbConfig {
     OrbConfig {
         n_features: config.orb_features,
-        scale_factor: 1.3,
-        n_levels: 3,
+        scale_factor: 1.2,
+        // Drones are small: the full-resolution level is where they are.
+        n_levels: 1,
         edge_threshold: uavcast_vision::orb::MIN_EDGE_THRESHOLD,
         fast_threshold: config.orb_fast_threshold,
         score: ScoreType::Harris,
     }
 }
 
-/// Blobs of the pixels whose polarity reverses from `a` to `b` inside
-/// `roi`: (centroid weighted by the smaller count, larger box side), px.
-fn reversal_blobs(a: &EventFrame, b: &EventFrame, roi: Rect, config: &BlobConfig) -> Vec<(Vector2<f64>, f64)> {
-    let mut counts = Vec::with_capacity(roi.area());
-    let mut any = false;
-    for y in roi.y..roi.bottom() {
-        for x in roi.x..roi.right() {
-            let (ca, cb) = (a.get(x, y).unwrap_or(0), b.get(x, y).unwrap_or(0));
-            let c = if i16::from(ca) * i16::from(cb) < 0 { ca.unsigned_abs().min(cb.unsigned_abs()) as i8 } else { 0 };
-            any |= c != 0;
-            counts.push(c);
-        }
-    }
-    if !any {
-        return Vec::new();
-    }
-    let Ok(frame) = EventFrame::from_counts(roi.width, roi.height, counts) else { return Vec::new() };
-    frame
-        .blobs(config)
+/// The two-polarity blobs of an event frame inside a crop, in image
+/// coordinates.
+fn target_blobs(events: &EventFrame, crop: &Crop) -> Vec<EventBlob> {
+    let Ok(part) = events.crop(crop.rect) else { return Vec::new() };
+    let link = (crop.motion_px.ceil() as usize + 1).clamp(1, 12);
+    let config = BlobConfig { link_radius: link, min_pixels: 2 };
+    let (dx, dy) = (crop.rect.x, crop.rect.y);
+    part.blobs(&config)
         .unwrap_or_default()
         .into_iter()
-        .map(|blob| {
-            let c = Vector2::new(f64::from(blob.centroid[0]) + roi.x as f64, f64::from(blob.centroid[1]) + roi.y as f64);
-            (c, blob.bbox.width.max(blob.bbox.height) as f64)
+        .filter(|b| {
+            let (p, n) = (b.positive_events, b.negative_events);
+            p.min(n) * 4 >= p.max(n)
+        })
+        .map(|mut b| {
+            b.bbox = Rect::new(b.bbox.x + dx, b.bbox.y + dy, b.bbox.width, b.bbox.height);
+            b.centroid = [b.centroid[0] + dx as f32, b.centroid[1] + dy as f32];
+            b.positive_centroid = b.positive_centroid.map(|c| [c[0] + dx as f32, c[1] + dy as f32]);
+            b.negative_centroid = b.negative_centroid.map(|c| [c[0] + dx as f32, c[1] + dy as f32]);
+            b
         })
         .collect()
 }
 
 /// Second pass: decodes the camera frames near the predicted track and
-/// collects their cues. `roi_of(k)` is the crop of frame `k` (`None`: the
-/// drone is not expected there). `stamps_ns` are the first pass's stamps.
+/// collects their cues. `crop_of(k)` says where to look in frame `k`
+/// (`None`: the drone is not expected there). `stamps_ns` are the first
+/// pass's stamps, sorted.
 pub(crate) fn collect_cues<R: Read>(
     log: R,
     total_bytes: u64,
     camera_topic: &str,
     stamps_ns: &[i64],
-    roi_of: &dyn Fn(usize) -> Option<Rect>,
+    crop_of: &dyn Fn(usize) -> Option<Crop>,
     config: &LabelConfig,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Cues, LabelError> {
     let n = stamps_ns.len();
     let mut cues = Cues { frames: vec![Vec::new(); n], ..Cues::default() };
-    let wanted = |k: usize| (k.saturating_sub(2)..=(k + 2).min(n.saturating_sub(1))).any(|j| roi_of(j).is_some());
+    let wanted = |k: usize| (k.saturating_sub(2)..=(k + 2).min(n.saturating_sub(1))).any(|j| crop_of(j).is_some());
     let mut orb = Orb::new(orb_config(config)).map_err(|e| LabelError::config("orb_features", e.to_string()))?;
     let flow = FlowConfig { matching: MatchConfig::default(), max_displacement_px: Some(config.max_crop_half_px as f32) };
     let mut simulator = EventSimulator::new(EventConfig::default()).map_err(|e| LabelError::Log(e.to_string()))?;
-    let blob_config = BlobConfig { link_radius: 2, min_pixels: 1 };
     let mut held: VecDeque<Held> = VecDeque::new();
     let count = std::rc::Rc::new(std::cell::Cell::new(0u64));
     let reader = LogReader::new(Counting { inner: log, count: count.clone() }).with_topics([camera_topic.to_owned()]);
@@ -159,7 +167,8 @@ pub(crate) fn collect_cues<R: Read>(
         };
         let gray = image.to_luma8();
         cues.decoded += 1;
-        let view = GrayView::try_from_image(&gray).map_err(|e| LabelError::Image { timestamp_ns: stamp_ns, problem: e.to_string() })?;
+        let view = GrayView::try_from_image(&gray)
+            .map_err(|e| LabelError::Image { timestamp_ns: stamp_ns, problem: e.to_string() })?;
         // A gap in the decoded sequence restarts the event camera and the chains.
         if last_index.is_none_or(|j| j + 1 != k) {
             simulator.reset();
@@ -167,27 +176,24 @@ pub(crate) fn collect_cues<R: Read>(
         }
         last_index = Some(k);
         let events = simulator.step(view).ok();
-        let roi = roi_of(k);
-        let mut h = Held { index: k, stamp_ns, roi, features: None, events, event_positions: None };
-        if let Some(r) = roi {
+        let mut h = Held { index: k, stamp_ns, features: None, blobs: Vec::new() };
+        if let Some(crop) = crop_of(k) {
             let t0 = std::time::Instant::now();
-            h.features = orb.detect_and_compute_roi(view, r).ok();
+            h.features = orb.detect_and_compute_roi(view, crop.rect).ok();
             cues.orb_seconds += t0.elapsed().as_secs_f64();
             cues.orb_crops += 1;
+            if let Some(ev) = &events {
+                // The first frame after a restart has no events.
+                if held.back().is_some() {
+                    h.blobs = target_blobs(ev, &crop);
+                }
+            }
         }
         held.push_back(h);
         if held.len() > 3 {
             held.pop_front();
         }
-        let m = held.len();
-        if m >= 2 {
-            let (prev, last) = (&held[m - 2], &held[m - 1]);
-            if let (Some(r), Some(a), Some(b)) = (prev.roi, &prev.events, &last.events) {
-                let positions = reversal_blobs(a, b, r, &blob_config);
-                held[m - 2].event_positions = Some(positions);
-            }
-        }
-        if m == 3 {
+        if held.len() == 3 {
             orb_cues(&held, &flow, config, &mut cues);
             event_cues(&held, config, &mut cues);
         }
@@ -215,7 +221,7 @@ fn orb_cues(held: &VecDeque<Held>, flow: &FlowConfig, config: &LabelConfig, cues
     cues.orb_seconds += t0.elapsed().as_secs_f64();
     for s in states {
         let w = Vector2::new(f64::from(s.displacement_px[0]), f64::from(s.displacement_px[1]));
-        if w.norm() < config.min_image_motion_px {
+        if w.norm() < config.min_orb_motion_px {
             continue;
         }
         cues.frames[a.index].push(ImageMotion {
@@ -231,30 +237,30 @@ fn orb_cues(held: &VecDeque<Held>, flow: &FlowConfig, config: &LabelConfig, cues
     }
 }
 
-/// Event motion at the oldest of three held frames: its reversal blobs
-/// paired (mutual nearest) with those of the next frame.
+/// Event motion at the middle of three held frames `k−1, k, k+1`: blobs of
+/// `E_k` paired with blobs of `E_{k+1}`.
 fn event_cues(held: &VecDeque<Held>, config: &LabelConfig, cues: &mut Cues) {
-    let (cur, next) = (&held[0], &held[1]);
-    let (Some(p0), Some(p1)) = (&cur.event_positions, &next.event_positions) else { return };
-    let dt = (next.stamp_ns - cur.stamp_ns) as f64 * 1e-9;
-    if dt <= 0.0 {
+    let (prev, cur, next) = (&held[0], &held[1], &held[2]);
+    let span_s = (next.stamp_ns - prev.stamp_ns) as f64 * 1e-9;
+    if span_s <= 0.0 || cur.blobs.is_empty() || next.blobs.is_empty() {
         return;
     }
-    let max_disp = config.max_crop_half_px as f64;
-    let nearest = |p: &Vector2<f64>, among: &[(Vector2<f64>, f64)]| {
-        among.iter().enumerate().map(|(j, q)| (j, (q.0 - p).norm())).min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    for (i, (pos, size)) in p0.iter().enumerate() {
-        let Some((j, d)) = nearest(pos, p1) else { continue };
-        if d > max_disp || d < config.min_image_motion_px || nearest(&p1[j].0, p0).map(|x| x.0) != Some(i) {
+    for m in match_blobs(&cur.blobs, &next.blobs, config.max_crop_half_px as f32) {
+        let b = &cur.blobs[m.previous];
+        let d = Vector2::new(f64::from(m.displacement_px[0]), f64::from(m.displacement_px[1]));
+        if d.norm() < config.min_event_motion_px {
             continue;
         }
+        // Centroids sit mid-interval, so the displacement spans half of
+        // each interval around frame k.
+        let velocity = d / (0.5 * span_s);
+        let swept = b.bbox.width.max(b.bbox.height) as f64;
         cues.frames[cur.index].push(ImageMotion {
             source: CueSource::Event,
-            position_px: *pos,
-            velocity_px_per_s: (p1[j].0 - pos) / dt,
+            position_px: Vector2::new(f64::from(b.centroid[0]), f64::from(b.centroid[1])),
+            velocity_px_per_s: velocity,
             acceleration_px_per_s2: None,
-            size_px: *size,
+            size_px: (swept - d.norm()).max(1.0),
         });
     }
 }
@@ -263,13 +269,13 @@ fn event_cues(held: &VecDeque<Held>, config: &LabelConfig, cues: &mut Cues) {
 mod tests {
     use super::*;
 
+    /// A dark 3×3 square on a bright background moving 5 px per frame: the
+    /// blob of `E_k` (two lobes) is centred halfway between its positions
+    /// at frames k−1 and k.
     #[test]
-    fn polarity_reversal_locates_the_target_at_the_middle_frame() {
-        // A dark 3×3 square on a bright background at x = 10, 13, 16 in
-        // frames k−1, k, k+1: E_k and E_{k+1} reverse polarity on the square
-        // of frame k only.
+    fn event_blob_centroid_is_the_mid_interval_position() {
         let frame = |x0: usize| {
-            let mut g = image::GrayImage::from_pixel(40, 20, image::Luma([200]));
+            let mut g = image::GrayImage::from_pixel(60, 20, image::Luma([200]));
             for y in 8..11 {
                 for x in x0..x0 + 3 {
                     g.put_pixel(x as u32, y, image::Luma([40]));
@@ -278,13 +284,15 @@ mod tests {
             g
         };
         let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
-        let frames: Vec<_> = [10, 13, 16].iter().map(|&x| frame(x)).collect();
-        sim.step(GrayView::try_from_image(&frames[0]).unwrap()).unwrap();
-        let ek = sim.step(GrayView::try_from_image(&frames[1]).unwrap()).unwrap();
-        let ek1 = sim.step(GrayView::try_from_image(&frames[2]).unwrap()).unwrap();
-        let blobs = reversal_blobs(&ek, &ek1, Rect::new(2, 1, 36, 18), &BlobConfig::default());
-        assert_eq!(blobs.len(), 1, "{blobs:?}");
-        assert!((blobs[0].0 - Vector2::new(14.0, 9.0)).norm() < 1e-6, "{blobs:?}");
-        assert_eq!(blobs[0].1, 3.0);
+        sim.step(GrayView::try_from_image(&frame(10)).unwrap()).unwrap();
+        let ek = sim.step(GrayView::try_from_image(&frame(15)).unwrap()).unwrap();
+        let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 5.0 };
+        let blobs = target_blobs(&ek, &crop);
+        assert_eq!(blobs.len(), 1, "the two lobes are linked: {blobs:?}");
+        // Square centres at x = 11 and 16: the midpoint is 13.5, y = 9.
+        assert!((blobs[0].centroid[0] - 13.5).abs() < 1e-4 && (blobs[0].centroid[1] - 9.0).abs() < 1e-4, "{blobs:?}");
+        // Unlinked (radius 1) they are two one-polarity blobs: no target.
+        let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 0.0 };
+        assert!(target_blobs(&ek, &crop).is_empty());
     }
 }

@@ -17,7 +17,7 @@
 use nalgebra::{Isometry3, Matrix2, Point3};
 use uavcast_geometry::MeiCamera;
 
-use crate::cues::ImageMotion;
+use crate::cues::{CueSource, ImageMotion};
 use crate::drone::DroneTrajectory;
 use crate::output::{ImageEvidence, LabelRow};
 use crate::LabelConfig;
@@ -41,7 +41,15 @@ pub(crate) struct Labeller<'a> {
 }
 
 impl Labeller<'_> {
-    pub fn label(&self, stamp_ns: i64, reference_time_s: f64, cues: &[ImageMotion]) -> Result<LabelRow, Reject> {
+    /// The label of the frame at `reference_time_s` (the previous frame's
+    /// time places event cues, which observe the mid-interval position).
+    pub fn label(
+        &self,
+        stamp_ns: i64,
+        reference_time_s: f64,
+        previous_reference_time_s: Option<f64>,
+        cues: &[ImageMotion],
+    ) -> Result<LabelRow, Reject> {
         let cfg = self.config;
         let Some(track) = self.drone.track_at(reference_time_s) else {
             let any = self.drone.tracks.iter().any(|t| {
@@ -69,30 +77,42 @@ impl Labeller<'_> {
         let velocity_cam = r_cam * state.velocity();
         let pixel_velocity = j * velocity_cam;
 
+        // The prediction on each cue's stencil: ORB observes frame k, events
+        // the middle of the previous interval.
+        let mid_pixel = previous_reference_time_s.and_then(|tp| {
+            let s = self.drone.state_at(tp)?;
+            let q = (self.camera_from_rig * Point3::from(s.position())).coords;
+            Some((self.camera.project_unbounded(&q)? + pixel) * 0.5)
+        });
+        let predicted = |c: &ImageMotion| match c.source {
+            CueSource::Orb => Some(pixel),
+            CueSource::Event => mid_pixel,
+        };
         // Snap to the closest agreeing observation.
         let obs_sigma = |c: &ImageMotion| {
             let size = if c.size_px > 0.0 { c.size_px } else { projected_size_px.max(0.0) };
             1.0 + cfg.snap_size_fraction * if size.is_finite() { size } else { 0.0 }
         };
+        let offset = |c: &ImageMotion| predicted(c).map(|p| c.position_px - p);
         let agree = |c: &ImageMotion| {
-            let d = (c.position_px - pixel).norm();
             let dv = (c.velocity_px_per_s - pixel_velocity).norm();
-            d <= cfg.snap_max_px && dv <= 3.0 * cfg.x2_scale[1]
+            offset(c).is_some_and(|d| d.norm() <= cfg.snap_max_px) && dv <= 3.0 * cfg.x2_scale[1]
         };
         let best = cues.iter().filter(|c| agree(c)).min_by(|a, b| {
-            (a.position_px - pixel).norm().total_cmp(&(b.position_px - pixel).norm())
+            let d = |c: &ImageMotion| offset(c).map_or(f64::INFINITY, |d| d.norm());
+            d(a).total_cmp(&d(b))
         });
-        let (label_px, evidence, image_agreement, sigma_px) = match best {
-            Some(c) => {
+        let (label_px, evidence, image_agreement, sigma_px) = match best.and_then(|c| Some((c, offset(c)?))) {
+            Some((c, off)) => {
                 let (wp, wo) = (1.0 / sigma_pred.max(0.3).powi(2), 1.0 / obs_sigma(c).powi(2));
-                let fused = (pixel * wp + c.position_px * wo) / (wp + wo);
+                let fused = pixel + off * (wo / (wp + wo));
                 let ev = ImageEvidence {
                     source: c.source,
                     pixel: [c.position_px.x, c.position_px.y],
-                    offset_px: [c.position_px.x - pixel.x, c.position_px.y - pixel.y],
+                    offset_px: [off.x, off.y],
                     size_px: c.size_px,
                 };
-                let d = (c.position_px - pixel).norm() / cfg.snap_max_px;
+                let d = off.norm() / cfg.snap_max_px;
                 (fused, Some(ev), 1.0 - 0.3 * d * d, (1.0 / (wp + wo)).sqrt())
             }
             None => (pixel, None, 0.8, sigma_pred),

@@ -25,7 +25,7 @@ use uavcast_vision::Rect;
 use crate::align::{AlignParams, AlignProblem, PositionSource, align, offset_profile};
 use crate::clock::{ClockModel, estimate_offset};
 use crate::cluster::Cluster;
-use crate::cues::{Cues, ImageMotion, collect_cues};
+use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
 use crate::drone::DroneTrajectory;
 use crate::ingest::{RangeData, read_range_data};
@@ -156,22 +156,32 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
 }
 
 /// The crop of camera frame `k`: the projected track over the possible
-/// camera offsets, grown by the rotation margin and the crop half-size.
+/// camera offsets, grown by the rotation margin and the crop half-size, and
+/// the image motion expected over one frame interval.
+#[allow(clippy::too_many_arguments)]
 fn crop_for(
     t_cam_s: f64,
+    frame_dt_s: f64,
     drone: &dyn PositionSource,
     camera: &MeiCamera,
     camera_from_rig: &Isometry3<f64>,
     offsets_s: &[f64],
     rotation_margin_rad: f64,
     config: &LabelConfig,
-) -> Option<Rect> {
+) -> Option<Crop> {
     let (mut lo, mut hi) = (Vector2::repeat(f64::INFINITY), Vector2::repeat(f64::NEG_INFINITY));
     let mut margin: f64 = 0.0;
+    let mut motion: f64 = 0.0;
     for d in offsets_s {
         let Some(p) = drone.position_at(t_cam_s + d) else { continue };
         let pc = (camera_from_rig * Point3::from(p)).coords;
         let Some((px, j)) = camera.project_with_jacobian(&pc) else { continue };
+        if let Some(q) = drone.position_at(t_cam_s + d + frame_dt_s) {
+            let qc = (camera_from_rig * Point3::from(q)).coords;
+            if let Some(qx) = camera.project_unbounded(&qc) {
+                motion = motion.max((qx - px).norm());
+            }
+        }
         // Pixels per radian at this point: the Jacobian's largest singular value times the range.
         let px_per_rad = j.singular_values().max() * pc.norm();
         margin = margin.max(px_per_rad * rotation_margin_rad);
@@ -195,7 +205,8 @@ fn crop_for(
     if x1 - x0 < min || y1 - y0 < min {
         return None;
     }
-    Some(Rect::new(x0 as usize, y0 as usize, (x1 - x0) as usize, (y1 - y0) as usize))
+    let rect = Rect::new(x0 as usize, y0 as usize, (x1 - x0) as usize, (y1 - y0) as usize);
+    Some(Crop { rect, motion_px: motion })
 }
 
 /// Runs the whole labeller on a log (see the module docs).
@@ -270,9 +281,10 @@ pub fn label_log<R: Read + Seek>(
         let m = config.max_clock_offset_s;
         let offsets: Vec<f64> = (-4..=4).map(|i| f64::from(i) * m / 4.0).collect();
         let rot = config.max_rotation_error_deg.to_radians();
-        let rois: Vec<Option<Rect>> = times_s
+        let frame_dt_s = median_interval_s(&times_s);
+        let rois: Vec<Option<Crop>> = times_s
             .iter()
-            .map(|&t| crop_for(t, &sampled, camera, &camera_from_rig, &offsets, rot, config))
+            .map(|&t| crop_for(t, frame_dt_s, &sampled, camera, &camera_from_rig, &offsets, rot, config))
             .collect();
         log.seek(SeekFrom::Start(0))?;
         cues = collect_cues(&mut log, total_bytes, &rig.camera.topic, &data.camera_stamps_ns, &|k| rois[k], config, progress)?;
@@ -350,7 +362,8 @@ pub fn label_log<R: Read + Seek>(
     let mut rows = Vec::new();
     for (k, (&t, &stamp_ns)) in times_s.iter().zip(&data.camera_stamps_ns).enumerate() {
         let frame_cues: &[ImageMotion] = if config.align { &cues.frames[k] } else { &[] };
-        match labeller.label(stamp_ns, t + camera_offset_s, frame_cues) {
+        let previous = k.checked_sub(1).map(|j| times_s[j] + camera_offset_s);
+        match labeller.label(stamp_ns, t + camera_offset_s, previous, frame_cues) {
             Ok(row) => {
                 summary.snapped += usize::from(row.evidence.is_some());
                 rows.push(row);
@@ -388,6 +401,16 @@ pub fn label_log<R: Read + Seek>(
         })
         .collect();
     Ok(LabelOutput { rows, summary, diagnostics })
+}
+
+/// The median interval between consecutive stamps, s.
+fn median_interval_s(times_s: &[f64]) -> f64 {
+    let mut d: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+    if d.is_empty() {
+        return 1.0 / 30.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
 }
 
 /// The drone's size from its clusters: the 90th percentile of the extents

@@ -13,7 +13,10 @@
 //! hits a background voxel only in some scans, and requiring a *span*
 //! rather than a fraction keeps a drone that hovers for a few seconds: it
 //! fills its voxels densely but briefly. A target that stays in one voxel
-//! for longer than `min_span_s` becomes structure.
+//! for longer than `min_span_s` becomes structure. Occupancy is pooled over
+//! a voxel and its 26 neighbours, so sparsely sampled surfaces (far ground,
+//! a rosette that revisits an area now and then) still count as structure;
+//! a target within about a voxel of structure is lost with it.
 //!
 //! Each voxel keeps a 64-slot bit history, so memory is one word per voxel
 //! seen plus the scans of one half window; the log is never held.
@@ -50,6 +53,21 @@ pub fn voxel_key(point: &[f32; 3], inv_voxel_m: f32) -> u64 {
         key |= ((i.clamp(0, (1 << 21) - 1)) as u64) << (21 * axis);
     }
     key
+}
+
+/// The packed keys of a voxel and its 26 neighbours.
+fn neighbours(key: u64) -> impl Iterator<Item = u64> {
+    const MASK: u64 = (1 << 21) - 1;
+    let axis = move |a: usize| ((key >> (21 * a)) & MASK) as i64;
+    let (x, y, z) = (axis(0), axis(1), axis(2));
+    (-1..=1i64).flat_map(move |dx| {
+        (-1..=1i64).flat_map(move |dy| {
+            (-1..=1i64).map(move |dz| {
+                let c = |v: i64| (v.clamp(0, MASK as i64)) as u64;
+                c(x + dx) | (c(y + dy) << 21) | (c(z + dz) << 42)
+            })
+        })
+    })
 }
 
 /// One scan of one range sensor, points in the rig frame.
@@ -106,7 +124,20 @@ impl History {
         }
     }
 
+    /// The slots of `[lo, hi]` (at most 64) as bits, bit `j` ↔ slot `lo + j`.
+    fn window_bits(&self, lo: i64, hi: i64) -> u64 {
+        let width = hi - lo + 1;
+        if self.mask == 0 || width <= 0 || width > 64 || lo > self.last_slot || self.last_slot - hi >= 64 {
+            return 0;
+        }
+        // Bit i ↔ slot hi − i.
+        let by_hi = if self.last_slot >= hi { self.mask >> (self.last_slot - hi) } else { self.mask << (hi - self.last_slot) };
+        let keep = if width == 64 { u64::MAX } else { (1u64 << width) - 1 };
+        (by_hi & keep).reverse_bits() >> (64 - width)
+    }
+
     /// (occupied slots, first, last) within `[lo, hi]`.
+    #[cfg(test)]
     fn in_window(&self, lo: i64, hi: i64) -> (u32, i64, i64) {
         let i_lo = (self.last_slot - hi).max(0);
         let i_hi = (self.last_slot - lo).min(63);
@@ -203,9 +234,22 @@ impl StaticFilter {
             total_points: b.scan.points_in_rig.len(),
             ..MovingScan::default()
         };
+        let mut verdict: VoxelMap<bool> = VoxelMap::default();
         for (i, k) in b.keys.iter().enumerate() {
-            let (count, oldest, newest) = self.history.get(k).map_or((0, 0, 0), |h| h.in_window(lo, hi));
-            let is_static = count >= self.params.min_slots && newest - oldest + 1 >= min_span;
+            let is_static = *verdict.entry(*k).or_insert_with(|| {
+                // Occupancy of the voxel and its 26 neighbours, slot by slot.
+                let mut bits = 0u64;
+                for n in neighbours(*k) {
+                    if let Some(h) = self.history.get(&n) {
+                        bits |= h.window_bits(lo, hi);
+                    }
+                }
+                if bits == 0 {
+                    return false;
+                }
+                let span = 64 - i64::from(bits.leading_zeros()) - i64::from(bits.trailing_zeros());
+                bits.count_ones() >= self.params.min_slots && span >= min_span
+            });
             if !is_static {
                 moving.points_in_rig.push(b.scan.points_in_rig[i]);
                 moving.point_offset_s.push(b.scan.point_offset_s.get(i).copied().unwrap_or(0.0));
@@ -311,6 +355,12 @@ mod tests {
 
     #[test]
     fn history_counts_slots_in_a_window() {
+        let mut h = History::default();
+        h.mark(10);
+        h.mark(12);
+        assert_eq!(h.window_bits(8, 15), 0b0001_0100, "bit j is slot 8 + j");
+        assert_eq!(h.window_bits(12, 20), 0b1);
+        assert_eq!(h.window_bits(13, 20), 0);
         let mut h = History::default();
         for s in [3, 5, 9, 70, 71] {
             h.mark(s);

@@ -117,7 +117,7 @@ impl SimConfig {
             encoding: if ros1 { LogEncoding::Ros1 } else { LogEncoding::Ros2 },
             avia_format: LidarMessageFormat::PointCloud2,
             mid360_format: if ros1 { LidarMessageFormat::LivoxCustom } else { LidarMessageFormat::PointCloud2 },
-            jpeg_quality: 85,
+            jpeg_quality: 82,
         }
     }
 

@@ -91,17 +91,30 @@ fn filter_rows(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize) {
     }
 }
 
-/// Binomial low-pass across rows; edges clamp.
-fn filter_columns(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize, height: usize) {
+/// Binomial low-pass across rows for the band of rows starting at `y0`,
+/// reading the whole image; edges clamp.
+fn filter_columns(src: &[f32], dst_band: &mut [f32], kernel: &[f32], width: usize, height: usize, y0: usize) {
     let (r, row) = (kernel.len() / 2, 3 * width);
-    for (y, out) in dst.chunks_exact_mut(row).enumerate() {
+    for (y, out) in dst_band.chunks_exact_mut(row).enumerate() {
         out.iter_mut().for_each(|x| *x = 0.0);
         for (k, wt) in kernel.iter().enumerate() {
-            let yy = (y + k).saturating_sub(r).min(height - 1);
+            let yy = (y0 + y + k).saturating_sub(r).min(height - 1);
             for (x, v) in out.iter_mut().zip(&src[yy * row..(yy + 1) * row]) {
                 *x += wt * v;
             }
         }
+    }
+}
+
+/// Unit-variance noise (before filtering) for the pixels from `first`.
+fn fill_noise(band: &mut [f32], frame_key: u64, first: usize) {
+    const SCALE: f32 = 1.0 / 418.04; // 1/σ of a sum of two 10-bit uniforms
+    for (i, n) in band.chunks_exact_mut(3).enumerate() {
+        let x = mix64(frame_key ^ ((first + i) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let draw = |s: u32| (((x >> s) & 0x3FF) + ((x >> (s + 10)) & 0x3FF)) as f32 - 1023.0;
+        n[0] = draw(0) * SCALE;
+        n[1] = draw(20) * SCALE;
+        n[2] = draw(40) * SCALE;
     }
 }
 
@@ -129,33 +142,39 @@ impl Develop {
         [0, 1, 2].map(|c| ((radiance[c] * vig + glare[c]) * k).clamp(0.0, 1.0))
     }
 
-    /// A fresh noise field with the ISP's low-pass applied (unit variance
-    /// before filtering).
-    fn make_noise(&mut self, frame_key: u64) {
-        const SCALE: f32 = 1.0 / 418.04; // 1/σ of a sum of two 10-bit uniforms
-        for (i, n) in self.noise.chunks_exact_mut(3).enumerate() {
-            let x = mix64(frame_key ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let draw = |s: u32| (((x >> s) & 0x3FF) + ((x >> (s + 10)) & 0x3FF)) as f32 - 1023.0;
-            n[0] = draw(0) * SCALE;
-            n[1] = draw(20) * SCALE;
-            n[2] = draw(40) * SCALE;
-        }
+    /// Develops one frame: background plus the drone patch, noise, gamma.
+    /// Returns 8-bit RGB. Bands of rows run on a few threads; every pixel's
+    /// value depends only on the frame key, so the result does not depend
+    /// on how many.
+    pub fn develop(&mut self, bg: &Background, patch: Option<&Patch>, frame_key: u64) -> &[u8] {
         let kernel: &[f32] = if self.exposure.nr_radius >= 2 { &[1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0] } else { &[0.25, 0.5, 0.25] };
         let (w, h) = (self.width, self.height);
-        // Along rows (neighbours 3 floats apart), then across rows (whole
-        // rows at once).
-        filter_rows(&self.noise, &mut self.scratch, kernel, w);
-        filter_columns(&self.scratch, &mut self.noise, kernel, w, h);
-    }
-
-    /// Develops one frame: background plus the drone patch, noise, gamma.
-    /// Returns 8-bit RGB.
-    pub fn develop(&mut self, bg: &Background, patch: Option<&Patch>, frame_key: u64) -> &[u8] {
-        self.make_noise(frame_key);
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 4);
+        let band_rows = h.div_ceil(threads);
+        let band = band_rows * 3 * w;
+        // Fresh noise, low-passed along rows...
+        std::thread::scope(|scope| {
+            for (b, (noise, scratch)) in self.noise.chunks_mut(band).zip(self.scratch.chunks_mut(band)).enumerate() {
+                scope.spawn(move || {
+                    fill_noise(noise, frame_key, b * band_rows * w);
+                    filter_rows(noise, scratch, kernel, w);
+                });
+            }
+        });
+        // ... then across rows, added to the background signal, gamma.
+        let (scratch, gamma) = (&self.scratch, &self.gamma_lut);
+        std::thread::scope(|scope| {
+            let bands = self.noise.chunks_mut(band).zip(self.rgb.chunks_mut(band)).zip(self.base.chunks(band).zip(self.base_sigma.chunks(band)));
+            for (b, ((noise, rgb), (base, sigma))) in bands.enumerate() {
+                scope.spawn(move || {
+                    filter_columns(scratch, noise, kernel, w, h, b * band_rows);
+                    for ((out, (&s, &sd)), &n) in rgb.iter_mut().zip(base.iter().zip(sigma)).zip(noise.iter()) {
+                        *out = gamma[lut_index((s + sd * n).clamp(0.0, 1.0))];
+                    }
+                });
+            }
+        });
         let gamma = &self.gamma_lut;
-        for ((out, (&s, &sigma)), &n) in self.rgb.iter_mut().zip(self.base.iter().zip(&self.base_sigma)).zip(&self.noise) {
-            *out = gamma[lut_index((s + sigma * n).clamp(0.0, 1.0))];
-        }
         if let Some(p) = patch {
             let k = self.exposure.signal_per_radiance;
             for pv in 0..p.height {
@@ -175,7 +194,9 @@ impl Develop {
     /// JPEG bytes of the last developed frame.
     pub fn encode_jpeg(&self, frame: usize) -> Result<Vec<u8>, SimError> {
         let mut out = Vec::with_capacity(96 * 1024);
-        let encoder = Encoder::new(&mut out, self.jpeg_quality);
+        let mut encoder = Encoder::new(&mut out, self.jpeg_quality);
+        // Optimal Huffman tables: ~7 % smaller files, same pixels.
+        encoder.set_optimized_huffman_tables(true);
         encoder
             .encode(&self.rgb, self.width as u16, self.height as u16, ColorType::Rgb)
             .map_err(|e| SimError::Jpeg { frame, message: e.to_string() })?;

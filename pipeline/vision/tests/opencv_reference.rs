@@ -257,7 +257,7 @@ fn keypoints_and_descriptors_match_opencv() {
         // Tolerances. The pipeline reproduces OpenCV's arithmetic, and on
         // these images every keypoint and 98-99 % of the descriptors agree
         // exactly; the few differing bits (at most 2 per descriptor) come
-        // from OpenCV's approximate atan (`fastAtan2`, up to 0.008 deg off our
+        // from OpenCV's approximate atan (`fastAtan2`, up to 0.009 deg off our
         // exact angle), which moves a rotated sample point across a pixel
         // boundary. The bounds leave room for that, and for a near-tie in
         // the corner ranking, but not for any systematic difference (a wrong

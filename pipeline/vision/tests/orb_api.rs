@@ -344,3 +344,49 @@ fn flow_gating_and_filters() {
     let strict = flow_vectors(&fa, &fb, &ratio).unwrap();
     assert!(strict.len() <= open.len() && !strict.is_empty());
 }
+
+#[test]
+fn arbitrary_sizes_strides_and_regions_never_panic() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+    let mut o = Orb::new(OrbConfig {
+        edge_threshold: 19,
+        ..OrbConfig::default()
+    })
+    .unwrap();
+    let mut sim = uavcast_vision::events::EventSimulator::new(Default::default()).unwrap();
+    for _ in 0..60 {
+        let (w, h) = (rng.gen_range(1..140), rng.gen_range(1..140));
+        let stride = w + rng.gen_range(0..5);
+        let data: Vec<u8> = (0..stride * h).map(|_| rng.r#gen()).collect();
+        let view = GrayView::new(w, h, stride, &data).unwrap();
+        let f = o.detect_and_compute(view).unwrap();
+        assert!(
+            f.keypoints()
+                .iter()
+                .all(|k| k.x >= 0.0 && k.x < w as f32 && k.y >= 0.0 && k.y < h as f32)
+        );
+        let roi = Rect::new(
+            rng.gen_range(0..w + 3),
+            rng.gen_range(0..h + 3),
+            rng.gen_range(0..w + 3),
+            rng.gen_range(0..h + 3),
+        );
+        match o.detect_and_compute_roi(view, roi) {
+            Ok(f) => assert!(
+                roi.fits_in(w, h)
+                    && f.keypoints()
+                        .iter()
+                        .all(|k| roi.contains(k.x as usize, k.y as usize))
+            ),
+            Err(e) => {
+                assert!(matches!(e, VisionError::RoiOutOfBounds { .. }) && !roi.fits_in(w, h))
+            }
+        }
+        // The simulator accepts the first size and rejects any other.
+        match sim.step(view) {
+            Ok(frame) => assert_eq!((frame.width(), frame.height()), (w, h)),
+            Err(e) => assert!(matches!(e, VisionError::SizeMismatch { .. })),
+        }
+    }
+}

@@ -59,7 +59,8 @@ pub(crate) struct PixelThresholds {
 }
 
 /// One row with the nominal thresholds. All arithmetic is 16-bit integer
-/// (exact: `d` stays within +-30892 and `n * C <= |d|`) but for one float
+/// (exact: with the table below `ln 255` (22697 units) and thresholds of
+/// at most 8192 units, `|d| <= 30889`, and `n * C <= |d|`) but for one float
 /// multiply, so the loop vectorises.
 #[inline(never)]
 pub(crate) fn fire_uniform(

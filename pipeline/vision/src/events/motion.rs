@@ -34,8 +34,12 @@ pub fn match_blobs(
             .map(|(i, b)| (i, d2(from, b)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
     };
-    let limit = max_distance_px * max_distance_px;
     let mut out = Vec::new();
+    // A negative or NaN limit matches nothing.
+    if max_distance_px.is_nan() || max_distance_px < 0.0 {
+        return out;
+    }
+    let limit = max_distance_px * max_distance_px;
     for (i, p) in previous.iter().enumerate() {
         let Some((j, dist)) = nearest(p, current) else {
             break;
@@ -78,5 +82,7 @@ mod tests {
         assert_eq!(first.displacement_px, [3.0, 1.0]);
         assert!(match_blobs(&pa, &pb, 2.0).len() < 2);
         assert!(match_blobs(&pa, &[], 5.0).is_empty());
+        assert!(match_blobs(&pa, &pb, -5.0).is_empty());
+        assert!(match_blobs(&pa, &pb, f32::NAN).is_empty());
     }
 }
