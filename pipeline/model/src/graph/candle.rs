@@ -144,11 +144,6 @@ impl<'a> CandleGraph<'a> {
     pub fn new(params: &'a mut Params) -> Self {
         Self { params, consts: HashMap::new() }
     }
-
-    /// Wraps an input tensor (no-op; for symmetry with [`super::OnnxGraph::input`]).
-    pub fn input(&self, t: Tensor) -> Tensor {
-        t
-    }
 }
 
 fn contiguous_broadcast(t: &Tensor, dims: &[usize]) -> Result<Tensor> {
