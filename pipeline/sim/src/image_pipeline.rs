@@ -194,9 +194,9 @@ impl Develop {
     /// JPEG bytes of the last developed frame.
     pub fn encode_jpeg(&self, frame: usize) -> Result<Vec<u8>, SimError> {
         let mut out = Vec::with_capacity(96 * 1024);
-        let mut encoder = Encoder::new(&mut out, self.jpeg_quality);
-        // Optimal Huffman tables: ~7 % smaller files, same pixels.
-        encoder.set_optimized_huffman_tables(true);
+        // Standard Huffman tables: jpeg-encoder 0.6.1's optimised tables
+        // produced files that `image` (zune-jpeg) decodes wrongly.
+        let encoder = Encoder::new(&mut out, self.jpeg_quality);
         encoder
             .encode(&self.rgb, self.width as u16, self.height as u16, ColorType::Rgb)
             .map_err(|e| SimError::Jpeg { frame, message: e.to_string() })?;
@@ -241,6 +241,12 @@ mod tests {
         let a = d.develop(&bg, None, 1).to_vec();
         assert_ne!(a, d.develop(&bg, None, 2));
         assert_eq!(a, d.develop(&bg, None, 1));
-        assert!(d.encode_jpeg(0).unwrap().starts_with(&[0xFF, 0xD8]));
+        // The JPEG decodes (with `image`) back to the developed pixels.
+        let bg = flat(0.2, w * h);
+        let mut d = Develop::new(e, &bg, w, h, 82);
+        let rgb = d.develop(&bg, None, 3).to_vec();
+        let decoded = image::load_from_memory(&d.encode_jpeg(0).unwrap()).unwrap().to_rgb8().into_raw();
+        let err = decoded.iter().zip(&rgb).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>() / rgb.len() as f64;
+        assert!(err < 1.5, "JPEG round trip error {err} DN");
     }
 }
