@@ -20,6 +20,24 @@ pub enum StoreError {
     /// or written by an incompatible version).
     #[error("corrupt {what} in row `{key}`: {problem}")]
     Corrupt { what: &'static str, key: String, problem: String },
+    /// The job's lease is held by someone else now (it expired and the job
+    /// was re-claimed, or the job was finished): the write was not made.
+    #[error("job `{0}`: the lease is lost (expired and re-claimed, or the job is finished)")]
+    LeaseLost(String),
+    /// An artefact key that is not a safe relative path.
+    #[error("invalid artefact key `{0}`: expected `/`-separated segments of [A-Za-z0-9._-], no `.` or `..`")]
+    InvalidArtifactKey(String),
+    /// No artefact under the key.
+    #[error("artefact `{0}` does not exist")]
+    ArtifactMissing(String),
+    /// Reading or writing an artefact failed.
+    #[error("artefact `{key}`: {what}: {source}")]
+    Artifact {
+        key: String,
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
     /// Any other database error.
     #[error("database error: {0}")]
     Database(#[from] sqlx::Error),

@@ -268,11 +268,11 @@ impl DroneModel {
             blink,
         };
         // Front arm LEDs steady red; the rear status LED blinks green.
-        let red = [6.0, 0.25, 0.15];
+        let red = [18.0, 0.75, 0.45];
         let leds = vec![
             led(motor, motor, Vector3::new(1.0, 0.3, -0.5), red, None),
             led(motor, -motor, Vector3::new(1.0, -0.3, -0.5), red, None),
-            led(-length / 2.0, 0.0, Vector3::new(-1.0, 0.0, -0.3), [0.4, 5.0, 0.6], Some((1.0, 0.5))),
+            led(-length / 2.0, 0.0, Vector3::new(-1.0, 0.0, -0.3), [1.2, 15.0, 1.8], Some((1.0, 0.5))),
         ];
         Self {
             drone,

@@ -2,13 +2,16 @@
 //! reduction, gamma and compression.
 //!
 //! * Exposure: signal = (scene radiance · vignetting + lens glare) · k,
-//!   with k = 1 by day (3 ms) and 352 at night (33 ms, ×32 analog gain).
+//!   with k = 1 by day (3 ms) and 176 at night (33 ms, ×16 analog gain).
 //! * Noise, per pixel and channel: shot noise (Poisson, as a Gaussian of
-//!   variance signal · gain / full-well) plus read noise (2 e⁻), full well
-//!   10 000 e⁻ at unity gain. The ISP's spatial noise reduction is modelled
-//!   as an edge-preserving filter: the noise field is low-passed by a
-//!   binomial kernel (3 × 3 by day, 5 × 5 at night) while the signal is
-//!   kept, which leaves the correlated, blotchy noise of processed video.
+//!   variance signal · gain / full-well) plus read noise (1.5 e⁻), full
+//!   well 6000 e⁻ at unity gain (a small-pixel CMOS sensor).
+//! * The ISP's noise reduction is modelled as edge- and motion-preserving:
+//!   it acts on the noise, not on the signal. Spatially the noise field is
+//!   low-passed by a binomial kernel (3 × 3 by day, 5 × 5 at night), which
+//!   leaves the correlated, blotchy grain of processed video; at night a
+//!   recursive temporal filter (3DNR, `n ← α n_prev + (1 − α) n`, α = 0.5)
+//!   further cuts it to √((1 − α)/(1 + α)) of that.
 //! * sRGB transfer curve, 8 bits, baseline JPEG (4:2:0).
 
 use jpeg_encoder::{ColorType, Encoder};
@@ -31,14 +34,16 @@ pub(crate) struct Exposure {
     pub read_noise_e: f32,
     /// Radius of the ISP's binomial noise-reduction kernel.
     pub nr_radius: usize,
+    /// Weight of the previous frame's noise in the temporal filter (0: off).
+    pub temporal_nr: f32,
 }
 
 impl Exposure {
     pub fn for_lighting(night: bool) -> Self {
         if night {
-            Self { exposure_s: 0.033, signal_per_radiance: 352.0, analog_gain: 32.0, full_well_e: 10_000.0, read_noise_e: 2.0, nr_radius: 2 }
+            Self { exposure_s: 0.033, signal_per_radiance: 176.0, analog_gain: 16.0, full_well_e: 6000.0, read_noise_e: 1.5, nr_radius: 2, temporal_nr: 0.5 }
         } else {
-            Self { exposure_s: 0.003, signal_per_radiance: 1.0, analog_gain: 1.0, full_well_e: 10_000.0, read_noise_e: 2.0, nr_radius: 1 }
+            Self { exposure_s: 0.003, signal_per_radiance: 1.0, analog_gain: 1.0, full_well_e: 6000.0, read_noise_e: 1.5, nr_radius: 1, temporal_nr: 0.0 }
         }
     }
 }
@@ -60,6 +65,8 @@ pub(crate) struct Develop {
     base_sigma: Vec<f32>,
     noise: Vec<f32>,
     scratch: Vec<f32>,
+    /// The temporal filter's state: last frame's noise field.
+    previous: Option<Vec<f32>>,
     rgb: Vec<u8>,
     jpeg_quality: u8,
 }
@@ -133,7 +140,7 @@ impl Develop {
         let base: Vec<f32> = (0..width * height).flat_map(|i| Self::signal(bg, i, bg.radiance[i], k)).collect();
         let base_sigma = base.iter().map(|&s| sigma_lut[lut_index(s.clamp(0.0, 1.0))]).collect();
         let n = width * height * 3;
-        Self { exposure, width, height, sigma_lut, gamma_lut, base, base_sigma, noise: vec![0.0; n], scratch: vec![0.0; n], rgb: vec![0; n], jpeg_quality }
+        Self { exposure, width, height, sigma_lut, gamma_lut, base, base_sigma, noise: vec![0.0; n], scratch: vec![0.0; n], previous: None, rgb: vec![0; n], jpeg_quality }
     }
 
     #[inline]
@@ -161,13 +168,37 @@ impl Develop {
                 });
             }
         });
-        // ... then across rows, added to the background signal, gamma.
-        let (scratch, gamma) = (&self.scratch, &self.gamma_lut);
+        // ... then across rows, ...
+        let scratch = &self.scratch;
         std::thread::scope(|scope| {
-            let bands = self.noise.chunks_mut(band).zip(self.rgb.chunks_mut(band)).zip(self.base.chunks(band).zip(self.base_sigma.chunks(band)));
-            for (b, ((noise, rgb), (base, sigma))) in bands.enumerate() {
+            for (b, noise) in self.noise.chunks_mut(band).enumerate() {
+                scope.spawn(move || filter_columns(scratch, noise, kernel, w, h, b * band_rows));
+            }
+        });
+        // ... then in time (3DNR), started in its steady state ...
+        let alpha = self.exposure.temporal_nr;
+        if alpha > 0.0 {
+            match &mut self.previous {
+                Some(previous) => {
+                    for (n, p) in self.noise.iter_mut().zip(previous.iter_mut()) {
+                        *n = alpha * *p + (1.0 - alpha) * *n;
+                        *p = *n;
+                    }
+                }
+                None => {
+                    let steady = ((1.0 - alpha) / (1.0 + alpha)).sqrt();
+                    self.noise.iter_mut().for_each(|n| *n *= steady);
+                    self.previous = Some(self.noise.clone());
+                }
+            }
+        }
+        // ... and added to the background signal, through the gamma curve.
+        let gamma = &self.gamma_lut;
+        std::thread::scope(|scope| {
+            let bands = self.noise.chunks(band).zip(self.rgb.chunks_mut(band)).zip(self.base.chunks(band).zip(self.base_sigma.chunks(band)));
+            for (noise, rgb) in bands.map(|((n, r), bs)| ((n, bs), r)) {
+                let ((noise, (base, sigma)), rgb) = (noise, rgb);
                 scope.spawn(move || {
-                    filter_columns(scratch, noise, kernel, w, h, b * band_rows);
                     for ((out, (&s, &sd)), &n) in rgb.iter_mut().zip(base.iter().zip(sigma)).zip(noise.iter()) {
                         *out = gamma[lut_index((s + sd * n).clamp(0.0, 1.0))];
                     }
@@ -221,22 +252,30 @@ mod tests {
     #[test]
     fn developed_noise_matches_the_sensor_model() {
         let (w, h) = (200, 120);
-        // Night: full scale is 10 000 e⁻ / 32 = 312.5 e⁻, so signal 0.02 is
-        // 6.25 e⁻: σ = √(0.02/312.5 + (2/312.5)²) = 0.0102; the 5 × 5 binomial
-        // NR keeps Σw² = 70/256 of it: 0.0028; the sRGB slope at 0.02 is
-        // 1.055/2.4 · 0.02^(1/2.4 − 1) = 4.30, so σ ≈ 0.0028 · 4.30 · 255 = 3.1 DN.
+        // Night: full scale is 6000 e⁻ / 16 = 375 e⁻, so signal 0.02 is
+        // 7.5 e⁻: σ = √(0.02/375 + (1.5/375)²) = 0.00833; the 5 × 5 binomial
+        // NR keeps √(Σw²) = 70/256 of it and the temporal filter √(1/3):
+        // 0.00131; the sRGB slope at 0.02 is 1.055/2.4 · 0.02^(1/2.4 − 1) =
+        // 4.30, so σ ≈ 0.00131 · 4.30 · 255 = 1.44 DN (1.47 with rounding).
         let e = Exposure::for_lighting(true);
         let bg = flat(0.02 / e.signal_per_radiance, w * h);
         let mut d = Develop::new(e, &bg, w, h, 85);
         let (mean, sd) = stats(d.develop(&bg, None, 7));
         assert!((mean - 255.0 * srgb(0.02)).abs() < 1.0, "{mean}");
-        assert!((sd - 3.1).abs() < 0.4, "night σ {sd} DN");
+        assert!((sd - 1.47).abs() < 0.25, "night σ {sd} DN");
+        // The temporal filter keeps that level frame after frame.
+        for k in 0..5 {
+            d.develop(&bg, None, 100 + k);
+        }
+        let (_, sd) = stats(d.develop(&bg, None, 200));
+        assert!((sd - 1.47).abs() < 0.25, "night σ after 6 frames {sd} DN");
         // Day at half scale: far cleaner.
         let e = Exposure::for_lighting(false);
         let bg = flat(0.5, w * h);
         let mut d = Develop::new(e, &bg, w, h, 85);
         let (mean, sd) = stats(d.develop(&bg, None, 7));
-        assert!((mean - 255.0 * srgb(0.5)).abs() < 1.0 && sd < 1.0, "{mean} {sd}");
+        // σ = √(0.5/6000) · 3/8 (3 × 3 NR) · sRGB slope 0.659 · 255 = 0.58 DN
+        assert!((mean - 255.0 * srgb(0.5)).abs() < 1.0 && (0.4..0.9).contains(&sd), "{mean} {sd}");
         // A new frame key gives new noise; the same key the same noise.
         let a = d.develop(&bg, None, 1).to_vec();
         assert_ne!(a, d.develop(&bg, None, 2));

@@ -1,12 +1,12 @@
 //! Sky, sun, clouds and illumination, in linear RGB radiance in units of the
 //! daytime exposure (1.0 saturates the sensor at the day exposure; the night
-//! exposure is ~1600× longer × more gain, see `camera_render`).
+//! exposure gathers 176× more signal, see `image_pipeline`).
 //!
 //! * Day: a zenith-to-horizon gradient with forward (Mie) brightening
 //!   around the sun, a sun disc of 0.27° radius, and a cloud layer 1.5 km up
 //!   (fractal value noise, coverage seeded) with sunlit tops and grey bases
 //!   that fade into haze towards the horizon.
-//! * Night: radiances ~1e-5 of day: a near-black zenith, an orange
+//! * Night: radiances 1e-4–1e-5 of day: a near-black zenith, an orange
 //!   light-pollution glow at the horizon, clouds lit from below by the city,
 //!   a few stars where the sky is clear.
 //!

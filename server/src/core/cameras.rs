@@ -186,6 +186,10 @@ impl ForecastService {
             other @ (StoreError::Open { .. }
             | StoreError::Migrate(_)
             | StoreError::Corrupt { .. }
+            | StoreError::LeaseLost(_)
+            | StoreError::InvalidArtifactKey(_)
+            | StoreError::ArtifactMissing(_)
+            | StoreError::Artifact { .. }
             | StoreError::Database(_)) => other.into(),
         })?;
         tracing::info!(camera_id = %stored.id, name = %stored.name, "camera registered");
