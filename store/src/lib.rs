@@ -14,6 +14,7 @@
 //!   progress, checkpoints, back-off, expiry;
 //! * [`runs`] — each job's run: code version, inputs, outputs, metrics,
 //!   series (loss curves), logs, sweep points; model evaluations;
+//! * [`params`] — job parameters by kind, validated once for every caller;
 //! * [`artifacts`] — the [`ArtifactStore`] interface and its local-disk
 //!   implementation.
 //!
@@ -29,6 +30,7 @@ mod db;
 mod error;
 pub mod jobs;
 pub mod models;
+pub mod params;
 pub mod runs;
 pub mod uploads;
 
@@ -39,7 +41,8 @@ pub use error::StoreError;
 pub use artifacts::{ArtifactStore, LocalArtifacts};
 pub use jobs::{Claim, JobFilter, JobKind, JobProgress, JobRecord, JobState, NewJob, Outcome, Reaped};
 pub use models::{ModelRecord, NewModel};
-pub use runs::{MetricDelta, RunLogLine, RunRecord, SeriesPoint, SweepPoint, compare_metrics};
+pub use params::{JobParams, LabelOverrides, SweepGrid};
+pub use runs::{MetricDelta, RunLogLine, RunRecord, SeriesPoint, StepRecord, SweepPoint, compare_metrics};
 pub use uploads::{NewUpload, UploadRecord, new_upload_id};
 
 /// Milliseconds since the Unix epoch, the timestamp unit of every table.

@@ -110,6 +110,24 @@ fn merge(into: &mut serde_json::Value, from: &serde_json::Value) {
     }
 }
 
+/// Everything a finished step records, written in one fenced transaction
+/// by [`Store::complete_step`], so a step is recorded exactly once: a crash
+/// before the commit leaves no trace of it (the retry runs it again), a
+/// crash after leaves all of it and the checkpoint that skips it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepRecord {
+    /// The job's new checkpoint.
+    pub checkpoint: serde_json::Value,
+    /// Merged into the run's outputs and metrics (top-level keys).
+    pub outputs: serde_json::Value,
+    pub metrics: serde_json::Value,
+    pub series: Vec<SeriesPoint>,
+    /// `(level, message)`.
+    pub logs: Vec<(String, String)>,
+    /// A sweep setting's result: `(idx, params, metrics)`.
+    pub sweep_point: Option<(u32, serde_json::Value, serde_json::Value)>,
+}
+
 impl Store {
     /// A transaction that holds the job's lease (`LeaseLost` otherwise).
     async fn fenced(&self, job_id: &str, token: &str) -> Result<Transaction<'static, Sqlite>, StoreError> {
@@ -124,6 +142,25 @@ impl Store {
             return Err(StoreError::LeaseLost(job_id.to_owned()));
         }
         Ok(tx)
+    }
+
+    /// Records a finished step (see [`StepRecord`]); `LeaseLost` when the
+    /// lease is gone (nothing is written then).
+    pub async fn complete_step(&self, job_id: &str, token: &str, record: &StepRecord) -> Result<(), StoreError> {
+        let mut tx = self.fenced(job_id, token).await?;
+        sqlx::query("UPDATE jobs SET checkpoint_json = ? WHERE id = ?")
+            .bind(record.checkpoint.to_string())
+            .bind(job_id)
+            .execute(&mut *tx)
+            .await?;
+        merge_tx(&mut tx, job_id, &record.outputs, &record.metrics).await?;
+        series_tx(&mut tx, job_id, &record.series).await?;
+        logs_tx(&mut tx, job_id, &record.logs).await?;
+        if let Some((idx, params, metrics)) = &record.sweep_point {
+            sweep_tx(&mut tx, job_id, *idx, params, metrics).await?;
+        }
+        tx.commit().await?;
+        Ok(())
     }
 
     /// Creates the job's run (or updates its code version and inputs on a
@@ -148,21 +185,7 @@ impl Store {
     /// Merges `outputs` and `metrics` (top-level keys) into the run's.
     pub async fn merge_run(&self, job_id: &str, token: &str, outputs: &serde_json::Value, metrics: &serde_json::Value) -> Result<(), StoreError> {
         let mut tx = self.fenced(job_id, token).await?;
-        let (o, m): (String, String) = sqlx::query_as("SELECT outputs_json, metrics_json FROM runs WHERE job_id = ?")
-            .bind(job_id)
-            .fetch_optional(&mut *tx)
-            .await?
-            .unwrap_or_else(|| ("{}".into(), "{}".into()));
-        let (mut o, mut m) = (parse_json("runs.outputs_json", job_id, &o)?, parse_json("runs.metrics_json", job_id, &m)?);
-        merge(&mut o, outputs);
-        merge(&mut m, metrics);
-        sqlx::query("UPDATE runs SET outputs_json = ?, metrics_json = ?, updated_at_ms = ? WHERE job_id = ?")
-            .bind(o.to_string())
-            .bind(m.to_string())
-            .bind(now_ms())
-            .bind(job_id)
-            .execute(&mut *tx)
-            .await?;
+        merge_tx(&mut tx, job_id, outputs, metrics).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -170,18 +193,7 @@ impl Store {
     /// Stores series points (a point with the same series and step is replaced).
     pub async fn add_series(&self, job_id: &str, token: &str, points: &[SeriesPoint]) -> Result<(), StoreError> {
         let mut tx = self.fenced(job_id, token).await?;
-        for p in points {
-            sqlx::query(
-                "INSERT INTO run_series (job_id, series, step, value) VALUES (?, ?, ?, ?) \
-                 ON CONFLICT (job_id, series, step) DO UPDATE SET value = excluded.value",
-            )
-            .bind(job_id)
-            .bind(&p.series)
-            .bind(p.step)
-            .bind(p.value)
-            .execute(&mut *tx)
-            .await?;
-        }
+        series_tx(&mut tx, job_id, points).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -189,21 +201,7 @@ impl Store {
     /// Appends log lines to the run.
     pub async fn append_logs(&self, job_id: &str, token: &str, lines: &[(String, String)]) -> Result<(), StoreError> {
         let mut tx = self.fenced(job_id, token).await?;
-        let (mut seq,): (i64,) = sqlx::query_as("SELECT COALESCE(MAX(seq), 0) FROM run_logs WHERE job_id = ?")
-            .bind(job_id)
-            .fetch_one(&mut *tx)
-            .await?;
-        for (level, message) in lines {
-            seq += 1;
-            sqlx::query("INSERT INTO run_logs (job_id, seq, at_ms, level, message) VALUES (?, ?, ?, ?, ?)")
-                .bind(job_id)
-                .bind(seq)
-                .bind(now_ms())
-                .bind(level)
-                .bind(message)
-                .execute(&mut *tx)
-                .await?;
-        }
+        logs_tx(&mut tx, job_id, lines).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -212,19 +210,9 @@ impl Store {
     /// recorded (the first record stands).
     pub async fn record_sweep_point(&self, job_id: &str, token: &str, idx: u32, params: &serde_json::Value, metrics: &serde_json::Value) -> Result<bool, StoreError> {
         let mut tx = self.fenced(job_id, token).await?;
-        let done = sqlx::query(
-            "INSERT INTO sweep_points (job_id, idx, params_json, metrics_json, created_at_ms) VALUES (?, ?, ?, ?, ?) \
-             ON CONFLICT (job_id, idx) DO NOTHING",
-        )
-        .bind(job_id)
-        .bind(i64::from(idx))
-        .bind(params.to_string())
-        .bind(metrics.to_string())
-        .bind(now_ms())
-        .execute(&mut *tx)
-        .await?;
+        let new = sweep_tx(&mut tx, job_id, idx, params, metrics).await?;
         tx.commit().await?;
-        Ok(done.rows_affected() == 1)
+        Ok(new)
     }
 
     pub async fn get_run(&self, job_id: &str) -> Result<Option<RunRecord>, StoreError> {
@@ -315,4 +303,78 @@ impl Store {
                 .await?;
         row.map(|(m,)| parse_json("model_evaluations.metrics_json", version, &m)).transpose()
     }
+}
+
+type Tx = Transaction<'static, Sqlite>;
+
+async fn merge_tx(tx: &mut Tx, job_id: &str, outputs: &serde_json::Value, metrics: &serde_json::Value) -> Result<(), StoreError> {
+    let (o, m): (String, String) = sqlx::query_as("SELECT outputs_json, metrics_json FROM runs WHERE job_id = ?")
+        .bind(job_id)
+        .fetch_optional(&mut **tx)
+        .await?
+        .unwrap_or_else(|| ("{}".into(), "{}".into()));
+    let (mut o, mut m) = (parse_json("runs.outputs_json", job_id, &o)?, parse_json("runs.metrics_json", job_id, &m)?);
+    merge(&mut o, outputs);
+    merge(&mut m, metrics);
+    sqlx::query("UPDATE runs SET outputs_json = ?, metrics_json = ?, updated_at_ms = ? WHERE job_id = ?")
+        .bind(o.to_string())
+        .bind(m.to_string())
+        .bind(now_ms())
+        .bind(job_id)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
+
+async fn series_tx(tx: &mut Tx, job_id: &str, points: &[SeriesPoint]) -> Result<(), StoreError> {
+    for p in points {
+        sqlx::query(
+            "INSERT INTO run_series (job_id, series, step, value) VALUES (?, ?, ?, ?) \
+             ON CONFLICT (job_id, series, step) DO UPDATE SET value = excluded.value",
+        )
+        .bind(job_id)
+        .bind(&p.series)
+        .bind(p.step)
+        .bind(p.value)
+        .execute(&mut **tx)
+        .await?;
+    }
+    Ok(())
+}
+
+async fn logs_tx(tx: &mut Tx, job_id: &str, lines: &[(String, String)]) -> Result<(), StoreError> {
+    if lines.is_empty() {
+        return Ok(());
+    }
+    let (mut seq,): (i64,) = sqlx::query_as("SELECT COALESCE(MAX(seq), 0) FROM run_logs WHERE job_id = ?")
+        .bind(job_id)
+        .fetch_one(&mut **tx)
+        .await?;
+    for (level, message) in lines {
+        seq += 1;
+        sqlx::query("INSERT INTO run_logs (job_id, seq, at_ms, level, message) VALUES (?, ?, ?, ?, ?)")
+            .bind(job_id)
+            .bind(seq)
+            .bind(now_ms())
+            .bind(level)
+            .bind(message)
+            .execute(&mut **tx)
+            .await?;
+    }
+    Ok(())
+}
+
+async fn sweep_tx(tx: &mut Tx, job_id: &str, idx: u32, params: &serde_json::Value, metrics: &serde_json::Value) -> Result<bool, StoreError> {
+    let done = sqlx::query(
+        "INSERT INTO sweep_points (job_id, idx, params_json, metrics_json, created_at_ms) VALUES (?, ?, ?, ?, ?) \
+         ON CONFLICT (job_id, idx) DO NOTHING",
+    )
+    .bind(job_id)
+    .bind(i64::from(idx))
+    .bind(params.to_string())
+    .bind(metrics.to_string())
+    .bind(now_ms())
+    .execute(&mut **tx)
+    .await?;
+    Ok(done.rows_affected() == 1)
 }

@@ -83,7 +83,7 @@ pub fn parse(text: &str) -> Result<Camchain, GeometryError> {
     })?;
     let camera = MeiCamera::new(xi, [fu, fv, pu, pv], distortion, [w, h]).map_err(|e| match e {
         GeometryError::InvalidField { field: f, problem } => GeometryError::InvalidField { field: field(&f), problem },
-        other => other,
+        e @ (GeometryError::Yaml { .. } | GeometryError::Missing(_)) => e,
     })?;
     Ok(Camchain { name: name.clone(), camera, rostopic: entry.rostopic })
 }

@@ -200,7 +200,7 @@ impl<'a> AlignProblem<'a> {
         let s = self.params.scale;
         let l = self.params.lambda.sqrt();
         let (pixel, velocity, flow, observed_flow, da) = match cue.source {
-            CueSource::Orb => {
+            CueSource::Orb | CueSource::Blob => {
                 let da = cue.acceleration_px_per_s2.map_or(Vector2::zeros(), |b| (p.acceleration - b) * (l / (s[2] * anneal)));
                 (p.pixel, p.velocity, p.flow, cue.velocity_px_per_s * dt1, da)
             }
@@ -264,7 +264,7 @@ impl<'a> AlignProblem<'a> {
             let cue = &self.frames[pair.frame].cues[pair.cue];
             let Some(b) = self.camera.lift(&cue.position_px) else { continue };
             let ray = match cue.source {
-                CueSource::Orb => p.ray,
+                CueSource::Orb | CueSource::Blob => p.ray,
                 CueSource::Event => {
                     let Some(r) = p.mid_ray else { continue };
                     r

@@ -135,6 +135,13 @@ pub struct LabelConfig {
     pub min_orb_motion_px: f64,
     /// Event blobs moving less than this are not tracked targets, px per frame.
     pub min_event_motion_px: f64,
+    /// Centre–surround contrast over its robust spread for an appearance blob.
+    pub blob_min_snr: f64,
+    /// Appearance blobs kept per crop.
+    pub max_blobs_per_crop: usize,
+    /// Appearance blobs of consecutive frames link within the expected
+    /// motion plus this, px.
+    pub blob_link_px: f64,
     /// λ of the alignment loss `1 − cos + λ‖X2 − X2_ORB‖²`.
     pub align_lambda: f64,
     /// Scales that make the X2 components commensurate: position px,
@@ -206,6 +213,9 @@ impl Default for LabelConfig {
             min_image_motion_px: 0.3,
             min_orb_motion_px: 1.5,
             min_event_motion_px: 0.3,
+            blob_min_snr: 6.0,
+            max_blobs_per_crop: 6,
+            blob_link_px: 3.0,
             align_lambda: 1.0,
             x2_scale: [3.0, 60.0, 2000.0],
             align_loss_cap: 4.0,

@@ -21,6 +21,10 @@
 //!   crescents). Blobs of `E_k` and `E_{k+1}` paired as mutual nearest give
 //!   the velocity over `t_{k−1} … t_{k+1}`. Blobs of one polarity only
 //!   (edges of a brightness change, noise) are not targets.
+//! * **Appearance blobs** ([`crate::blob`]) at the size the LiDAR track
+//!   predicts, for a drone that does not move in the image (hovering, or
+//!   flying along the line of sight): position at `t_k`, velocity from the
+//!   nearest blob of the same polarity in frame `k+1`.
 
 use std::collections::VecDeque;
 use std::io::Read;
@@ -31,6 +35,7 @@ use uavcast_vision::events::{BlobConfig, EventBlob, EventConfig, EventFrame, Eve
 use uavcast_vision::orb::{Features, FlowConfig, MatchConfig, Orb, OrbConfig, ScoreType, StampedFeatures, motion_states};
 use uavcast_vision::{GrayView, Rect};
 
+use crate::blob::{Blob, find_blobs};
 use crate::ingest::Counting;
 use crate::{LabelConfig, LabelError, Progress, Stage};
 
@@ -44,6 +49,9 @@ pub enum CueSource {
     /// An event blob of `E_k` paired with one of `E_{k+1}`: position at
     /// `(t_{k−1} + t_k)/2`, velocity over `t_{k−1} … t_{k+1}`.
     Event,
+    /// A centre–surround blob at frame `k` linked to one at `k+1`:
+    /// position at `t_k`, velocity `(b_{k+1} − b_k)/(t_{k+1} − t_k)`.
+    Blob,
 }
 
 /// One observed image motion attached to camera frame `k`.
@@ -66,6 +74,8 @@ pub struct Crop {
     pub rect: Rect,
     /// Expected image motion per frame interval, px (links event lobes).
     pub motion_px: f64,
+    /// Expected size of the drone, px (NaN: unknown, no appearance cue).
+    pub size_px: f64,
 }
 
 /// The cues of every camera frame, indexed like the stamps.
@@ -87,6 +97,10 @@ struct Held {
     features: Option<Features>,
     /// Two-polarity blobs of `E_k` in the crop, image coordinates.
     blobs: Vec<EventBlob>,
+    /// Appearance blobs in the crop.
+    appearance: Vec<Blob>,
+    /// Expected motion per frame, px.
+    motion_px: f64,
 }
 
 fn orb_config(config: &LabelConfig) -> OrbConfig {
@@ -176,12 +190,16 @@ pub(crate) fn collect_cues<R: Read>(
         }
         last_index = Some(k);
         let events = simulator.step(view).ok();
-        let mut h = Held { index: k, stamp_ns, features: None, blobs: Vec::new() };
+        let mut h = Held { index: k, stamp_ns, features: None, blobs: Vec::new(), appearance: Vec::new(), motion_px: 0.0 };
         if let Some(crop) = crop_of(k) {
             let t0 = std::time::Instant::now();
             h.features = orb.detect_and_compute_roi(view, crop.rect).ok();
             cues.orb_seconds += t0.elapsed().as_secs_f64();
             cues.orb_crops += 1;
+            h.motion_px = crop.motion_px;
+            if crop.size_px.is_finite() {
+                h.appearance = find_blobs(&view, crop.rect, crop.size_px, config.blob_min_snr, config.max_blobs_per_crop);
+            }
             if let Some(ev) = &events {
                 // The first frame after a restart has no events.
                 if held.back().is_some() {
@@ -192,6 +210,9 @@ pub(crate) fn collect_cues<R: Read>(
         held.push_back(h);
         if held.len() > 3 {
             held.pop_front();
+        }
+        if held.len() >= 2 {
+            appearance_cues(&held[held.len() - 2], &held[held.len() - 1], config, &mut cues);
         }
         if held.len() == 3 {
             orb_cues(&held, &flow, config, &mut cues);
@@ -265,6 +286,35 @@ fn event_cues(held: &VecDeque<Held>, config: &LabelConfig, cues: &mut Cues) {
     }
 }
 
+/// Appearance blobs of frame `k` linked to the nearest blob of the same
+/// polarity in frame `k+1` (within the expected motion plus a few pixels).
+fn appearance_cues(cur: &Held, next: &Held, config: &LabelConfig, cues: &mut Cues) {
+    let dt = (next.stamp_ns - cur.stamp_ns) as f64 * 1e-9;
+    if dt <= 0.0 {
+        return;
+    }
+    let reach = cur.motion_px.max(next.motion_px) * 2.0 + config.blob_link_px;
+    for b in &cur.appearance {
+        let nearest = next
+            .appearance
+            .iter()
+            .filter(|o| o.contrast.signum() == b.contrast.signum())
+            .map(|o| (o, (o.position_px - b.position_px).norm()))
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        let Some((o, d)) = nearest else { continue };
+        if d > reach {
+            continue;
+        }
+        cues.frames[cur.index].push(ImageMotion {
+            source: CueSource::Blob,
+            position_px: b.position_px,
+            velocity_px_per_s: (o.position_px - b.position_px) / dt,
+            acceleration_px_per_s2: None,
+            size_px: 0.0,
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -286,13 +336,13 @@ mod tests {
         let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
         sim.step(GrayView::try_from_image(&frame(10)).unwrap()).unwrap();
         let ek = sim.step(GrayView::try_from_image(&frame(15)).unwrap()).unwrap();
-        let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 5.0 };
+        let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 5.0, size_px: 3.0 };
         let blobs = target_blobs(&ek, &crop);
         assert_eq!(blobs.len(), 1, "the two lobes are linked: {blobs:?}");
         // Square centres at x = 11 and 16: the midpoint is 13.5, y = 9.
         assert!((blobs[0].centroid[0] - 13.5).abs() < 1e-4 && (blobs[0].centroid[1] - 9.0).abs() < 1e-4, "{blobs:?}");
         // Unlinked (radius 1) they are two one-polarity blobs: no target.
-        let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 0.0 };
+        let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 0.0, size_px: 3.0 };
         assert!(target_blobs(&ek, &crop).is_empty());
     }
 }

@@ -85,7 +85,7 @@ impl Labeller<'_> {
             Some((self.camera.project_unbounded(&q)? + pixel) * 0.5)
         });
         let predicted = |c: &ImageMotion| match c.source {
-            CueSource::Orb => Some(pixel),
+            CueSource::Orb | CueSource::Blob => Some(pixel),
             CueSource::Event => mid_pixel,
         };
         // Snap to the closest agreeing observation.

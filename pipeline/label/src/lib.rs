@@ -37,6 +37,7 @@
 //! ```
 
 pub mod align;
+pub mod blob;
 pub mod clock;
 pub mod cluster;
 pub mod config;

@@ -18,7 +18,7 @@
 
 use std::io::{Read, Seek, SeekFrom};
 
-use nalgebra::{Isometry3, Point3, Vector2};
+use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 use uavcast_geometry::{MeiCamera, Rig};
 use uavcast_vision::Rect;
 
@@ -167,11 +167,13 @@ fn crop_for(
     camera_from_rig: &Isometry3<f64>,
     offsets_s: &[f64],
     rotation_margin_rad: f64,
+    extent_m: f64,
     config: &LabelConfig,
 ) -> Option<Crop> {
     let (mut lo, mut hi) = (Vector2::repeat(f64::INFINITY), Vector2::repeat(f64::NEG_INFINITY));
     let mut margin: f64 = 0.0;
     let mut motion: f64 = 0.0;
+    let mut px_per_m = f64::NAN;
     for d in offsets_s {
         let Some(p) = drone.position_at(t_cam_s + d) else { continue };
         let pc = (camera_from_rig * Point3::from(p)).coords;
@@ -184,6 +186,7 @@ fn crop_for(
         }
         // Pixels per radian at this point: the Jacobian's largest singular value times the range.
         let px_per_rad = j.singular_values().max() * pc.norm();
+        px_per_m = j.singular_values().max();
         margin = margin.max(px_per_rad * rotation_margin_rad);
         lo = lo.inf(&px);
         hi = hi.sup(&px);
@@ -206,7 +209,7 @@ fn crop_for(
         return None;
     }
     let rect = Rect::new(x0 as usize, y0 as usize, (x1 - x0) as usize, (y1 - y0) as usize);
-    Some(Crop { rect, motion_px: motion })
+    Some(Crop { rect, motion_px: motion, size_px: extent_m * px_per_m })
 }
 
 /// Runs the whole labeller on a log (see the module docs).
@@ -284,7 +287,7 @@ pub fn label_log<R: Read + Seek>(
         let frame_dt_s = median_interval_s(&times_s);
         let rois: Vec<Option<Crop>> = times_s
             .iter()
-            .map(|&t| crop_for(t, frame_dt_s, &sampled, camera, &camera_from_rig, &offsets, rot, config))
+            .map(|&t| crop_for(t, frame_dt_s, &sampled, camera, &camera_from_rig, &offsets, rot, extent_m, config))
             .collect();
         log.seek(SeekFrom::Start(0))?;
         cues = collect_cues(&mut log, total_bytes, &rig.camera.topic, &data.camera_stamps_ns, &|k| rois[k], config, progress)?;
@@ -413,16 +416,30 @@ fn median_interval_s(times_s: &[f64]) -> f64 {
     d[d.len() / 2]
 }
 
-/// The drone's size from its clusters: the 90th percentile of the extents
+/// The drone's size from its clusters: each cluster's points moved back
+/// along the track's velocity to the cluster's mean time (a scan takes
+/// ~0.1 s, a drone smears by v·dt), then the 90th percentile of the extents
 /// of clusters with several points (one return has no extent), m.
 fn drone_extent_m(tracks: &[Track], clusters: &[Cluster]) -> f64 {
-    let mut e: Vec<f64> = tracks
-        .iter()
-        .flat_map(|t| t.clusters.iter())
-        .map(|&c| &clusters[c])
-        .filter(|c| c.points.len() >= 3)
-        .map(|c| c.extent_m)
-        .collect();
+    let mut e: Vec<f64> = Vec::new();
+    for t in tracks {
+        for &c in &t.clusters {
+            let c = &clusters[c];
+            if c.points.len() < 3 {
+                continue;
+            }
+            let v = t.trajectory.state_at(c.time_s).velocity();
+            let shift = c.time_s - c.sensor_time_s;
+            let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+            for p in &c.points {
+                let q = Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
+                    - v * (p.sensor_time_s + shift - c.time_s);
+                lo = lo.inf(&q);
+                hi = hi.sup(&q);
+            }
+            e.push((hi - lo).max());
+        }
+    }
     if e.is_empty() {
         return f64::NAN;
     }

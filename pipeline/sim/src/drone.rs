@@ -5,7 +5,7 @@
 //! camera (albedo) and LiDAR (905 nm reflectivity), radar cross-section, and
 //! the navigation LEDs.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::DroneType;
@@ -78,7 +78,6 @@ pub struct DroneDimensions {
 /// An airframe: dimensions, parts, materials, LEDs.
 #[derive(Clone, Debug)]
 pub(crate) struct DroneModel {
-    pub drone: DroneType,
     pub dims: DroneDimensions,
     pub parts: Vec<Part>,
     pub leds: Vec<Led>,
@@ -275,7 +274,6 @@ impl DroneModel {
             led(-length / 2.0, 0.0, Vector3::new(-1.0, 0.0, -0.3), [1.2, 15.0, 1.8], Some((1.0, 0.5))),
         ];
         Self {
-            drone,
             dims: DroneDimensions {
                 diagonal_m: a.diagonal,
                 prop_diameter_m: a.prop_d,
@@ -321,9 +319,9 @@ impl DroneModel {
         out
     }
 
-    /// Cross-section of the opaque parts seen along `dir` (body frame), m²:
-    /// a Monte-Carlo-free estimate from a fine ray grid, used by tests and
-    /// the radar's scatterer sampling.
+    /// Cross-section of the opaque parts seen along `dir` (body frame), m²,
+    /// by casting a fine grid of parallel rays.
+    #[cfg(test)]
     pub fn opaque_cross_section_m2(&self, dir_in_body: &Vector3<f64>, grid_m: f64) -> f64 {
         let d = dir_in_body.normalize();
         let u = d.cross(&if d.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() }).normalize();
@@ -333,7 +331,7 @@ impl DroneModel {
         let mut hits = 0usize;
         for i in 0..n {
             for j in 0..n {
-                let off = Vector2::new(-r + (f64::from(i) + 0.5) * grid_m, -r + (f64::from(j) + 0.5) * grid_m);
+                let off = nalgebra::Vector2::new(-r + (f64::from(i) + 0.5) * grid_m, -r + (f64::from(j) + 0.5) * grid_m);
                 let origin = u * off.x + v * off.y - d * (2.0 * r);
                 if self.trace(&Ray::new(origin, d)).opaque.is_some() {
                     hits += 1;

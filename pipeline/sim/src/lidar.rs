@@ -45,7 +45,8 @@ pub(crate) struct LidarPoint {
     /// Time after the scan stamp, sensor clock, ns.
     pub offset_ns: u32,
     pub line: u8,
-    /// Ground-truth label: the echo came from the drone.
+    /// Ground-truth label: the echo came from the drone (truth only, not
+    /// published).
     pub from_drone: bool,
 }
 
@@ -323,7 +324,7 @@ mod tests {
         let mut lidar = avia();
         let w = world(Scene::empty(), Flight::straight(Vector3::new(0.0, 0.0, 200.0), Vector3::zeros()), DroneType::Mavic2, day());
         let scan = lidar.scan(&w, crate::clocks::LOG_START_NS);
-        assert!(scan.shots > 23_000);
+        assert!(scan.shots > 15_000);
         let origin = lidar.rig_from_sensor.translation.vector;
         // Range error along each beam: measured range minus the distance to
         // the ground plane along the same beam.

@@ -1,7 +1,7 @@
 //! Deterministic randomness: one ChaCha8 stream per subsystem (so that a
 //! change in how many numbers one sensor draws never shifts another's), a
 //! counter-based hash for per-pixel image noise and procedural textures, and
-//! lattice value noise.
+//! lattice value noise for textures and clouds.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -20,7 +20,6 @@ pub(crate) enum Stream {
     Camera = 9,
     Leica = 10,
     Recorder = 11,
-    Texture = 12,
 }
 
 /// The ChaCha8 generator of one stream.
@@ -49,17 +48,6 @@ pub(crate) fn hash3(key: u64, a: i64, b: i64) -> u64 {
 #[inline]
 pub(crate) fn unit(h: u64) -> f64 {
     (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
-/// Four 16-bit uniforms of a hash summed and standardised (Irwin–Hall,
-/// n = 4): zero mean, unit variance, tails cut at ±3.46 σ. Close enough to a
-/// Gaussian for pixel noise and a handful of integer operations.
-#[inline]
-pub(crate) fn approx_normal(h: u64) -> f32 {
-    let s = (h & 0xFFFF) + ((h >> 16) & 0xFFFF) + ((h >> 32) & 0xFFFF) + (h >> 48);
-    // mean 2·65535, variance 4·(65536² − 1)/12
-    const SCALE: f32 = 1.0 / 37_837.23;
-    (s as f32 - 131_070.0) * SCALE
 }
 
 /// 2-D lattice value noise in [0, 1] with quintic interpolation.
@@ -106,16 +94,6 @@ mod tests {
         assert_ne!(a, b);
         assert_eq!(a, stream_rng(7, Stream::Avia).r#gen::<u64>());
         assert_ne!(a, stream_rng(8, Stream::Avia).r#gen::<u64>());
-    }
-
-    #[test]
-    fn approx_normal_has_unit_moments() {
-        let n = 200_000;
-        let xs: Vec<f64> = (0..n).map(|i| f64::from(approx_normal(mix64(i)))).collect();
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(mean.abs() < 0.01, "mean {mean}");
-        assert!((var - 1.0).abs() < 0.02, "variance {var}");
     }
 
     #[test]

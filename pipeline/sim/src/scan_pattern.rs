@@ -8,12 +8,18 @@
 //!   offset by 1.2°. Petals pass through the centre, so the point density is
 //!   highest near the boresight, and because the rates are incommensurate the
 //!   petals precess: no two 100 ms scans are alike (non-repetitive).
-//!   240 000 shots/s (6 × 40 kHz).
+//!   160 000 shots/s (6 × 26.7 kHz).
 //! * Livox Mid-360: four lasers 90° apart on a head turning at 2.5 rev/s
 //!   (each laser sweeps 90° of azimuth per 100 ms frame, together 360°),
 //!   each swept in elevation over −7°…52° by a triangle wave at 1537.3 Hz,
 //!   incommensurate with the shot rate, so successive sweeps interleave.
-//!   200 000 shots/s (4 × 50 kHz).
+//!   150 000 shots/s (4 × 37.5 kHz).
+//!
+//! Shot rates: the datasheets give 240 000 (Avia) and 200 000 (Mid-360)
+//! points/s; at those rates a 20 s log of a built-up scene holds ~80 MB of
+//! points alone. The rates here keep a 20 s log under ~60 MB and still give
+//! tens of drone returns per Avia scan at 10 m and well under one at 80 m
+//! (see the lidar tests); the patterns are otherwise unchanged.
 
 use std::f64::consts::{PI, TAU};
 
@@ -47,8 +53,8 @@ impl ScanPattern {
     /// Shots per second.
     pub fn shot_rate_hz(self) -> f64 {
         match self {
-            Self::Avia => 240_000.0,
-            Self::Mid360 => 200_000.0,
+            Self::Avia => 160_000.0,
+            Self::Mid360 => 150_000.0,
         }
     }
 

@@ -120,7 +120,7 @@ fn paint(rng: &mut ChaCha8Rng, palette: &[[f32; 3]]) -> [f32; 3] {
 }
 
 impl Scene {
-    /// Generates a scene: 4–10 buildings 35–200 m away, 3–8 vehicles, 10–28
+    /// Generates a scene: 4–9 buildings 35–200 m away, 3–8 vehicles, 8–24
     /// trees 14–140 m away, all clear of the rig's immediate surroundings.
     pub fn generate(rng: &mut ChaCha8Rng, texture_key: u64) -> Self {
         let ground_z = -RIG_HEIGHT_M;
@@ -137,7 +137,7 @@ impl Scene {
         };
         let walls = [[0.45, 0.43, 0.40], [0.55, 0.50, 0.42], [0.40, 0.22, 0.16], [0.35, 0.36, 0.38], [0.60, 0.58, 0.55]];
         let paints = [[0.02, 0.02, 0.02], [0.6, 0.6, 0.6], [0.35, 0.03, 0.03], [0.05, 0.1, 0.3], [0.3, 0.3, 0.32]];
-        let n_buildings = rng.gen_range(4..=10);
+        let n_buildings = rng.gen_range(4..=9);
         let n_vehicles = rng.gen_range(3..=8);
         for _ in 0..(n_buildings + n_vehicles) * 20 {
             let building = boxes.iter().filter(|b| b.kind == BoxKind::Building).count() < n_buildings;
@@ -168,7 +168,7 @@ impl Scene {
                 });
             }
         }
-        let n_trees = rng.gen_range(10..=28);
+        let n_trees = rng.gen_range(8..=24);
         for _ in 0..n_trees * 20 {
             if trees.len() >= n_trees {
                 break;
@@ -207,11 +207,6 @@ impl Scene {
     pub fn with_objects(boxes: Vec<BoxObject>, trees: Vec<Tree>) -> Self {
         let grid = Grid::build(&boxes, &trees, -RIG_HEIGHT_M);
         Self { ground_z: -RIG_HEIGHT_M, boxes, trees, grid, texture_key: 0 }
-    }
-
-    /// Top of the tallest object, world z.
-    pub fn max_top_z(&self) -> f64 {
-        self.grid.max_top_z
     }
 
     /// True when `p` is within `margin_m` of any object or of the ground.

@@ -98,12 +98,8 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
     let lidar_formats = [config.avia_format, config.mid360_format];
     let mut radar = Radar::new(mounts.rig_from_radar, clocks[2], stream_rng(seed, Stream::Radar));
 
-    let __t = std::time::Instant::now();
     let rays = CameraRays::new(mounts.camera, mounts.rig_from_camera);
-    eprintln!("PROFILE lift {:?}", __t.elapsed());
     let bg = Background::render(&world, &sky, &rays);
-    eprintln!("PROFILE bg {:?}", __t.elapsed());
-    let mut __prof = [std::time::Duration::ZERO; 6];
     let exposure = Exposure::for_lighting(config.night);
     let mut develop = Develop::new(exposure, &bg, rays.width, rays.height, config.jpeg_quality);
     let camera_key = mix64(seed ^ mix64(Stream::Camera as u64));
@@ -142,13 +138,9 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
         match event {
             Event::Camera { index, t_mid_s } => {
                 let key = mix64(camera_key ^ index as u64);
-                let __a = std::time::Instant::now();
                 let render = render_drone(&world, &sky, &rays, &bg, t_mid_s, exposure.exposure_s, key);
-                let __b = std::time::Instant::now();
                 develop.develop(&bg, render.patch.as_ref(), key);
-                let __c = std::time::Instant::now();
                 let jpeg = develop.encode_jpeg(index)?;
-                __prof[0] += __b - __a; __prof[1] += __c - __b; __prof[2] += __c.elapsed();
                 let stamp = reference_ns(t_mid_s);
                 let msg = out.image(CAMERA_TOPIC, stamp, jpeg);
                 out.push(CAMERA_TOPIC, recorder.log_time_ns(&mut rec_rng, ready_s, 0.012), msg);
@@ -157,9 +149,7 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
                 progress(t_mid_s / duration);
             }
             Event::Lidar { sensor, stamp_ns } => {
-                let __a = std::time::Instant::now();
                 let scan = lidars[sensor].scan(&world, stamp_ns);
-                __prof[3 + sensor] += __a.elapsed();
                 let msg = out.lidar(lidar_topics[sensor], lidars[sensor].name, &scan, lidar_formats[sensor], sensor as u8);
                 out.push(lidar_topics[sensor], recorder.log_time_ns(&mut rec_rng, ready_s, 0.002), msg);
                 let mid = world.drone_state(0.5 * (scan.start_s + scan.end_s)).position_m;
@@ -167,8 +157,10 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
                     sensor: lidars[sensor].name.to_owned(),
                     stamp_ns,
                     reference_start_ns: reference_ns(scan.start_s),
+                    shots: scan.shots as usize,
                     points: scan.points.len(),
                     drone_returns: scan.drone_returns as usize,
+                    drone_point_indices: (0..scan.points.len() as u32).filter(|&i| scan.points[i as usize].from_drone).collect(),
                     drone_range_m: (mid - lidars[sensor].rig_from_sensor.translation.vector).norm(),
                 });
                 stats.lidar_points += scan.points.len() as u64;
@@ -176,6 +168,17 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
             Event::Radar { stamp_ns } => {
                 let frame = radar.frame(&world, stamp_ns);
                 stats.radar_points += frame.points.len() as u64;
+                let drone_point_indices: Vec<u32> = (0..frame.points.len() as u32).filter(|&i| frame.points[i as usize].from_drone).collect();
+                scan_truth.push(ScanTruth {
+                    sensor: "radar".into(),
+                    stamp_ns,
+                    reference_start_ns: reference_ns(frame.time_s),
+                    shots: 0,
+                    points: frame.points.len(),
+                    drone_returns: drone_point_indices.len(),
+                    drone_point_indices,
+                    drone_range_m: (world.drone_state(frame.time_s).position_m - radar.rig_from_sensor.translation.vector).norm(),
+                });
                 let msg = out.radar(RADAR_TOPIC, &frame);
                 out.push(RADAR_TOPIC, recorder.log_time_ns(&mut rec_rng, ready_s, 0.004), msg);
             }
@@ -187,7 +190,6 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
             }
         }
     }
-    eprintln!("PROFILE drone {:?} develop {:?} jpeg {:?} avia {:?} mid {:?}", __prof[0], __prof[1], __prof[2], __prof[3], __prof[4]);
     let (mut sink, counts) = out.finish()?;
     stats.messages_per_topic = counts;
     stats.log_bytes = sink.stream_position().map_err(|e| SimError::Log(format!("reading the log size: {e}")))?;

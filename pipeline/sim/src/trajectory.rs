@@ -1,6 +1,8 @@
 //! Quadrotor flights: minimum-jerk (quintic) segments between random
 //! waypoints in front of the rig (8–80 m away, 3–40 m above ground),
-//! cruise speeds 2–15 m/s, hovers of 1–4 s and sharp turns, each segment
+//! cruise speeds 2–15 m/s, hovers of 1–4 s, smooth and sharp turns (a
+//! sharp one reaches the corner still flying the incoming leg and turns at
+//! the acceleration limit), each segment
 //! stretched in time until it respects the airframe's horizontal-speed,
 //! climb, descent and acceleration limits, and rejected when it would come
 //! within a safety margin of a building, vehicle, tree or the ground. A small
@@ -125,7 +127,7 @@ impl Planner<'_> {
     fn in_envelope(&self, p: &Vector3<f64>) -> bool {
         let alt = p.z - self.scene.ground_z;
         let r = p.xy().norm();
-        (2.5..=ALTITUDE_MAX_M + 2.0).contains(&alt) && (6.0..=RANGE_MAX_M + 10.0).contains(&r) && p.norm() >= 6.0
+        (2.5..=ALTITUDE_MAX_M + 2.0).contains(&alt) && r <= RANGE_MAX_M + 10.0 && p.norm() >= 6.0
     }
 
     fn sample_waypoint(&self, rng: &mut ChaCha8Rng) -> Vector3<f64> {
@@ -162,19 +164,44 @@ impl Planner<'_> {
         })
     }
 
-    /// Velocity through `target` when the drone continues to `after`: along
-    /// the bisector of the two legs, slower the sharper the turn.
-    fn through_velocity(&self, p: &Vector3<f64>, target: &Vector3<f64>, after: &Vector3<f64>, cruise: f64) -> Vector3<f64> {
+    /// Velocity through `target` when the drone continues to `after`.
+    /// Smooth: along the bisector of the two legs, slower the sharper the
+    /// turn. Sharp (for turns over 60°): still along the incoming leg at
+    /// 2–5 m/s, so that the turn happens after the waypoint at the
+    /// acceleration limit.
+    fn through_velocity(&self, p: &Vector3<f64>, target: &Vector3<f64>, after: &Vector3<f64>, cruise: f64, sharp: Option<f64>) -> Vector3<f64> {
         let (d_in, d_out) = ((target - p).normalize(), (after - target).normalize());
-        let cos_half = ((1.0 + d_in.dot(&d_out)) / 2.0).max(0.0).sqrt();
-        let speed = cruise * cos_half * cos_half;
-        let Some(dir) = (d_in + d_out).try_normalize(1e-6) else { return Vector3::zeros() };
-        if speed < 1.0 {
-            return Vector3::zeros();
-        }
-        let mut v = dir * speed;
+        let mut v = if let Some(speed) = sharp.filter(|_| d_in.dot(&d_out) < 0.5) {
+            d_in * speed.min(cruise)
+        } else {
+            let cos_half = ((1.0 + d_in.dot(&d_out)) / 2.0).max(0.0).sqrt();
+            let speed = cruise * cos_half * cos_half;
+            match (d_in + d_out).try_normalize(1e-6) {
+                Some(dir) if speed >= 1.0 => dir * speed,
+                _ => return Vector3::zeros(),
+            }
+        };
         v.z = v.z.clamp(-0.7 * self.lim.descent, 0.7 * self.lim.ascent);
-        v
+        // Keep room to stop: braking at half the acceleration limit from the
+        // waypoint must stay in the envelope and clear of obstacles.
+        for _ in 0..8 {
+            let stop = target + v * (v.norm() / self.lim.accel);
+            if self.in_envelope(&stop) && !self.scene.is_near_obstacle(&stop, self.clearance_m) {
+                return v;
+            }
+            v *= 0.7;
+        }
+        Vector3::zeros()
+    }
+
+    /// A segment braking from `(p, v)` to a stop straight ahead.
+    fn brake(&self, p: Vector3<f64>, v: Vector3<f64>) -> Option<Segment> {
+        let speed = v.norm();
+        [0.9, 0.6].into_iter().find_map(|k| {
+            let target = p + v * (speed / (2.0 * k * self.lim.accel));
+            let seg = self.fit(p, v, target, Vector3::zeros(), speed.max(SPEED_MIN_MPS))?;
+            self.collision_free(&seg).then_some(seg)
+        })
     }
 }
 
@@ -207,7 +234,7 @@ impl Flight {
         let mut next: Option<Vector3<f64>> = None;
         while t < duration_s + 3.0 {
             let mut accepted = false;
-            for attempt in 0..60 {
+            for attempt in 0..150 {
                 let target = match (attempt, next.take()) {
                     (0, Some(n)) => n,
                     _ => planner.sample_waypoint(rng),
@@ -218,7 +245,8 @@ impl Flight {
                 let after = planner.sample_waypoint(rng);
                 let stop = rng.gen_bool(0.2);
                 let cruise = rng.gen_range(SPEED_MIN_MPS..=planner.cruise_max);
-                let v_end = if stop { Vector3::zeros() } else { planner.through_velocity(&p, &target, &after, cruise) };
+                let sharp = rng.gen_bool(0.4).then(|| rng.gen_range(2.0..5.0));
+                let v_end = if stop { Vector3::zeros() } else { planner.through_velocity(&p, &target, &after, cruise, sharp) };
                 let Some(mut seg) = planner.fit(p, v, target, v_end, cruise) else { continue };
                 if !planner.collision_free(&seg) {
                     continue;
@@ -244,10 +272,22 @@ impl Flight {
                 break;
             }
             if !accepted {
-                return Err(SimError::Planning(format!(
-                    "no feasible, collision-free segment from ({:.1}, {:.1}, {:.1}) m after 60 tries at t = {t:.1} s",
-                    p.x, p.y, p.z
-                )));
+                // Boxed in at speed: brake to a hover and replan from rest.
+                let Some(mut seg) = (v.norm() > 0.1).then(|| planner.brake(p, v)).flatten() else {
+                    return Err(SimError::Planning(format!(
+                        "no feasible, collision-free segment from ({:.1}, {:.1}, {:.1}) m at t = {t:.1} s",
+                        p.x, p.y, p.z
+                    )));
+                };
+                seg.t0_s = t;
+                (seg.yaw0, seg.yaw1) = (yaw, yaw);
+                t += seg.duration_s;
+                p = seg.eval(seg.duration_s)[0];
+                v = Vector3::zeros();
+                segments.push(seg);
+                segments.push(hover(p, t, 1.0, yaw, yaw));
+                t += 1.0;
+                next = None;
             }
         }
         let end = segments.last().map_or(0.0, |s| s.t0_s + s.duration_s);
@@ -343,6 +383,44 @@ mod tests {
             }
             assert!(vmax <= model.dims.max_speed_mps.min(15.0) + 1e-6 && vmax > 3.0, "{drone} vmax {vmax}");
             assert!(amax <= model.dims.max_accel_mps2 + 1e-6 && amax > 1.0, "{drone} amax {amax}");
+        }
+    }
+
+    #[test]
+    fn flights_hover_turn_sharply_and_vary_their_speed() {
+        let (mut hover, mut total, mut sharp, mut fast) = (0usize, 0usize, 0usize, 0usize);
+        for seed in 0..6 {
+            let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), seed);
+            let model = DroneModel::new(DroneType::Mavic2);
+            let flight = Flight::plan(&model, &scene, 60.0, &mut stream_rng(seed, Stream::Flight)).unwrap();
+            for i in 0..600 {
+                let t = f64::from(i) * 0.1;
+                let a = flight.state(t);
+                let speed = a.velocity_mps.norm();
+                total += 1;
+                hover += usize::from(speed < 0.5);
+                fast += usize::from(speed > 8.0);
+                // turning faster than 45°/s while moving at over 2 m/s
+                if speed > 2.0 && a.velocity_mps.cross(&a.acceleration_mps2).norm() / (speed * speed) > 45f64.to_radians() {
+                    sharp += 1;
+                }
+            }
+        }
+        let hover_share = hover as f64 / total as f64;
+        assert!((0.03..0.5).contains(&hover_share), "hovering {hover_share}");
+        assert!(fast > total / 20, "fast {fast} of {total}");
+        assert!(sharp > total / 100, "sharp turns {sharp} of {total}");
+    }
+
+    #[test]
+    fn planning_succeeds_across_seeds_and_airframes() {
+        for seed in 0..40 {
+            let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), seed);
+            for drone in DroneType::ALL {
+                let model = DroneModel::new(drone);
+                let plan = Flight::plan(&model, &scene, 30.0, &mut stream_rng(seed, Stream::Flight));
+                assert!(plan.is_ok(), "seed {seed} {drone}: {:?}", plan.err());
+            }
         }
     }
 }

@@ -72,17 +72,22 @@ pub struct FrameTruth {
     pub visible: bool,
 }
 
-/// One LiDAR scan's bookkeeping (for label evaluation).
+/// One LiDAR scan or radar frame: what it held and which points came from
+/// the drone (for scoring pseudo-labels).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScanTruth {
     pub sensor: String,
     /// Header stamp, sensor clock.
     pub stamp_ns: i64,
-    /// Scan start, camera clock.
+    /// Scan start (radar: measurement time), camera clock.
     pub reference_start_ns: i64,
+    /// Shots fired (LiDAR; 0 for the radar).
+    pub shots: usize,
     pub points: usize,
     /// Returns from the drone.
     pub drone_returns: usize,
+    /// Their indices among the message's points.
+    pub drone_point_indices: Vec<u32>,
     /// Drone range from the sensor at mid-scan.
     pub drone_range_m: f64,
 }
@@ -108,6 +113,7 @@ pub struct SimTruth {
     /// Unit vector towards the sun, rig frame.
     pub sun_direction: [f64; 3],
     pub frames: Vec<FrameTruth>,
+    /// Every LiDAR scan and radar frame, in simulation order.
     pub scans: Vec<ScanTruth>,
 }
 

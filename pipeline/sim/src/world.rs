@@ -30,7 +30,7 @@ impl Lighting {
         Self {
             night,
             sun_dir: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
-            cloud_cover: rng.gen_range(0.1..0.6),
+            cloud_cover: rng.gen_range(0.05..0.45),
         }
     }
 }

@@ -37,13 +37,19 @@ pub fn sim_cached(dir: &std::path::Path, seed: u64, seconds: f64, drone: DroneTy
         std::fs::read_to_string(base.with_extension("cam")),
         std::fs::read_to_string(base.with_extension("json")),
     ) {
-        return SimLog {
-            bytes,
-            rig: Rig::from_yaml(&rig).unwrap(),
-            camera: camchain::parse(&cam).unwrap().camera,
-            truth: serde_json::from_str(&truth).unwrap(),
-            config: SimConfig::cli(seed, seconds, drone, night, ros1),
-        };
+        let parsed: Result<SimTruth, _> = serde_json::from_str(&truth);
+        if let Err(e) = &parsed {
+            eprintln!("cached truth does not parse: {e}");
+        }
+        if let Ok(truth) = parsed {
+            return SimLog {
+                bytes,
+                rig: Rig::from_yaml(&rig).unwrap(),
+                camera: camchain::parse(&cam).unwrap().camera,
+                truth,
+                config: SimConfig::cli(seed, seconds, drone, night, ros1),
+            };
+        }
     }
     let config = SimConfig::cli(seed, seconds, drone, night, ros1);
     let mut cursor = std::io::Cursor::new(Vec::new());

@@ -1,0 +1,262 @@
+//! The training-data builder, part 1: one pass over a log's camera frames
+//! with the labeller's rows → detector crops and per-frame records from
+//! which [`crate::train`] derives the stage-2/3 and motion samples.
+//!
+//! For every camera frame (stamped before `until_ns`) the frame is decoded
+//! and fed to the event simulator, so each frame's events come from its
+//! predecessor exactly as online. On labelled frames (every
+//! `frame_stride`-th, score ≥ `min_label_score`):
+//!
+//! * **positives**: `positives_per_frame` full-resolution `crop_px` crops
+//!   around the label pixel, displaced by a seeded uniform offset of up to
+//!   `max_offset_fraction · crop_px` so the target is not always centred;
+//!   the box is square with the labeller's *box-extent evidence* — the
+//!   drone's LiDAR extent projected at its range (`projected_size_px`), at
+//!   least `min_box_px` — never ground truth;
+//! * **negatives** (no box): windows on two-polarity event blobs farther
+//!   than `negative_exclusion_px` from the label (clutter that fires events:
+//!   what online acquisition must reject), and random windows elsewhere;
+//! * a **probe**: one more offset crop, kept aside, on which the trained
+//!   stage-1 model is run to give stage 2 its detected centres;
+//! * X2_ORB from ORB matched through the last three frames in a window
+//!   around the label pixel (the online estimator measures it around its
+//!   track's prediction).
+//!
+//! Frames without a label give no samples (the drone may be there, unlabelled).
+
+use std::io::Read;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use uavcast_label::LabelRow;
+use uavcast_model::ModelConfig;
+use uavcast_model::samples::{BoxTarget, DetectionSample, events_to_input, rgb_to_input};
+use uavcast_vision::Rect;
+
+use crate::cues::{CueConfig, CueTracker};
+use crate::error::{EstimatorError, Result};
+use crate::frame::{CameraStream, FrameRef, event_crop, window};
+
+/// Parameters of the data-set builder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetConfig {
+    /// Seed of the crop offsets and negative windows.
+    pub seed: u64,
+    /// Use every k-th labelled frame.
+    pub frame_stride: usize,
+    pub positives_per_frame: usize,
+    /// Largest offset of the target from the crop centre, per axis, as a fraction of the crop side.
+    pub max_offset_fraction: f64,
+    pub event_negatives_per_frame: usize,
+    pub random_negatives_per_frame: usize,
+    /// A negative window's centre lies at least this far from the label pixel, px.
+    pub negative_exclusion_px: f64,
+    /// Smallest box side, px.
+    pub min_box_px: f64,
+    /// Labels with a lower score are skipped.
+    pub min_label_score: f64,
+    #[serde(skip)]
+    pub cues: CueConfig,
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            frame_stride: 1,
+            positives_per_frame: 2,
+            max_offset_fraction: 0.35,
+            event_negatives_per_frame: 1,
+            random_negatives_per_frame: 1,
+            negative_exclusion_px: 64.0,
+            min_box_px: 2.0,
+            min_label_score: 0.0,
+            cues: CueConfig::default(),
+        }
+    }
+}
+
+/// One labelled frame, for stages 2, 3 and the motion head.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabelledFrame {
+    pub label: LabelRow,
+    /// ORB-measured image motion near the label pixel, when a keypoint moved there.
+    pub x2_orb: Option<[f32; 6]>,
+    /// An offset crop around the label (for the stage-1 model).
+    pub probe: DetectionSample,
+    pub probe_origin_px: [f32; 2],
+    /// The box side the positives use, px.
+    pub box_size_px: f32,
+}
+
+/// Counts of what the builder did.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DatasetStats {
+    pub frames_read: usize,
+    pub frames_skipped: usize,
+    pub frames_labelled: usize,
+    pub positives: usize,
+    pub event_negatives: usize,
+    pub random_negatives: usize,
+    pub orb_states: usize,
+}
+
+impl DatasetStats {
+    /// Adds `other`'s counts.
+    pub fn add(&mut self, o: &DatasetStats) {
+        self.frames_read += o.frames_read;
+        self.frames_skipped += o.frames_skipped;
+        self.frames_labelled += o.frames_labelled;
+        self.positives += o.positives;
+        self.event_negatives += o.event_negatives;
+        self.random_negatives += o.random_negatives;
+        self.orb_states += o.orb_states;
+    }
+}
+
+/// Samples of one log.
+#[derive(Clone, Debug, Default)]
+pub struct LogDataset {
+    pub detection: Vec<DetectionSample>,
+    pub frames: Vec<LabelledFrame>,
+    pub stats: DatasetStats,
+}
+
+/// Crop inputs of `rect` of the frame with the boxes given.
+fn crop_sample(cfg: &ModelConfig, frame: &FrameRef<'_>, counts: &[i8], rect: Rect, boxes: Vec<BoxTarget>) -> Result<DetectionSample> {
+    Ok(DetectionSample {
+        rgb: rgb_to_input(cfg, &frame.rgb_crop(rect))?,
+        event: events_to_input(cfg, &event_crop(counts, frame.width, rect))?,
+        boxes,
+    })
+}
+
+/// The box of a target at `pixel` with side `size` inside `rect`, clipped to
+/// the crop; `None` when the centre falls outside.
+pub fn box_in_crop(rect: Rect, pixel: [f64; 2], size: f64) -> Option<BoxTarget> {
+    let s = rect.width as f64;
+    let (cx, cy) = ((pixel[0] - rect.x as f64) / s, (pixel[1] - rect.y as f64) / s);
+    if !(0.0..1.0).contains(&cx) || !(0.0..1.0).contains(&cy) {
+        return None;
+    }
+    let half = size / s / 2.0;
+    let (x0, x1, y0, y1) = ((cx - half).max(0.0), (cx + half).min(1.0), (cy - half).max(0.0), (cy + half).min(1.0));
+    let c = [(x0 + x1) / 2.0, (y0 + y1) / 2.0, x1 - x0, y1 - y0].map(|v| v as f32);
+    Some(BoxTarget { cxcywh: c, class: 0 })
+}
+
+/// Builds the samples of one log from its labels (sorted by stamp or not).
+pub fn build_log_dataset<R: Read>(
+    log: R,
+    camera_topic: &str,
+    labels: &[LabelRow],
+    model: &ModelConfig,
+    cfg: &DatasetConfig,
+    until_ns: Option<i64>,
+    progress: &mut dyn FnMut(usize),
+) -> Result<LogDataset> {
+    if cfg.frame_stride == 0 || !(0.0..0.5).contains(&cfg.max_offset_fraction) {
+        return Err(EstimatorError::config("frame_stride/max_offset_fraction", "need stride ≥ 1 and offset fraction in [0, 0.5)"));
+    }
+    let mut by_stamp: Vec<&LabelRow> = labels.iter().filter(|l| l.score >= cfg.min_label_score).collect();
+    by_stamp.sort_by_key(|l| l.timestamp_ns);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut cues = CueTracker::new(cfg.cues.clone())?;
+    let mut out = LogDataset::default();
+    let s = model.crop_px;
+    let mut labelled_seen = 0usize;
+    let mut previous_labelled = false;
+    for frame in CameraStream::new(log, camera_topic, None, until_ns) {
+        let frame = match frame {
+            Ok(f) => f,
+            Err(EstimatorError::Image { .. }) => {
+                out.stats.frames_skipped += 1;
+                cues = CueTracker::new(cfg.cues.clone())?;
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        out.stats.frames_read += 1;
+        progress(out.stats.frames_read);
+        let view = frame.as_ref()?;
+        cues.events(&view, None)?;
+        let label = by_stamp.binary_search_by_key(&frame.timestamp_ns, |l| l.timestamp_ns).ok().map(|i| by_stamp[i]);
+        let Some(label) = label else {
+            if previous_labelled {
+                cues.orb_state(&view, None)?;
+            }
+            previous_labelled = false;
+            continue;
+        };
+        previous_labelled = true;
+        let x2_orb = cues.orb_state(&view, Some(label.pixel))?;
+        labelled_seen += 1;
+        if !(labelled_seen - 1).is_multiple_of(cfg.frame_stride) {
+            continue;
+        }
+        out.stats.frames_labelled += 1;
+        out.stats.orb_states += usize::from(x2_orb.is_some());
+        let size = label.projected_size_px.max(cfg.min_box_px);
+        let size = if size.is_finite() { size.min(s as f64) } else { cfg.min_box_px };
+        let counts = cues.event_frame().counts().to_vec();
+        let max_off = cfg.max_offset_fraction * s as f64;
+        let offset_crop = |rng: &mut ChaCha8Rng| -> Option<(Rect, BoxTarget)> {
+            let (dx, dy) = (rng.gen_range(-max_off..=max_off), rng.gen_range(-max_off..=max_off));
+            let rect = window(label.pixel[0] + dx, label.pixel[1] + dy, s, view.width, view.height)?;
+            box_in_crop(rect, label.pixel, size).map(|b| (rect, b))
+        };
+        for _ in 0..cfg.positives_per_frame {
+            if let Some((rect, b)) = offset_crop(&mut rng) {
+                out.detection.push(crop_sample(model, &view, &counts, rect, vec![b])?);
+                out.stats.positives += 1;
+            }
+        }
+        let far = |c: [f64; 2]| (c[0] - label.pixel[0]).hypot(c[1] - label.pixel[1]) >= cfg.negative_exclusion_px;
+        let blobs = cues.candidate_blobs()?;
+        for blob in blobs.iter().filter(|b| far(b.centroid.map(f64::from))).take(cfg.event_negatives_per_frame) {
+            if let Some(rect) = window(f64::from(blob.centroid[0]), f64::from(blob.centroid[1]), s, view.width, view.height)
+                && box_in_crop(rect, label.pixel, size).is_none()
+            {
+                out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
+                out.stats.event_negatives += 1;
+            }
+        }
+        for _ in 0..cfg.random_negatives_per_frame {
+            for _attempt in 0..8 {
+                let c = [rng.gen_range(0.0..view.width as f64), rng.gen_range(0.0..view.height as f64)];
+                let Some(rect) = window(c[0], c[1], s, view.width, view.height) else { break };
+                if far(c) && box_in_crop(rect, label.pixel, size).is_none() {
+                    out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
+                    out.stats.random_negatives += 1;
+                    break;
+                }
+            }
+        }
+        if let Some((rect, b)) = offset_crop(&mut rng) {
+            out.frames.push(LabelledFrame {
+                label: label.clone(),
+                x2_orb,
+                probe: crop_sample(model, &view, &counts, rect, vec![b])?,
+                probe_origin_px: [rect.x as f32, rect.y as f32],
+                box_size_px: size as f32,
+            });
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boxes_are_clipped_to_the_crop_and_need_the_centre_inside() {
+        let r = Rect::new(100, 50, 64, 64);
+        let b = box_in_crop(r, [132.0, 82.0], 8.0).unwrap();
+        assert!((b.cxcywh[0] - 0.5).abs() < 1e-6 && (b.cxcywh[2] - 0.125).abs() < 1e-6);
+        let edge = box_in_crop(r, [101.0, 60.0], 8.0).unwrap();
+        assert!(edge.cxcywh[0] - edge.cxcywh[2] / 2.0 >= 0.0 && edge.cxcywh[2] < 0.125);
+        assert!(box_in_crop(r, [99.0, 60.0], 8.0).is_none());
+    }
+}

@@ -1,0 +1,43 @@
+//! # uavcast-estimator
+//!
+//! Everything around the model (issue 4): the training-data builder, the
+//! online per-stream estimator, and the `train` / `evaluate` entry points
+//! the CLI and the worker call. Pure: readers and bytes in, typed values out;
+//! no files, no network, no clock in decisions.
+//!
+//! * [`frame`]: decoded frames, the camera stream of a log, crops;
+//! * [`cues`]: events (simulated from the previous frame), event blobs, X2_ORB;
+//! * [`track`]: the α-β pixel track and the 3-D constant-velocity filter;
+//! * [`backend`]: [`CropModel`] over ONNX Runtime, the inference thread, or candle;
+//! * [`online`]: [`OnlineEstimator`] — windows, one batched model call, best query, forecasts;
+//! * [`dataset`]: detector crops and per-frame records from pseudo-labels;
+//! * [`logcut`]: `--until-ns`;
+//! * [`train`]: [`train()`] — label, build, four stages, export;
+//! * [`evaluate`]: [`evaluate()`] — the only reader of ground truth;
+//! * [`csv`]: `estimates.csv`.
+//!
+//! ```text
+//! train(logs, options)   → TrainedModel { onnx, manifest, checkpoint, … }
+//! evaluate(model, variants, logs, options) → EvalOutput { metrics, estimates, … }
+//! OnlineEstimator::new(model, config)?.step(frame, events) → Estimate
+//! ```
+
+pub mod backend;
+pub mod csv;
+pub mod cues;
+pub mod dataset;
+mod error;
+pub mod evaluate;
+pub mod frame;
+pub mod logcut;
+pub mod online;
+pub mod track;
+pub mod train;
+
+pub use backend::{CropModel, SharedModel, load_ort};
+pub use csv::{ESTIMATES_HEADER, write_estimates_csv};
+pub use error::{EstimatorError, Result};
+pub use evaluate::{EvalLog, EvalOptions, EvalOutput, Variant, evaluate};
+pub use frame::{Frame, FrameRef};
+pub use online::{Estimate, EstimatorConfig, OnlineEstimator, StreamState};
+pub use train::{TrainLog, TrainOptions, TrainProgress, TrainedModel, train};

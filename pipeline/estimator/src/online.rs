@@ -1,0 +1,374 @@
+//! The online estimator: one per camera stream, fed frames one at a time in
+//! stamp order, used by `evaluate` and by the service alike.
+//!
+//! Per frame:
+//! 1. events from the previous frame (or the real event frame given);
+//! 2. windows — full-resolution `crop_px` crops, because a drone is 1–10 px
+//!    and a downscaled frame loses it:
+//!    * **track window** at the pixel track's prediction (the last estimate
+//!      moved by its image velocity), with X2_ORB measured around it;
+//!    * **event windows** on the largest two-polarity event blobs over the
+//!      whole frame (acquisition and re-acquisition: the coarse pass that
+//!      costs one blob labelling of the event frame, not a model call per
+//!      tile) — up to `max_event_windows`, skipping blobs the track window covers;
+//!    * optionally **sweep windows**: tiles visited round-robin while no
+//!      track exists (the event-free acquisition, for the ablation);
+//! 3. one batched model call over all windows;
+//! 4. the best query: in a window, a query whose centre lies inside the
+//!    track's gate and has `object_prob ≥ object_threshold` wins; otherwise a
+//!    query with `object_prob ≥ acquisition_threshold` (re)starts the track;
+//! 5. 3-D position/velocity: f3's X3 of that query through a
+//!    constant-velocity Kalman filter ([`PositionFilter`]); forecasts are
+//!    the motion head's displacements applied to the filtered position.
+//!
+//! σ reported with a forecast is the radius that holds the forecast error
+//! with 68.3 % probability under the motion head's isotropic Gaussian
+//! (per-axis σ × 1.878), so "error ≤ σ" is the 1-σ coverage a 1-D reader
+//! expects — what `uavcast-eval`'s `within_1_sigma` counts.
+//! Frames without an accepted query are "not detected": nothing is made up.
+
+use serde::{Deserialize, Serialize};
+use uavcast_model::ModelConfig;
+use uavcast_model::samples::{events_to_input, rgb_to_input};
+use uavcast_model::serving::{QueryOutput, ServingInput};
+use uavcast_vision::Rect;
+
+use crate::backend::CropModel;
+use crate::cues::{CueConfig, CueTracker};
+use crate::error::{EstimatorError, Result};
+use crate::frame::{FrameRef, event_crop, window};
+use crate::track::{FilterConfig, PixelTrack, PixelTrackConfig, PositionFilter};
+
+/// `sqrt(χ²₃⁻¹(0.6827))`: the 68.3 % radius of a 3-D isotropic Gaussian in units of its per-axis σ.
+pub const RADIUS_68_PER_SIGMA: f64 = 1.877_961_8;
+
+/// Parameters of the online estimator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorConfig {
+    /// Least `object_prob` of a query inside the track gate.
+    pub object_threshold: f32,
+    /// Least `object_prob` of a query that starts or restarts a track.
+    pub acquisition_threshold: f32,
+    /// Place windows on event blobs.
+    pub event_windows: bool,
+    /// Most event windows per frame.
+    pub max_event_windows: usize,
+    /// Sweep windows per frame while there is no track (0: none).
+    pub sweep_windows: usize,
+    /// Smooth f3's positions with [`PositionFilter`].
+    pub smoothing: bool,
+    pub pixel_track: PixelTrackConfig,
+    pub filter: FilterConfig,
+    #[serde(skip)]
+    pub cues: CueConfig,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            object_threshold: 0.5,
+            acquisition_threshold: 0.6,
+            event_windows: true,
+            max_event_windows: 2,
+            sweep_windows: 0,
+            smoothing: true,
+            pixel_track: PixelTrackConfig::default(),
+            filter: FilterConfig::default(),
+            cues: CueConfig::default(),
+        }
+    }
+}
+
+/// A detection box in full-image pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectedBox {
+    pub cx: f64,
+    pub cy: f64,
+    pub w: f64,
+    pub h: f64,
+    /// `object_prob` of the query.
+    pub score: f64,
+}
+
+/// One forecast horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ForecastOut {
+    pub horizon_s: f64,
+    pub position_m: [f64; 3],
+    /// 68.3 % error radius, m (see the module docs).
+    pub sigma_m: f64,
+}
+
+/// Where a window came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WindowSource {
+    Track,
+    Event,
+    Sweep,
+}
+
+/// What the estimator says about one frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub timestamp_ns: i64,
+    pub detected: bool,
+    pub pixel_box: Option<DetectedBox>,
+    /// Rig frame, m and m/s.
+    pub position_m: Option<[f64; 3]>,
+    pub velocity_mps: Option<[f64; 3]>,
+    /// At the model's horizons (empty when not detected).
+    pub forecasts: Vec<ForecastOut>,
+    /// The window the detection came from.
+    pub source: Option<WindowSource>,
+    /// Windows the model ran on.
+    pub windows: usize,
+}
+
+impl Estimate {
+    fn not_detected(timestamp_ns: i64, windows: usize) -> Self {
+        Self {
+            timestamp_ns,
+            detected: false,
+            pixel_box: None,
+            position_m: None,
+            velocity_mps: None,
+            forecasts: Vec::new(),
+            source: None,
+            windows,
+        }
+    }
+}
+
+struct Window {
+    rect: Rect,
+    source: WindowSource,
+    x2_orb: [f32; 6],
+    track_time_s: f32,
+}
+
+/// The per-stream state (tracks, cues, filters), stepped with any model:
+/// [`OnlineEstimator`] pairs it with one; evaluation steps several states
+/// (e.g. ablations) with the same model.
+pub struct StreamState {
+    cfg: EstimatorConfig,
+    cues: CueTracker,
+    track: Option<PixelTrack>,
+    filter: Option<PositionFilter>,
+    sweep_next: usize,
+    last: Option<(i64, usize, usize)>,
+}
+
+/// The per-stream estimator over a model `M`.
+pub struct OnlineEstimator<M: CropModel> {
+    model: M,
+    state: StreamState,
+}
+
+impl<M: CropModel> OnlineEstimator<M> {
+    /// A fresh stream.
+    pub fn new(model: M, cfg: EstimatorConfig) -> Result<Self> {
+        Ok(Self { model, state: StreamState::new(cfg)? })
+    }
+
+    /// The model's configuration.
+    pub fn model_config(&self) -> &ModelConfig {
+        self.model.config()
+    }
+
+    /// The estimator's configuration.
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.state.cfg
+    }
+
+    /// Estimates the drone in `frame` (see [`StreamState::step`]).
+    pub fn step(&mut self, frame: FrameRef<'_>, real_events: Option<&[i8]>) -> Result<Estimate> {
+        self.state.step(&mut self.model, frame, real_events)
+    }
+}
+
+impl StreamState {
+    /// A fresh stream.
+    pub fn new(cfg: EstimatorConfig) -> Result<Self> {
+        if !(0.0..=1.0).contains(&cfg.object_threshold) || !(0.0..=1.0).contains(&cfg.acquisition_threshold) {
+            return Err(EstimatorError::config("object_threshold", "thresholds must lie in [0, 1]"));
+        }
+        let cues = CueTracker::new(cfg.cues.clone())?;
+        Ok(Self { cfg, cues, track: None, filter: None, sweep_next: 0, last: None })
+    }
+
+    /// Estimates the drone in `frame`; `real_events` (one count per pixel)
+    /// replaces the simulated event frame when given.
+    pub fn step<M: CropModel + ?Sized>(&mut self, model: &mut M, frame: FrameRef<'_>, real_events: Option<&[i8]>) -> Result<Estimate> {
+        let t = frame.timestamp_ns;
+        if let Some((last_ns, w, h)) = self.last {
+            if t <= last_ns {
+                return Err(EstimatorError::Frame(format!("stamp {t} ns does not follow {last_ns} ns")));
+            }
+            if (w, h) != (frame.width, frame.height) {
+                return Err(EstimatorError::Frame(format!(
+                    "{}×{} frame in a {w}×{h} stream",
+                    frame.width, frame.height
+                )));
+            }
+        }
+        self.last = Some((t, frame.width, frame.height));
+        self.cues.events(&frame, real_events)?;
+        let predicted = self.track.as_ref().map(|tr| tr.predict(t));
+        let orb = self.cues.orb_state(&frame, predicted)?;
+        let crop_px = model.config().crop_px;
+        let windows = self.windows(crop_px, &frame, predicted, orb)?;
+        if windows.is_empty() {
+            return Ok(self.miss(t, 0));
+        }
+        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows)?;
+        let out = model.run(&input)?;
+        let s = crop_px as f64;
+        let gate = self.track.as_ref().map(|tr| tr.gate_px(&self.cfg.pixel_track));
+        // (in gate, prob, window, query)
+        let mut best: Option<(bool, f32, usize, QueryOutput)> = None;
+        for (b, w) in windows.iter().enumerate() {
+            for m in 0..out.queries {
+                let Some(q) = out.query(b, m) else { continue };
+                let [cx, cy, _, _] = q.box_cxcywh;
+                if !(0.0..=1.0).contains(&cx) || !(0.0..=1.0).contains(&cy) {
+                    continue;
+                }
+                let c = [w.rect.x as f64 + f64::from(cx) * s, w.rect.y as f64 + f64::from(cy) * s];
+                let in_gate = match (predicted, gate) {
+                    (Some(p), Some(g)) => (c[0] - p[0]).hypot(c[1] - p[1]) <= g,
+                    _ => false,
+                };
+                let threshold = if in_gate { self.cfg.object_threshold } else { self.cfg.acquisition_threshold };
+                if q.object_prob < threshold {
+                    continue;
+                }
+                let better = match &best {
+                    None => true,
+                    Some((g, p, _, _)) => (in_gate, q.object_prob) > (*g, *p),
+                };
+                if better {
+                    best = Some((in_gate, q.object_prob, b, q));
+                }
+            }
+        }
+        let Some((in_gate, prob, b, q)) = best else {
+            return Ok(self.miss(t, windows.len()));
+        };
+        let w = &windows[b];
+        let [cx, cy, bw, bh] = q.box_cxcywh.map(f64::from);
+        let centre = [w.rect.x as f64 + cx * s, w.rect.y as f64 + cy * s];
+        match (&mut self.track, in_gate) {
+            (Some(tr), true) => tr.update(&self.cfg.pixel_track, t, centre),
+            _ => {
+                self.track = Some(PixelTrack::start(t, centre));
+                self.filter = None;
+            }
+        }
+        let raw = [q.x3[0], q.x3[1], q.x3[2]].map(f64::from);
+        let (position, velocity) = if self.cfg.smoothing {
+            match &mut self.filter {
+                Some(f) => {
+                    f.update(&self.cfg.filter, t, raw);
+                }
+                None => self.filter = Some(PositionFilter::start(&self.cfg.filter, t, raw)),
+            }
+            let f = self.filter.as_ref().ok_or_else(|| EstimatorError::Frame("filter missing".into()))?;
+            (f.position(), f.velocity())
+        } else {
+            (raw, [q.x3[3], q.x3[4], q.x3[5]].map(f64::from))
+        };
+        let forecasts = q
+            .forecasts
+            .iter()
+            .map(|f| ForecastOut {
+                horizon_s: f64::from(f.horizon_s),
+                position_m: [0, 1, 2].map(|a| position[a] + f64::from(f.position_m[a]) - raw[a]),
+                sigma_m: f64::from(f.sigma_m) * RADIUS_68_PER_SIGMA,
+            })
+            .collect();
+        Ok(Estimate {
+            timestamp_ns: t,
+            detected: true,
+            pixel_box: Some(DetectedBox { cx: centre[0], cy: centre[1], w: bw * s, h: bh * s, score: f64::from(prob) }),
+            position_m: Some(position),
+            velocity_mps: Some(velocity),
+            forecasts,
+            source: Some(w.source),
+            windows: windows.len(),
+        })
+    }
+
+    fn miss(&mut self, t: i64, windows: usize) -> Estimate {
+        if let Some(tr) = &mut self.track
+            && !tr.miss(&self.cfg.pixel_track)
+        {
+            self.track = None;
+            self.filter = None;
+        }
+        Estimate::not_detected(t, windows)
+    }
+
+    fn windows(&mut self, s: usize, frame: &FrameRef<'_>, predicted: Option<[f64; 2]>, orb: Option<[f32; 6]>) -> Result<Vec<Window>> {
+        let (fw, fh) = (frame.width, frame.height);
+        let t = frame.timestamp_ns;
+        let mut out = Vec::new();
+        if let (Some(tr), Some(p)) = (&self.track, predicted)
+            && let Some(rect) = window(p[0], p[1], s, fw, fh)
+        {
+            let x2_orb = orb.unwrap_or_else(|| tr.motion_state(t));
+            out.push(Window { rect, source: WindowSource::Track, x2_orb, track_time_s: tr.age_s(t) as f32 });
+        }
+        // A blob closer than this to a window's edge is left to its own window.
+        let margin = s / 8;
+        let covered = |ws: &[Window], c: [f32; 2]| {
+            ws.iter().any(|w| {
+                let (x, y) = (c[0] as usize, c[1] as usize);
+                x >= w.rect.x + margin && x + margin < w.rect.right() && y >= w.rect.y + margin && y + margin < w.rect.bottom()
+            })
+        };
+        if self.cfg.event_windows {
+            let mut added = 0;
+            for blob in self.cues.candidate_blobs()? {
+                if added >= self.cfg.max_event_windows {
+                    break;
+                }
+                let c = blob.centroid;
+                if covered(&out, c) {
+                    continue;
+                }
+                if let Some(rect) = window(f64::from(c[0]), f64::from(c[1]), s, fw, fh) {
+                    out.push(Window { rect, source: WindowSource::Event, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0 });
+                    added += 1;
+                }
+            }
+        }
+        if self.cfg.sweep_windows > 0 && self.track.is_none() {
+            let (nx, ny) = (fw.div_ceil(s), fh.div_ceil(s));
+            for _ in 0..self.cfg.sweep_windows {
+                let k = self.sweep_next % (nx * ny);
+                self.sweep_next = self.sweep_next.wrapping_add(1);
+                let c = [((k % nx) * s + s / 2) as f64, ((k / nx) * s + s / 2) as f64];
+                if let Some(rect) = window(c[0], c[1], s, fw, fh) {
+                    let x2_orb = [c[0] as f32, c[1] as f32, 0.0, 0.0, 0.0, 0.0];
+                    out.push(Window { rect, source: WindowSource::Sweep, x2_orb, track_time_s: 0.0 });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+}
+
+/// The batched model input of `windows`.
+fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window]) -> Result<ServingInput> {
+    let mut input = ServingInput::default();
+    for w in windows {
+        input.rgb.extend(rgb_to_input(cfg, &frame.rgb_crop(w.rect))?);
+        input.event.extend(events_to_input(cfg, &event_crop(counts, frame.width, w.rect))?);
+        input.crop_origin_px.push([w.rect.x as f32, w.rect.y as f32]);
+        input.x2_orb.push(w.x2_orb);
+        input.track_time_s.push(w.track_time_s);
+    }
+    Ok(input)
+}

@@ -1,0 +1,356 @@
+//! `train`: logs → pseudo-labels → samples → the four training stages →
+//! `model.onnx` bytes, manifest and a checkpoint (for `--init` later).
+//!
+//! Per log: with `until_ns`, a copy holding only messages stamped before it
+//! ([`crate::logcut`]; the ground-truth topic is never copied); the
+//! labeller ([`uavcast_label::label_log`]); the data-set pass
+//! ([`crate::dataset`]). Then, stage-wise as the paper trains:
+//!
+//! 1. the detector on positive and negative crops;
+//! 2. f2 on **detected** centres: the trained stage-1 model runs on each
+//!    labelled frame's probe crop, and its best query is used when it is
+//!    confident and within `stage2_gate_px` of the label — the centres, box
+//!    sizes and class probabilities f2/f3 will see online. Frames where it
+//!    misses fall back to the label pixel jittered by the label's own σ and
+//!    the label's box size (counted in [`TrainedModel`]). X2_ORB is the ORB
+//!    state, or — as online — the α-β pixel track's motion over the
+//!    preceding centres when ORB had no keypoint on the target;
+//!    targets: the label pixel, its image velocity and the velocity's
+//!    central difference;
+//! 3. f3 on f2's X2 (the trained f2), box size, class probabilities → the label's X3;
+//! 4. the motion head on f3's X3 (the trained f3) → label positions 1–5 s
+//!    later, where a label exists within `future_tolerance_s` of that time.
+
+use std::io::{Read, Seek, SeekFrom};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::Serialize;
+use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_label::{LabelConfig, LabelRow, LabelSummary, label_log};
+use uavcast_model::export::{Manifest, TrainingDescription, export};
+use uavcast_model::samples::{FutureTarget, MotionSample, Stage2Sample, Stage3Sample};
+use uavcast_model::serving::ServingInput;
+use uavcast_model::train::{TrainReport, Trainer};
+use uavcast_model::{ModelConfig, TrainConfig};
+
+use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame, build_log_dataset};
+use crate::error::{EstimatorError, Result};
+use crate::logcut::cut_log;
+use crate::track::{PixelTrack, PixelTrackConfig};
+
+/// One training log with its rig.
+pub struct TrainLog<R> {
+    pub name: String,
+    pub reader: R,
+    pub rig: Rig,
+    pub camera: MeiCamera,
+}
+
+/// Settings of a training run.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    /// Only messages stamped before this, ns.
+    pub until_ns: Option<i64>,
+    pub label: LabelConfig,
+    pub dataset: DatasetConfig,
+    /// The architecture of a fresh model (ignored with `init_checkpoint`).
+    pub model: ModelConfig,
+    pub train: TrainConfig,
+    /// Continue from these parameters (a checkpoint written by an earlier run).
+    pub init_checkpoint: Option<Vec<u8>>,
+    /// Least `object_prob` of a stage-1 detection used for stage 2.
+    pub detector_threshold: f32,
+    /// A detection counts for stage 2 within this distance of the label, px.
+    pub stage2_gate_px: f64,
+    /// A future label must lie this close to `t + horizon`, s.
+    pub future_tolerance_s: f64,
+    /// Labels further apart than this start a new track, s.
+    pub segment_gap_s: f64,
+    /// Free-form provenance written into the manifest.
+    pub description: String,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        Self {
+            until_ns: None,
+            label: LabelConfig::default(),
+            dataset: DatasetConfig::default(),
+            model: ModelConfig::default(),
+            train: TrainConfig::default(),
+            init_checkpoint: None,
+            detector_threshold: 0.5,
+            stage2_gate_px: 8.0,
+            future_tolerance_s: 0.021,
+            segment_gap_s: 0.5,
+            description: String::new(),
+        }
+    }
+}
+
+/// Progress reports.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum TrainProgress {
+    Labelling { log: usize, stage: String, done: u64, total: u64 },
+    Frames { log: usize, frames: usize },
+    Stage { stage: &'static str, samples: usize },
+}
+
+/// What a training run returns; the caller writes `model.onnx`,
+/// `manifest.json` and (for later `--init`) `checkpoint.safetensors`.
+#[derive(Clone, Debug)]
+pub struct TrainedModel {
+    pub onnx: Vec<u8>,
+    pub manifest: Manifest,
+    pub checkpoint: Vec<u8>,
+    pub label_summaries: Vec<LabelSummary>,
+    pub dataset: DatasetStats,
+    pub stage2_from_detector: usize,
+    pub stage2_from_labels: usize,
+    pub motion_samples: usize,
+}
+
+struct LogData {
+    labels: Vec<LabelRow>,
+    frames: Vec<LabelledFrame>,
+}
+
+fn seek0<R: Seek>(r: &mut R) -> Result<()> {
+    r.seek(SeekFrom::Start(0)).map(|_| ()).map_err(|e| EstimatorError::Io { what: "log (seek)", source: e })
+}
+
+/// Trains a model on the logs (see the module docs).
+pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, progress: &mut dyn FnMut(TrainProgress)) -> Result<TrainedModel> {
+    let mut trainer = match &options.init_checkpoint {
+        Some(bytes) => Trainer::from_checkpoint(bytes, options.train.clone())?,
+        None => Trainer::new(options.model.clone(), options.train.clone())?,
+    };
+    let cfg = trainer.config().clone();
+    let mut detection = Vec::new();
+    let mut data = Vec::new();
+    let mut stats = DatasetStats::default();
+    let mut summaries = Vec::new();
+    for (li, log) in logs.iter_mut().enumerate() {
+        seek0(&mut log.reader)?;
+        let mut report = |p: uavcast_label::Progress| {
+            progress(TrainProgress::Labelling { log: li, stage: format!("{:?}", p.stage), done: p.done, total: p.total })
+        };
+        let dcfg = DatasetConfig { seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15), ..options.dataset.clone() };
+        let topic = log.rig.camera.topic.clone();
+        let (labels, set) = match options.until_ns {
+            Some(t) => {
+                let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
+                let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
+                let out = label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?;
+                let set = build_log_dataset(bytes.as_slice(), &topic, &out.rows, &cfg, &dcfg, Some(t), &mut |n| {
+                    progress(TrainProgress::Frames { log: li, frames: n })
+                })?;
+                (out, set)
+            }
+            None => {
+                let out = label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)?;
+                seek0(&mut log.reader)?;
+                let set = build_log_dataset(&mut log.reader, &topic, &out.rows, &cfg, &dcfg, None, &mut |n| {
+                    progress(TrainProgress::Frames { log: li, frames: n })
+                })?;
+                (out, set)
+            }
+        };
+        stats.add(&set.stats);
+        detection.extend(set.detection);
+        summaries.push(labels.summary);
+        let mut rows = labels.rows;
+        rows.sort_by_key(|l| l.timestamp_ns);
+        data.push(LogData { labels: rows, frames: set.frames });
+    }
+    if stats.positives == 0 {
+        return Err(EstimatorError::NotEnoughData(format!(
+            "no labelled camera frames in {} log(s) (labels: {:?})",
+            logs.len(),
+            summaries.iter().map(|s| s.labelled).collect::<Vec<_>>()
+        )));
+    }
+    let mut report = TrainReport::default();
+    progress(TrainProgress::Stage { stage: "detector", samples: detection.len() });
+    report.stages.push(trainer.train_detector(&detection)?);
+    drop(detection);
+
+    let mut rng = ChaCha8Rng::seed_from_u64(options.train.seed ^ 0x5eed);
+    let mut s2 = Vec::new();
+    let mut extra: Vec<([f32; 2], Vec<f32>, &LogData)> = Vec::new();
+    let (mut from_detector, mut from_labels) = (0, 0);
+    for d in &data {
+        let detected = detect_probes(&mut trainer, &d.frames, options)?;
+        let mut track: Option<PixelTrack> = None;
+        let mut prev_ns: Option<i64> = None;
+        let tcfg = PixelTrackConfig::default();
+        for (f, det) in d.frames.iter().zip(detected) {
+            let l = &f.label;
+            let t = l.timestamp_ns;
+            let (centre, size, class_prob) = match det {
+                Some(x) => {
+                    from_detector += 1;
+                    x
+                }
+                None => {
+                    from_labels += 1;
+                    let n = Normal::new(0.0, l.pixel_sigma_px.max(0.5)).map_err(|e| EstimatorError::config("pixel_sigma_px", e.to_string()))?;
+                    let c = [l.pixel[0] + n.sample(&mut rng), l.pixel[1] + n.sample(&mut rng)];
+                    let mut p = vec![0.0; cfg.num_classes + 1];
+                    p[0] = options.detector_threshold;
+                    p[cfg.num_classes] = 1.0 - options.detector_threshold;
+                    (c, [f.box_size_px; 2], p)
+                }
+            };
+            if prev_ns.is_none_or(|p| (t - p) as f64 * 1e-9 > options.segment_gap_s) {
+                track = None;
+            }
+            prev_ns = Some(t);
+            let fallback = match &track {
+                Some(tr) => tr.motion_state(t),
+                None => [centre[0] as f32, centre[1] as f32, 0.0, 0.0, 0.0, 0.0],
+            };
+            match &mut track {
+                Some(tr) => tr.update(&tcfg, t, centre),
+                None => track = Some(PixelTrack::start(t, centre)),
+            }
+            let x2_orb = f.x2_orb.unwrap_or(fallback);
+            let accel = pixel_acceleration(&d.labels, l);
+            let c = [centre[0] as f32, centre[1] as f32];
+            s2.push(Stage2Sample {
+                centre_px: c,
+                x2_orb,
+                x2_target: [l.pixel[0], l.pixel[1], l.pixel_velocity_px_per_s[0], l.pixel_velocity_px_per_s[1], accel[0], accel[1]].map(|v| v as f32),
+            });
+            extra.push((size, class_prob, d));
+        }
+    }
+    progress(TrainProgress::Stage { stage: "stage2", samples: s2.len() });
+    report.stages.push(trainer.train_stage2(&s2)?);
+
+    let mut s3 = Vec::new();
+    let labels_of: Vec<&LabelRow> = data.iter().flat_map(|d| d.frames.iter().map(|f| &f.label)).collect();
+    for ((s, (size, class_prob, _)), l) in s2.iter().zip(&extra).zip(&labels_of) {
+        let x2 = trainer.predict_x2(s.centre_px, s.x2_orb)?;
+        let x3_target = [l.position_in_rig_m, l.velocity_in_rig_mps, l.acceleration_in_rig_mps2].concat();
+        s3.push(Stage3Sample { x2, box_size_px: *size, class_prob: class_prob.clone(), x3_target: std::array::from_fn(|i| x3_target[i] as f32) });
+    }
+    progress(TrainProgress::Stage { stage: "stage3", samples: s3.len() });
+    report.stages.push(trainer.train_stage3(&s3)?);
+
+    let mut motion = Vec::new();
+    let mut segment_start: Option<(i64, i64)> = None;
+    for ((s2s, s3s), ((_, _, d), l)) in s2.iter().zip(&s3).zip(extra.iter().zip(&labels_of)) {
+        let t = l.timestamp_ns;
+        segment_start = match segment_start {
+            Some((start, prev)) if t > prev && ((t - prev) as f64) * 1e-9 <= options.segment_gap_s => Some((start, t)),
+            _ => Some((t, t)),
+        };
+        let start = segment_start.map_or(t, |s| s.0);
+        let futures: Vec<FutureTarget> = cfg
+            .horizons_s
+            .iter()
+            .filter_map(|&h| {
+                future_label(&d.labels, t + (f64::from(h) * 1e9) as i64, options.future_tolerance_s)
+                    .map(|p| FutureTarget { horizon_s: h, position_m: p.map(|v| v as f32) })
+            })
+            .collect();
+        if futures.is_empty() {
+            continue;
+        }
+        let x3 = trainer.predict_x3(s3s.x2, s3s.box_size_px, &s3s.class_prob)?;
+        motion.push(MotionSample { x3, x2: s3s.x2, x2_orb: s2s.x2_orb, track_time_s: (t - start) as f32 * 1e-9, futures });
+    }
+    if !motion.is_empty() {
+        progress(TrainProgress::Stage { stage: "motion", samples: motion.len() });
+        report.stages.push(trainer.train_motion(&motion)?);
+    }
+    let description = TrainingDescription {
+        data: format!(
+            "{}{}logs: {}; until_ns: {:?}; labelled frames per log: {:?}; stage-2 centres from the detector: {from_detector}, from jittered labels: {from_labels}",
+            options.description,
+            if options.description.is_empty() { "" } else { "; " },
+            logs.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", "),
+            options.until_ns,
+            summaries.iter().map(|s| s.labelled).collect::<Vec<_>>(),
+        ),
+        samples: [("detector", stats.positives + stats.event_negatives + stats.random_negatives), ("stage2", s2.len()), ("stage3", s3.len()), ("motion", motion.len())]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+        train_config: Some(trainer.train_config().clone()),
+        report: Some(report),
+    };
+    let exported = export(&cfg, trainer.params(), description)?;
+    Ok(TrainedModel {
+        onnx: exported.onnx,
+        manifest: exported.manifest,
+        checkpoint: trainer.checkpoint()?,
+        label_summaries: summaries,
+        dataset: stats,
+        stage2_from_detector: from_detector,
+        stage2_from_labels: from_labels,
+        motion_samples: motion.len(),
+    })
+}
+
+type Detection = ([f64; 2], [f32; 2], Vec<f32>);
+
+/// The stage-1 model on each frame's probe crop: its most confident query
+/// when confident and near the label.
+fn detect_probes(trainer: &mut Trainer, frames: &[LabelledFrame], o: &TrainOptions) -> Result<Vec<Option<Detection>>> {
+    let s = trainer.config().crop_px as f64;
+    let mut out = Vec::with_capacity(frames.len());
+    for chunk in frames.chunks(16) {
+        let input = ServingInput {
+            rgb: chunk.iter().flat_map(|f| f.probe.rgb.iter().copied()).collect(),
+            event: chunk.iter().flat_map(|f| f.probe.event.iter().copied()).collect(),
+            crop_origin_px: chunk.iter().map(|f| f.probe_origin_px).collect(),
+            x2_orb: chunk.iter().map(|f| f.x2_orb.unwrap_or([0.0; 6])).collect(),
+            track_time_s: vec![0.0; chunk.len()],
+        };
+        let res = trainer.forward(&input)?;
+        for (b, f) in chunk.iter().enumerate() {
+            let det = res.best_query(b).and_then(|q| {
+                let [cx, cy, w, h] = q.box_cxcywh.map(f64::from);
+                let c = [f64::from(f.probe_origin_px[0]) + cx * s, f64::from(f.probe_origin_px[1]) + cy * s];
+                let near = (c[0] - f.label.pixel[0]).hypot(c[1] - f.label.pixel[1]) <= o.stage2_gate_px;
+                (q.object_prob >= o.detector_threshold && near).then(|| (c, [(w * s) as f32, (h * s) as f32], softmax(&q.class_logits)))
+            });
+            out.push(det);
+        }
+    }
+    Ok(out)
+}
+
+fn softmax(x: &[f32]) -> Vec<f32> {
+    let m = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e: Vec<f32> = x.iter().map(|v| (v - m).exp()).collect();
+    let z: f32 = e.iter().sum();
+    e.into_iter().map(|v| v / z).collect()
+}
+
+/// Central difference of the label's image velocity over its neighbours (≤ 0.1 s away), px/s².
+fn pixel_acceleration(labels: &[LabelRow], l: &LabelRow) -> [f64; 2] {
+    let i = labels.partition_point(|x| x.timestamp_ns < l.timestamp_ns);
+    let (Some(a), Some(b)) = (i.checked_sub(1).and_then(|j| labels.get(j)), labels.get(i + 1)) else { return [0.0; 2] };
+    let dt = (b.timestamp_ns - a.timestamp_ns) as f64 * 1e-9;
+    if dt <= 0.0 || dt > 0.2 {
+        return [0.0; 2];
+    }
+    [0, 1].map(|k| (b.pixel_velocity_px_per_s[k] - a.pixel_velocity_px_per_s[k]) / dt)
+}
+
+/// The label position at `t_ns` (nearest label within `tol_s`).
+fn future_label(labels: &[LabelRow], t_ns: i64, tol_s: f64) -> Option<[f64; 3]> {
+    let i = labels.partition_point(|x| x.timestamp_ns < t_ns);
+    [i.checked_sub(1), Some(i)]
+        .into_iter()
+        .flatten()
+        .filter_map(|j| labels.get(j))
+        .filter(|x| ((x.timestamp_ns - t_ns).abs() as f64) * 1e-9 <= tol_s)
+        .min_by_key(|x| (x.timestamp_ns - t_ns).abs())
+        .map(|x| x.position_in_rig_m)
+}
