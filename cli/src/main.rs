@@ -5,6 +5,7 @@
 //! only place that reads files, environment variables and arguments; every
 //! subcommand hands bytes and parsed values to the pipeline crates.
 
+mod label;
 mod progress;
 mod project;
 mod serve;
@@ -29,8 +30,8 @@ enum Command {
     Project(project::ProjectArgs),
     /// Write a simulated rig log (MCAP) with rig.yaml, camchain.yaml and ground truth.
     Sim(sim::SimArgs),
-    /// Label-free pseudo-labels from a rig log (issue 3).
-    Label,
+    /// Label-free pseudo-labels from a rig log (labels.csv).
+    Label(label::LabelArgs),
     /// Train the forecaster on pseudo-labels (issue 4).
     Train,
     /// Evaluate a model on a log against ground truth (issue 4).
@@ -53,7 +54,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Project(args) => project::run(&args),
         Command::Sim(args) => sim::run(&args),
-        Command::Label => not_yet("label", 3),
+        Command::Label(args) => label::run(&args),
         Command::Train => not_yet("train", 4),
         Command::Eval => not_yet("eval", 4),
         Command::Serve(args) => serve::serve(args),

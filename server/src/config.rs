@@ -52,6 +52,11 @@ pub struct ServerConfig {
     #[arg(long, env = "UAVCAST_MAX_BODY_BYTES", default_value_t = 32 * 1024 * 1024)]
     pub max_body_bytes: usize,
 
+    /// Largest log upload in bytes (`POST /v1/uploads`, gRPC `UploadLog`);
+    /// uploads stream to disk, so this bounds disk, not memory.
+    #[arg(long, env = "UAVCAST_MAX_UPLOAD_BYTES", default_value_t = 8 * 1024 * 1024 * 1024)]
+    pub max_upload_bytes: u64,
+
     /// REST requests taking longer are answered 408.
     #[arg(long, env = "UAVCAST_REQUEST_TIMEOUT_S", default_value_t = 30)]
     pub request_timeout_s: u64,
@@ -77,6 +82,7 @@ impl Default for ServerConfig {
             max_inflight_frames: 32,
             estimator_threads: 0,
             max_body_bytes: 32 * 1024 * 1024,
+            max_upload_bytes: 8 * 1024 * 1024 * 1024,
             request_timeout_s: 30,
             max_concurrent_requests: 512,
             subscriber_buffer: 64,
@@ -101,6 +107,12 @@ impl ServerConfig {
 
     pub fn stream_idle_timeout(&self) -> Duration {
         Duration::from_secs(self.stream_idle_timeout_s.max(1))
+    }
+
+    /// Where artefacts (uploads, labels, models) live: `<data-dir>/artifacts`,
+    /// as the worker has it.
+    pub fn artifacts_dir(&self) -> PathBuf {
+        self.data_dir.join("artifacts")
     }
 
     pub fn request_timeout(&self) -> Duration {

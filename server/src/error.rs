@@ -43,6 +43,15 @@ pub enum ServiceError {
     StreamNotFound(String),
     #[error("no model with version `{0}`")]
     ModelNotFound(String),
+    #[error("no upload with id `{0}`")]
+    UploadNotFound(String),
+    #[error("no job with id `{0}`")]
+    JobNotFound(String),
+    /// An upload was rejected; `code` says which check failed
+    /// (`invalid_log`, `invalid_rig`, `invalid_camchain`, `missing_topics`,
+    /// `wrong_schema`, `missing_upload_part`) and nothing was kept.
+    #[error("upload rejected: {message}")]
+    UploadRejected { code: &'static str, message: String },
     /// The frame's stamp equals the last accepted one.
     #[error("duplicate frame: timestamp_ns {timestamp_ns} was already accepted on this stream")]
     DuplicateTimestamp { timestamp_ns: i64 },
@@ -104,6 +113,9 @@ impl ServiceError {
             Self::CameraExists(_) => "camera_exists",
             Self::StreamNotFound(_) => "stream_not_found",
             Self::ModelNotFound(_) => "model_not_found",
+            Self::UploadNotFound(_) => "upload_not_found",
+            Self::JobNotFound(_) => "job_not_found",
+            Self::UploadRejected { code, .. } => code,
             Self::DuplicateTimestamp { .. } => "duplicate_timestamp",
             Self::OutOfOrderTimestamp { .. } => "out_of_order_timestamp",
             Self::FrameSizeMismatch(_) => "frame_size_mismatch",
@@ -133,6 +145,8 @@ impl ServiceError {
             Self::InvalidRequest(_) => S::BAD_REQUEST,
             Self::InvalidCalibration { .. } => S::UNPROCESSABLE_ENTITY,
             Self::CameraNotFound(_) | Self::StreamNotFound(_) | Self::ModelNotFound(_) => S::NOT_FOUND,
+            Self::UploadNotFound(_) | Self::JobNotFound(_) => S::NOT_FOUND,
+            Self::UploadRejected { .. } => S::UNPROCESSABLE_ENTITY,
             Self::NoSuchRoute(_) => S::NOT_FOUND,
             Self::CameraExists(_) => S::CONFLICT,
             Self::DuplicateTimestamp { .. } | Self::OutOfOrderTimestamp { .. } => S::CONFLICT,
@@ -157,6 +171,8 @@ impl ServiceError {
             Self::PermissionDenied { .. } => C::PermissionDenied,
             Self::InvalidRequest(_) | Self::InvalidCalibration { .. } => C::InvalidArgument,
             Self::CameraNotFound(_) | Self::StreamNotFound(_) | Self::ModelNotFound(_) => C::NotFound,
+            Self::UploadNotFound(_) | Self::JobNotFound(_) => C::NotFound,
+            Self::UploadRejected { .. } => C::InvalidArgument,
             Self::NoSuchRoute(_) => C::Unimplemented,
             Self::CameraExists(_) => C::AlreadyExists,
             Self::DuplicateTimestamp { .. } | Self::OutOfOrderTimestamp { .. } => C::FailedPrecondition,
@@ -184,6 +200,9 @@ impl ServiceError {
             | Self::CameraExists(_)
             | Self::StreamNotFound(_)
             | Self::ModelNotFound(_)
+            | Self::UploadNotFound(_)
+            | Self::JobNotFound(_)
+            | Self::UploadRejected { .. }
             | Self::DuplicateTimestamp { .. }
             | Self::OutOfOrderTimestamp { .. }
             | Self::FrameSizeMismatch(_)

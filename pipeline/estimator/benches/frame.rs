@@ -1,1 +1,76 @@
-fn main() {}
+//! Per-frame cost of the online estimator on 1280 × 720 simulated frames,
+//! decode excluded (events, blobs, ORB, crops, the batched model call,
+//! selection, filter), printed as p50 / p90 ms with the mean windows per
+//! frame, for 1 and 2 ONNX Runtime threads.
+//!
+//! The model is `UAVCAST_BENCH_MODEL` (a model directory) when set, else the
+//! default architecture with fresh weights (same cost; detections are then
+//! forced by zero thresholds so the track window is exercised too).
+//!
+//! Run: `cargo bench -p uavcast-estimator --bench frame`.
+
+use std::io::Cursor;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use uavcast_estimator::frame::CameraStream;
+use uavcast_estimator::{EstimatorConfig, Frame, OnlineEstimator, load_ort};
+use uavcast_model::export::{TrainingDescription, export};
+use uavcast_model::train::Trainer;
+use uavcast_model::{ModelConfig, TrainConfig};
+
+fn library() -> PathBuf {
+    std::env::var_os("ORT_DYLIB_PATH")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1"))
+}
+
+fn main() {
+    let mut log = Cursor::new(Vec::new());
+    let sim = uavcast_sim::SimConfig { seed: 11, duration_s: 4.0, ..Default::default() };
+    let out = uavcast_sim::simulate(&sim, &mut log).expect("simulate");
+    let rig = uavcast_geometry::Rig::from_yaml(&out.rig_yaml).expect("rig");
+    let frames: Vec<Frame> =
+        CameraStream::new(log.get_ref().as_slice(), &rig.camera.topic, None, None).map(|f| f.expect("frame")).collect();
+    let (onnx, manifest, trained) = match std::env::var_os("UAVCAST_BENCH_MODEL") {
+        Some(dir) => {
+            let dir = PathBuf::from(dir);
+            let onnx = std::fs::read(dir.join("model.onnx")).expect("model.onnx");
+            let manifest = std::fs::read_to_string(dir.join("manifest.json")).expect("manifest.json");
+            (onnx, manifest, true)
+        }
+        None => {
+            let t = Trainer::new(ModelConfig::default(), TrainConfig::default()).expect("trainer");
+            let e = export(t.config(), t.params(), TrainingDescription::default()).expect("export");
+            (e.onnx, e.manifest.to_json().expect("json"), false)
+        }
+    };
+    println!("{} frames {}x{}, model: {}", frames.len(), frames[0].width, frames[0].height, if trained { "trained" } else { "default architecture, fresh weights" });
+    for threads in [1, 2] {
+        let (model, manifest) = load_ort(&library(), &onnx, &manifest, threads).expect("ort");
+        let cfg = if trained {
+            EstimatorConfig::default()
+        } else {
+            EstimatorConfig { object_threshold: 0.0, acquisition_threshold: 0.0, ..Default::default() }
+        };
+        let mut est = OnlineEstimator::new(model, cfg).expect("estimator");
+        let mut ms = Vec::new();
+        let mut windows = 0;
+        for f in &frames {
+            let view = f.as_ref().expect("view");
+            let t = Instant::now();
+            let e = est.step(view, None).expect("step");
+            ms.push(t.elapsed().as_secs_f64() * 1e3);
+            windows += e.windows;
+        }
+        ms.sort_by(f64::total_cmp);
+        let p = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+        println!(
+            "crop {} px, {threads} thread(s): per frame p50 {:.2} ms, p90 {:.2} ms, {:.2} windows/frame",
+            manifest.config.crop_px,
+            p(0.5),
+            p(0.9),
+            windows as f64 / frames.len() as f64
+        );
+    }
+}

@@ -51,6 +51,10 @@ pub struct AlignParams {
     pub max_offset_s: f64,
     pub grid_step_s: f64,
     pub max_rotation_rad: f64,
+    /// σ of the zero-mean prior on the rotation correction, rad: it fixes
+    /// what the images cannot (a drone seen in one direction does not show
+    /// a rotation about that direction).
+    pub prior_rotation_sigma_rad: f64,
     pub lambda: f64,
     /// Position (px), velocity (px/s) and acceleration (px/s²) scales.
     pub scale: [f64; 3],
@@ -303,9 +307,14 @@ impl<'a> AlignProblem<'a> {
         (omega, loss)
     }
 
+    fn prior_cost(&self, omega: &Vector3<f64>) -> f64 {
+        omega.norm_squared() / self.params.prior_rotation_sigma_rad.powi(2)
+    }
+
     fn stacked_residuals(&self, x: &Vector4<f64>, pairs: &[Pair]) -> Option<Vec<f64>> {
         let omega = Vector3::new(x[0], x[1], x[2]);
-        let mut out = Vec::with_capacity(pairs.len() * 8);
+        let mut out = Vec::with_capacity(pairs.len() * 8 + 3);
+        out.extend((omega / self.params.prior_rotation_sigma_rad).iter());
         for pair in pairs {
             let frame = &self.frames[pair.frame];
             let p = self.project(frame, &omega, x[3])?;
@@ -326,6 +335,7 @@ impl<'a> AlignProblem<'a> {
                 break;
             }
             let Some(r0) = self.stacked_residuals(&x, &pairs) else { break };
+            let loss = loss + self.prior_cost(&Vector3::new(x[0], x[1], x[2]));
             let steps = [1e-5, 1e-5, 1e-5, 1e-4];
             let mut jac = vec![[0.0; 4]; r0.len()];
             let mut ok = true;
@@ -364,6 +374,7 @@ impl<'a> AlignProblem<'a> {
                 let omega = Vector3::new(candidate[0], candidate[1], candidate[2]);
                 let in_range = omega.norm() <= self.params.max_rotation_rad && candidate[3].abs() <= self.params.max_offset_s;
                 let (_, new_loss, _) = self.associate(&omega, candidate[3], 1.0);
+                let new_loss = new_loss + self.prior_cost(&omega);
                 if in_range && new_loss < loss {
                     x = candidate;
                     mu = (mu * 0.3).max(1e-7);
@@ -502,6 +513,7 @@ mod tests {
             max_offset_s: 0.3,
             grid_step_s: 0.01,
             max_rotation_rad: 4f64.to_radians(),
+            prior_rotation_sigma_rad: 2f64.to_radians(),
             lambda: 1.0,
             scale: [3.0, 60.0, 2000.0],
             loss_cap: 4.0,

@@ -300,6 +300,7 @@ pub fn label_log<R: Read + Seek>(
             max_offset_s: config.max_clock_offset_s,
             grid_step_s: config.clock_grid_step_s.max(0.005),
             max_rotation_rad: rot,
+            prior_rotation_sigma_rad: rot / 2.0,
             lambda: config.align_lambda,
             scale: config.x2_scale,
             loss_cap: config.align_loss_cap,

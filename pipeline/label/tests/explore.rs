@@ -34,6 +34,23 @@ fn explore() {
         }
         eprintln!("cues {:?}", d.cues_per_frame);
     }
+    {
+        use nalgebra::{UnitQuaternion, Vector2, Vector3};
+        let axis = Vector3::from(log.truth.camera.extrinsic_error_axis_in_camera);
+        let e_true = UnitQuaternion::from_scaled_axis(axis * log.truth.camera.extrinsic_error_deg.to_radians());
+        if let Some(r) = &out.summary.rotation_correction {
+            let e_est = UnitQuaternion::from_scaled_axis(Vector3::from(r.axis_angle_rad));
+            let d = (e_est * e_true.inverse()).scaled_axis();
+            let mut ray = Vector3::zeros();
+            for row in &out.rows {
+                if let Some(l) = log.camera.lift(&Vector2::new(row.pixel[0], row.pixel[1])) {
+                    ray += l.into_inner();
+                }
+            }
+            let ray = ray.normalize();
+            eprintln!("rotation residual {:?} deg, along the mean drone ray {:.3} deg, across {:.3} deg (sigma {:.3})", (d * 57.2958).as_slice(), d.dot(&ray).to_degrees(), (d - ray * d.dot(&ray)).norm().to_degrees(), r.sigma_deg);
+        }
+    }
     let f = common::figures(&log, &out);
     eprintln!("{f:#?}");
     let naive = common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() });

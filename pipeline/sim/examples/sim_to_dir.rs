@@ -9,7 +9,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::path::PathBuf::from(args.first().map_or("sim-out", String::as_str));
     let seed = args.get(1).map_or(Ok(0), |s| s.parse())?;
     let seconds = args.get(2).map_or(Ok(20.0), |s| s.parse())?;
-    let drone = args.get(3).map_or(Ok(uavcast_sim::DroneType::Mavic2), |s| s.parse())?;
+    let drone = args
+        .get(3)
+        .map_or(Ok(uavcast_sim::DroneType::Mavic2), |s| s.parse())?;
     let night = args.iter().any(|a| a == "night");
     let ros1 = args.iter().any(|a| a == "ros1");
     std::fs::create_dir_all(&dir)?;
@@ -21,7 +23,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(dir.join("rig.yaml"), &out.rig_yaml)?;
     std::fs::write(dir.join("camchain.yaml"), &out.camchain_yaml)?;
     std::fs::write(dir.join("truth.json"), out.truth.to_json()?)?;
-    println!("{seconds} s log in {wall:.2} s wall ({:.3} s per log-second), {:.1} MB", wall / seconds, out.stats.log_bytes as f64 / 1e6);
+    println!(
+        "{seconds} s log in {wall:.2} s wall ({:.3} s per log-second), {:.1} MB",
+        wall / seconds,
+        out.stats.log_bytes as f64 / 1e6
+    );
     println!("{:#?}", out.stats);
     Ok(())
 }

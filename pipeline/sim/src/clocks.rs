@@ -30,14 +30,20 @@ pub struct SensorClock {
 
 impl SensorClock {
     /// The reference clock itself.
-    pub const REFERENCE: SensorClock = SensorClock { offset_ns: 0, drift_ppm: 0.0 };
+    pub const REFERENCE: SensorClock = SensorClock {
+        offset_ns: 0,
+        drift_ppm: 0.0,
+    };
 
     /// A seeded clock: |offset| in 20–200 ms, |drift| in 5–50 ppm.
     pub(crate) fn random(rng: &mut ChaCha8Rng) -> Self {
         let sign = |rng: &mut ChaCha8Rng| if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
         let offset_ms: f64 = sign(rng) * rng.gen_range(20.0..200.0);
         let drift_ppm = sign(rng) * rng.gen_range(5.0..50.0);
-        Self { offset_ns: (offset_ms * 1e6).round() as i64, drift_ppm }
+        Self {
+            offset_ns: (offset_ms * 1e6).round() as i64,
+            drift_ppm,
+        }
     }
 
     /// The sensor's reading at reference time `t_s` (seconds since the log
@@ -60,7 +66,13 @@ impl SensorClock {
     /// Frame start stamps (sensor clock) of a sensor that fires every
     /// `period_ns` of its own clock with the given phase, for frames whose
     /// reference start lies in `[t0_s, t1_s)`.
-    pub(crate) fn frame_stamps(&self, period_ns: i64, phase_ns: i64, t0_s: f64, t1_s: f64) -> Vec<i64> {
+    pub(crate) fn frame_stamps(
+        &self,
+        period_ns: i64,
+        phase_ns: i64,
+        t0_s: f64,
+        t1_s: f64,
+    ) -> Vec<i64> {
         let first = self.sensor_ns(t0_s) - phase_ns;
         let mut k = first.div_euclid(period_ns);
         let mut out = Vec::new();
@@ -87,7 +99,9 @@ pub(crate) struct Recorder {
 
 impl Recorder {
     pub fn new() -> Self {
-        Self { jitter: Normal::new(0.0, 0.4e-3).unwrap_or_else(|_| unreachable!("σ is positive")) }
+        Self {
+            jitter: Normal::new(0.0, 0.4e-3).unwrap_or_else(|_| unreachable!("σ is positive")),
+        }
     }
 
     /// `log_time` for data complete at reference time `t_end_s`, delivered
@@ -108,7 +122,10 @@ mod tests {
         let mut rng = stream_rng(3, Stream::Clocks);
         for _ in 0..50 {
             let c = SensorClock::random(&mut rng);
-            assert!((20_000_000..=200_000_000).contains(&c.offset_ns.abs()), "{c:?}");
+            assert!(
+                (20_000_000..=200_000_000).contains(&c.offset_ns.abs()),
+                "{c:?}"
+            );
             assert!((5.0..=50.0).contains(&c.drift_ppm.abs()));
             for t in [0.0, 1.234_567_891, 19.99] {
                 assert!((c.reference_s(c.sensor_ns(t)) - t).abs() < 2e-9);
@@ -121,7 +138,10 @@ mod tests {
 
     #[test]
     fn frames_are_periodic_in_the_sensor_clock() {
-        let c = SensorClock { offset_ns: -150_000_000, drift_ppm: 40.0 };
+        let c = SensorClock {
+            offset_ns: -150_000_000,
+            drift_ppm: 40.0,
+        };
         let stamps = c.frame_stamps(100_000_000, 37_000_000, 0.0, 2.0);
         assert_eq!(stamps.len(), 20);
         assert!(stamps.windows(2).all(|w| w[1] - w[0] == 100_000_000));

@@ -114,9 +114,17 @@ impl SimConfig {
             duration_s,
             drone,
             night,
-            encoding: if ros1 { LogEncoding::Ros1 } else { LogEncoding::Ros2 },
+            encoding: if ros1 {
+                LogEncoding::Ros1
+            } else {
+                LogEncoding::Ros2
+            },
             avia_format: LidarMessageFormat::PointCloud2,
-            mid360_format: if ros1 { LidarMessageFormat::LivoxCustom } else { LidarMessageFormat::PointCloud2 },
+            mid360_format: if ros1 {
+                LidarMessageFormat::LivoxCustom
+            } else {
+                LidarMessageFormat::PointCloud2
+            },
             jpeg_quality: 82,
         }
     }
@@ -124,10 +132,16 @@ impl SimConfig {
     /// Checks every field against what the simulator supports.
     pub fn validate(&self) -> Result<(), SimError> {
         if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
-            return Err(SimError::config("duration_s", format!("expected 0 < seconds ≤ 3600, got {}", self.duration_s)));
+            return Err(SimError::config(
+                "duration_s",
+                format!("expected 0 < seconds ≤ 3600, got {}", self.duration_s),
+            ));
         }
         if !(50..=100).contains(&self.jpeg_quality) {
-            return Err(SimError::config("jpeg_quality", format!("expected 50–100, got {}", self.jpeg_quality)));
+            return Err(SimError::config(
+                "jpeg_quality",
+                format!("expected 50–100, got {}", self.jpeg_quality),
+            ));
         }
         Ok(())
     }
@@ -149,12 +163,23 @@ mod tests {
 
     #[test]
     fn validation_names_the_field() {
-        let mut c = SimConfig { duration_s: 0.0, ..SimConfig::default() };
+        let mut c = SimConfig {
+            duration_s: 0.0,
+            ..SimConfig::default()
+        };
         assert!(c.validate().unwrap_err().to_string().contains("duration_s"));
         c.duration_s = 1.0;
         c.jpeg_quality = 20;
-        assert!(c.validate().unwrap_err().to_string().contains("jpeg_quality"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("jpeg_quality")
+        );
         assert!(SimConfig::default().validate().is_ok());
-        assert_eq!(SimConfig::cli(1, 2.0, DroneType::M300, true, true).mid360_format, LidarMessageFormat::LivoxCustom);
+        assert_eq!(
+            SimConfig::cli(1, 2.0, DroneType::M300, true, true).mid360_format,
+            LidarMessageFormat::LivoxCustom
+        );
     }
 }

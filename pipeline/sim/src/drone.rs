@@ -177,21 +177,35 @@ fn airframe(drone: DroneType) -> Airframe {
 
 impl Part {
     fn new(kind: PartKind, shape: Shape, center: Vector3<f64>, yaw: f64) -> Self {
-        Self { kind, shape, center, cos_yaw: yaw.cos(), sin_yaw: yaw.sin() }
+        Self {
+            kind,
+            shape,
+            center,
+            cos_yaw: yaw.cos(),
+            sin_yaw: yaw.sin(),
+        }
     }
 
-    fn to_local(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(self.cos_yaw * v.x + self.sin_yaw * v.y, -self.sin_yaw * v.x + self.cos_yaw * v.y, v.z)
+    fn local_of(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(
+            self.cos_yaw * v.x + self.sin_yaw * v.y,
+            -self.sin_yaw * v.x + self.cos_yaw * v.y,
+            v.z,
+        )
     }
 
-    fn to_body(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(self.cos_yaw * v.x - self.sin_yaw * v.y, self.sin_yaw * v.x + self.cos_yaw * v.y, v.z)
+    fn body_of(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(
+            self.cos_yaw * v.x - self.sin_yaw * v.y,
+            self.sin_yaw * v.x + self.cos_yaw * v.y,
+            v.z,
+        )
     }
 
     /// Distance and outward normal (body frame) of the first hit.
     fn intersect(&self, ray: &Ray) -> Option<(f64, Vector3<f64>)> {
-        let o = self.to_local(&(ray.origin - self.center));
-        let d = self.to_local(&ray.dir);
+        let o = self.local_of(&(ray.origin - self.center));
+        let d = self.local_of(&ray.dir);
         let (t, n) = match self.shape {
             Shape::Box(h) => {
                 let (t0, _, n) = ray_box(&o, &d, &-h, &h)?;
@@ -199,7 +213,7 @@ impl Part {
             }
             Shape::Cylinder(r, hh) => ray_z_cylinder(&Ray::new(o, d), 0.0, 0.0, r, -hh, hh)?,
         };
-        (t >= 0.0).then(|| (t, self.to_body(&n)))
+        (t >= 0.0).then(|| (t, self.body_of(&n)))
     }
 
     fn extent(&self) -> f64 {
@@ -217,37 +231,86 @@ impl DroneModel {
         let a = airframe(drone);
         let [length, width, height] = a.body;
         let motor = a.diagonal / (2.0 * std::f64::consts::SQRT_2);
-        let arm_z = if matches!(a.gear, Gear::None) { 0.0 } else { height * 0.2 };
+        let arm_z = if matches!(a.gear, Gear::None) {
+            0.0
+        } else {
+            height * 0.2
+        };
         let rotor_z = arm_z + 0.03 * (a.diagonal / 0.35).sqrt();
         let arm_t = 0.018 * (a.diagonal / 0.35).sqrt();
-        let mut parts = vec![Part::new(PartKind::Body, Shape::Box(Vector3::new(length, width, height) / 2.0), Vector3::zeros(), 0.0)];
+        let mut parts = vec![Part::new(
+            PartKind::Body,
+            Shape::Box(Vector3::new(length, width, height) / 2.0),
+            Vector3::zeros(),
+            0.0,
+        )];
         let mut outline = Vec::new();
         for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
             let m = Vector3::new(sx * motor, sy * motor, arm_z);
             let yaw = f64::atan2(sy, sx);
             let arm_len = motor * std::f64::consts::SQRT_2;
-            parts.push(Part::new(PartKind::Body, Shape::Box(Vector3::new(arm_len / 2.0, arm_t / 2.0, arm_t / 2.0)), m / 2.0, yaw));
+            parts.push(Part::new(
+                PartKind::Body,
+                Shape::Box(Vector3::new(arm_len / 2.0, arm_t / 2.0, arm_t / 2.0)),
+                m / 2.0,
+                yaw,
+            ));
             let motor_r = 0.016 * (a.diagonal / 0.35).sqrt();
-            parts.push(Part::new(PartKind::Body, Shape::Cylinder(motor_r, (rotor_z - arm_z) / 2.0 + 0.004), Vector3::new(m.x, m.y, (rotor_z + arm_z) / 2.0), 0.0));
+            parts.push(Part::new(
+                PartKind::Body,
+                Shape::Cylinder(motor_r, (rotor_z - arm_z) / 2.0 + 0.004),
+                Vector3::new(m.x, m.y, (rotor_z + arm_z) / 2.0),
+                0.0,
+            ));
             let rotor_center = Vector3::new(m.x, m.y, rotor_z + 0.004);
-            parts.push(Part::new(PartKind::Rotor, Shape::Cylinder(a.prop_d / 2.0, 0.004), rotor_center, 0.0));
+            parts.push(Part::new(
+                PartKind::Rotor,
+                Shape::Cylinder(a.prop_d / 2.0, 0.004),
+                rotor_center,
+                0.0,
+            ));
             for k in 0..16 {
                 let phi = f64::from(k) * std::f64::consts::TAU / 16.0;
-                outline.push(rotor_center + Vector3::new(phi.cos(), phi.sin(), 0.0) * (a.prop_d / 2.0));
+                outline.push(
+                    rotor_center + Vector3::new(phi.cos(), phi.sin(), 0.0) * (a.prop_d / 2.0),
+                );
             }
         }
         let gimbal = 0.035 * (a.diagonal / 0.35).sqrt();
-        parts.push(Part::new(PartKind::Gimbal, Shape::Box(Vector3::repeat(gimbal / 2.0)), Vector3::new(length / 2.0 - gimbal, 0.0, -height / 2.0 - gimbal / 2.0), 0.0));
+        parts.push(Part::new(
+            PartKind::Gimbal,
+            Shape::Box(Vector3::repeat(gimbal / 2.0)),
+            Vector3::new(length / 2.0 - gimbal, 0.0, -height / 2.0 - gimbal / 2.0),
+            0.0,
+        ));
         let mut bottom = -height / 2.0 - gimbal;
         match a.gear {
             Gear::None => {}
             Gear::Skids(depth) | Gear::Legs(depth) => {
-                let (skid_len, spread) = if let Gear::Skids(_) = a.gear { (length * 0.9, width * 0.55) } else { (length * 1.1, width * 0.75) };
+                let (skid_len, spread) = if let Gear::Skids(_) = a.gear {
+                    (length * 0.9, width * 0.55)
+                } else {
+                    (length * 1.1, width * 0.75)
+                };
                 for sy in [1.0, -1.0] {
-                    parts.push(Part::new(PartKind::Body, Shape::Box(Vector3::new(skid_len / 2.0, 0.006, 0.006)), Vector3::new(0.0, sy * spread, -depth), 0.0));
+                    parts.push(Part::new(
+                        PartKind::Body,
+                        Shape::Box(Vector3::new(skid_len / 2.0, 0.006, 0.006)),
+                        Vector3::new(0.0, sy * spread, -depth),
+                        0.0,
+                    ));
                     for sx in [1.0, -1.0] {
                         let leg_h = depth - height / 2.0;
-                        parts.push(Part::new(PartKind::Body, Shape::Box(Vector3::new(0.005, 0.005, leg_h / 2.0)), Vector3::new(sx * skid_len * 0.3, sy * spread, -height / 2.0 - leg_h / 2.0), 0.0));
+                        parts.push(Part::new(
+                            PartKind::Body,
+                            Shape::Box(Vector3::new(0.005, 0.005, leg_h / 2.0)),
+                            Vector3::new(
+                                sx * skid_len * 0.3,
+                                sy * spread,
+                                -height / 2.0 - leg_h / 2.0,
+                            ),
+                            0.0,
+                        ));
                     }
                 }
                 bottom = bottom.min(-depth - 0.006);
@@ -255,7 +318,11 @@ impl DroneModel {
         }
         for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
             outline.push(Vector3::new(sx * length / 2.0, sy * width / 2.0, bottom));
-            outline.push(Vector3::new(sx * length / 2.0, sy * width / 2.0, height / 2.0));
+            outline.push(Vector3::new(
+                sx * length / 2.0,
+                sy * width / 2.0,
+                height / 2.0,
+            ));
         }
         let bounding_radius_m = parts.iter().map(Part::extent).fold(0.0, f64::max);
         let span_m = a.diagonal + a.prop_d;
@@ -271,7 +338,13 @@ impl DroneModel {
         let leds = vec![
             led(motor, motor, Vector3::new(1.0, 0.3, -0.5), red, None),
             led(motor, -motor, Vector3::new(1.0, -0.3, -0.5), red, None),
-            led(-length / 2.0, 0.0, Vector3::new(-1.0, 0.0, -0.3), [1.2, 15.0, 1.8], Some((1.0, 0.5))),
+            led(
+                -length / 2.0,
+                0.0,
+                Vector3::new(-1.0, 0.0, -0.3),
+                [1.2, 15.0, 1.8],
+                Some((1.0, 0.5)),
+            ),
         ];
         Self {
             dims: DroneDimensions {
@@ -300,19 +373,20 @@ impl DroneModel {
     pub fn trace(&self, ray_in_body: &Ray) -> DroneTrace {
         let mut out = DroneTrace::default();
         for part in self.parts.iter().filter(|p| p.kind != PartKind::Rotor) {
-            if let Some((t, n)) = part.intersect(ray_in_body) {
-                if out.opaque.is_none_or(|(b, _, _)| t < b) {
-                    out.opaque = Some((t, n, part.kind));
-                }
+            if let Some((t, n)) = part.intersect(ray_in_body)
+                && out.opaque.is_none_or(|(b, _, _)| t < b)
+            {
+                out.opaque = Some((t, n, part.kind));
             }
         }
         let limit = out.opaque.map_or(f64::INFINITY, |(t, _, _)| t);
         for part in self.parts.iter().filter(|p| p.kind == PartKind::Rotor) {
-            if let Some((t, n)) = part.intersect(ray_in_body) {
-                if t < limit && out.rotor_count < out.rotors.len() {
-                    out.rotors[out.rotor_count] = (t, n);
-                    out.rotor_count += 1;
-                }
+            if let Some((t, n)) = part.intersect(ray_in_body)
+                && t < limit
+                && out.rotor_count < out.rotors.len()
+            {
+                out.rotors[out.rotor_count] = (t, n);
+                out.rotor_count += 1;
             }
         }
         out.rotors[..out.rotor_count].sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -324,14 +398,23 @@ impl DroneModel {
     #[cfg(test)]
     pub fn opaque_cross_section_m2(&self, dir_in_body: &Vector3<f64>, grid_m: f64) -> f64 {
         let d = dir_in_body.normalize();
-        let u = d.cross(&if d.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() }).normalize();
+        let u = d
+            .cross(&if d.z.abs() < 0.9 {
+                Vector3::z()
+            } else {
+                Vector3::x()
+            })
+            .normalize();
         let v = d.cross(&u);
         let r = self.bounding_radius_m;
         let n = (2.0 * r / grid_m).ceil() as i32;
         let mut hits = 0usize;
         for i in 0..n {
             for j in 0..n {
-                let off = nalgebra::Vector2::new(-r + (f64::from(i) + 0.5) * grid_m, -r + (f64::from(j) + 0.5) * grid_m);
+                let off = nalgebra::Vector2::new(
+                    -r + (f64::from(i) + 0.5) * grid_m,
+                    -r + (f64::from(j) + 0.5) * grid_m,
+                );
                 let origin = u * off.x + v * off.y - d * (2.0 * r);
                 if self.trace(&Ray::new(origin, d)).opaque.is_some() {
                     hits += 1;
@@ -343,34 +426,4 @@ impl DroneModel {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn dimensions_match_the_published_sizes() {
-        for (d, diag) in [(DroneType::Mavic2, 0.354), (DroneType::Mavic3, 0.38), (DroneType::Phantom4, 0.35), (DroneType::M300, 0.895)] {
-            let m = DroneModel::new(d);
-            assert!((m.dims.diagonal_m - diag).abs() < 0.005);
-            // every part lies inside the bounding sphere, and the span is the
-            // motor diagonal plus one prop
-            assert!(m.bounding_radius_m >= m.dims.span_m / 2.0 - 1e-9 && m.bounding_radius_m < m.dims.span_m);
-            assert!(m.dims.height_m > 0.08 && m.dims.height_m < 0.6, "{d}: height {}", m.dims.height_m);
-        }
-    }
-
-    #[test]
-    fn rays_hit_the_body_and_see_rotors_first_from_above() {
-        let m = DroneModel::new(DroneType::Mavic2);
-        let down = m.trace(&Ray::new(Vector3::new(0.0, 0.0, 5.0), -Vector3::z()));
-        let (t, n, kind) = down.opaque.unwrap();
-        assert!((t - (5.0 - 0.042)).abs() < 1e-9 && n.z > 0.99 && kind == PartKind::Body);
-        let motor = 0.354 / (2.0 * std::f64::consts::SQRT_2);
-        let over_rotor = m.trace(&Ray::new(Vector3::new(motor + 0.07, motor, 5.0), -Vector3::z()));
-        assert!(over_rotor.opaque.is_none() && over_rotor.rotor_count == 1);
-        // seen from below, a Mavic 2 shows a few hundred cm² of solid parts
-        let area = m.opaque_cross_section_m2(&Vector3::z(), 0.004);
-        assert!((0.015..0.05).contains(&area), "{area}");
-        let big = DroneModel::new(DroneType::M300).opaque_cross_section_m2(&Vector3::z(), 0.004);
-        assert!(big > 3.0 * area, "{big} vs {area}");
-    }
-}
+mod tests;

@@ -50,43 +50,81 @@ fn samples_for_blur(blur_px: f64) -> usize {
 }
 
 /// Renders the drone over the exposure `[t_mid − e/2, t_mid + e/2]`.
-pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Background, t_mid_s: f64, exposure_s: f64, frame_key: u64) -> DroneRender {
+pub(crate) fn render_drone(
+    world: &World,
+    sky: &Sky,
+    rays: &CameraRays,
+    bg: &Background,
+    t_mid_s: f64,
+    exposure_s: f64,
+    frame_key: u64,
+) -> DroneRender {
     let origin = rays.origin();
     let (t0, t1) = (t_mid_s - exposure_s / 2.0, t_mid_s + exposure_s / 2.0);
-    let blur = match (rays.project(&world.drone_state(t0).position_m), rays.project(&world.drone_state(t1).position_m)) {
+    let blur = match (
+        rays.project(&world.drone_state(t0).position_m),
+        rays.project(&world.drone_state(t1).position_m),
+    ) {
         (Some(a), Some(b)) => (a - b).norm(),
         _ => 0.0,
     };
     let s = samples_for_blur(blur);
-    let states: Vec<DroneState> = (0..s).map(|i| world.drone_state(t0 + exposure_s * (i as f64 + 0.5) / s as f64)).collect();
+    let states: Vec<DroneState> = (0..s)
+        .map(|i| world.drone_state(t0 + exposure_s * (i as f64 + 0.5) / s as f64))
+        .collect();
     // Screen box of the airframe over the exposure, with room for the PSF.
-    let (mut lo, mut hi) = (Vector2::repeat(f64::INFINITY), Vector2::repeat(f64::NEG_INFINITY));
+    let (mut lo, mut hi) = (
+        Vector2::repeat(f64::INFINITY),
+        Vector2::repeat(f64::NEG_INFINITY),
+    );
     for st in states.iter().step_by((s / 8).max(1)).chain(states.last()) {
         if (st.position_m - origin).norm() < 0.5 {
             return DroneRender::default();
         }
         for p in &world.drone.outline_points {
-            let Some(px) = rays.project(&(st.position_m + st.world_from_body * p)) else { return DroneRender::default() };
+            let Some(px) = rays.project(&(st.position_m + st.world_from_body * p)) else {
+                return DroneRender::default();
+            };
             lo = lo.inf(&px);
             hi = hi.sup(&px);
         }
     }
     let margin = 4.0;
     let (w, h) = (rays.width as f64, rays.height as f64);
-    let (u0, v0) = ((lo.x - margin).floor().max(0.0), (lo.y - margin).floor().max(0.0));
-    let (u1, v1) = ((hi.x + margin).ceil().min(w - 1.0), (hi.y + margin).ceil().min(h - 1.0));
-    if u0 > u1 || v0 > v1 || hi.x - lo.x > MAX_PATCH_PX as f64 || hi.y - lo.y > MAX_PATCH_PX as f64 {
+    let (u0, v0) = (
+        (lo.x - margin).floor().max(0.0),
+        (lo.y - margin).floor().max(0.0),
+    );
+    let (u1, v1) = (
+        (hi.x + margin).ceil().min(w - 1.0),
+        (hi.y + margin).ceil().min(h - 1.0),
+    );
+    if u0 > u1 || v0 > v1 || hi.x - lo.x > MAX_PATCH_PX as f64 || hi.y - lo.y > MAX_PATCH_PX as f64
+    {
         return DroneRender::default();
     }
     let (u0, v0, u1, v1) = (u0 as usize, v0 as usize, u1 as usize, v1 as usize);
     let (pw, ph) = (u1 - u0 + 1, v1 - v0 + 1);
-    let mut patch = Patch { u0, v0, width: pw, height: ph, radiance: Vec::with_capacity(pw * ph) };
+    let mut patch = Patch {
+        u0,
+        v0,
+        width: pw,
+        height: ph,
+        radiance: Vec::with_capacity(pw * ph),
+    };
     let mid_state = world.drone_state(t_mid_s);
     let sun_vis = if world.lighting.night {
         0.0
     } else {
-        let t = world.scene.trace(&Ray::new(mid_state.position_m, world.lighting.sun_dir), 3000.0);
-        if t.opaque.is_some() { 0.0 } else { t.transmittance_to(&world.scene, f64::INFINITY) as f32 }
+        let t = world.scene.trace(
+            &Ray::new(mid_state.position_m, world.lighting.sun_dir),
+            3000.0,
+        );
+        if t.opaque.is_some() {
+            0.0
+        } else {
+            t.transmittance_to(&world.scene, f64::INFINITY) as f32
+        }
     };
     let model = &world.drone;
     let (mut coverage, mut visible_coverage) = (0.0f64, 0.0f64);
@@ -96,7 +134,9 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
             // Nearest scene depth around the pixel: if the drone is nearer,
             // nothing in the scene can hide it.
             let near_depth = (v.saturating_sub(1)..=(v + 1).min(rays.height - 1))
-                .flat_map(|y| (u.saturating_sub(1)..=(u + 1).min(rays.width - 1)).map(move |x| (x, y)))
+                .flat_map(|y| {
+                    (u.saturating_sub(1)..=(u + 1).min(rays.width - 1)).map(move |x| (x, y))
+                })
                 .map(|(x, y)| bg.depth_m[y * rays.width + x])
                 .fold(f32::INFINITY, f32::min);
             let rot = hash3(frame_key, u as i64, v as i64);
@@ -108,7 +148,12 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
                 let dir = rays.ray_at(u as f64 + du, v as f64 + dv);
                 let ray = Ray::new(origin, dir);
                 let trace = world.drone_trace(&ray, st);
-                let first = trace.rotors.first().filter(|_| trace.rotor_count > 0).map(|r| r.0).or(trace.opaque.map(|o| o.0));
+                let first = trace
+                    .rotors
+                    .first()
+                    .filter(|_| trace.rotor_count > 0)
+                    .map(|r| r.0)
+                    .or(trace.opaque.map(|o| o.0));
                 let Some(first_t) = first else { continue };
                 // Layers front to back: rotors (partial), then the opaque part.
                 let mut layers: [([f32; 3], f64); 5] = [([0.0; 3], 0.0); 5];
@@ -121,8 +166,15 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
                     through *= 1.0 - model.blade_fill;
                 }
                 if let Some((t, n, kind)) = trace.opaque {
-                    let albedo = if kind == PartKind::Gimbal { [0.02; 3] } else { model.body_albedo };
-                    layers[n_layers] = (sky.haze(sky.shade(albedo, &n, sun_vis, [0.0; 3]), t), through);
+                    let albedo = if kind == PartKind::Gimbal {
+                        [0.02; 3]
+                    } else {
+                        model.body_albedo
+                    };
+                    layers[n_layers] = (
+                        sky.haze(sky.shade(albedo, &n, sun_vis, [0.0; 3]), t),
+                        through,
+                    );
                     n_layers += 1;
                     through = 0.0;
                 }
@@ -131,7 +183,18 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
                     (1.0, bg_l)
                 } else {
                     let sc = world.scene.trace(&ray, first_t);
-                    if sc.opaque.is_some() { (0.0, bg_l) } else { (sc.transmittance_to(&world.scene, first_t), if sc.crowns().is_empty() { bg_l } else { sky.radiance(&dir, 0.003) }) }
+                    if sc.opaque.is_some() {
+                        (0.0, bg_l)
+                    } else {
+                        (
+                            sc.transmittance_to(&world.scene, first_t),
+                            if sc.crowns().is_empty() {
+                                bg_l
+                            } else {
+                                sky.radiance(&dir, 0.003)
+                            },
+                        )
+                    }
                 };
                 coverage += alpha;
                 visible_coverage += alpha * vis;
@@ -142,7 +205,9 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
                 }
             }
             let inv = 1.0 / s as f64;
-            patch.radiance.push([0, 1, 2].map(|c| (f64::from(bg_l[c]) + delta[c] * inv).max(0.0) as f32));
+            patch
+                .radiance
+                .push([0, 1, 2].map(|c| (f64::from(bg_l[c]) + delta[c] * inv).max(0.0) as f32));
         }
     }
     splat_leds(world, rays, &states, t0, exposure_s, &mut patch);
@@ -156,7 +221,14 @@ pub(crate) fn render_drone(world: &World, sky: &Sky, rays: &CameraRays, bg: &Bac
 
 /// Adds the LEDs' light, spread by the PSF and averaged over up to eight
 /// sub-frame poses.
-fn splat_leds(world: &World, rays: &CameraRays, states: &[DroneState], t0: f64, exposure_s: f64, patch: &mut Patch) {
+fn splat_leds(
+    world: &World,
+    rays: &CameraRays,
+    states: &[DroneState],
+    t0: f64,
+    exposure_s: f64,
+    patch: &mut Patch,
+) {
     let origin = rays.origin();
     let step = (states.len() / 8).max(1);
     let poses: Vec<(usize, &DroneState)> = states.iter().enumerate().step_by(step).collect();
@@ -164,15 +236,16 @@ fn splat_leds(world: &World, rays: &CameraRays, states: &[DroneState], t0: f64, 
     for (i, st) in poses {
         let t = t0 + exposure_s * (i as f64 + 0.5) / states.len() as f64;
         for led in &world.drone.leds {
-            if let Some((period, on)) = led.blink {
-                if (t / period).rem_euclid(1.0) >= on {
-                    continue;
-                }
+            if let Some((period, on)) = led.blink
+                && (t / period).rem_euclid(1.0) >= on
+            {
+                continue;
             }
             let p = st.position_m + st.world_from_body * led.position_in_body;
             let to_cam = origin - p;
             let r = to_cam.norm();
-            let lobe = (0.25 + 0.75 * (st.world_from_body * led.axis_in_body).dot(&(to_cam / r))).max(0.0);
+            let lobe =
+                (0.25 + 0.75 * (st.world_from_body * led.axis_in_body).dot(&(to_cam / r))).max(0.0);
             if lobe <= 0.0 {
                 continue;
             }
@@ -189,7 +262,11 @@ fn splat_leds(world: &World, rays: &CameraRays, states: &[DroneState], t0: f64, 
             let vis = sc.transmittance_to(&world.scene, r);
             let Some(px) = rays.project(&p) else { continue };
             let flux = lobe * vis * weight / (r * r);
-            splat(patch, px, led.intensity_rgb.map(|c| (f64::from(c) * flux) as f32));
+            splat(
+                patch,
+                px,
+                led.intensity_rgb.map(|c| (f64::from(c) * flux) as f32),
+            );
         }
     }
 }
@@ -216,7 +293,11 @@ fn splat(patch: &mut Patch, px: Vector2<f64>, flux: [f32; 3]) {
 }
 
 /// Pixel of the drone's body centre and its screen box at one instant.
-pub(crate) fn drone_outline_px(world: &World, rays: &CameraRays, st: &DroneState) -> Option<(Vector2<f64>, [f64; 4])> {
+pub(crate) fn drone_outline_px(
+    world: &World,
+    rays: &CameraRays,
+    st: &DroneState,
+) -> Option<(Vector2<f64>, [f64; 4])> {
     let center = rays.project(&st.position_m)?;
     let (mut lo, mut hi) = (center, center);
     for p in &world.drone.outline_points {

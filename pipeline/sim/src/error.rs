@@ -5,7 +5,10 @@
 pub enum SimError {
     /// A configuration value is out of its physical or supported range.
     #[error("sim config: {field}: {problem}")]
-    InvalidConfig { field: &'static str, problem: String },
+    InvalidConfig {
+        field: &'static str,
+        problem: String,
+    },
     /// An unknown drone name (CLI `--drone`).
     #[error("unknown drone `{0}`: expected one of mavic2, mavic3, phantom4, m300")]
     UnknownDrone(String),
@@ -29,6 +32,9 @@ pub enum SimError {
 
 impl SimError {
     pub(crate) fn config(field: &'static str, problem: impl Into<String>) -> Self {
-        Self::InvalidConfig { field, problem: problem.into() }
+        Self::InvalidConfig {
+            field,
+            problem: problem.into(),
+        }
     }
 }

@@ -58,7 +58,9 @@ impl SceneTrace {
         let optical_depth: f64 = self
             .crowns()
             .iter()
-            .map(|s| (s.t_out.min(t) - s.t_in).max(0.0) * scene.trees[s.tree as usize].extinction_per_m)
+            .map(|s| {
+                (s.t_out.min(t) - s.t_in).max(0.0) * scene.trees[s.tree as usize].extinction_per_m
+            })
             .sum();
         (-optical_depth).exp()
     }
@@ -68,7 +70,10 @@ impl Grid {
     pub fn build(boxes: &[BoxObject], trees: &[Tree], ground_z: f64) -> Self {
         let mut lo = Vector2::new(-10.0, -10.0);
         let mut hi = Vector2::new(10.0, 10.0);
-        let mut footprints: Vec<(Vector2<f64>, f64)> = boxes.iter().map(|b| (b.center, b.footprint_radius())).collect();
+        let mut footprints: Vec<(Vector2<f64>, f64)> = boxes
+            .iter()
+            .map(|b| (b.center, b.footprint_radius()))
+            .collect();
         footprints.extend(trees.iter().map(|t| (t.base, t.footprint_radius())));
         for (c, r) in &footprints {
             lo = lo.inf(&(c - Vector2::repeat(*r)));
@@ -78,8 +83,14 @@ impl Grid {
         let ny = ((hi.y - lo.y) / CELL_M).ceil() as usize + 1;
         let mut cells: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
         for (i, (c, r)) in footprints.iter().enumerate() {
-            let (x0, x1) = (((c.x - r - lo.x) / CELL_M).floor() as usize, ((c.x + r - lo.x) / CELL_M).floor() as usize);
-            let (y0, y1) = (((c.y - r - lo.y) / CELL_M).floor() as usize, ((c.y + r - lo.y) / CELL_M).floor() as usize);
+            let (x0, x1) = (
+                ((c.x - r - lo.x) / CELL_M).floor() as usize,
+                ((c.x + r - lo.x) / CELL_M).floor() as usize,
+            );
+            let (y0, y1) = (
+                ((c.y - r - lo.y) / CELL_M).floor() as usize,
+                ((c.y + r - lo.y) / CELL_M).floor() as usize,
+            );
             for x in x0..=x1.min(nx - 1) {
                 for y in y0..=y1.min(ny - 1) {
                     cells[y * nx + x].push(i as u32);
@@ -93,8 +104,19 @@ impl Grid {
             items.extend_from_slice(c);
         }
         starts.push(items.len() as u32);
-        let top = boxes.iter().map(|b| ground_z + b.height_m).chain(trees.iter().map(|t| t.crown_center.z + t.crown_radii.z));
-        Self { origin: lo, nx, ny, starts, items, max_top_z: top.fold(ground_z, f64::max), n_boxes: boxes.len() as u32 }
+        let top = boxes
+            .iter()
+            .map(|b| ground_z + b.height_m)
+            .chain(trees.iter().map(|t| t.crown_center.z + t.crown_radii.z));
+        Self {
+            origin: lo,
+            nx,
+            ny,
+            starts,
+            items,
+            max_top_z: top.fold(ground_z, f64::max),
+            n_boxes: boxes.len() as u32,
+        }
     }
 
     fn cell_items(&self, x: usize, y: usize) -> &[u32] {
@@ -106,13 +128,22 @@ impl Grid {
 impl Scene {
     /// Casts a ray up to `t_max_m`.
     pub fn trace(&self, ray: &Ray, t_max_m: f64) -> SceneTrace {
-        let mut out = SceneTrace { opaque: None, spans: [CrownSpan::default(); 8], n_spans: 0 };
+        let mut out = SceneTrace {
+            opaque: None,
+            spans: [CrownSpan::default(); 8],
+            n_spans: 0,
+        };
         let mut best = t_max_m;
         if ray.dir.z < -1e-12 {
             let t = (self.ground_z - ray.origin.z) / ray.dir.z;
             if t > 0.0 && t < best {
                 best = t;
-                out.opaque = Some(SurfaceHit { distance_m: t, point: ray.at(t), normal: Vector3::z(), surface: Surface::Ground });
+                out.opaque = Some(SurfaceHit {
+                    distance_m: t,
+                    point: ray.at(t),
+                    normal: Vector3::z(),
+                    surface: Surface::Ground,
+                });
             }
         }
         let g = &self.grid;
@@ -167,11 +198,11 @@ impl Scene {
                     n_tested += 1;
                 }
                 if id < g.n_boxes {
-                    if let Some(hit) = self.hit_box(id, ray) {
-                        if hit.distance_m < best {
-                            best = hit.distance_m;
-                            out.opaque = Some(hit);
-                        }
+                    if let Some(hit) = self.hit_box(id, ray)
+                        && hit.distance_m < best
+                    {
+                        best = hit.distance_m;
+                        out.opaque = Some(hit);
                     }
                 } else {
                     self.hit_tree(id - g.n_boxes, ray, &mut best, &mut out);
@@ -221,22 +252,44 @@ impl Scene {
         } else {
             Surface::Wall(id)
         };
-        Some(SurfaceHit { distance_m: t, point: ray.at(t), normal: b.dir_to_world(&n_local), surface })
+        Some(SurfaceHit {
+            distance_m: t,
+            point: ray.at(t),
+            normal: b.dir_to_world(&n_local),
+            surface,
+        })
     }
 
     fn hit_tree(&self, index: u32, ray: &Ray, best: &mut f64, out: &mut SceneTrace) {
         let tree = &self.trees[index as usize];
-        if let Some((t, n)) = ray_z_cylinder(ray, tree.base.x, tree.base.y, tree.trunk_radius_m, self.ground_z, tree.trunk_top_z) {
-            if t > 0.0 && t < *best {
-                *best = t;
-                out.opaque = Some(SurfaceHit { distance_m: t, point: ray.at(t), normal: n, surface: Surface::Trunk(index) });
-            }
+        if let Some((t, n)) = ray_z_cylinder(
+            ray,
+            tree.base.x,
+            tree.base.y,
+            tree.trunk_radius_m,
+            self.ground_z,
+            tree.trunk_top_z,
+        ) && t > 0.0
+            && t < *best
+        {
+            *best = t;
+            out.opaque = Some(SurfaceHit {
+                distance_m: t,
+                point: ray.at(t),
+                normal: n,
+                surface: Surface::Trunk(index),
+            });
         }
-        if let Some((t_in, t_out)) = ray_ellipsoid(ray, &tree.crown_center, &tree.crown_radii) {
-            if out.n_spans < out.spans.len() && !out.spans[..out.n_spans].iter().any(|s| s.tree == index) {
-                out.spans[out.n_spans] = CrownSpan { t_in, t_out, tree: index };
-                out.n_spans += 1;
-            }
+        if let Some((t_in, t_out)) = ray_ellipsoid(ray, &tree.crown_center, &tree.crown_radii)
+            && out.n_spans < out.spans.len()
+            && !out.spans[..out.n_spans].iter().any(|s| s.tree == index)
+        {
+            out.spans[out.n_spans] = CrownSpan {
+                t_in,
+                t_out,
+                tree: index,
+            };
+            out.n_spans += 1;
         }
     }
 
@@ -248,93 +301,14 @@ impl Scene {
         // tilted towards the ray, the mean for a spherical leaf-angle
         // distribution.
         let n = (ellipsoid_normal(&point, &tr.crown_center, &tr.crown_radii) - ray.dir).normalize();
-        SurfaceHit { distance_m: t, point, normal: n, surface: Surface::Foliage(tree) }
+        SurfaceHit {
+            distance_m: t,
+            point,
+            normal: n,
+            surface: Surface::Foliage(tree),
+        }
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::scene::BoxKind;
-
-    fn one_building() -> Scene {
-        let b = BoxObject {
-            kind: BoxKind::Building,
-            center: Vector2::new(50.0, 0.0),
-            cos_yaw: 1.0,
-            sin_yaw: 0.0,
-            half: Vector2::new(5.0, 10.0),
-            height_m: 12.0,
-            albedo: [0.5; 3],
-            nir_reflectivity: 0.3,
-        };
-        let t = Tree {
-            base: Vector2::new(20.0, 20.0),
-            trunk_radius_m: 0.2,
-            trunk_top_z: 2.0,
-            crown_center: Vector3::new(20.0, 20.0, 3.0),
-            crown_radii: Vector3::new(2.0, 2.0, 2.5),
-            extinction_per_m: 1.0,
-            foliage_albedo: [0.05, 0.1, 0.03],
-        };
-        Scene::with_objects(vec![b], vec![t])
-    }
-
-    #[test]
-    fn grid_trace_finds_walls_ground_and_crowns() {
-        let s = one_building();
-        let wall = s.trace(&Ray::new(Vector3::zeros(), Vector3::x()), 500.0).opaque.unwrap();
-        assert!((wall.distance_m - 45.0).abs() < 1e-9 && wall.normal.x < -0.99);
-        let ground = s.trace(&Ray::new(Vector3::zeros(), Vector3::new(1.0, 1.0, -0.5).normalize()), 500.0).opaque.unwrap();
-        assert_eq!(ground.surface, Surface::Ground);
-        assert!((ground.point.z + crate::scene::RIG_HEIGHT_M).abs() < 1e-9);
-        let to_crown = (Vector3::new(20.0, 20.0, 3.0) - Vector3::zeros()).normalize();
-        let tr = s.trace(&Ray::new(Vector3::zeros(), to_crown), 500.0);
-        assert_eq!(tr.crowns().len(), 1);
-        let chord = tr.crowns()[0].t_out - tr.crowns()[0].t_in;
-        assert!(chord > 3.9 && chord < 5.1, "{chord}");
-        assert!((tr.transmittance_to(&s, 1e9) - (-chord).exp()).abs() < 1e-12);
-        let sky = s.trace(&Ray::new(Vector3::zeros(), Vector3::new(0.3, 0.0, 1.0).normalize()), 500.0);
-        assert!(sky.opaque.is_none() && sky.crowns().is_empty());
-    }
-
-    #[test]
-    fn grid_agrees_with_brute_force() {
-        let mut rng = crate::rng::stream_rng(5, crate::rng::Stream::Scene);
-        let s = Scene::generate(&mut rng, 1);
-        let brute = Scene::with_objects(s.boxes.clone(), s.trees.clone());
-        for i in 0..3000 {
-            let az = f64::from(i) * 0.0021;
-            let el = (f64::from(i % 97) / 97.0 - 0.3) * 0.6;
-            let ray = Ray::new(Vector3::zeros(), Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()));
-            let a = s.trace(&ray, 400.0);
-            let mut best = 400.0f64;
-            if ray.dir.z < 0.0 {
-                best = best.min((s.ground_z - ray.origin.z) / ray.dir.z);
-            }
-            for id in 0..brute.boxes.len() as u32 {
-                if let Some(h) = brute.hit_box(id, &ray) {
-                    best = best.min(h.distance_m);
-                }
-            }
-            let mut crowns = 0;
-            for t in &brute.trees {
-                if let Some((d, _)) = ray_z_cylinder(&ray, t.base.x, t.base.y, t.trunk_radius_m, s.ground_z, t.trunk_top_z) {
-                    best = best.min(d);
-                }
-            }
-            for t in &brute.trees {
-                if ray_ellipsoid(&ray, &t.crown_center, &t.crown_radii).is_some_and(|(t_in, _)| t_in < best) {
-                    crowns += 1;
-                }
-            }
-            let expected = (best < 400.0).then_some(best);
-            match (expected, a.opaque.map(|h| h.distance_m)) {
-                (Some(e), Some(g)) => assert!((e - g).abs() < 1e-6, "ray {i}: {e} vs {g}"),
-                (None, None) => {}
-                (e, g) => panic!("ray {i}: brute force {e:?}, grid {g:?}"),
-            }
-            assert_eq!(a.crowns().len(), crowns, "ray {i}");
-        }
-    }
-}
+mod tests;

@@ -41,15 +41,35 @@ pub(crate) struct Exposure {
 impl Exposure {
     pub fn for_lighting(night: bool) -> Self {
         if night {
-            Self { exposure_s: 0.033, signal_per_radiance: 176.0, analog_gain: 16.0, full_well_e: 6000.0, read_noise_e: 1.5, nr_radius: 2, temporal_nr: 0.5 }
+            Self {
+                exposure_s: 0.033,
+                signal_per_radiance: 176.0,
+                analog_gain: 16.0,
+                full_well_e: 6000.0,
+                read_noise_e: 1.5,
+                nr_radius: 2,
+                temporal_nr: 0.5,
+            }
         } else {
-            Self { exposure_s: 0.003, signal_per_radiance: 1.0, analog_gain: 1.0, full_well_e: 6000.0, read_noise_e: 1.5, nr_radius: 1, temporal_nr: 0.0 }
+            Self {
+                exposure_s: 0.003,
+                signal_per_radiance: 1.0,
+                analog_gain: 1.0,
+                full_well_e: 6000.0,
+                read_noise_e: 1.5,
+                nr_radius: 1,
+                temporal_nr: 0.0,
+            }
         }
     }
 }
 
 fn srgb(x: f64) -> f64 {
-    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// Per-frame developing state: look-up tables and scratch buffers.
@@ -80,7 +100,10 @@ fn lut_index(s: f32) -> usize {
 /// floats apart); edges clamp.
 fn filter_rows(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize) {
     let r = kernel.len() / 2;
-    for (row_in, row_out) in src.chunks_exact(3 * width).zip(dst.chunks_exact_mut(3 * width)) {
+    for (row_in, row_out) in src
+        .chunks_exact(3 * width)
+        .zip(dst.chunks_exact_mut(3 * width))
+    {
         // Interior: shifted slices, which vectorise.
         let interior = 3 * (width - 2 * r);
         let out = &mut row_out[3 * r..3 * r + interior];
@@ -92,7 +115,11 @@ fn filter_rows(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize) {
         }
         for x in (0..r).chain(width - r..width) {
             for c in 0..3 {
-                row_out[3 * x + c] = kernel.iter().enumerate().map(|(k, wt)| wt * row_in[3 * (x + k).saturating_sub(r).min(width - 1) + c]).sum();
+                row_out[3 * x + c] = kernel
+                    .iter()
+                    .enumerate()
+                    .map(|(k, wt)| wt * row_in[3 * (x + k).saturating_sub(r).min(width - 1) + c])
+                    .sum();
             }
         }
     }
@@ -100,7 +127,14 @@ fn filter_rows(src: &[f32], dst: &mut [f32], kernel: &[f32], width: usize) {
 
 /// Binomial low-pass across rows for the band of rows starting at `y0`,
 /// reading the whole image; edges clamp.
-fn filter_columns(src: &[f32], dst_band: &mut [f32], kernel: &[f32], width: usize, height: usize, y0: usize) {
+fn filter_columns(
+    src: &[f32],
+    dst_band: &mut [f32],
+    kernel: &[f32],
+    width: usize,
+    height: usize,
+    y0: usize,
+) {
     let (r, row) = (kernel.len() / 2, 3 * width);
     for (y, out) in dst_band.chunks_exact_mut(row).enumerate() {
         out.iter_mut().for_each(|x| *x = 0.0);
@@ -126,7 +160,13 @@ fn fill_noise(band: &mut [f32], frame_key: u64, first: usize) {
 }
 
 impl Develop {
-    pub fn new(exposure: Exposure, bg: &Background, width: usize, height: usize, jpeg_quality: u8) -> Self {
+    pub fn new(
+        exposure: Exposure,
+        bg: &Background,
+        width: usize,
+        height: usize,
+        jpeg_quality: u8,
+    ) -> Self {
         let e_per_signal = exposure.full_well_e / exposure.analog_gain;
         let sigma_lut: Vec<f32> = (0..LUT_SIZE)
             .map(|i| {
@@ -135,12 +175,32 @@ impl Develop {
                 (s / e_per_signal + read * read).sqrt()
             })
             .collect();
-        let gamma_lut = (0..LUT_SIZE).map(|i| (255.0 * srgb(i as f64 / (LUT_SIZE - 1) as f64)).round() as u8).collect();
+        let gamma_lut = (0..LUT_SIZE)
+            .map(|i| (255.0 * srgb(i as f64 / (LUT_SIZE - 1) as f64)).round() as u8)
+            .collect();
         let k = exposure.signal_per_radiance;
-        let base: Vec<f32> = (0..width * height).flat_map(|i| Self::signal(bg, i, bg.radiance[i], k)).collect();
-        let base_sigma = base.iter().map(|&s| sigma_lut[lut_index(s.clamp(0.0, 1.0))]).collect();
+        let base: Vec<f32> = (0..width * height)
+            .flat_map(|i| Self::signal(bg, i, bg.radiance[i], k))
+            .collect();
+        let base_sigma = base
+            .iter()
+            .map(|&s| sigma_lut[lut_index(s.clamp(0.0, 1.0))])
+            .collect();
         let n = width * height * 3;
-        Self { exposure, width, height, sigma_lut, gamma_lut, base, base_sigma, noise: vec![0.0; n], scratch: vec![0.0; n], previous: None, rgb: vec![0; n], jpeg_quality }
+        Self {
+            exposure,
+            width,
+            height,
+            sigma_lut,
+            gamma_lut,
+            base,
+            base_sigma,
+            noise: vec![0.0; n],
+            scratch: vec![0.0; n],
+            previous: None,
+            rgb: vec![0; n],
+            jpeg_quality,
+        }
     }
 
     #[inline]
@@ -154,14 +214,25 @@ impl Develop {
     /// value depends only on the frame key, so the result does not depend
     /// on how many.
     pub fn develop(&mut self, bg: &Background, patch: Option<&Patch>, frame_key: u64) -> &[u8] {
-        let kernel: &[f32] = if self.exposure.nr_radius >= 2 { &[1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0] } else { &[0.25, 0.5, 0.25] };
+        let kernel: &[f32] = if self.exposure.nr_radius >= 2 {
+            &[1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0]
+        } else {
+            &[0.25, 0.5, 0.25]
+        };
         let (w, h) = (self.width, self.height);
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 4);
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .clamp(1, 4);
         let band_rows = h.div_ceil(threads);
         let band = band_rows * 3 * w;
         // Fresh noise, low-passed along rows...
         std::thread::scope(|scope| {
-            for (b, (noise, scratch)) in self.noise.chunks_mut(band).zip(self.scratch.chunks_mut(band)).enumerate() {
+            for (b, (noise, scratch)) in self
+                .noise
+                .chunks_mut(band)
+                .zip(self.scratch.chunks_mut(band))
+                .enumerate()
+            {
                 scope.spawn(move || {
                     fill_noise(noise, frame_key, b * band_rows * w);
                     filter_rows(noise, scratch, kernel, w);
@@ -195,11 +266,17 @@ impl Develop {
         // ... and added to the background signal, through the gamma curve.
         let gamma = &self.gamma_lut;
         std::thread::scope(|scope| {
-            let bands = self.noise.chunks(band).zip(self.rgb.chunks_mut(band)).zip(self.base.chunks(band).zip(self.base_sigma.chunks(band)));
+            let bands = self
+                .noise
+                .chunks(band)
+                .zip(self.rgb.chunks_mut(band))
+                .zip(self.base.chunks(band).zip(self.base_sigma.chunks(band)));
             for (noise, rgb) in bands.map(|((n, r), bs)| ((n, bs), r)) {
                 let ((noise, (base, sigma)), rgb) = (noise, rgb);
                 scope.spawn(move || {
-                    for ((out, (&s, &sd)), &n) in rgb.iter_mut().zip(base.iter().zip(sigma)).zip(noise.iter()) {
+                    for ((out, (&s, &sd)), &n) in
+                        rgb.iter_mut().zip(base.iter().zip(sigma)).zip(noise.iter())
+                    {
                         *out = gamma[lut_index((s + sd * n).clamp(0.0, 1.0))];
                     }
                 });
@@ -212,8 +289,8 @@ impl Develop {
                 for pu in 0..p.width {
                     let i = (p.v0 + pv) * self.width + p.u0 + pu;
                     let s = Self::signal(bg, i, p.radiance[pv * p.width + pu], k);
-                    for c in 0..3 {
-                        let noisy = s[c] + self.sigma_lut[lut_index(s[c])] * self.noise[3 * i + c];
+                    for (c, &sc) in s.iter().enumerate() {
+                        let noisy = sc + self.sigma_lut[lut_index(sc)] * self.noise[3 * i + c];
                         self.rgb[3 * i + c] = gamma[lut_index(noisy.clamp(0.0, 1.0))];
                     }
                 }
@@ -229,8 +306,16 @@ impl Develop {
         // produced files that `image` (zune-jpeg) decodes wrongly.
         let encoder = Encoder::new(&mut out, self.jpeg_quality);
         encoder
-            .encode(&self.rgb, self.width as u16, self.height as u16, ColorType::Rgb)
-            .map_err(|e| SimError::Jpeg { frame, message: e.to_string() })?;
+            .encode(
+                &self.rgb,
+                self.width as u16,
+                self.height as u16,
+                ColorType::Rgb,
+            )
+            .map_err(|e| SimError::Jpeg {
+                frame,
+                message: e.to_string(),
+            })?;
         Ok(out)
     }
 }
@@ -240,13 +325,25 @@ mod tests {
     use super::*;
 
     fn flat(radiance: f32, n: usize) -> Background {
-        Background { radiance: vec![[radiance; 3]; n], depth_m: vec![f32::INFINITY; n], vignetting: vec![1.0; n], glare: vec![[0.0; 3]; n] }
+        Background {
+            radiance: vec![[radiance; 3]; n],
+            depth_m: vec![f32::INFINITY; n],
+            vignetting: vec![1.0; n],
+            glare: vec![[0.0; 3]; n],
+        }
     }
 
     fn stats(rgb: &[u8]) -> (f64, f64) {
         let n = rgb.len() as f64;
         let mean = rgb.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
-        (mean, (rgb.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / n).sqrt())
+        (
+            mean,
+            (rgb.iter()
+                .map(|&x| (f64::from(x) - mean).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt(),
+        )
     }
 
     #[test]
@@ -275,7 +372,10 @@ mod tests {
         let mut d = Develop::new(e, &bg, w, h, 85);
         let (mean, sd) = stats(d.develop(&bg, None, 7));
         // σ = √(0.5/6000) · 3/8 (3 × 3 NR) · sRGB slope 0.659 · 255 = 0.58 DN
-        assert!((mean - 255.0 * srgb(0.5)).abs() < 1.0 && (0.4..0.9).contains(&sd), "{mean} {sd}");
+        assert!(
+            (mean - 255.0 * srgb(0.5)).abs() < 1.0 && (0.4..0.9).contains(&sd),
+            "{mean} {sd}"
+        );
         // A new frame key gives new noise; the same key the same noise.
         let a = d.develop(&bg, None, 1).to_vec();
         assert_ne!(a, d.develop(&bg, None, 2));
@@ -284,8 +384,16 @@ mod tests {
         let bg = flat(0.2, w * h);
         let mut d = Develop::new(e, &bg, w, h, 82);
         let rgb = d.develop(&bg, None, 3).to_vec();
-        let decoded = image::load_from_memory(&d.encode_jpeg(0).unwrap()).unwrap().to_rgb8().into_raw();
-        let err = decoded.iter().zip(&rgb).map(|(a, b)| f64::from(a.abs_diff(*b))).sum::<f64>() / rgb.len() as f64;
+        let decoded = image::load_from_memory(&d.encode_jpeg(0).unwrap())
+            .unwrap()
+            .to_rgb8()
+            .into_raw();
+        let err = decoded
+            .iter()
+            .zip(&rgb)
+            .map(|(a, b)| f64::from(a.abs_diff(*b)))
+            .sum::<f64>()
+            / rgb.len() as f64;
         assert!(err < 1.5, "JPEG round trip error {err} DN");
     }
 }

@@ -41,6 +41,7 @@ mod grid;
 mod image_pipeline;
 mod lidar;
 mod mounts;
+mod planner;
 mod radar;
 mod raycast;
 mod rng;

@@ -41,7 +41,12 @@ pub(crate) struct Mounts {
 /// radtan model: ξ = 1.25, f = 725 px (≈ 322 px/rad at the centre, so a
 /// 0.35 m drone is ~14 px at 8 m and ~1.4 px at 80 m).
 pub(crate) fn true_camera() -> Result<MeiCamera, SimError> {
-    Ok(MeiCamera::new(1.25, [725.3, 724.1, 641.7, 358.9], [-0.05, 0.01, 3.0e-4, -2.0e-4], [1280, 720])?)
+    Ok(MeiCamera::new(
+        1.25,
+        [725.3, 724.1, 641.7, 358.9],
+        [-0.05, 0.01, 3.0e-4, -2.0e-4],
+        [1280, 720],
+    )?)
 }
 
 /// Rotation taking camera axes (x right, y down, z forward) to rig axes for
@@ -62,16 +67,25 @@ impl Mounts {
         let rig_from_camera = pose([0.12, 0.0, 0.22], camera_rotation(35.0));
         // Uniform axis on the sphere, angle uniform in [1°, 2°].
         let axis = loop {
-            let v = Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+            let v = Vector3::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            );
             let n: f64 = v.norm();
             if n > 1e-3 && n <= 1.0 {
                 break v / n;
             }
         };
         let angle_deg: f64 = rng.gen_range(1.0..2.0);
-        let error = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), angle_deg.to_radians());
-        let rig_from_camera_reported = Isometry3::from_parts(rig_from_camera.translation, rig_from_camera.rotation * error);
-        let pitch = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::to_radians(deg));
+        let error =
+            UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), angle_deg.to_radians());
+        let rig_from_camera_reported = Isometry3::from_parts(
+            rig_from_camera.translation,
+            rig_from_camera.rotation * error,
+        );
+        let pitch =
+            |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::to_radians(deg));
         Ok(Self {
             camera: true_camera()?,
             rig_from_camera,
@@ -86,10 +100,21 @@ impl Mounts {
 
     /// The rig.yaml description (reported, i.e. perturbed, camera pose).
     pub fn rig(&self) -> Rig {
-        let sensor = |name: &str, topic: &str, iso: Isometry3<f64>| SensorMount { name: name.into(), topic: topic.into(), rig_from_sensor: iso };
+        let sensor = |name: &str, topic: &str, iso: Isometry3<f64>| SensorMount {
+            name: name.into(),
+            topic: topic.into(),
+            rig_from_sensor: iso,
+        };
         Rig {
-            camera: CameraMount { topic: CAMERA_TOPIC.into(), camchain: "camchain.yaml".into(), rig_from_camera: self.rig_from_camera_reported },
-            lidars: vec![sensor("avia", AVIA_TOPIC, self.rig_from_avia), sensor("mid360", MID360_TOPIC, self.rig_from_mid360)],
+            camera: CameraMount {
+                topic: CAMERA_TOPIC.into(),
+                camchain: "camchain.yaml".into(),
+                rig_from_camera: self.rig_from_camera_reported,
+            },
+            lidars: vec![
+                sensor("avia", AVIA_TOPIC, self.rig_from_avia),
+                sensor("mid360", MID360_TOPIC, self.rig_from_mid360),
+            ],
             radars: vec![sensor("radar", RADAR_TOPIC, self.rig_from_radar)],
             ground_truth_topic: Some(LEICA_TOPIC.into()),
         }
@@ -105,7 +130,10 @@ mod tests {
     fn camera_looks_forward_and_up_with_image_top_to_the_sky() {
         let m = Mounts::new(&mut stream_rng(1, Stream::Extrinsics)).unwrap();
         let axis = m.rig_from_camera.rotation * Vector3::z();
-        assert!((axis - Vector3::new(35f64.to_radians().cos(), 0.0, 35f64.to_radians().sin())).norm() < 1e-12);
+        assert!(
+            (axis - Vector3::new(35f64.to_radians().cos(), 0.0, 35f64.to_radians().sin())).norm()
+                < 1e-12
+        );
         let up_in_image = m.rig_from_camera.rotation * -Vector3::y();
         assert!(up_in_image.z > 0.8);
         let right = m.rig_from_camera.rotation * Vector3::x();
@@ -118,7 +146,10 @@ mod tests {
             let m = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics)).unwrap();
             let delta = m.rig_from_camera.rotation.inverse() * m.rig_from_camera_reported.rotation;
             let deg = delta.angle().to_degrees();
-            assert!((1.0..=2.0).contains(&deg) && (deg - m.extrinsic_error_deg).abs() < 1e-9, "{deg}");
+            assert!(
+                (1.0..=2.0).contains(&deg) && (deg - m.extrinsic_error_deg).abs() < 1e-9,
+                "{deg}"
+            );
             assert!((delta.axis().unwrap().into_inner() - m.extrinsic_error_axis).norm() < 1e-9);
             let rig = Rig::from_yaml(&m.rig().to_yaml()).unwrap();
             let parsed = rig.camera.rig_from_camera.rotation;
@@ -134,7 +165,10 @@ mod tests {
         let right = cam.lift(&nalgebra::Vector2::new(1279.999, cam.pv)).unwrap();
         let hfov = left.angle(&right).to_degrees();
         let off_axis = |px: &Unit<Vector3<f64>>| px.z.acos().to_degrees();
-        assert!((off_axis(&left) + off_axis(&right) - 200.0).abs() < 8.0, "{hfov}");
+        assert!(
+            (off_axis(&left) + off_axis(&right) - 200.0).abs() < 8.0,
+            "{hfov}"
+        );
         // every pixel lifts to a ray
         for (u, v) in [(0.0, 0.0), (1279.9, 719.9), (0.0, 719.9), (640.0, 0.0)] {
             assert!(cam.lift(&nalgebra::Vector2::new(u, v)).is_some());

@@ -65,7 +65,11 @@ pub(crate) fn ray_box(
 /// Entry and exit of a ray through an axis-aligned ellipsoid with the given
 /// centre and radii.
 #[inline]
-pub(crate) fn ray_ellipsoid(ray: &Ray, center: &Vector3<f64>, radii: &Vector3<f64>) -> Option<(f64, f64)> {
+pub(crate) fn ray_ellipsoid(
+    ray: &Ray,
+    center: &Vector3<f64>,
+    radii: &Vector3<f64>,
+) -> Option<(f64, f64)> {
     let o = (ray.origin - center).component_div(radii);
     let d = ray.dir.component_div(radii);
     let a = d.norm_squared();
@@ -81,7 +85,11 @@ pub(crate) fn ray_ellipsoid(ray: &Ray, center: &Vector3<f64>, radii: &Vector3<f6
 }
 
 /// Outward unit normal of an axis-aligned ellipsoid at a surface point.
-pub(crate) fn ellipsoid_normal(point: &Vector3<f64>, center: &Vector3<f64>, radii: &Vector3<f64>) -> Vector3<f64> {
+pub(crate) fn ellipsoid_normal(
+    point: &Vector3<f64>,
+    center: &Vector3<f64>,
+    radii: &Vector3<f64>,
+) -> Vector3<f64> {
     let q = (point - center).component_div(radii).component_div(radii);
     q.try_normalize(1e-300).unwrap_or_else(Vector3::z)
 }
@@ -89,7 +97,14 @@ pub(crate) fn ellipsoid_normal(point: &Vector3<f64>, center: &Vector3<f64>, radi
 /// First hit of a ray on a closed cylinder whose axis is the z axis through
 /// `(cx, cy)`, between heights `z0 < z1`: distance and outward normal.
 #[inline]
-pub(crate) fn ray_z_cylinder(ray: &Ray, cx: f64, cy: f64, radius: f64, z0: f64, z1: f64) -> Option<(f64, Vector3<f64>)> {
+pub(crate) fn ray_z_cylinder(
+    ray: &Ray,
+    cx: f64,
+    cy: f64,
+    radius: f64,
+    z0: f64,
+    z1: f64,
+) -> Option<(f64, Vector3<f64>)> {
     let (ox, oy) = (ray.origin.x - cx, ray.origin.y - cy);
     let (dx, dy, dz) = (ray.dir.x, ray.dir.y, ray.dir.z);
     let mut best: Option<(f64, Vector3<f64>)> = None;
@@ -107,7 +122,10 @@ pub(crate) fn ray_z_cylinder(ray: &Ray, cx: f64, cy: f64, radius: f64, z0: f64, 
             let t = (-b - disc.sqrt()) / a;
             let z = ray.origin.z + t * dz;
             if z >= z0 && z <= z1 {
-                keep(t, Vector3::new((ox + t * dx) / radius, (oy + t * dy) / radius, 0.0));
+                keep(
+                    t,
+                    Vector3::new((ox + t * dx) / radius, (oy + t * dy) / radius, 0.0),
+                );
             }
         }
     }
@@ -130,17 +148,32 @@ mod tests {
     #[test]
     fn box_entry_distance_and_normal() {
         let ray = Ray::new(Vector3::new(-5.0, 0.2, 0.1), Vector3::x());
-        let (t0, t1, n) = ray_box(&ray.origin, &ray.dir, &Vector3::repeat(-1.0), &Vector3::repeat(1.0)).unwrap();
+        let (t0, t1, n) = ray_box(
+            &ray.origin,
+            &ray.dir,
+            &Vector3::repeat(-1.0),
+            &Vector3::repeat(1.0),
+        )
+        .unwrap();
         assert!((t0 - 4.0).abs() < 1e-12 && (t1 - 6.0).abs() < 1e-12);
         assert_eq!(n, Vector3::new(-1.0, 0.0, 0.0));
         let miss = Ray::new(Vector3::new(-5.0, 2.0, 0.0), Vector3::x());
-        assert!(ray_box(&miss.origin, &miss.dir, &Vector3::repeat(-1.0), &Vector3::repeat(1.0)).is_none());
+        assert!(
+            ray_box(
+                &miss.origin,
+                &miss.dir,
+                &Vector3::repeat(-1.0),
+                &Vector3::repeat(1.0)
+            )
+            .is_none()
+        );
     }
 
     #[test]
     fn ellipsoid_and_cylinder_hits() {
         let ray = Ray::new(Vector3::new(0.0, 0.0, -10.0), Vector3::z());
-        let (t0, t1) = ray_ellipsoid(&ray, &Vector3::zeros(), &Vector3::new(1.0, 1.0, 2.0)).unwrap();
+        let (t0, t1) =
+            ray_ellipsoid(&ray, &Vector3::zeros(), &Vector3::new(1.0, 1.0, 2.0)).unwrap();
         assert!((t0 - 8.0).abs() < 1e-12 && (t1 - 12.0).abs() < 1e-12);
         let (t, n) = ray_z_cylinder(&ray, 0.0, 0.0, 0.5, -1.0, 1.0).unwrap();
         assert!((t - 9.0).abs() < 1e-12 && n.z == -1.0);

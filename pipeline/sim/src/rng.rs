@@ -73,7 +73,11 @@ pub(crate) fn fbm(key: u64, x: f64, y: f64, octaves: u32, footprint: f64) -> f64
     for o in 0..octaves {
         let cycles = freq * footprint;
         let keep = (2.0 - 8.0 * cycles).clamp(0.0, 1.0);
-        let v = if keep > 0.0 { value_noise(key.wrapping_add(u64::from(o) * 0x51ED), x * freq, y * freq) } else { 0.5 };
+        let v = if keep > 0.0 {
+            value_noise(key.wrapping_add(u64::from(o) * 0x51ED), x * freq, y * freq)
+        } else {
+            0.5
+        };
         sum += amp * (0.5 + keep * (v - 0.5));
         norm += amp;
         amp *= 0.5;

@@ -95,11 +95,18 @@ impl ScanPattern {
                 let phase = (MID360_SWEEP_HZ * time_s + 0.25 * f64::from(line)).fract();
                 let tri = 1.0 - (2.0 * phase - 1.0).abs();
                 let [lo, hi] = MID360_ELEVATION_DEG;
-                ((head + 180.0).rem_euclid(360.0) - 180.0, lo + (hi - lo) * tri)
+                (
+                    (head + 180.0).rem_euclid(360.0) - 180.0,
+                    lo + (hi - lo) * tri,
+                )
             }
         };
         let (az, el) = (az.to_radians(), el.to_radians());
-        Shot { time_s, dir_in_sensor: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()), line }
+        Shot {
+            time_s,
+            dir_in_sensor: Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()),
+            line,
+        }
     }
 }
 
@@ -124,11 +131,28 @@ mod tests {
         assert!(max_az <= 35.2 + 1e-9 && max_az > 34.0, "{max_az}");
         assert!(max_el <= 38.6 + 1e-9 && max_el > 37.0, "{max_el}");
         // the next scan's shots are not the previous scan's
-        let moved = (0..per_scan).step_by(97).filter(|&i| (p.shot(i).dir_in_sensor - p.shot(i + per_scan).dir_in_sensor).norm() > 1e-3).count();
+        let moved = (0..per_scan)
+            .step_by(97)
+            .filter(|&i| {
+                (p.shot(i).dir_in_sensor - p.shot(i + per_scan).dir_in_sensor).norm() > 1e-3
+            })
+            .count();
         assert!(moved as f64 > 0.95 * (per_scan / 97) as f64);
         // denser near the boresight than at 25° off-axis
-        let count = |c: f64| (0..per_scan).filter(|&i| (angles(&p.shot(i).dir_in_sensor).0 - c).abs() < 2.0 && angles(&p.shot(i).dir_in_sensor).1.abs() < 2.0).count();
-        assert!(count(0.0) > 3 * count(25.0), "{} vs {}", count(0.0), count(25.0));
+        let count = |c: f64| {
+            (0..per_scan)
+                .filter(|&i| {
+                    (angles(&p.shot(i).dir_in_sensor).0 - c).abs() < 2.0
+                        && angles(&p.shot(i).dir_in_sensor).1.abs() < 2.0
+                })
+                .count()
+        };
+        assert!(
+            count(0.0) > 3 * count(25.0),
+            "{} vs {}",
+            count(0.0),
+            count(25.0)
+        );
     }
 
     #[test]
@@ -144,6 +168,9 @@ mod tests {
             hi = hi.max(el);
         }
         assert!(az_bins.iter().all(|&n| n > 300), "{az_bins:?}");
-        assert!((lo + 7.0).abs() < 0.2 && (hi - 52.0).abs() < 0.2, "{lo} {hi}");
+        assert!(
+            (lo + 7.0).abs() < 0.2 && (hi - 52.0).abs() < 0.2,
+            "{lo} {hi}"
+        );
     }
 }

@@ -94,13 +94,25 @@ impl BoxObject {
     /// World point → box frame (box centre on the ground, x along its yaw).
     pub fn to_local(&self, p: &Vector3<f64>) -> Vector3<f64> {
         let (dx, dy) = (p.x - self.center.x, p.y - self.center.y);
-        Vector3::new(self.cos_yaw * dx + self.sin_yaw * dy, -self.sin_yaw * dx + self.cos_yaw * dy, p.z)
+        Vector3::new(
+            self.cos_yaw * dx + self.sin_yaw * dy,
+            -self.sin_yaw * dx + self.cos_yaw * dy,
+            p.z,
+        )
     }
     pub fn dir_to_local(&self, d: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(self.cos_yaw * d.x + self.sin_yaw * d.y, -self.sin_yaw * d.x + self.cos_yaw * d.y, d.z)
+        Vector3::new(
+            self.cos_yaw * d.x + self.sin_yaw * d.y,
+            -self.sin_yaw * d.x + self.cos_yaw * d.y,
+            d.z,
+        )
     }
     pub fn dir_to_world(&self, d: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(self.cos_yaw * d.x - self.sin_yaw * d.y, self.sin_yaw * d.x + self.cos_yaw * d.y, d.z)
+        Vector3::new(
+            self.cos_yaw * d.x - self.sin_yaw * d.y,
+            self.sin_yaw * d.x + self.cos_yaw * d.y,
+            d.z,
+        )
     }
     pub fn footprint_radius(&self) -> f64 {
         self.half.norm()
@@ -127,31 +139,70 @@ impl Scene {
         let mut boxes: Vec<BoxObject> = Vec::new();
         let mut trees: Vec<Tree> = Vec::new();
         let clear = |boxes: &[BoxObject], trees: &[Tree], c: Vector2<f64>, r: f64, gap: f64| {
-            boxes.iter().all(|b| (b.center - c).norm() > b.footprint_radius() + r + gap)
-                && trees.iter().all(|t| (t.base - c).norm() > t.footprint_radius() + r + gap)
+            boxes
+                .iter()
+                .all(|b| (b.center - c).norm() > b.footprint_radius() + r + gap)
+                && trees
+                    .iter()
+                    .all(|t| (t.base - c).norm() > t.footprint_radius() + r + gap)
         };
         let polar = |rng: &mut ChaCha8Rng, r0: f64, r1: f64, front_share: f64| {
-            let az = if rng.gen_bool(front_share) { rng.gen_range(-1.2..1.2) } else { rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI) };
+            let az = if rng.gen_bool(front_share) {
+                rng.gen_range(-1.2..1.2)
+            } else {
+                rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI)
+            };
             let r: f64 = rng.gen_range(r0..r1);
             Vector2::new(r * f64::cos(az), r * f64::sin(az))
         };
-        let walls = [[0.45, 0.43, 0.40], [0.55, 0.50, 0.42], [0.40, 0.22, 0.16], [0.35, 0.36, 0.38], [0.60, 0.58, 0.55]];
-        let paints = [[0.02, 0.02, 0.02], [0.6, 0.6, 0.6], [0.35, 0.03, 0.03], [0.05, 0.1, 0.3], [0.3, 0.3, 0.32]];
+        let walls = [
+            [0.45, 0.43, 0.40],
+            [0.55, 0.50, 0.42],
+            [0.40, 0.22, 0.16],
+            [0.35, 0.36, 0.38],
+            [0.60, 0.58, 0.55],
+        ];
+        let paints = [
+            [0.02, 0.02, 0.02],
+            [0.6, 0.6, 0.6],
+            [0.35, 0.03, 0.03],
+            [0.05, 0.1, 0.3],
+            [0.3, 0.3, 0.32],
+        ];
         let n_buildings = rng.gen_range(4..=9);
         let n_vehicles = rng.gen_range(3..=8);
         for _ in 0..(n_buildings + n_vehicles) * 20 {
-            let building = boxes.iter().filter(|b| b.kind == BoxKind::Building).count() < n_buildings;
+            let building =
+                boxes.iter().filter(|b| b.kind == BoxKind::Building).count() < n_buildings;
             if !building && boxes.len() >= n_buildings + n_vehicles {
                 break;
             }
             let (kind, center, half, height, albedo, nir) = if building {
                 let half = Vector2::new(rng.gen_range(4.0..18.0), rng.gen_range(4.0..18.0));
                 let min_r = 30.0 + half.norm();
-                (BoxKind::Building, polar(rng, min_r, 200.0, 0.35), half, rng.gen_range(6.0..30.0), paint(rng, &walls), rng.gen_range(0.25..0.45))
+                (
+                    BoxKind::Building,
+                    polar(rng, min_r, 200.0, 0.35),
+                    half,
+                    rng.gen_range(6.0..30.0),
+                    paint(rng, &walls),
+                    rng.gen_range(0.25..0.45),
+                )
             } else {
                 let bus = rng.gen_bool(0.2);
-                let (l, w, h) = if bus { (11.0, 2.5, 3.2) } else { (rng.gen_range(4.2..5.0), 1.8, rng.gen_range(1.4..1.9)) };
-                (BoxKind::Vehicle, polar(rng, 12.0, 80.0, 0.5), Vector2::new(l / 2.0, w / 2.0), h, paint(rng, &paints), rng.gen_range(0.1..0.6))
+                let (l, w, h) = if bus {
+                    (11.0, 2.5, 3.2)
+                } else {
+                    (rng.gen_range(4.2..5.0), 1.8, rng.gen_range(1.4..1.9))
+                };
+                (
+                    BoxKind::Vehicle,
+                    polar(rng, 12.0, 80.0, 0.5),
+                    Vector2::new(l / 2.0, w / 2.0),
+                    h,
+                    paint(rng, &paints),
+                    rng.gen_range(0.1..0.6),
+                )
             };
             let yaw: f64 = rng.gen_range(0.0..std::f64::consts::PI);
             let gap = if building { 6.0 } else { 2.0 };
@@ -192,21 +243,39 @@ impl Scene {
             });
         }
         let grid = Grid::build(&boxes, &trees, ground_z);
-        Self { ground_z, boxes, trees, grid, texture_key }
+        Self {
+            ground_z,
+            boxes,
+            trees,
+            grid,
+            texture_key,
+        }
     }
 
     /// An empty scene (ground only), for tests that need a clear sky.
     #[cfg(test)]
     pub fn empty() -> Self {
         let grid = Grid::build(&[], &[], -RIG_HEIGHT_M);
-        Self { ground_z: -RIG_HEIGHT_M, boxes: Vec::new(), trees: Vec::new(), grid, texture_key: 0 }
+        Self {
+            ground_z: -RIG_HEIGHT_M,
+            boxes: Vec::new(),
+            trees: Vec::new(),
+            grid,
+            texture_key: 0,
+        }
     }
 
     /// Scene with given objects (tests).
     #[cfg(test)]
     pub fn with_objects(boxes: Vec<BoxObject>, trees: Vec<Tree>) -> Self {
         let grid = Grid::build(&boxes, &trees, -RIG_HEIGHT_M);
-        Self { ground_z: -RIG_HEIGHT_M, boxes, trees, grid, texture_key: 0 }
+        Self {
+            ground_z: -RIG_HEIGHT_M,
+            boxes,
+            trees,
+            grid,
+            texture_key: 0,
+        }
     }
 
     /// True when `p` is within `margin_m` of any object or of the ground.
@@ -216,10 +285,13 @@ impl Scene {
         }
         self.boxes.iter().any(|b| {
             let l = b.to_local(p);
-            l.x.abs() < b.half.x + margin_m && l.y.abs() < b.half.y + margin_m && l.z < self.ground_z + b.height_m + margin_m
+            l.x.abs() < b.half.x + margin_m
+                && l.y.abs() < b.half.y + margin_m
+                && l.z < self.ground_z + b.height_m + margin_m
         }) || self.trees.iter().any(|t| {
             let q = (p - t.crown_center).component_div(&t.crown_radii.add_scalar(margin_m));
-            let trunk = (Vector2::new(p.x, p.y) - t.base).norm() < t.trunk_radius_m + margin_m && p.z < t.trunk_top_z + margin_m;
+            let trunk = (Vector2::new(p.x, p.y) - t.base).norm() < t.trunk_radius_m + margin_m
+                && p.z < t.trunk_top_z + margin_m;
             q.norm_squared() < 1.0 || trunk
         })
     }
@@ -232,15 +304,45 @@ impl Scene {
             Surface::Ground => {
                 // Grass with paved patches; the patch map is shared by the
                 // camera and the LiDAR.
-                let patch = fbm(self.texture_key, p.x / 45.0, p.y / 45.0, 3, footprint_m / 45.0);
-                let grain = 0.8 + 0.4 * fbm(self.texture_key ^ 0xA5, p.x / 1.7, p.y / 1.7, 3, footprint_m / 1.7) as f32;
-                let (albedo, nir) = if patch > 0.62 { ([0.17, 0.17, 0.16], 0.18) } else { ([0.06, 0.10, 0.035], 0.42) };
-                Material { albedo: albedo.map(|c| c * grain), nir_reflectivity: nir * f64::from(grain), night_emission: [0.0; 3] }
+                let patch = fbm(
+                    self.texture_key,
+                    p.x / 45.0,
+                    p.y / 45.0,
+                    3,
+                    footprint_m / 45.0,
+                );
+                let grain = 0.8
+                    + 0.4
+                        * fbm(
+                            self.texture_key ^ 0xA5,
+                            p.x / 1.7,
+                            p.y / 1.7,
+                            3,
+                            footprint_m / 1.7,
+                        ) as f32;
+                let (albedo, nir) = if patch > 0.62 {
+                    ([0.17, 0.17, 0.16], 0.18)
+                } else {
+                    ([0.06, 0.10, 0.035], 0.42)
+                };
+                Material {
+                    albedo: albedo.map(|c| c * grain),
+                    nir_reflectivity: nir * f64::from(grain),
+                    night_emission: [0.0; 3],
+                }
             }
             Surface::Wall(i) | Surface::Roof(i) => {
                 let b = &self.boxes[i as usize];
-                let k = if matches!(hit.surface, Surface::Roof(_)) { 0.7 } else { 1.0 };
-                Material { albedo: b.albedo.map(|c| c * k), nir_reflectivity: b.nir_reflectivity * f64::from(k), night_emission: [0.0; 3] }
+                let k = if matches!(hit.surface, Surface::Roof(_)) {
+                    0.7
+                } else {
+                    1.0
+                };
+                Material {
+                    albedo: b.albedo.map(|c| c * k),
+                    nir_reflectivity: b.nir_reflectivity * f64::from(k),
+                    night_emission: [0.0; 3],
+                }
             }
             Surface::Window(i) => {
                 // One lit/dark draw per window: floor index and column index
@@ -248,30 +350,71 @@ impl Scene {
                 let b = &self.boxes[i as usize];
                 let (l, n) = (b.to_local(p), b.dir_to_local(&hit.normal));
                 let along = if n.x.abs() > 0.5 { l.y } else { l.x };
-                let face = if n.x.abs() > 0.5 { n.x.signum() as i64 } else { 2 * n.y.signum() as i64 };
+                let face = if n.x.abs() > 0.5 {
+                    n.x.signum() as i64
+                } else {
+                    2 * n.y.signum() as i64
+                };
                 let floor = ((l.z - self.ground_z) / 3.2).floor() as i64;
                 let column = ((along + 100.0) / 2.8).floor() as i64;
-                let lit = unit(hash3(self.texture_key ^ u64::from(i) ^ ((face as u64) << 40), floor, column));
-                let e = if lit < 0.3 { [1.2e-3, 0.9e-3, 0.5e-3] } else { [0.0; 3] };
-                Material { albedo: [0.03, 0.035, 0.045], nir_reflectivity: 0.05, night_emission: e }
+                let lit = unit(hash3(
+                    self.texture_key ^ u64::from(i) ^ ((face as u64) << 40),
+                    floor,
+                    column,
+                ));
+                let e = if lit < 0.3 {
+                    [1.2e-3, 0.9e-3, 0.5e-3]
+                } else {
+                    [0.0; 3]
+                };
+                Material {
+                    albedo: [0.03, 0.035, 0.045],
+                    nir_reflectivity: 0.05,
+                    night_emission: e,
+                }
             }
-            Surface::Trunk(_) => Material { albedo: [0.09, 0.06, 0.04], nir_reflectivity: 0.3, night_emission: [0.0; 3] },
+            Surface::Trunk(_) => Material {
+                albedo: [0.09, 0.06, 0.04],
+                nir_reflectivity: 0.3,
+                night_emission: [0.0; 3],
+            },
             Surface::Foliage(i) => {
                 let t = &self.trees[i as usize];
-                let v = 0.75 + 0.5 * fbm(self.texture_key ^ 0x7E, p.x / 0.8, p.z / 0.8 + p.y / 0.8, 2, footprint_m / 0.8) as f32;
-                Material { albedo: t.foliage_albedo.map(|c| c * v), nir_reflectivity: 0.45, night_emission: [0.0; 3] }
+                let v = 0.75
+                    + 0.5
+                        * fbm(
+                            self.texture_key ^ 0x7E,
+                            p.x / 0.8,
+                            p.z / 0.8 + p.y / 0.8,
+                            2,
+                            footprint_m / 0.8,
+                        ) as f32;
+                Material {
+                    albedo: t.foliage_albedo.map(|c| c * v),
+                    nir_reflectivity: 0.45,
+                    night_emission: [0.0; 3],
+                }
             }
         }
     }
 
     /// Whether a wall point of a building is a window (3.2 m floors,
     /// 1.5 m × 1.4 m windows every 2.8 m; ground floor solid).
-    pub fn is_window(&self, b: &BoxObject, local: &Vector3<f64>, normal_local: &Vector3<f64>) -> bool {
+    pub fn is_window(
+        &self,
+        b: &BoxObject,
+        local: &Vector3<f64>,
+        normal_local: &Vector3<f64>,
+    ) -> bool {
         if b.kind != BoxKind::Building {
             return false;
         }
         let h = local.z - self.ground_z;
-        let along = if normal_local.x.abs() > 0.5 { local.y } else { local.x };
+        let along = if normal_local.x.abs() > 0.5 {
+            local.y
+        } else {
+            local.x
+        };
         let fh = h.rem_euclid(3.2);
         let fa = (along + 100.0).rem_euclid(2.8);
         h > 3.2 && h < b.height_m - 0.8 && (0.9..2.3).contains(&fh) && (0.6..2.1).contains(&fa)

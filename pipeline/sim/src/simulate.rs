@@ -76,27 +76,61 @@ pub fn simulate<W: Write + Seek>(config: &SimConfig, log: W) -> Result<SimOutput
 }
 
 /// [`simulate`], calling `progress` with the fraction of the log done.
-pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig, log: W, mut progress: F) -> Result<SimOutputs, SimError> {
+pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(
+    config: &SimConfig,
+    log: W,
+    mut progress: F,
+) -> Result<SimOutputs, SimError> {
     config.validate()?;
     let seed = config.seed;
     let duration = config.duration_s;
     let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics))?;
     let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), mix64(seed ^ 0x5CE1E));
     let drone = DroneModel::new(config.drone);
-    let flight = Flight::plan(&drone, &scene, duration, &mut stream_rng(seed, Stream::Flight))?;
+    let flight = Flight::plan(
+        &drone,
+        &scene,
+        duration,
+        &mut stream_rng(seed, Stream::Flight),
+    )?;
     let lighting = Lighting::random(&mut stream_rng(seed, Stream::Sun), config.night);
-    let world = World { scene, flight, drone, lighting };
+    let world = World {
+        scene,
+        flight,
+        drone,
+        lighting,
+    };
     let sky = Sky::new(lighting, mix64(seed ^ 0xC10D));
 
     let mut clock_rng = stream_rng(seed, Stream::Clocks);
-    let clocks = [SensorClock::random(&mut clock_rng), SensorClock::random(&mut clock_rng), SensorClock::random(&mut clock_rng)];
+    let clocks = [
+        SensorClock::random(&mut clock_rng),
+        SensorClock::random(&mut clock_rng),
+        SensorClock::random(&mut clock_rng),
+    ];
     let mut lidars = [
-        Lidar::new("avia", ScanPattern::Avia, mounts.rig_from_avia, clocks[0], stream_rng(seed, Stream::Avia)),
-        Lidar::new("mid360", ScanPattern::Mid360, mounts.rig_from_mid360, clocks[1], stream_rng(seed, Stream::Mid360)),
+        Lidar::new(
+            "avia",
+            ScanPattern::Avia,
+            mounts.rig_from_avia,
+            clocks[0],
+            stream_rng(seed, Stream::Avia),
+        ),
+        Lidar::new(
+            "mid360",
+            ScanPattern::Mid360,
+            mounts.rig_from_mid360,
+            clocks[1],
+            stream_rng(seed, Stream::Mid360),
+        ),
     ];
     let lidar_topics = [AVIA_TOPIC, MID360_TOPIC];
     let lidar_formats = [config.avia_format, config.mid360_format];
-    let mut radar = Radar::new(mounts.rig_from_radar, clocks[2], stream_rng(seed, Stream::Radar));
+    let mut radar = Radar::new(
+        mounts.rig_from_radar,
+        clocks[2],
+        stream_rng(seed, Stream::Radar),
+    );
 
     let rays = CameraRays::new(mounts.camera, mounts.rig_from_camera);
     let bg = Background::render(&world, &sky, &rays);
@@ -109,15 +143,30 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
     let frames = (duration * CAMERA_FPS).floor() as usize;
     for index in 0..frames {
         let t_mid_s = (index as f64 + 0.5) / CAMERA_FPS;
-        events.push((t_mid_s + exposure.exposure_s / 2.0 + 0.008, Event::Camera { index, t_mid_s }));
+        events.push((
+            t_mid_s + exposure.exposure_s / 2.0 + 0.008,
+            Event::Camera { index, t_mid_s },
+        ));
     }
     for (sensor, lidar) in lidars.iter().enumerate() {
-        for stamp_ns in lidar.clock.frame_stamps(LIDAR_PERIOD_NS, lidar.phase_ns, 0.0, duration) {
-            events.push((lidar.clock.reference_s(stamp_ns + LIDAR_PERIOD_NS), Event::Lidar { sensor, stamp_ns }));
+        for stamp_ns in lidar
+            .clock
+            .frame_stamps(LIDAR_PERIOD_NS, lidar.phase_ns, 0.0, duration)
+        {
+            events.push((
+                lidar.clock.reference_s(stamp_ns + LIDAR_PERIOD_NS),
+                Event::Lidar { sensor, stamp_ns },
+            ));
         }
     }
-    for stamp_ns in radar.clock.frame_stamps(RADAR_PERIOD_NS, radar.phase_ns, 0.0, duration) {
-        events.push((radar.clock.reference_s(stamp_ns) + 0.015, Event::Radar { stamp_ns }));
+    for stamp_ns in radar
+        .clock
+        .frame_stamps(RADAR_PERIOD_NS, radar.phase_ns, 0.0, duration)
+    {
+        events.push((
+            radar.clock.reference_s(stamp_ns) + 0.015,
+            Event::Radar { stamp_ns },
+        ));
     }
     let leica_count = ((duration * LEICA_HZ) - 0.37).ceil().max(0.0) as usize;
     for j in 0..leica_count {
@@ -138,21 +187,38 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
         match event {
             Event::Camera { index, t_mid_s } => {
                 let key = mix64(camera_key ^ index as u64);
-                let render = render_drone(&world, &sky, &rays, &bg, t_mid_s, exposure.exposure_s, key);
+                let render =
+                    render_drone(&world, &sky, &rays, &bg, t_mid_s, exposure.exposure_s, key);
                 develop.develop(&bg, render.patch.as_ref(), key);
                 let jpeg = develop.encode_jpeg(index)?;
                 let stamp = reference_ns(t_mid_s);
                 let msg = out.image(CAMERA_TOPIC, stamp, jpeg);
-                out.push(CAMERA_TOPIC, recorder.log_time_ns(&mut rec_rng, ready_s, 0.012), msg);
+                out.push(
+                    CAMERA_TOPIC,
+                    recorder.log_time_ns(&mut rec_rng, ready_s, 0.012),
+                    msg,
+                );
                 frame_truth.push(frame_record(&world, &rays, t_mid_s, &render));
                 stats.camera_frames += 1;
                 progress(t_mid_s / duration);
             }
             Event::Lidar { sensor, stamp_ns } => {
                 let scan = lidars[sensor].scan(&world, stamp_ns);
-                let msg = out.lidar(lidar_topics[sensor], lidars[sensor].name, &scan, lidar_formats[sensor], sensor as u8);
-                out.push(lidar_topics[sensor], recorder.log_time_ns(&mut rec_rng, ready_s, 0.002), msg);
-                let mid = world.drone_state(0.5 * (scan.start_s + scan.end_s)).position_m;
+                let msg = out.lidar(
+                    lidar_topics[sensor],
+                    lidars[sensor].name,
+                    &scan,
+                    lidar_formats[sensor],
+                    sensor as u8,
+                );
+                out.push(
+                    lidar_topics[sensor],
+                    recorder.log_time_ns(&mut rec_rng, ready_s, 0.002),
+                    msg,
+                );
+                let mid = world
+                    .drone_state(0.5 * (scan.start_s + scan.end_s))
+                    .position_m;
                 scan_truth.push(ScanTruth {
                     sensor: lidars[sensor].name.to_owned(),
                     stamp_ns,
@@ -160,7 +226,9 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
                     shots: scan.shots as usize,
                     points: scan.points.len(),
                     drone_returns: scan.drone_returns as usize,
-                    drone_point_indices: (0..scan.points.len() as u32).filter(|&i| scan.points[i as usize].from_drone).collect(),
+                    drone_point_indices: (0..scan.points.len() as u32)
+                        .filter(|&i| scan.points[i as usize].from_drone)
+                        .collect(),
                     drone_range_m: (mid - lidars[sensor].rig_from_sensor.translation.vector).norm(),
                 });
                 stats.lidar_points += scan.points.len() as u64;
@@ -168,7 +236,9 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
             Event::Radar { stamp_ns } => {
                 let frame = radar.frame(&world, stamp_ns);
                 stats.radar_points += frame.points.len() as u64;
-                let drone_point_indices: Vec<u32> = (0..frame.points.len() as u32).filter(|&i| frame.points[i as usize].from_drone).collect();
+                let drone_point_indices: Vec<u32> = (0..frame.points.len() as u32)
+                    .filter(|&i| frame.points[i as usize].from_drone)
+                    .collect();
                 scan_truth.push(ScanTruth {
                     sensor: "radar".into(),
                     stamp_ns,
@@ -177,24 +247,40 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
                     points: frame.points.len(),
                     drone_returns: drone_point_indices.len(),
                     drone_point_indices,
-                    drone_range_m: (world.drone_state(frame.time_s).position_m - radar.rig_from_sensor.translation.vector).norm(),
+                    drone_range_m: (world.drone_state(frame.time_s).position_m
+                        - radar.rig_from_sensor.translation.vector)
+                        .norm(),
                 });
                 let msg = out.radar(RADAR_TOPIC, &frame);
-                out.push(RADAR_TOPIC, recorder.log_time_ns(&mut rec_rng, ready_s, 0.004), msg);
+                out.push(
+                    RADAR_TOPIC,
+                    recorder.log_time_ns(&mut rec_rng, ready_s, 0.004),
+                    msg,
+                );
             }
             Event::Leica { t_s } => {
                 if let Some(p) = leica_measurement(&world, t_s, &mut leica_rng) {
                     let msg = out.ground_truth(LEICA_TOPIC, reference_ns(t_s), p);
-                    out.push(LEICA_TOPIC, recorder.log_time_ns(&mut rec_rng, ready_s, 0.006), msg);
+                    out.push(
+                        LEICA_TOPIC,
+                        recorder.log_time_ns(&mut rec_rng, ready_s, 0.006),
+                        msg,
+                    );
                 }
             }
         }
     }
     let (mut sink, counts) = out.finish()?;
     stats.messages_per_topic = counts;
-    stats.log_bytes = sink.stream_position().map_err(|e| SimError::Log(format!("reading the log size: {e}")))?;
+    stats.log_bytes = sink
+        .stream_position()
+        .map_err(|e| SimError::Log(format!("reading the log size: {e}")))?;
 
-    let sensor = |name: &str, topic: &str, clock: SensorClock, rate_hz: f64, format: Option<LidarMessageFormat>| SensorTruth {
+    let sensor = |name: &str,
+                  topic: &str,
+                  clock: SensorClock,
+                  rate_hz: f64,
+                  format: Option<LidarMessageFormat>| SensorTruth {
         name: name.into(),
         topic: topic.into(),
         clock,
@@ -224,9 +310,27 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
             exposure_s: exposure.exposure_s,
         },
         sensors: vec![
-            sensor("avia", AVIA_TOPIC, clocks[0], 10.0, Some(config.avia_format)),
-            sensor("mid360", MID360_TOPIC, clocks[1], 10.0, Some(config.mid360_format)),
-            sensor("radar", RADAR_TOPIC, clocks[2], 1e9 / RADAR_PERIOD_NS as f64, None),
+            sensor(
+                "avia",
+                AVIA_TOPIC,
+                clocks[0],
+                10.0,
+                Some(config.avia_format),
+            ),
+            sensor(
+                "mid360",
+                MID360_TOPIC,
+                clocks[1],
+                10.0,
+                Some(config.mid360_format),
+            ),
+            sensor(
+                "radar",
+                RADAR_TOPIC,
+                clocks[2],
+                1e9 / RADAR_PERIOD_NS as f64,
+                None,
+            ),
         ],
         ground_truth_topic: LEICA_TOPIC.into(),
         ground_truth_station_m: LEICA_STATION_M,
@@ -243,7 +347,12 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(config: &SimConfig
 }
 
 /// The truth record of one camera frame.
-pub(crate) fn frame_record(world: &World, rays: &CameraRays, t_s: f64, render: &crate::drone_render::DroneRender) -> FrameTruth {
+pub(crate) fn frame_record(
+    world: &World,
+    rays: &CameraRays,
+    t_s: f64,
+    render: &crate::drone_render::DroneRender,
+) -> FrameTruth {
     let st = world.drone_state(t_s);
     let outline = drone_outline_px(world, rays, &st);
     let pixel = rays.project(&st.position_m);
@@ -271,7 +380,9 @@ fn leica_measurement(world: &World, t_s: f64, rng: &mut ChaCha8Rng) -> Option<[f
     let p = world.drone_state(t_s).position_m;
     let station = Vector3::from(LEICA_STATION_M);
     let range = (p - station).norm();
-    let los = world.scene.trace(&Ray::new(station, (p - station) / range), range);
+    let los = world
+        .scene
+        .trace(&Ray::new(station, (p - station) / range), range);
     if los.opaque.is_some() || los.transmittance_to(&world.scene, range) < 0.3 {
         return None;
     }

@@ -29,7 +29,11 @@ pub(crate) struct Sky {
 }
 
 fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
-    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
+    [
+        a[0] + (b[0] - a[0]) * t,
+        a[1] + (b[1] - a[1]) * t,
+        a[2] + (b[2] - a[2]) * t,
+    ]
 }
 
 fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
@@ -44,7 +48,11 @@ impl Sky {
 
     /// Colour of the sky at the horizon (also the haze colour).
     pub fn horizon(&self) -> [f32; 3] {
-        if self.lighting.night { [1.2e-4, 0.8e-4, 0.5e-4] } else { [0.62, 0.68, 0.78] }
+        if self.lighting.night {
+            [1.2e-4, 0.8e-4, 0.5e-4]
+        } else {
+            [0.62, 0.68, 0.78]
+        }
     }
 
     /// Cloud opacity (0–1) and colour along a direction from near the
@@ -62,10 +70,18 @@ impl Sky {
         let density = smoothstep(1.0 - cover - 0.12, 1.0 - cover + 0.18, n);
         let opacity = (density * (-t / 45_000.0).exp()) as f32;
         let color = if self.lighting.night {
-            mix([2.2e-4, 1.6e-4, 1.1e-4], [1.2e-4, 0.9e-4, 0.7e-4], density as f32)
+            mix(
+                [2.2e-4, 1.6e-4, 1.1e-4],
+                [1.2e-4, 0.9e-4, 0.7e-4],
+                density as f32,
+            )
         } else {
             let toward_sun = d.dot(&self.lighting.sun_dir).max(0.0).powi(8) as f32;
-            let lit = [0.92 + 0.3 * toward_sun, 0.92 + 0.28 * toward_sun, 0.95 + 0.22 * toward_sun];
+            let lit = [
+                0.92 + 0.3 * toward_sun,
+                0.92 + 0.28 * toward_sun,
+                0.95 + 0.22 * toward_sun,
+            ];
             mix(lit, [0.50, 0.52, 0.57], (density * density) as f32 * 0.75)
         };
         (opacity, color)
@@ -73,7 +89,11 @@ impl Sky {
 
     /// Fraction of the sun's light reaching the ground through the clouds.
     pub fn sun_transmittance(&self) -> f32 {
-        if self.lighting.night { 0.0 } else { 1.0 - 0.85 * self.cloud(&self.lighting.sun_dir, 0.0).0 }
+        if self.lighting.night {
+            0.0
+        } else {
+            1.0 - 0.85 * self.cloud(&self.lighting.sun_dir, 0.0).0
+        }
     }
 
     /// Radiance of the sky along world direction `d` (unit), seen from the
@@ -86,10 +106,22 @@ impl Sky {
             let glow = (-el / 0.18).exp() as f32;
             clear = mix([2.2e-5, 2.6e-5, 4.0e-5], self.horizon(), glow);
             (cloud_opacity, cloud_color) = self.cloud(d, pixel_rad);
-            let star = hash3(self.key ^ 0x57A2, (d.x * 2000.0).floor() as i64, (d.y * 2000.0 + d.z * 7000.0).floor() as i64);
-            let star_flux = if el > 0.15 && unit(star) < 3e-4 { 4e-4 * unit(star.rotate_left(17)) as f32 } else { 0.0 };
+            let star = hash3(
+                self.key ^ 0x57A2,
+                (d.x * 2000.0).floor() as i64,
+                (d.y * 2000.0 + d.z * 7000.0).floor() as i64,
+            );
+            let star_flux = if el > 0.15 && unit(star) < 3e-4 {
+                4e-4 * unit(star.rotate_left(17)) as f32
+            } else {
+                0.0
+            };
             let sky = mix(clear, cloud_color, cloud_opacity);
-            return [sky[0] + star_flux * (1.0 - cloud_opacity), sky[1] + star_flux * (1.0 - cloud_opacity), sky[2] + star_flux * (1.0 - cloud_opacity)];
+            return [
+                sky[0] + star_flux * (1.0 - cloud_opacity),
+                sky[1] + star_flux * (1.0 - cloud_opacity),
+                sky[2] + star_flux * (1.0 - cloud_opacity),
+            ];
         }
         let gradient = (-el / 0.28).exp() as f32;
         let base = mix([0.17, 0.33, 0.72], self.horizon(), gradient);
@@ -129,7 +161,13 @@ impl Sky {
     }
 
     /// Radiance of a Lambertian surface.
-    pub fn shade(&self, albedo: [f32; 3], n: &Vector3<f64>, sun_visibility: f32, emission: [f32; 3]) -> [f32; 3] {
+    pub fn shade(
+        &self,
+        albedo: [f32; 3],
+        n: &Vector3<f64>,
+        sun_visibility: f32,
+        emission: [f32; 3],
+    ) -> [f32; 3] {
         let cos = n.dot(&self.lighting.sun_dir).max(0.0) as f32 * sun_visibility;
         let (sun, amb) = (self.sun_irradiance(), self.ambient(n));
         let night = if self.lighting.night { 1.0 } else { 0.0 };
@@ -149,7 +187,11 @@ mod tests {
     use super::*;
 
     fn lighting(night: bool, cloud_cover: f64) -> Lighting {
-        Lighting { night, sun_dir: Vector3::new(0.5, 0.0, 0.866), cloud_cover }
+        Lighting {
+            night,
+            sun_dir: Vector3::new(0.5, 0.0, 0.866),
+            cloud_cover,
+        }
     }
 
     #[test]
@@ -157,7 +199,10 @@ mod tests {
         let sky = Sky::new(lighting(false, 0.0), 4);
         let away = sky.radiance(&Vector3::new(-0.5, 0.0, 0.866), 0.0);
         let low = sky.radiance(&Vector3::new(-0.99, 0.0, 0.14).normalize(), 0.0);
-        assert!(low[0] > 2.0 * away[0] && away[2] > away[0], "{low:?} vs {away:?}");
+        assert!(
+            low[0] > 2.0 * away[0] && away[2] > away[0],
+            "{low:?} vs {away:?}"
+        );
         let near_sun = sky.radiance(&Vector3::new(0.55, 0.0, 0.835).normalize(), 0.0);
         assert!(near_sun[0] > away[0] + 0.3, "{near_sun:?}");
         let sun = sky.radiance(&sky.lighting.sun_dir, 0.0);
@@ -166,7 +211,10 @@ mod tests {
 
     #[test]
     fn night_is_five_orders_darker_than_day() {
-        let (day, night) = (Sky::new(lighting(false, 0.3), 4), Sky::new(lighting(true, 0.3), 4));
+        let (day, night) = (
+            Sky::new(lighting(false, 0.3), 4),
+            Sky::new(lighting(true, 0.3), 4),
+        );
         let d = Vector3::new(0.6, 0.3, 0.5).normalize();
         let (a, b) = (day.radiance(&d, 0.0), night.radiance(&d, 0.0));
         assert!(b[1] < a[1] * 1e-3 && b[1] > 0.0, "{a:?} vs {b:?}");

@@ -59,7 +59,10 @@ impl World {
             return DroneTrace::default();
         }
         let body_from_world = state.world_from_body.inverse();
-        let local = Ray::new(body_from_world * (ray.origin - state.position_m), body_from_world * ray.dir);
+        let local = Ray::new(
+            body_from_world * (ray.origin - state.position_m),
+            body_from_world * ray.dir,
+        );
         let mut trace = self.drone.trace(&local);
         if let Some((t, n, kind)) = trace.opaque {
             trace.opaque = Some((t, state.world_from_body * n, kind));
@@ -88,10 +91,19 @@ pub(crate) mod test_support {
     /// Day, clear sky, sun 40° up behind the rig (no glare in the camera).
     pub fn day() -> Lighting {
         let el = 40f64.to_radians();
-        Lighting { night: false, sun_dir: Vector3::new(-el.cos(), 0.0, el.sin()), cloud_cover: 0.0 }
+        Lighting {
+            night: false,
+            sun_dir: Vector3::new(-el.cos(), 0.0, el.sin()),
+            cloud_cover: 0.0,
+        }
     }
 
     pub fn world(scene: Scene, flight: Flight, drone: DroneType, lighting: Lighting) -> World {
-        World { scene, flight, drone: DroneModel::new(drone), lighting }
+        World {
+            scene,
+            flight,
+            drone: DroneModel::new(drone),
+            lighting,
+        }
     }
 }

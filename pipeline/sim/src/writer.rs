@@ -8,7 +8,10 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::io::{Seek, Write};
 
-use uavcast_log::{CompressedImage, Encoding, Header, LivoxCustomMsg, LivoxPoint, LogWriter, Point, PointCloud, PointStamped, RosMessage};
+use uavcast_log::{
+    CompressedImage, Encoding, Header, LivoxCustomMsg, LivoxPoint, LogWriter, Point, PointCloud,
+    PointStamped, RosMessage,
+};
 
 use crate::lidar::LidarScan;
 use crate::radar::RadarFrame;
@@ -57,13 +60,23 @@ impl<W: Write + Seek> SimLog<W> {
             LogEncoding::Ros2 => Encoding::Ros2Cdr,
             LogEncoding::Ros1 => Encoding::Ros1,
         };
-        Ok(Self { writer: LogWriter::new(sink, encoding).map_err(map_log)?, queue: BinaryHeap::new(), order: 0, seq: BTreeMap::new(), counts: BTreeMap::new() })
+        Ok(Self {
+            writer: LogWriter::new(sink, encoding).map_err(map_log)?,
+            queue: BinaryHeap::new(),
+            order: 0,
+            seq: BTreeMap::new(),
+            counts: BTreeMap::new(),
+        })
     }
 
     /// A header with the topic's next sequence number.
     pub fn header(&mut self, topic: &'static str, stamp_ns: i64, frame_id: &str) -> Header {
         let seq = self.seq.entry(topic).or_insert(0);
-        let header = Header { seq: *seq, stamp_ns, frame_id: frame_id.to_owned() };
+        let header = Header {
+            seq: *seq,
+            stamp_ns,
+            frame_id: frame_id.to_owned(),
+        };
         *seq += 1;
         header
     }
@@ -71,14 +84,27 @@ impl<W: Write + Seek> SimLog<W> {
     /// Queues a message for `log_time_ns`.
     pub fn push(&mut self, topic: &'static str, log_time_ns: u64, message: RosMessage) {
         self.order += 1;
-        self.queue.push(Reverse(Pending { log_time_ns, order: self.order, topic, message }));
+        self.queue.push(Reverse(Pending {
+            log_time_ns,
+            order: self.order,
+            topic,
+            message,
+        }));
     }
 
     /// Writes every queued message that arrived no later than `until_ns`.
     pub fn flush_until(&mut self, until_ns: u64) -> Result<(), SimError> {
-        while self.queue.peek().is_some_and(|Reverse(p)| p.log_time_ns <= until_ns) {
-            let Some(Reverse(p)) = self.queue.pop() else { break };
-            self.writer.write(p.topic, p.log_time_ns, &p.message).map_err(map_log)?;
+        while self
+            .queue
+            .peek()
+            .is_some_and(|Reverse(p)| p.log_time_ns <= until_ns)
+        {
+            let Some(Reverse(p)) = self.queue.pop() else {
+                break;
+            };
+            self.writer
+                .write(p.topic, p.log_time_ns, &p.message)
+                .map_err(map_log)?;
             *self.counts.entry(p.topic.to_owned()).or_insert(0) += 1;
         }
         Ok(())
@@ -92,10 +118,21 @@ impl<W: Write + Seek> SimLog<W> {
     }
 
     pub fn image(&mut self, topic: &'static str, stamp_ns: i64, jpeg: Vec<u8>) -> RosMessage {
-        RosMessage::CompressedImage(CompressedImage { header: self.header(topic, stamp_ns, "cam0"), format: "jpeg".into(), data: jpeg })
+        RosMessage::CompressedImage(CompressedImage {
+            header: self.header(topic, stamp_ns, "cam0"),
+            format: "jpeg".into(),
+            data: jpeg,
+        })
     }
 
-    pub fn lidar(&mut self, topic: &'static str, frame_id: &str, scan: &LidarScan, format: LidarMessageFormat, lidar_id: u8) -> RosMessage {
+    pub fn lidar(
+        &mut self,
+        topic: &'static str,
+        frame_id: &str,
+        scan: &LidarScan,
+        format: LidarMessageFormat,
+        lidar_id: u8,
+    ) -> RosMessage {
         let header = self.header(topic, scan.stamp_ns, frame_id);
         match format {
             LidarMessageFormat::PointCloud2 => RosMessage::PointCloud2(PointCloud {
@@ -142,14 +179,28 @@ impl<W: Write + Seek> SimLog<W> {
             points: frame
                 .points
                 .iter()
-                .map(|p| Point { x: p.point_in_sensor[0], y: p.point_in_sensor[1], z: p.point_in_sensor[2], intensity: p.snr_db, time_offset_ns: 0 })
+                .map(|p| Point {
+                    x: p.point_in_sensor[0],
+                    y: p.point_in_sensor[1],
+                    z: p.point_in_sensor[2],
+                    intensity: p.snr_db,
+                    time_offset_ns: 0,
+                })
                 .collect(),
             has_intensity: true,
             has_time: false,
         })
     }
 
-    pub fn ground_truth(&mut self, topic: &'static str, stamp_ns: i64, position_m: [f64; 3]) -> RosMessage {
-        RosMessage::PointStamped(PointStamped { header: self.header(topic, stamp_ns, "rig"), point: nalgebra::Point3::from(position_m) })
+    pub fn ground_truth(
+        &mut self,
+        topic: &'static str,
+        stamp_ns: i64,
+        position_m: [f64; 3],
+    ) -> RosMessage {
+        RosMessage::PointStamped(PointStamped {
+            header: self.header(topic, stamp_ns, "rig"),
+            point: nalgebra::Point3::from(position_m),
+        })
     }
 }

@@ -7,14 +7,19 @@
 //! * [`frames`] — one frame through admission, decoding and the estimator;
 //! * [`decode`] — JPEG/PNG/raw pixels into a [`DecodedFrame`](crate::estimator::DecodedFrame);
 //! * [`models`] — the served model (swapped atomically on promotion);
-//! * [`types`] — the values returned to the transports.
+//! * [`types`] — the values returned to the transports;
+//! * [`uploads`], [`jobs`], [`job_types`] — the job service: log uploads
+//!   (streamed, hashed, validated), jobs, runs (issue 6).
 
 pub mod cameras;
 pub mod decode;
 pub mod frames;
+pub mod job_types;
+pub mod jobs;
 pub mod models;
 pub mod streams;
 pub mod types;
+pub mod uploads;
 
 use std::sync::Arc;
 

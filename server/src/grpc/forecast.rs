@@ -39,6 +39,9 @@ fn ends_track(e: &ServiceError) -> bool {
         | ServiceError::CameraNotFound(_)
         | ServiceError::CameraExists(_)
         | ServiceError::ModelNotFound(_)
+        | ServiceError::UploadNotFound(_)
+        | ServiceError::JobNotFound(_)
+        | ServiceError::UploadRejected { .. }
         | ServiceError::DuplicateTimestamp { .. }
         | ServiceError::OutOfOrderTimestamp { .. }
         | ServiceError::FrameSizeMismatch(_)

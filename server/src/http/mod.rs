@@ -13,6 +13,7 @@
 pub mod auth;
 pub mod cameras;
 pub mod health;
+pub mod jobs;
 pub mod models;
 pub mod streams;
 
@@ -50,6 +51,7 @@ use crate::telemetry;
         (name = "cameras", description = "Registered cameras and their calibration (role client)"),
         (name = "streams", description = "Open streams and their frames (role client)"),
         (name = "models", description = "Registered models and promotion (role admin)"),
+        (name = "jobs", description = "Log uploads, jobs, runs and their metrics (role admin)"),
         (name = "health", description = "Liveness, readiness, metrics (no key)")
     )
 )]
@@ -78,15 +80,28 @@ fn api_router() -> OpenApiRouter<ForecastService> {
         .routes(routes!(models::list_models))
         .routes(routes!(models::get_model))
         .routes(routes!(models::promote_model))
+        .routes(routes!(jobs::list_jobs, jobs::submit_job))
+        .routes(routes!(jobs::get_job))
+        .routes(routes!(jobs::cancel_job))
+        .routes(routes!(jobs::compare_runs))
+        .routes(routes!(jobs::get_run))
+        .routes(routes!(jobs::list_uploads))
+        .routes(routes!(jobs::get_upload))
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
         .routes(routes!(health::metrics))
 }
 
+/// The upload route: outside the request timeout (large logs take long),
+/// with its own body limit (the log streams to disk).
+fn upload_router() -> OpenApiRouter<ForecastService> {
+    OpenApiRouter::new().routes(routes!(jobs::create_upload))
+}
+
 /// The OpenAPI document the server serves at `/openapi.json` (and that is
 /// committed as `openapi/openapi.json`).
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    api_router().split_for_parts().1
+    api_router().merge(upload_router()).split_for_parts().1
 }
 
 /// The OpenAPI document as committed: pretty JSON with a final newline.
@@ -133,11 +148,16 @@ async fn limit_concurrency(State(limit): State<Arc<Semaphore>>, request: Request
 /// The REST router with its limits, docs and health routes.
 pub fn router(service: ForecastService) -> Router {
     let config = service.config().clone();
-    let (api, doc) = api_router().split_for_parts();
+    let doc = openapi();
+    let (api, _) = api_router().split_for_parts();
+    let (uploads, _) = upload_router().split_for_parts();
+    let upload_limit = usize::try_from(config.max_upload_bytes).unwrap_or(usize::MAX).saturating_add(4 * 1024 * 1024);
+    let uploads = uploads.layer(axum::extract::DefaultBodyLimit::max(upload_limit));
     let limit = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
-    api.fallback(not_found)
-        .layer(axum::extract::DefaultBodyLimit::max(config.max_body_bytes))
+    api.layer(axum::extract::DefaultBodyLimit::max(config.max_body_bytes))
         .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, config.request_timeout()))
+        .merge(uploads)
+        .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(limit, limit_concurrency))
         .layer(axum::middleware::from_fn(record_metrics))
         .with_state(service)

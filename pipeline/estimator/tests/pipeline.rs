@@ -1,0 +1,213 @@
+//! End to end on one short simulated log (shared by the tests): the data-set
+//! builder's boxes hold the true drone pixel; a tiny model trains (losses
+//! fall), exports, and ONNX Runtime reproduces the candle forward; the
+//! online estimator emits well-formed estimates; evaluate writes the rows.
+//! Ground truth from the simulator is used only to check results.
+
+use std::io::Cursor;
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use uavcast_estimator::dataset::{DatasetConfig, build_log_dataset};
+use uavcast_estimator::evaluate::{EvalLog, EvalOptions, Variant, evaluate};
+use uavcast_estimator::frame::CameraStream;
+use uavcast_estimator::{
+    CropModel, ESTIMATES_HEADER, EstimatorConfig, OnlineEstimator, TrainLog, TrainOptions, TrainedModel, load_ort, train,
+    write_estimates_csv,
+};
+use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_label::{LabelConfig, LabelOutput, label_log_bytes};
+use uavcast_model::config::StageConfig;
+use uavcast_model::ort_runtime::OrtModel;
+use uavcast_model::serving::ServingInput;
+use uavcast_model::train::Trainer;
+use uavcast_model::{EncoderKind, ModelConfig, TrainConfig};
+use uavcast_sim::{SimConfig, SimTruth};
+
+struct Sim {
+    log: Vec<u8>,
+    rig: Rig,
+    camera: MeiCamera,
+    truth: SimTruth,
+    labels: LabelOutput,
+}
+
+/// 20 s: the labeller needs a few seconds of track before it labels.
+fn sim() -> &'static Sim {
+    static SIM: OnceLock<Sim> = OnceLock::new();
+    SIM.get_or_init(|| {
+        let mut log = Cursor::new(Vec::new());
+        let out = uavcast_sim::simulate(&SimConfig { seed: 3, duration_s: 20.0, ..SimConfig::default() }, &mut log).unwrap();
+        let rig = Rig::from_yaml(&out.rig_yaml).unwrap();
+        let camera = uavcast_geometry::camchain::parse(&out.camchain_yaml).unwrap().camera;
+        let log = log.into_inner();
+        let labels = label_log_bytes(&log, &rig, &camera, &LabelConfig::default(), &mut |_| {}).unwrap();
+        Sim { log, rig, camera, truth: out.truth, labels }
+    })
+}
+
+fn stage(steps: usize, batch_size: usize, lr: f64) -> StageConfig {
+    StageConfig { steps, batch_size, learning_rate: lr, weight_decay: 1e-4, grad_clip_norm: 1.0, warmup_steps: 2 }
+}
+
+fn tiny_options() -> TrainOptions {
+    let mut model = ModelConfig::tiny(EncoderKind::Mamba);
+    model.crop_px = 32;
+    TrainOptions {
+        model,
+        train: TrainConfig {
+            seed: 7,
+            detector: stage(60, 8, 3e-3),
+            stage2: stage(80, 32, 3e-3),
+            stage3: stage(80, 32, 3e-3),
+            motion: stage(80, 32, 3e-3),
+            ..TrainConfig::default()
+        },
+        description: "test".into(),
+        ..TrainOptions::default()
+    }
+}
+
+fn trained() -> &'static TrainedModel {
+    static MODEL: OnceLock<TrainedModel> = OnceLock::new();
+    MODEL.get_or_init(|| {
+        let s = sim();
+        let mut logs = [TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone() }];
+        train(&mut logs, &tiny_options(), &mut |_| {}).unwrap()
+    })
+}
+
+fn ort_library() -> PathBuf {
+    std::env::var_os("ORT_DYLIB_PATH")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1"))
+}
+
+fn ort_model() -> OrtModel {
+    let m = trained();
+    load_ort(&ort_library(), &m.onnx, &m.manifest.to_json().unwrap(), 1).unwrap().0
+}
+
+#[test]
+fn dataset_boxes_contain_the_true_drone_pixel() {
+    let s = sim();
+    assert!(s.labels.rows.len() >= 20, "labeller gave {} rows", s.labels.rows.len());
+    let cfg = ModelConfig { crop_px: 32, ..ModelConfig::tiny(EncoderKind::Mamba) };
+    let dc = DatasetConfig::default();
+    let set = build_log_dataset(s.log.as_slice(), &s.rig.camera.topic, &s.labels.rows, &cfg, &dc, None, &mut |_| {}).unwrap();
+    let st = &set.stats;
+    assert_eq!(st.frames_read, s.truth.frames.len());
+    assert_eq!(st.frames_labelled, s.labels.rows.len());
+    assert_eq!(set.detection.len(), st.positives + st.event_negatives + st.random_negatives);
+    assert!(st.positives >= s.labels.rows.len(), "{st:?}");
+    assert!(set.detection.iter().all(|d| d.validate(&cfg).is_ok()));
+    let mut inside = 0;
+    for f in &set.frames {
+        let truth = s.truth.frames.iter().find(|t| t.timestamp_ns == f.label.timestamp_ns).unwrap();
+        let p = truth.pixel.unwrap();
+        let [cx, cy, w, h] = f.probe.boxes[0].cxcywh.map(|v| f64::from(v) * 32.0);
+        let (ox, oy) = (f64::from(f.probe_origin_px[0]), f64::from(f.probe_origin_px[1]));
+        inside += usize::from((p[0] - ox - cx).abs() <= w / 2.0 && (p[1] - oy - cy).abs() <= h / 2.0);
+        // The target is not always centred.
+        assert!(f.probe.boxes[0].cxcywh[0] > 0.0 && f.probe.boxes[0].cxcywh[0] < 1.0);
+    }
+    let centred = set.frames.iter().filter(|f| (f.probe.boxes[0].cxcywh[0] - 0.5).abs() < 0.02).count();
+    assert!(centred * 4 < set.frames.len(), "{centred} of {} probes centred", set.frames.len());
+    assert!(inside * 10 >= set.frames.len() * 8, "true pixel inside {inside} of {} boxes", set.frames.len());
+}
+
+#[test]
+fn a_tiny_model_trains_exports_and_ort_reproduces_it() {
+    let m = trained();
+    let report = m.manifest.training.report.as_ref().unwrap();
+    let names: Vec<_> = report.stages.iter().map(|s| format!("{:?}", s.stage)).collect();
+    assert_eq!(names, ["Detector", "Stage2", "Stage3", "Motion"]);
+    for s in &report.stages {
+        let k = (s.loss.len() / 5).max(1);
+        let first: f32 = s.loss[..k].iter().sum::<f32>() / k as f32;
+        let last: f32 = s.loss[s.loss.len() - k..].iter().sum::<f32>() / k as f32;
+        assert!(last < first, "{:?}: loss {first} → {last}", s.stage);
+    }
+    assert!(m.motion_samples > 0 && m.stage2_from_detector + m.stage2_from_labels > 0);
+    let mut candle = Trainer::from_checkpoint(&m.checkpoint, TrainConfig::default()).unwrap();
+    let cfg = candle.config().clone();
+    let n = cfg.crop_px * cfg.crop_px;
+    let input = ServingInput {
+        rgb: (0..2 * 3 * n).map(|i| ((i * 31 % 255) as f32) / 127.5 - 1.0).collect(),
+        event: (0..2 * n).map(|i| if i % 41 == 0 { 0.75 } else { 0.0 }).collect(),
+        crop_origin_px: vec![[400.0, 200.0], [10.0, 600.0]],
+        x2_orb: vec![[416.0, 216.0, 5.0, -3.0, 0.0, 0.0], [26.0, 616.0, 0.0, 0.0, 0.0, 0.0]],
+        track_time_s: vec![1.5, 0.0],
+    };
+    let a = candle.forward(&input).unwrap();
+    let b = ort_model().run(&input).unwrap();
+    for ((name, x), (_, y)) in a.fields().iter().zip(b.fields().iter()) {
+        assert_eq!(x.len(), y.len(), "{name}");
+        for (u, v) in x.iter().zip(y.iter()) {
+            assert!((u - v).abs() <= 1e-3 * (1.0 + u.abs()), "{name}: candle {u} vs ort {v}");
+        }
+    }
+}
+
+#[test]
+fn the_online_estimator_emits_well_formed_estimates() {
+    let s = sim();
+    // Thresholds 0 accept any query: every frame with a window must come out detected.
+    for (cfg, all) in [(EstimatorConfig { object_threshold: 0.0, acquisition_threshold: 0.0, ..Default::default() }, true), (EstimatorConfig::default(), false)] {
+        let mut est = OnlineEstimator::new(ort_model(), cfg).unwrap();
+        let horizons = est.model_config().horizons_s.len();
+        let mut n = 0;
+        for frame in CameraStream::new(s.log.as_slice(), &s.rig.camera.topic, None, None).take(90) {
+            let frame = frame.unwrap();
+            let e = est.step(frame.as_ref().unwrap(), None).unwrap();
+            n += 1;
+            assert_eq!(e.timestamp_ns, frame.timestamp_ns);
+            if e.detected {
+                let b = e.pixel_box.unwrap();
+                assert!(b.cx >= 0.0 && b.cx < 1280.0 && b.cy >= 0.0 && b.cy < 720.0 && (0.0..=1.0).contains(&b.score));
+                assert!(e.position_m.unwrap().iter().chain(&e.velocity_mps.unwrap()).all(|v| v.is_finite()));
+                assert_eq!(e.forecasts.len(), horizons);
+                assert!(e.forecasts.iter().all(|f| f.sigma_m > 0.0 && f.position_m.iter().all(|v| v.is_finite())));
+            } else {
+                assert!(e.pixel_box.is_none() && e.position_m.is_none() && e.forecasts.is_empty());
+                assert!(!all || e.windows == 0, "threshold 0 with {} windows gave no detection", e.windows);
+            }
+        }
+        assert_eq!(n, 90);
+    }
+}
+
+#[test]
+fn evaluate_writes_metrics_rows_and_estimates() {
+    let s = sim();
+    let mut primary = ort_model();
+    let mut other = ort_model();
+    let mut variants = [
+        Variant { method: "uavcast-no-event-windows".into(), model: None, config: EstimatorConfig { event_windows: false, sweep_windows: 2, ..Default::default() } },
+        Variant { method: "ablation-model".into(), model: Some(&mut other as &mut dyn CropModel), config: EstimatorConfig::default() },
+    ];
+    let from_ns = s.truth.frames[450].timestamp_ns;
+    let mut logs = [EvalLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone(), tags: vec!["day".into()] }];
+    let opts = EvalOptions { from_ns: Some(from_ns), ..EvalOptions::default() };
+    let out = evaluate(&mut primary, &mut variants, &mut logs, &opts, &mut |_| {}).unwrap();
+    let methods: Vec<&str> = out.metrics.rows.iter().map(|r| r.method.as_str()).collect();
+    assert_eq!(methods, ["uavcast", "cv-extrapolation", "ca-extrapolation", "kalman-cv", "uavcast-no-event-windows", "ablation-model"]);
+    assert_eq!(out.estimates[0].len(), s.truth.frames.len() - 450);
+    let eligible = s.truth.frames[450..].iter().filter(|f| f.visible && f.range_m <= 50.0).count();
+    let json = serde_json::to_value(&out.metrics).unwrap();
+    for row in json["rows"].as_array().unwrap() {
+        for table in ["rmse", "mae"] {
+            for key in ["Dx", "Dy", "Dz", "E0s", "E1s", "E2s", "E3s", "E4s", "E5s"] {
+                assert!(row[table].get(key).is_some(), "{table}.{key} missing");
+            }
+        }
+        if eligible > 0 {
+            assert!(row["detection_rate"].is_number());
+        }
+    }
+    let mut csv = Vec::new();
+    write_estimates_csv(&out.estimates[0], &mut csv).unwrap();
+    let text = String::from_utf8(csv).unwrap();
+    assert_eq!(text.lines().next().unwrap(), ESTIMATES_HEADER);
+    assert_eq!(text.lines().count(), out.estimates[0].len() + 1);
+}
