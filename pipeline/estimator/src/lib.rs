@@ -5,16 +5,16 @@
 //! the CLI and the worker call. Pure: readers and bytes in, typed values out;
 //! no files, no network, no clock in decisions.
 //!
-//! * [`frame`]: decoded frames, the camera stream of a log, crops;
-//! * [`cues`]: events (simulated from the previous frame), event blobs, X2_ORB;
-//! * [`track`]: the α-β pixel track and the 3-D constant-velocity filter;
-//! * [`backend`]: [`CropModel`] over ONNX Runtime, the inference thread, or candle;
-//! * [`online`]: [`OnlineEstimator`] — windows, one batched model call, best query, forecasts;
-//! * [`dataset`]: detector crops and per-frame records from pseudo-labels;
-//! * [`logcut`]: `--until-ns`;
-//! * [`train`]: [`train()`] — label, build, four stages, export;
-//! * [`evaluate`]: [`evaluate()`] — the only reader of ground truth;
-//! * [`csv`]: `estimates.csv`.
+//! * [`frame`] — decoded frames, the camera stream of a log, crops;
+//! * [`cues`] — events (simulated from the previous frame), event blobs, X2_ORB;
+//! * [`track`] — the α-β pixel track and the 3-D constant-velocity filter;
+//! * [`backend`] — [`CropModel`] over ONNX Runtime, the inference thread, or candle;
+//! * [`online`] — [`OnlineEstimator`] — windows, one batched model call, best query, forecasts;
+//! * [`dataset`] — detector crops and per-frame records from pseudo-labels;
+//! * [`logcut`] — `--until-ns`;
+//! * [`train`] — [`train()`] — label, build, four stages, export;
+//! * [`evaluate`] — [`evaluate()`] — the only reader of ground truth;
+//! * [`csv`] — `estimates.csv`.
 //!
 //! ```text
 //! train(logs, options)   → TrainedModel { onnx, manifest, checkpoint, … }

@@ -72,7 +72,7 @@ fn trained() -> &'static TrainedModel {
     static MODEL: OnceLock<TrainedModel> = OnceLock::new();
     MODEL.get_or_init(|| {
         let s = sim();
-        let mut logs = [TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone() }];
+        let mut logs = [TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera }];
         train(&mut logs, &tiny_options(), &mut |_| {}).unwrap()
     })
 }
@@ -187,7 +187,7 @@ fn evaluate_writes_metrics_rows_and_estimates() {
         Variant { method: "ablation-model".into(), model: Some(&mut other as &mut dyn CropModel), config: EstimatorConfig::default() },
     ];
     let from_ns = s.truth.frames[450].timestamp_ns;
-    let mut logs = [EvalLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone(), tags: vec!["day".into()] }];
+    let mut logs = [EvalLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera, tags: vec!["day".into()] }];
     let opts = EvalOptions { from_ns: Some(from_ns), ..EvalOptions::default() };
     let out = evaluate(&mut primary, &mut variants, &mut logs, &opts, &mut |_| {}).unwrap();
     let methods: Vec<&str> = out.metrics.rows.iter().map(|r| r.method.as_str()).collect();

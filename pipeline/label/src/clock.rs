@@ -4,16 +4,18 @@
 //! a clock offset δ displaces a moving target by `v·δ`, so the δ that brings
 //! the sensor's clusters onto the reference trajectory is the offset.
 //!
-//! The cost of δ is the truncated squared distance of every candidate
+//! The cost of δ is the truncated squared Mahalanobis distance (under the
+//! sensor's own noise: a radar is coarse across its rays) of every candidate
 //! cluster to the reference trajectory at `t + δ` (clusters with no track at
 //! that time cost the truncation, so no δ gains by pushing clusters out of
 //! the tracks' spans). A grid over `±max_offset_s` finds the basin; a
 //! golden-section search on a smooth (Geman–McClure) version refines it.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::cluster::Cluster;
-use crate::tracks::Track;
+use crate::kinematics::ray_covariance;
+use crate::tracks::{SensorNoise, Track};
 
 /// Maps a sensor clock onto the reference clock:
 /// `t_ref = t + offset_s + drift · (t − epoch_s)`.
@@ -43,8 +45,8 @@ impl ClockModel {
 pub struct OffsetParams {
     pub max_offset_s: f64,
     pub grid_step_s: f64,
-    /// Distance beyond which a cluster is an outlier, m.
-    pub inlier_m: f64,
+    /// Mahalanobis distance (σ units) beyond which a cluster is an outlier.
+    pub inlier_sigma: f64,
     /// The largest speed of a target, to pre-select candidate clusters.
     pub max_speed_mps: f64,
     /// Fewest inlier clusters for an estimate.
@@ -95,45 +97,72 @@ impl SampledPath {
     }
 }
 
-fn distance_at(paths: &[SampledPath], p: &Vector3<f64>, t: f64) -> Option<f64> {
-    paths.iter().filter_map(|path| path.at(t).map(|q| (q - p).norm())).reduce(f64::min)
+/// (Mahalanobis, metric) distance to the nearest path at `t`.
+fn distance_at(paths: &[SampledPath], p: &Vector3<f64>, info: &Matrix3<f64>, t: f64) -> Option<(f64, f64)> {
+    paths
+        .iter()
+        .filter_map(|path| {
+            path.at(t).map(|q| {
+                let d = q - p;
+                ((d.transpose() * info * d)[(0, 0)].max(0.0).sqrt(), d.norm())
+            })
+        })
+        .reduce(|a, b| if a.0 <= b.0 { a } else { b })
 }
 
 /// Estimates the clock of a sensor whose clusters (times `sensor_time_s`
 /// on its own clock) see the targets the reference `tracks` follow. `None`
 /// when too few clusters agree at any offset.
-pub fn estimate_offset(tracks: &[Track], clusters: &[&Cluster], params: &OffsetParams) -> Option<OffsetEstimate> {
+pub fn estimate_offset(
+    tracks: &[Track],
+    clusters: &[&Cluster],
+    noise: &SensorNoise,
+    target_sigma_m: f64,
+    params: &OffsetParams,
+) -> Option<OffsetEstimate> {
     let paths: Vec<SampledPath> = tracks.iter().map(|t| SampledPath::new(t, 0.005)).collect();
     if paths.is_empty() {
         return None;
     }
-    // Candidates: clusters that are near a trajectory at some offset.
-    let reach = params.inlier_m + params.max_speed_mps * params.max_offset_s;
-    let candidates: Vec<(Vector3<f64>, f64)> = clusters
+    // Candidates: clusters that are near a trajectory at some offset, with
+    // the information matrix of their position.
+    let candidates: Vec<(Vector3<f64>, f64, Matrix3<f64>)> = clusters
         .iter()
         .filter_map(|c| {
+            let cov = ray_covariance(
+                &c.centroid_in_rig,
+                &noise.origin_in_rig,
+                noise.range_sigma_m,
+                noise.angle_sigma_rad,
+                target_sigma_m.max(c.extent_m / 2.0),
+            );
+            let info = cov.try_inverse()?;
+            let sigma_max = cov.symmetric_eigenvalues().max().sqrt();
+            let reach = params.inlier_sigma * sigma_max + params.max_speed_mps * params.max_offset_s;
             let t = c.sensor_time_s;
             let near = [-params.max_offset_s, 0.0, params.max_offset_s]
                 .iter()
-                .filter_map(|d| distance_at(&paths, &c.centroid_in_rig, t + d))
-                .any(|d| d <= reach);
-            near.then_some((c.centroid_in_rig, t))
+                .filter_map(|d| distance_at(&paths, &c.centroid_in_rig, &Matrix3::identity(), t + d))
+                .any(|(d, _)| d <= reach);
+            near.then_some((c.centroid_in_rig, t, info))
         })
         .collect();
     if candidates.len() < params.min_inliers {
         return None;
     }
-    let c2 = params.inlier_m * params.inlier_m;
+    let c2 = params.inlier_sigma * params.inlier_sigma;
     let truncated = |clock: &ClockModel| -> f64 {
         candidates
             .iter()
-            .map(|(p, t)| distance_at(&paths, p, clock.to_reference(*t)).map_or(c2, |d| (d * d).min(c2)))
+            .map(|(p, t, info)| distance_at(&paths, p, info, clock.to_reference(*t)).map_or(c2, |(d, _)| (d * d).min(c2)))
             .sum()
     };
     let smooth = |clock: &ClockModel| -> f64 {
         candidates
             .iter()
-            .map(|(p, t)| distance_at(&paths, p, clock.to_reference(*t)).map_or(1.0, |d| d * d / (d * d + c2)))
+            .map(|(p, t, info)| {
+                distance_at(&paths, p, info, clock.to_reference(*t)).map_or(1.0, |(d, _)| d * d / (d * d + c2))
+            })
             .sum()
     };
     let offset_clock = |d: f64| ClockModel { offset_s: d, ..ClockModel::IDENTITY };
@@ -147,9 +176,9 @@ pub fn estimate_offset(tracks: &[Track], clusters: &[&Cluster], params: &OffsetP
     let inliers = |clock: &ClockModel| -> Vec<(f64, f64)> {
         candidates
             .iter()
-            .filter_map(|(p, t)| {
-                let d = distance_at(&paths, p, clock.to_reference(*t))?;
-                (d <= params.inlier_m).then_some((*t, d))
+            .filter_map(|(p, t, info)| {
+                let (d, metric) = distance_at(&paths, p, info, clock.to_reference(*t))?;
+                (d <= params.inlier_sigma).then_some((*t, metric))
             })
             .collect()
     };
@@ -264,12 +293,13 @@ mod tests {
         let params = OffsetParams {
             max_offset_s: 0.3,
             grid_step_s: 0.004,
-            inlier_m: 0.5,
+            inlier_sigma: 3.5,
             max_speed_mps: 20.0,
             min_inliers: 10,
             drift_min_span_s: 1e9,
         };
-        let est = estimate_offset(&[track], &refs, &params).unwrap();
+        let noise = SensorNoise { origin_in_rig: Vector3::zeros(), range_sigma_m: 0.03, angle_sigma_rad: 0.002 };
+        let est = estimate_offset(&[track], &refs, &noise, 0.1, &params).unwrap();
         assert!((est.clock.offset_s - true_offset).abs() < 0.002, "{est:?}");
         assert!(est.inliers >= 75, "{est:?}");
         assert!(est.rms_m < 0.05);

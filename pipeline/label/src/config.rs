@@ -109,8 +109,9 @@ pub struct LabelConfig {
     pub max_clock_offset_s: f64,
     /// Grid step of the offset search, s.
     pub clock_grid_step_s: f64,
-    /// Inlier distance of the range-sensor offset search, m.
-    pub clock_inlier_m: f64,
+    /// Inlier distance of the range-sensor offset search, σ units of the
+    /// sensor's noise.
+    pub clock_inlier_sigma: f64,
     /// Fewest inliers for a range-sensor offset.
     pub clock_min_inliers: usize,
     /// Spans longer than this also estimate a drift, s.
@@ -202,7 +203,7 @@ impl Default for LabelConfig {
             max_position_sigma_m: 0.3,
             max_clock_offset_s: 0.3,
             clock_grid_step_s: 0.004,
-            clock_inlier_m: 0.5,
+            clock_inlier_sigma: 3.5,
             clock_min_inliers: 10,
             drift_min_span_s: 60.0,
             max_rotation_error_deg: 4.0,
@@ -260,7 +261,7 @@ impl LabelConfig {
             ("max_position_sigma_m", self.max_position_sigma_m),
             ("max_clock_offset_s", self.max_clock_offset_s),
             ("clock_grid_step_s", self.clock_grid_step_s),
-            ("clock_inlier_m", self.clock_inlier_m),
+            ("clock_inlier_sigma", self.clock_inlier_sigma),
             ("drift_min_span_s", self.drift_min_span_s),
             ("max_rotation_error_deg", self.max_rotation_error_deg),
             ("align_lambda", self.align_lambda),
@@ -356,7 +357,7 @@ impl LabelConfig {
         OffsetParams {
             max_offset_s: self.max_clock_offset_s,
             grid_step_s: self.clock_grid_step_s,
-            inlier_m: self.clock_inlier_m,
+            inlier_sigma: self.clock_inlier_sigma,
             max_speed_mps: self.max_speed_mps,
             min_inliers: self.clock_min_inliers,
             drift_min_span_s: self.drift_min_span_s,

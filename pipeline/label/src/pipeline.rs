@@ -133,7 +133,7 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
     let mut fits = vec![None; n];
     for s in (0..n).filter(|&s| s != reference) {
         let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
-        if let Some(e) = estimate_offset(&per_sensor[reference], &own, &config.offset_params()) {
+        if let Some(e) = estimate_offset(&per_sensor[reference], &own, &noise[s], config.target_sigma_m, &config.offset_params()) {
             models[s] = Some(e.clock);
             fits[s] = Some(e);
         }

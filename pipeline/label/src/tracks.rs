@@ -193,7 +193,8 @@ impl Builder<'_> {
     }
 
     fn grow(&self, mut track: Track, taken: &[bool]) -> Track {
-        for _ in 0..8 {
+        // Each round reaches `grow_s` further; stop when nothing joins.
+        for _ in 0..10_000 {
             let (t0, t1) = track.span_s();
             let mut best: std::collections::HashMap<(usize, usize), (f64, usize)> = Default::default();
             for &c in self.clusters_between(t0 - self.params.grow_s, t1 + self.params.grow_s) {
@@ -316,6 +317,11 @@ pub fn build_tracks(
     }
 
     // Select plausible, time-disjoint tracks by support.
+    for t in &grown {
+        let st: Vec<_> = t.trajectory.smoothed().collect();
+        let over = st.iter().filter(|s| s.velocity().norm() > params.max_speed_mps || s.acceleration().norm() > params.max_accel_mps2).count();
+        eprintln!("DEBUG track {:?} clusters {} states {} over {} plausible {}", t.span_s(), t.clusters.len(), st.len(), over, b.plausible(t));
+    }
     let mut candidates: Vec<Track> = grown.into_iter().filter(|t| b.plausible(t)).collect();
     candidates.sort_by(|x, y| y.clusters.len().cmp(&x.clusters.len()));
     let mut selected: Vec<Track> = Vec::new();

@@ -31,6 +31,7 @@
 //! # Ok::<(), uavcast_sim::SimError>(())
 //! ```
 
+mod airframes;
 mod camera_render;
 mod clocks;
 mod config;
@@ -40,6 +41,7 @@ mod error;
 mod grid;
 mod image_pipeline;
 mod lidar;
+mod materials;
 mod mounts;
 mod planner;
 mod radar;
