@@ -10,6 +10,7 @@ mod progress;
 mod project;
 mod serve;
 mod sim;
+mod worker;
 
 use std::process::ExitCode;
 
@@ -41,8 +42,8 @@ enum Command {
     /// Manage API keys.
     #[command(subcommand)]
     Keys(serve::KeysCommand),
-    /// Run the background job worker (issue 6).
-    Worker,
+    /// Run the background job worker (label, train, evaluate, pipeline, sweep jobs).
+    Worker(worker::WorkerArgs),
 }
 
 fn not_yet(what: &str, issue: u32) -> anyhow::Result<()> {
@@ -59,7 +60,7 @@ fn main() -> ExitCode {
         Command::Eval => not_yet("eval", 4),
         Command::Serve(args) => serve::serve(args),
         Command::Keys(command) => serve::keys(command),
-        Command::Worker => not_yet("worker", 6),
+        Command::Worker(args) => worker::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -62,6 +62,7 @@ fn frames_of(data: &RangeData, clusters: &[Cluster], clocks: &[Option<ClockModel
             scans
                 .iter()
                 .map(|sc| Frame {
+                    sensor_index: s,
                     time_s: clock.map_or(f64::NAN, |c| c.to_reference((sc.stamp_ns - data.epoch_ns) as f64 * NS)),
                     clusters: Vec::new(),
                 })

@@ -3,12 +3,14 @@
 //!
 //! Frames are scans (of one sensor, or of several merged by their
 //! clock-corrected stamps), each holding the clusters of its moving points.
-//! For every cluster `c_i` of frame `t` at time `t_i`:
+//! For every cluster `c_i` of frame `t` at time `t_i`, and for every sensor:
 //!
-//! 1. frame `t + Δt` is the first frame stamped at least `Δt` seconds after
-//!    frame `t`, and frame `t + Δt + 1` the one after it (frames arrive at
-//!    irregular times from several sensors, so Δt is a duration, not a frame
-//!    count);
+//! 1. frame `t + Δt` is that sensor's first frame stamped at least `Δt`
+//!    seconds after frame `t`, and frame `t + Δt + 1` that sensor's next one
+//!    (frames arrive at irregular times from several sensors, so Δt is a
+//!    duration, not a frame count; the pair `t+Δt, t+Δt+1` comes from one
+//!    sensor so that a sensor that rarely sees the target does not break the
+//!    pair, while frame `t` may be any sensor's — the cross-sensor link);
 //! 2. `KNN₁` and `KNN₂` are the `K` nearest clusters of those two frames
 //!    (a kiddo k-d tree per frame), limited to the distance a target can
 //!    cover at `max_speed` plus a noise allowance — farther ones cannot be
@@ -34,9 +36,11 @@ use nalgebra::Vector3;
 
 use crate::cluster::Cluster;
 
-/// One frame: a time on the reference clock and the indices of its clusters.
+/// One frame: its sensor, a time on the reference clock and the indices of
+/// its clusters.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Frame {
+    pub sensor_index: usize,
     pub time_s: f64,
     pub clusters: Vec<usize>,
 }
@@ -144,16 +148,40 @@ pub fn temporal_knn(clusters: &[Cluster], frames: &[Frame], params: &TknnParams)
     let k = NonZeroUsize::new(params.k.max(1)).expect("k ≥ 1");
     let trees: Vec<FrameTree> = frames.iter().map(|f| FrameTree::new(f, clusters)).collect();
     let timed = |c: usize| Timed { position: clusters[c].centroid_in_rig, time_s: clusters[c].time_s };
-    for (f, frame) in frames.iter().enumerate() {
+    // Each sensor's frames, in time order.
+    let n_sensors = frames.iter().map(|f| f.sensor_index + 1).max().unwrap_or(0);
+    let mut by_sensor: Vec<Vec<usize>> = vec![Vec::new(); n_sensors];
+    for (i, f) in frames.iter().enumerate() {
+        by_sensor[f.sensor_index].push(i);
+    }
+    for frame in frames {
         if frame.clusters.is_empty() {
             continue;
         }
-        // Frame t + Δt: the first one at least Δt later; t + Δt + 1 follows it.
-        let a = f + 1 + frames[f + 1..].partition_point(|x| x.time_s < frame.time_s + params.dt_s);
-        let b = a + 1;
-        if b >= frames.len() {
-            break;
+        for list in &by_sensor {
+            // That sensor's first frame at least Δt later, and its next one.
+            let j = list.partition_point(|&x| frames[x].time_s < frame.time_s + params.dt_s);
+            let (Some(&a), Some(&b)) = (list.get(j), list.get(j + 1)) else { continue };
+            link_frame(frame, a, b, frames, &trees, &timed, k, params, &mut kept, &mut stats);
         }
+    }
+    (kept, stats)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn link_frame(
+    frame: &Frame,
+    a: usize,
+    b: usize,
+    frames: &[Frame],
+    trees: &[FrameTree],
+    timed: &dyn Fn(usize) -> Timed,
+    k: NonZeroUsize,
+    params: &TknnParams,
+    kept: &mut Vec<MotionVector>,
+    stats: &mut TknnStats,
+) {
+    {
         for &ci in &frame.clusters {
             let origin = timed(ci);
             let gate = |target: usize| {
@@ -185,7 +213,6 @@ pub fn temporal_knn(clusters: &[Cluster], frames: &[Frame], params: &TknnParams)
             }
         }
     }
-    (kept, stats)
 }
 
 #[cfg(test)]
@@ -244,7 +271,7 @@ mod tests {
         let mut drone_ids = std::collections::HashSet::new();
         for s in 0..60 {
             let t = s as f64 * 0.05;
-            let mut frame = Frame { time_s: t, clusters: Vec::new() };
+            let mut frame = Frame { sensor_index: 0, time_s: t, clusters: Vec::new() };
             let noise = Vector3::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5) * 0.1;
             if s % 7 != 3 {
                 drone_ids.insert(clusters.len());

@@ -317,11 +317,6 @@ pub fn build_tracks(
     }
 
     // Select plausible, time-disjoint tracks by support.
-    for t in &grown {
-        let st: Vec<_> = t.trajectory.smoothed().collect();
-        let over = st.iter().filter(|s| s.velocity().norm() > params.max_speed_mps || s.acceleration().norm() > params.max_accel_mps2).count();
-        eprintln!("DEBUG track {:?} clusters {} states {} over {} plausible {}", t.span_s(), t.clusters.len(), st.len(), over, b.plausible(t));
-    }
     let mut candidates: Vec<Track> = grown.into_iter().filter(|t| b.plausible(t)).collect();
     candidates.sort_by(|x, y| y.clusters.len().cmp(&x.clusters.len()));
     let mut selected: Vec<Track> = Vec::new();

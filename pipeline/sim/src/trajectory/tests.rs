@@ -2,7 +2,9 @@
 
 use super::*;
 use crate::DroneType;
+use crate::drone::DroneModel;
 use crate::rng::{Stream, stream_rng};
+use crate::scene::Scene;
 
 #[test]
 fn quintic_meets_its_boundary_conditions() {
