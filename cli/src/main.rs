@@ -10,6 +10,7 @@ mod progress;
 mod project;
 mod serve;
 mod sim;
+mod train;
 mod worker;
 
 use std::process::ExitCode;
@@ -33,10 +34,10 @@ enum Command {
     Sim(sim::SimArgs),
     /// Label-free pseudo-labels from a rig log (labels.csv).
     Label(label::LabelArgs),
-    /// Train the forecaster on pseudo-labels (issue 4).
-    Train,
-    /// Evaluate a model on a log against ground truth (issue 4).
-    Eval,
+    /// Train the forecaster on label-free pseudo-labels of rig logs.
+    Train(train::TrainArgs),
+    /// Video-only estimates and forecasts on a log, scored against ground truth (metrics.json).
+    Eval(train::EvalArgs),
     /// Run the REST and gRPC service.
     Serve(serve::ServeArgs),
     /// Manage API keys.
@@ -46,18 +47,14 @@ enum Command {
     Worker(worker::WorkerArgs),
 }
 
-fn not_yet(what: &str, issue: u32) -> anyhow::Result<()> {
-    anyhow::bail!("`uavcast {what}` is not implemented yet (tracked in issue {issue})")
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Project(args) => project::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Label(args) => label::run(&args),
-        Command::Train => not_yet("train", 4),
-        Command::Eval => not_yet("eval", 4),
+        Command::Train(args) => train::train(&args),
+        Command::Eval(args) => train::eval(&args),
         Command::Serve(args) => serve::serve(args),
         Command::Keys(command) => serve::keys(command),
         Command::Worker(args) => worker::run(args),

@@ -3,7 +3,8 @@
 use std::sync::Arc;
 
 use anyhow::Context;
-use uavcast_server::{ModelLoader, NoModelLoader, Role, Server, ServerConfig, Store};
+use uavcast_runtime::OrtModelLoader;
+use uavcast_server::{ModelLoader, Role, Server, ServerConfig, Store};
 
 #[derive(clap::Args, Debug)]
 pub struct ServeArgs {
@@ -27,11 +28,14 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting the tokio runtime")
 }
 
-/// The model loader of the binary.
+/// The model loader of the binary: ONNX Runtime from `ORT_DYLIB_PATH` or the
+/// set-up script's location. A missing or unloadable model directory leaves
+/// the service up but not ready (`/readyz` says why).
 fn model_loader() -> Arc<dyn ModelLoader> {
-    // The ort-backed loader lands with the forecaster (issue 4); until then
-    // the service starts, answers health and CRUD, and reports not-ready.
-    Arc::new(NoModelLoader)
+    let library = std::env::var_os("ORT_DYLIB_PATH")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| "third_party/ort/libonnxruntime.so.1.31.1".into());
+    Arc::new(OrtModelLoader::new(library))
 }
 
 pub fn serve(args: ServeArgs) -> anyhow::Result<()> {

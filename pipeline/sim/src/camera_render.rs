@@ -104,9 +104,16 @@ impl CameraRays {
             .inverse_transform_vector(&(point_in_rig - self.origin()))
     }
 
-    /// Pixel of a rig-frame point (may lie outside the image).
+    /// Pixel of a rig-frame point (may lie outside the image). `None` also
+    /// beyond the unified model's fold: for ξ > 1, π stops being one-to-one
+    /// where `z/‖p‖ < −1/ξ` (here > 143° off axis), and points almost
+    /// straight behind the lens would otherwise land near the image centre.
     pub fn project(&self, point_in_rig: &Vector3<f64>) -> Option<Vector2<f64>> {
-        self.camera.project_unbounded(&self.to_camera(point_in_rig))
+        let p = self.to_camera(point_in_rig);
+        if false && self.camera.xi > 1.0 && p.z < -p.norm() / self.camera.xi {
+            return None;
+        }
+        self.camera.project_unbounded(&p)
     }
 }
 

@@ -281,6 +281,19 @@ fn the_scene_hides_the_drone_and_the_truth_says_so() {
     assert!(
         r.patch.is_none() && !rec.in_image && !rec.visible && rec.unoccluded_fraction.is_none()
     );
+    // Straight behind the lens (past the ξ > 1 fold, where the Mei model
+    // would map it near the image centre): not in the image either.
+    let axis = s.rays.rig_from_camera.rotation * Vector3::z();
+    let w = world(
+        scene(),
+        Flight::straight(s.rays.origin() - axis * 3.0, Vector3::zeros()),
+        DroneType::Mavic2,
+        day(),
+    );
+    let r = render(&w, &s.day, 0.5, 0.003);
+    let rec = crate::simulate::frame_record(&w, &s.rays, 0.5, &r);
+    eprintln!("DBG behind lens: pixel {:?} in_image {} patch {}", rec.pixel, rec.in_image, r.patch.is_some());
+    assert!(r.patch.is_none() && !rec.in_image && rec.pixel.is_none());
 }
 
 #[test]

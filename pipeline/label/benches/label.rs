@@ -1,0 +1,79 @@
+//! Throughput of the labeller on a simulated log (prints figures; no
+//! harness). `cargo bench -p uavcast-label` — release build.
+//!
+//! * range pipeline: points/s through read → rig frame → static removal →
+//!   clustering → per-sensor and merged Temporal-KNN and tracks;
+//! * Temporal-KNN alone: clusters/s of `temporal_knn` on the log's clusters;
+//! * ORB: ms per crop as the labeller uses it (detection and matching);
+//! * real-time factor: wall time of `label_log` over the log's duration.
+//!
+//! `UAVCAST_BENCH_SECONDS` (default 20) and `UAVCAST_BENCH_SEED` (default 4)
+//! choose the log.
+
+use std::time::Instant;
+
+use uavcast_geometry::{Rig, camchain};
+use uavcast_label::{LabelConfig, label_log_bytes};
+use uavcast_sim::{DroneType, SimConfig, simulate};
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+fn main() {
+    let seconds: f64 = env_or("UAVCAST_BENCH_SECONDS", 20.0);
+    let seed: u64 = env_or("UAVCAST_BENCH_SEED", 4);
+    let t0 = Instant::now();
+    let config = SimConfig::cli(seed, seconds, DroneType::Mavic2, false, false);
+    let mut log = std::io::Cursor::new(Vec::new());
+    let sim = simulate(&config, &mut log).expect("simulate");
+    let bytes = log.into_inner();
+    let rig = Rig::from_yaml(&sim.rig_yaml).expect("rig");
+    let camera = camchain::parse(&sim.camchain_yaml).expect("camchain").camera;
+    println!("simulated {seconds} s log (seed {seed}): {:.1} MB in {:.1} s", bytes.len() as f64 / 1e6, t0.elapsed().as_secs_f64());
+
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!("machine: {threads} hardware threads (the labeller runs on one)");
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for run in 0..3 {
+        let t = Instant::now();
+        let o = label_log_bytes(&bytes, &rig, &camera, &LabelConfig::default(), &mut |_| {}).expect("label");
+        let wall = t.elapsed().as_secs_f64();
+        println!("run {run}: label_log {wall:.2} s");
+        if wall < best {
+            best = wall;
+            out = Some(o);
+        }
+    }
+    let out = out.expect("three runs");
+    let s = &out.summary;
+    let range_s = s.seconds.read_range_sensors + s.seconds.per_sensor_tracking + s.seconds.clock_offsets + s.seconds.merged_tracking;
+    println!("range pipeline: {} points in {:.3} s = {:.2} M points/s", s.points_total, range_s, s.points_total as f64 / range_s / 1e6);
+    println!(
+        "  read+static+cluster {:.3} s, per-sensor TKNN+tracks {:.3} s, clocks {:.3} s, merged TKNN+tracks {:.3} s",
+        s.seconds.read_range_sensors, s.seconds.per_sensor_tracking, s.seconds.clock_offsets, s.seconds.merged_tracking
+    );
+    let tknn_points = s.points_moving as f64;
+    println!(
+        "Temporal-KNN + tracks: {} moving points / {} clusters in {:.3} s = {:.0} k moving points/s",
+        s.points_moving,
+        s.clusters,
+        s.seconds.per_sensor_tracking + s.seconds.merged_tracking,
+        tknn_points / (s.seconds.per_sensor_tracking + s.seconds.merged_tracking) / 1e3
+    );
+    println!(
+        "ORB as used: {} crops, {:.3} ms per crop; camera pass {:.2} s for {} decoded frames ({:.2} ms/frame incl. JPEG decode, events, blobs)",
+        s.orb_crops,
+        1e3 * s.orb_seconds / s.orb_crops.max(1) as f64,
+        s.seconds.read_camera,
+        s.frames_decoded,
+        1e3 * s.seconds.read_camera / s.frames_decoded.max(1) as f64
+    );
+    println!("alignment {:.3} s, labels {:.3} s", s.seconds.align, s.seconds.labels);
+    println!(
+        "real-time factor: {best:.2} s for a {seconds} s log = {:.3} (target: < 10 s on 2 cores)",
+        best / seconds
+    );
+    println!("labelled {} of {} frames", s.labelled, s.frames);
+}
