@@ -81,6 +81,10 @@ pub struct Alignment {
     /// 1σ of the rotation (largest axis), degrees, and of the offset, s.
     pub rotation_sigma_deg: f64,
     pub offset_sigma_s: f64,
+    /// Angular diameter of the matched observations' directions, degrees: a
+    /// drone seen only in one direction leaves the rotation about that
+    /// direction to the prior.
+    pub observed_spread_deg: f64,
 }
 
 /// The projected states of one frame under one hypothesis, on both cue
@@ -394,6 +398,33 @@ impl<'a> AlignProblem<'a> {
     pub fn frames_considered(&self) -> usize {
         self.frames.len()
     }
+
+    /// Per matched frame at θ: (frame time, cue source, loss, predicted
+    /// minus observed position in px) (for diagnostics).
+    pub fn matches(&self, omega: &Vector3<f64>, delta_s: f64) -> Vec<(f64, CueSource, f64, Vector2<f64>)> {
+        let (pairs, _, proj) = self.associate(omega, delta_s, 1.0);
+        pairs
+            .iter()
+            .filter_map(|p| {
+                let frame = &self.frames[p.frame];
+                let cue = &frame.cues[p.cue];
+                let pr = proj[p.frame]?;
+                let dt1 = frame.times_s[1] - frame.times_s[0];
+                let predicted = match cue.source {
+                    CueSource::Event => pr.mid_pixel?,
+                    CueSource::Orb | CueSource::Blob => pr.pixel,
+                };
+                Some((frame.times_s[0], cue.source, self.loss(&pr, cue, dt1, 1.0), predicted - cue.position_px))
+            })
+            .collect()
+    }
+
+    /// The capped loss at θ = (ω, δ) and the number of matched frames
+    /// (for diagnostics).
+    pub fn total_loss(&self, omega: &Vector3<f64>, delta_s: f64) -> (f64, usize) {
+        let (pairs, loss, _) = self.associate(omega, delta_s, 1.0);
+        (loss + self.prior_cost(omega), pairs.len())
+    }
 }
 
 /// The grid stage's profile: for each offset δ, the capped total loss
@@ -431,6 +462,17 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     if pairs.len() < p.min_frames {
         return None;
     }
+    let rays: Vec<Vector3<f64>> = pairs
+        .iter()
+        .filter_map(|pair| problem.camera.lift(&problem.frames[pair.frame].cues[pair.cue].position_px))
+        .map(|r| r.into_inner())
+        .collect();
+    let mean = rays.iter().fold(Vector3::zeros(), |a, r| a + r).normalize();
+    let mut angles: Vec<f64> = rays.iter().map(|r| r.angle(&mean)).collect();
+    angles.sort_by(f64::total_cmp);
+    // Twice the 90th-percentile angle from the mean direction: a diameter
+    // that a few stray matches do not inflate.
+    let spread = angles.get(((angles.len() as f64 - 1.0) * 0.9).round() as usize).map_or(0.0, |a| 2.0 * a.to_degrees());
     let (rot_sigma, off_sigma) = cov.map_or((f64::NAN, f64::NAN), |c| {
         let rc: Matrix3<f64> = c.fixed_view::<3, 3>(0, 0).into_owned();
         (rc.symmetric_eigenvalues().max().max(0.0).sqrt().to_degrees(), c[(3, 3)].max(0.0).sqrt())
@@ -444,6 +486,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         loss_final: loss / considered as f64,
         rotation_sigma_deg: rot_sigma,
         offset_sigma_s: off_sigma,
+        observed_spread_deg: spread,
     })
 }
 

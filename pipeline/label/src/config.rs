@@ -136,6 +136,8 @@ pub struct LabelConfig {
     pub min_orb_motion_px: f64,
     /// Event blobs moving less than this are not tracked targets, px per frame.
     pub min_event_motion_px: f64,
+    /// A crop with more event blobs than this is noise (no event cues).
+    pub max_event_blobs: usize,
     /// Centre–surround contrast over its robust spread for an appearance blob.
     pub blob_min_snr: f64,
     /// Appearance blobs kept per crop.
@@ -150,6 +152,9 @@ pub struct LabelConfig {
     pub x2_scale: [f64; 3],
     /// A frame's loss is capped at this (outlier pairs count once), unitless.
     pub align_loss_cap: f64,
+    /// The alignment uses the track only where its position σ is at most
+    /// this, m (radar-only stretches are too coarse to calibrate a camera).
+    pub align_max_position_sigma_m: f64,
     /// Fewest matched frames for an alignment.
     pub align_min_frames: usize,
     /// Largest distance between the aligned projection and an image
@@ -196,7 +201,7 @@ impl Default for LabelConfig {
             gate_chi2: 16.27,
             min_tracklet_clusters: 4,
             link_gap_s: 1.0,
-            grow_s: 0.5,
+            grow_s: 1.0,
             min_track_clusters: 10,
             min_track_duration_s: 1.0,
             min_mean_speed_mps: 0.3,
@@ -214,12 +219,14 @@ impl Default for LabelConfig {
             min_image_motion_px: 0.3,
             min_orb_motion_px: 1.5,
             min_event_motion_px: 0.3,
+            max_event_blobs: 12,
             blob_min_snr: 6.0,
             max_blobs_per_crop: 6,
             blob_link_px: 3.0,
             align_lambda: 1.0,
-            x2_scale: [3.0, 60.0, 2000.0],
+            x2_scale: [3.0, 20.0, 2000.0],
             align_loss_cap: 4.0,
+            align_max_position_sigma_m: 0.12,
             align_min_frames: 20,
             snap_max_px: 6.0,
             snap_size_fraction: 0.25,
@@ -259,6 +266,7 @@ impl LabelConfig {
             ("jerk_psd_m2_per_s5", self.jerk_psd_m2_per_s5),
             ("gate_chi2", self.gate_chi2),
             ("max_position_sigma_m", self.max_position_sigma_m),
+            ("align_max_position_sigma_m", self.align_max_position_sigma_m),
             ("max_clock_offset_s", self.max_clock_offset_s),
             ("clock_grid_step_s", self.clock_grid_step_s),
             ("clock_inlier_sigma", self.clock_inlier_sigma),

@@ -18,9 +18,14 @@
 //!   position at the *middle* of the interval: the event-weighted centroid is
 //!   the target's position at `(t_{k−1} + t_k)/2`, for fast motion (two lobes,
 //!   linked by a radius that follows the expected motion) as for slow (two
-//!   crescents). Blobs of `E_k` and `E_{k+1}` paired as mutual nearest give
-//!   the velocity over `t_{k−1} … t_{k+1}`. Blobs of one polarity only
-//!   (edges of a brightness change, noise) are not targets.
+//!   crescents). Blobs of `E_k` and `E_{k+1}` paired as mutual nearest
+//!   (within the expected motion) give the velocity over `t_{k−1} … t_{k+1}`.
+//!   Blobs of one polarity only (edges of a brightness change, noise) are
+//!   not targets. The contrast threshold is set from the sensor noise, like
+//!   an event camera's bias: five robust σ of the log-intensity change
+//!   between the first two consecutive frames (never below the simulator's
+//!   default), so a noisy night image does not drown the crop in events; a
+//!   crop with more blobs than `max_event_blobs` is noise and gives none.
 //! * **Appearance blobs** ([`crate::blob`]) at the size the LiDAR track
 //!   predicts, for a drone that does not move in the image (hovering, or
 //!   flying along the line of sight): position at `t_k`, velocity from the
@@ -89,6 +94,8 @@ pub struct Cues {
     pub orb_seconds: f64,
     /// Crops ORB ran on.
     pub orb_crops: usize,
+    /// The event contrast threshold chosen from the noise, log units.
+    pub event_threshold: f32,
 }
 
 struct Held {
@@ -115,16 +122,37 @@ fn orb_config(config: &LabelConfig) -> OrbConfig {
     }
 }
 
+/// Five robust σ of the per-pixel log-intensity change between two
+/// consecutive frames (a sparse grid of pixels), clamped to
+/// [default, 2] log units.
+fn noise_threshold(simulator: &EventSimulator, a: &image::GrayImage, b: &image::GrayImage) -> f32 {
+    let default = EventConfig::default().positive_threshold;
+    let mut d: Vec<f32> = a
+        .pixels()
+        .zip(b.pixels())
+        .step_by(7)
+        .map(|(p, q)| (simulator.log_intensity(q.0[0]) - simulator.log_intensity(p.0[0])).abs())
+        .collect();
+    if d.is_empty() {
+        return default;
+    }
+    let mid = d.len() / 2;
+    d.select_nth_unstable_by(mid, f32::total_cmp);
+    (5.0 * 1.4826 * d[mid]).clamp(default, 2.0)
+}
+
 /// The two-polarity blobs of an event frame inside a crop, in image
-/// coordinates.
-fn target_blobs(events: &EventFrame, crop: &Crop) -> Vec<EventBlob> {
+/// coordinates (none when the crop holds more than `max_blobs`: noise).
+fn target_blobs(events: &EventFrame, crop: &Crop, max_blobs: usize) -> Vec<EventBlob> {
     let Ok(part) = events.crop(crop.rect) else { return Vec::new() };
     let link = (crop.motion_px.ceil() as usize + 1).clamp(1, 12);
     let config = BlobConfig { link_radius: link, min_pixels: 2 };
     let (dx, dy) = (crop.rect.x, crop.rect.y);
-    part.blobs(&config)
-        .unwrap_or_default()
-        .into_iter()
+    let all = part.blobs(&config).unwrap_or_default();
+    if all.len() > max_blobs {
+        return Vec::new();
+    }
+    all.into_iter()
         .filter(|b| {
             let (p, n) = (b.positive_events, b.negative_events);
             p.min(n) * 4 >= p.max(n)
@@ -158,6 +186,9 @@ pub(crate) fn collect_cues<R: Read>(
     let mut orb = Orb::new(orb_config(config)).map_err(|e| LabelError::config("orb_features", e.to_string()))?;
     let flow = FlowConfig { matching: MatchConfig::default(), max_displacement_px: Some(config.max_crop_half_px as f32) };
     let mut simulator = EventSimulator::new(EventConfig::default()).map_err(|e| LabelError::Log(e.to_string()))?;
+    // The first decoded frame, kept until the noise calibration.
+    let mut first: Option<(usize, image::GrayImage)> = None;
+    let mut calibrated = false;
     let mut held: VecDeque<Held> = VecDeque::new();
     let count = std::rc::Rc::new(std::cell::Cell::new(0u64));
     let reader = LogReader::new(Counting { inner: log, count: count.clone() }).with_topics([camera_topic.to_owned()]);
@@ -189,6 +220,21 @@ pub(crate) fn collect_cues<R: Read>(
             held.clear();
         }
         last_index = Some(k);
+        if !calibrated {
+            match &first {
+                Some((j, previous)) if *j + 1 == k => {
+                    let threshold = noise_threshold(&simulator, previous, &gray);
+                    let config = EventConfig { positive_threshold: threshold, negative_threshold: threshold, ..EventConfig::default() };
+                    simulator = EventSimulator::new(config).map_err(|e| LabelError::Log(e.to_string()))?;
+                    let pv = GrayView::try_from_image(previous)
+                        .map_err(|e| LabelError::Image { timestamp_ns: stamp_ns, problem: e.to_string() })?;
+                    let _ = simulator.step(pv);
+                    calibrated = true;
+                    cues.event_threshold = threshold;
+                }
+                _ => first = Some((k, gray.clone())),
+            }
+        }
         let events = simulator.step(view).ok();
         let mut h = Held { index: k, stamp_ns, features: None, blobs: Vec::new(), appearance: Vec::new(), motion_px: 0.0 };
         if let Some(crop) = crop_of(k) {
@@ -203,7 +249,7 @@ pub(crate) fn collect_cues<R: Read>(
             if let Some(ev) = &events {
                 // The first frame after a restart has no events.
                 if held.back().is_some() {
-                    h.blobs = target_blobs(ev, &crop);
+                    h.blobs = target_blobs(ev, &crop, config.max_event_blobs);
                 }
             }
         }
@@ -266,7 +312,8 @@ fn event_cues(held: &VecDeque<Held>, config: &LabelConfig, cues: &mut Cues) {
     if span_s <= 0.0 || cur.blobs.is_empty() || next.blobs.is_empty() {
         return;
     }
-    for m in match_blobs(&cur.blobs, &next.blobs, config.max_crop_half_px as f32) {
+    let reach = 2.0 * cur.motion_px.max(next.motion_px) + config.blob_link_px;
+    for m in match_blobs(&cur.blobs, &next.blobs, reach as f32) {
         let b = &cur.blobs[m.previous];
         let d = Vector2::new(f64::from(m.displacement_px[0]), f64::from(m.displacement_px[1]));
         if d.norm() < config.min_event_motion_px {
@@ -337,12 +384,12 @@ mod tests {
         sim.step(GrayView::try_from_image(&frame(10)).unwrap()).unwrap();
         let ek = sim.step(GrayView::try_from_image(&frame(15)).unwrap()).unwrap();
         let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 5.0, size_px: 3.0 };
-        let blobs = target_blobs(&ek, &crop);
+        let blobs = target_blobs(&ek, &crop, 10);
         assert_eq!(blobs.len(), 1, "the two lobes are linked: {blobs:?}");
         // Square centres at x = 11 and 16: the midpoint is 13.5, y = 9.
         assert!((blobs[0].centroid[0] - 13.5).abs() < 1e-4 && (blobs[0].centroid[1] - 9.0).abs() < 1e-4, "{blobs:?}");
         // Unlinked (radius 1) they are two one-polarity blobs: no target.
         let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 0.0, size_px: 3.0 };
-        assert!(target_blobs(&ek, &crop).is_empty());
+        assert!(target_blobs(&ek, &crop, 10).is_empty());
     }
 }

@@ -47,8 +47,9 @@ impl DroneTrajectory {
             .map(|(tr, _)| tr)
     }
 
-    /// Positions sampled every `dt_s` over the tracks' spans (±extrapolation).
-    pub fn sampled(&self, dt_s: f64) -> SampledTrajectory {
+    /// Positions sampled every `dt_s` over the tracks' spans (±extrapolation),
+    /// where the position σ is at most `max_sigma_m`.
+    pub fn sampled(&self, dt_s: f64, max_sigma_m: f64) -> SampledTrajectory {
         let (t0, t1) = self.tracks.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), tr| {
             let (s, e) = tr.span_s();
             (a.min(s - self.max_extrapolation_s), b.max(e + self.max_extrapolation_s))
@@ -57,17 +58,22 @@ impl DroneTrajectory {
             return SampledTrajectory { t0_s: 0.0, dt_s, positions: Vec::new() };
         }
         let n = ((t1 - t0) / dt_s).ceil() as usize + 1;
-        let positions = (0..n).map(|i| self.state_at(t0 + i as f64 * dt_s).map(|s| s.position())).collect();
+        let positions = (0..n)
+            .map(|i| {
+                self.state_at(t0 + i as f64 * dt_s).filter(|s| s.position_sigma_m() <= max_sigma_m).map(|s| s.position())
+            })
+            .collect();
         SampledTrajectory { t0_s: t0, dt_s, positions }
     }
 }
 
 /// Positions on a regular time grid (`None` where the track is uncertain),
 /// linearly interpolated.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct SampledTrajectory {
-    t0_s: f64,
-    dt_s: f64,
-    positions: Vec<Option<Vector3<f64>>>,
+    pub t0_s: f64,
+    pub dt_s: f64,
+    pub positions: Vec<Option<Vector3<f64>>>,
 }
 
 impl PositionSource for SampledTrajectory {

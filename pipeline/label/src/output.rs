@@ -146,10 +146,15 @@ pub struct LabelSummary {
     pub align_frames_matched: usize,
     pub align_loss_initial: f64,
     pub align_loss_final: f64,
+    /// Angular diameter of the directions the drone was matched in, degrees
+    /// (below ~10° the rotation about that direction is barely observable).
+    pub align_observed_spread_deg: f64,
     /// Camera frames decoded in the second pass, ORB crops and their cost.
     pub frames_decoded: usize,
     pub orb_crops: usize,
     pub orb_seconds: f64,
+    /// Event contrast threshold set from the image noise, log units.
+    pub event_threshold: f64,
     /// Messages skipped (undecodable or out of stamp order).
     pub skipped_messages: usize,
     /// Wall-clock time of each stage.
@@ -197,4 +202,11 @@ pub struct Diagnostics {
     pub offset_profile: Vec<(f64, f64, [f64; 3])>,
     /// Image cues per camera frame (ORB, event).
     pub cues_per_frame: Vec<(usize, usize)>,
+    /// What the alignment saw, to re-run it: camera stamps (s since the
+    /// epoch, camera clock), the cues of each frame and the drone's sampled
+    /// positions (reference clock).
+    pub camera_times_s: Vec<f64>,
+    #[serde(skip)]
+    pub cues: Vec<Vec<crate::cues::ImageMotion>>,
+    pub track: crate::drone::SampledTrajectory,
 }

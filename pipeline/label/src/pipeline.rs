@@ -272,7 +272,10 @@ pub fn label_log<R: Read + Seek>(
         max_position_sigma_m: config.max_position_sigma_m,
         max_extrapolation_s: config.grow_s,
     };
-    let sampled = drone.sampled(0.002);
+    // Crops are placed wherever a label may be; the alignment uses only the
+    // well-measured parts of the track.
+    let sampled = drone.sampled(0.002, config.max_position_sigma_m);
+    let sampled_precise = drone.sampled(0.002, config.align_max_position_sigma_m);
     let camera_from_rig = rig.camera.rig_from_camera.inverse();
     let times_s: Vec<f64> = data.camera_stamps_ns.iter().map(|t| (t - data.epoch_ns) as f64 * NS).collect();
 
@@ -296,6 +299,7 @@ pub fn label_log<R: Read + Seek>(
         summary.frames_decoded = cues.decoded;
         summary.orb_crops = cues.orb_crops;
         summary.orb_seconds = cues.orb_seconds;
+        summary.event_threshold = f64::from(cues.event_threshold);
         progress(Progress { stage: Stage::Aligning, done: 0, total: 1 });
         let params = AlignParams {
             max_offset_s: config.max_clock_offset_s,
@@ -308,7 +312,7 @@ pub fn label_log<R: Read + Seek>(
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
         };
-        let problem = AlignProblem::new(camera, camera_from_rig, &times_s, &cues.frames, &sampled, params);
+        let problem = AlignProblem::new(camera, camera_from_rig, &times_s, &cues.frames, &sampled_precise, params);
         summary.align_frames_considered = problem.frames_considered();
         if config.diagnostics {
             diagnostics = Some(Diagnostics {
@@ -321,6 +325,9 @@ pub fn label_log<R: Read + Seek>(
                         (orb, f.len() - orb)
                     })
                     .collect(),
+                camera_times_s: times_s.clone(),
+                cues: cues.frames.clone(),
+                track: sampled_precise.clone(),
             });
         }
         if let Some(a) = align(&problem) {
@@ -330,6 +337,7 @@ pub fn label_log<R: Read + Seek>(
             summary.align_frames_matched = a.frames_matched;
             summary.align_loss_initial = a.loss_initial;
             summary.align_loss_final = a.loss_final;
+            summary.align_observed_spread_deg = a.observed_spread_deg;
             summary.camera_offset_sigma_ns = a.offset_sigma_s * 1e9;
             let w = a.rotation_correction.scaled_axis();
             summary.rotation_correction = Some(RotationCorrection {

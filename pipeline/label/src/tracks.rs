@@ -333,8 +333,34 @@ pub fn build_tracks(
             selected.push(t);
         }
     }
+    // Grow the selected tracks again, now that the clusters the discarded
+    // candidates held are free, and join selected tracks that meet.
+    let mut taken = vec![false; clusters.len()];
+    selected.iter().flat_map(|t| &t.clusters).for_each(|&c| taken[c] = true);
+    for i in 0..selected.len() {
+        selected[i].clusters.iter().for_each(|&c| taken[c] = false);
+        let g = b.grow(selected[i].clone(), &taken);
+        g.clusters.iter().for_each(|&c| taken[c] = true);
+        selected[i] = g;
+    }
     selected.sort_by(|x, y| x.span_s().0.total_cmp(&y.span_s().0));
-    selected
+    let mut joined: Vec<Track> = Vec::new();
+    for t in selected {
+        if let Some(last) = joined.last_mut() {
+            if b.compatible(last, &t) && b.compatible(&t, last) {
+                let mut members = last.clusters.clone();
+                members.extend(&t.clusters);
+                members.sort_unstable();
+                members.dedup();
+                if let Some(m) = b.fit(&members) {
+                    *last = m;
+                    continue;
+                }
+            }
+        }
+        joined.push(t);
+    }
+    joined
 }
 
 /// `--no-tknn`: plain nearest-centroid linking, each cluster to the nearest

@@ -51,6 +51,52 @@ fn explore() {
             eprintln!("rotation residual {:?} deg, along the mean drone ray {:.3} deg, across {:.3} deg (sigma {:.3})", (d * 57.2958).as_slice(), d.dot(&ray).to_degrees(), (d - ray * d.dot(&ray)).norm().to_degrees(), r.sigma_deg);
         }
     }
+    if let (Some(d), Some(r)) = (&out.diagnostics, &out.summary.rotation_correction) {
+        use nalgebra::{UnitQuaternion, Vector3};
+        use uavcast_label::align::{AlignParams, AlignProblem};
+        let c = LabelConfig::default();
+        let rot = c.max_rotation_error_deg.to_radians();
+        let params = AlignParams {
+            max_offset_s: c.max_clock_offset_s,
+            grid_step_s: c.clock_grid_step_s.max(0.005),
+            max_rotation_rad: rot,
+            prior_rotation_sigma_rad: rot / 2.0,
+            lambda: c.align_lambda,
+            scale: c.x2_scale,
+            loss_cap: c.align_loss_cap,
+            min_frames: c.align_min_frames,
+            min_motion_px: c.min_image_motion_px,
+        };
+        let camera_from_rig = log.rig.camera.rig_from_camera.inverse();
+        let problem = AlignProblem::new(&log.camera, camera_from_rig, &d.camera_times_s, &d.cues, &d.track, params);
+        let axis = Vector3::from(log.truth.camera.extrinsic_error_axis_in_camera);
+        let w_true = axis * log.truth.camera.extrinsic_error_deg.to_radians();
+        let reference = out.summary.sensor_clocks.iter().find(|c| c.reference).unwrap();
+        let st = log.truth.sensors.iter().find(|s| s.topic == reference.topic).unwrap();
+        // sensor = camera + offset, and the reference clock is that sensor's.
+        let delta_true = st.clock.offset_ns as f64 * 1e-9;
+        let w_est = Vector3::from(r.axis_angle_rad);
+        let delta_est = out.summary.camera_to_reference_ns as f64 * 1e-9;
+        eprintln!("probe truth  w {:?} d {delta_true:.4}: {:?}", (w_true * 57.3).as_slice(), problem.total_loss(&w_true, delta_true));
+        eprintln!("probe estim. w {:?} d {delta_est:.4}: {:?}", (w_est * 57.3).as_slice(), problem.total_loss(&w_est, delta_est));
+        let _ = UnitQuaternion::<f64>::identity();
+        for (name, w, dl) in [("truth", w_true, delta_true), ("estimate", w_est, delta_est)] {
+            let m = problem.matches(&w, dl);
+            let mut by: std::collections::BTreeMap<String, (usize, f64, f64)> = Default::default();
+            for (_, src, loss, r) in &m {
+                let e = by.entry(format!("{src:?}")).or_default();
+                e.0 += 1;
+                e.1 += loss;
+                e.2 += r.norm();
+            }
+            eprintln!("matches at {name}: {:?}", by.iter().map(|(k, v)| (k.clone(), v.0, v.1 / v.0 as f64, v.2 / v.0 as f64)).collect::<Vec<_>>());
+            if std::env::var("MATCHES").is_ok() {
+                for (t, src, loss, r) in m.iter().step_by(5) {
+                    eprintln!("  {name} t {t:.2} {src:?} loss {loss:.2} res {:.1},{:.1}", r.x, r.y);
+                }
+            }
+        }
+    }
     let f = common::figures(&log, &out);
     eprintln!("{f:#?}");
     let naive = common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() });

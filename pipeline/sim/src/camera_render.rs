@@ -5,7 +5,8 @@
 //! composited by transmittance, aerial haze), its depth (first thing on the
 //! ray) for occluding the drone, and the camera-side light that lands on it
 //! regardless of what is in front: vignetting and the sun's lens glare with
-//! two ghost reflections.
+//! two ghost reflections. The radiance is blurred by the lens PSF
+//! ([`crate::psf`]).
 //!
 //! Pixel convention: OpenCV/Kalibr, pixel `(u, v)` is centred on integer
 //! coordinates; row-major buffers, index `v · width + u`.
@@ -104,15 +105,11 @@ impl CameraRays {
             .inverse_transform_vector(&(point_in_rig - self.origin()))
     }
 
-    /// Pixel of a rig-frame point (may lie outside the image). `None` also
-    /// beyond the unified model's fold: for ξ > 1, π stops being one-to-one
-    /// where `z/‖p‖ < −1/ξ` (here > 143° off axis), and points almost
-    /// straight behind the lens would otherwise land near the image centre.
+    /// Pixel of a rig-frame point (may lie outside the image); `None` where
+    /// the model cannot project it (for ξ > 1 that includes the fold beyond
+    /// `z/‖p‖ = −1/ξ`, here 143° off axis).
     pub fn project(&self, point_in_rig: &Vector3<f64>) -> Option<Vector2<f64>> {
         let p = self.to_camera(point_in_rig);
-        if false && self.camera.xi > 1.0 && p.z < -p.norm() / self.camera.xi {
-            return None;
-        }
         self.camera.project_unbounded(&p)
     }
 }
@@ -206,6 +203,8 @@ impl Background {
                 depth_m.push(d);
             }
         }
+        // The optics blur what is in front of the lens (not its depth).
+        crate::psf::blur(&mut radiance, rays.width, rays.height);
         let vignetting = rays
             .off_axis_rad
             .iter()

@@ -1,9 +1,8 @@
-//! The four airframes: published dimensions and flight limits, a part-level
-//! 3-D model (body, arms, motors, spinning rotor discs, gimbal, landing gear)
-//! in the body frame (x forward, y left, z up, origin at the body centre,
-//! which is also the tracked ground-truth point), surface properties for the
-//! camera (albedo) and LiDAR (905 nm reflectivity), radar cross-section, and
-//! the navigation LEDs.
+//! A part-level 3-D model of each airframe (numbers from
+//! [`crate::airframes`]): body, arms, motors, spinning rotor discs, gimbal
+//! and landing gear in the body frame (x forward, y left, z up, origin at
+//! the body centre, which is also the tracked ground-truth point), ray
+//! intersection against it, and the navigation LEDs.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

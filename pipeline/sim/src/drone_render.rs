@@ -6,22 +6,23 @@
 //! exposure. Body and gear are opaque; spinning rotors cover `blade_fill` of
 //! their disc; everything is shaded by the same sun and sky as the scene and
 //! hidden by the scene where the scene is nearer (crowns by their
-//! transmittance). The navigation LEDs are point sources spread by the
-//! lens's point-spread function (Gaussian, σ = 0.75 px), blurred over the
-//! exposure too, blinking, with a cosine-lobe emission pattern, and hidden by
-//! the scene or by the airframe itself.
+//! transmittance), and the result is blurred by the lens PSF like the
+//! background. The navigation LEDs are point sources spread by the same PSF
+//! (Gaussian, σ = 0.75 px), blurred over the exposure too, blinking, with a
+//! cosine-lobe emission pattern, and hidden by the scene or by the airframe
+//! itself.
 
 use nalgebra::Vector2;
 
 use crate::camera_render::{Background, CameraRays};
 use crate::drone::PartKind;
+use crate::psf::{self, PSF_SIGMA_PX};
 use crate::raycast::Ray;
 use crate::rng::{hash3, unit};
 use crate::sky::Sky;
 use crate::trajectory::DroneState;
 use crate::world::World;
 
-const PSF_SIGMA_PX: f64 = 0.75;
 const MAX_PATCH_PX: usize = 320;
 
 /// A rectangle of re-rendered pixels.
@@ -209,6 +210,21 @@ pub(crate) fn render_drone(
                 .radiance
                 .push([0, 1, 2].map(|c| (f64::from(bg_l[c]) + delta[c] * inv).max(0.0) as f32));
         }
+    }
+    // The lens blurs the drone's image as it blurs the background.
+    let mut delta: Vec<[f32; 3]> = patch
+        .radiance
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let b = bg.radiance[(v0 + i / pw) * rays.width + u0 + i % pw];
+            [l[0] - b[0], l[1] - b[1], l[2] - b[2]]
+        })
+        .collect();
+    psf::blur(&mut delta, pw, ph);
+    for (i, (l, d)) in patch.radiance.iter_mut().zip(&delta).enumerate() {
+        let b = bg.radiance[(v0 + i / pw) * rays.width + u0 + i % pw];
+        *l = [0, 1, 2].map(|c| (b[c] + d[c]).max(0.0));
     }
     splat_leds(world, rays, &states, t0, exposure_s, &mut patch);
     let coverage_px = coverage / s as f64;

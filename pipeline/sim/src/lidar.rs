@@ -59,7 +59,6 @@ pub(crate) struct LidarScan {
     pub start_s: f64,
     pub end_s: f64,
     pub points: Vec<LidarPoint>,
-    pub drone_returns: u32,
     pub shots: u32,
 }
 
@@ -150,7 +149,6 @@ impl Lidar {
         let sun = world.lighting.sun_dir;
         let night = world.lighting.night;
         let mut points = Vec::with_capacity(((last - first) / 3) as usize);
-        let mut drone_returns = 0;
         for index in first..last {
             let shot = self.pattern.shot(index);
             let offset_s = shot.time_s - since_origin_s;
@@ -213,7 +211,6 @@ impl Lidar {
             let p = shot.dir_in_sensor * measured;
             let refl_noise: f64 = StandardNormal.sample(&mut self.rng);
             let refl = (150.0 * rho_cos * (1.0 + 0.05 * refl_noise)).clamp(0.0, 150.0);
-            drone_returns += u32::from(from_drone);
             points.push(LidarPoint {
                 point_in_sensor: [p.x as f32, p.y as f32, p.z as f32],
                 reflectivity: refl.round() as u8,
@@ -227,7 +224,6 @@ impl Lidar {
             start_s,
             end_s,
             points,
-            drone_returns,
             shots: (last - first) as u32,
         }
     }

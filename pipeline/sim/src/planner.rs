@@ -68,10 +68,12 @@ impl Planner<'_> {
 
     fn sample_waypoint(&self, rng: &mut ChaCha8Rng) -> Vector3<f64> {
         loop {
-            let az = if rng.gen_bool(0.8) {
+            // Mostly in front of the rig, sometimes out to the sides of the
+            // fisheye's 200° field.
+            let az = if rng.gen_bool(0.85) {
                 rng.gen_range(-65f64..65.0)
             } else {
-                rng.gen_range(-150f64..150.0)
+                rng.gen_range(-100f64..100.0)
             }
             .to_radians();
             let r = RANGE_MIN_M + (RANGE_MAX_M - RANGE_MIN_M) * rng.gen_range(0f64..1.0).powf(1.5);

@@ -1,6 +1,6 @@
-//! The run: build the world and the rig from the seed, schedule every
-//! sensor's frames on its own clock, simulate them in order of completion,
-//! and write the log, rig.yaml, camchain.yaml and the truth.
+//! The run: simulate every scheduled sensor frame (see [`crate::setup`]) in
+//! order of completion, queue its message for the recorder's arrival time,
+//! and return rig.yaml, camchain.yaml, the truth and counts.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -11,27 +11,21 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use uavcast_geometry::camchain;
 
-use crate::camera_render::{Background, CameraRays};
+use crate::camera_render::CameraRays;
 use crate::clocks::{LOG_START_NS, Recorder, SensorClock, reference_ns};
-use crate::drone::DroneModel;
-use crate::drone_render::{drone_outline_px, render_drone};
-use crate::image_pipeline::{Develop, Exposure};
-use crate::lidar::{LIDAR_PERIOD_NS, Lidar};
-use crate::mounts::{AVIA_TOPIC, CAMERA_TOPIC, LEICA_TOPIC, MID360_TOPIC, Mounts, RADAR_TOPIC};
-use crate::radar::{RADAR_PERIOD_NS, Radar};
+use crate::drone_render::{DroneRender, drone_outline_px, render_drone};
+use crate::image_pipeline::Develop;
+use crate::mounts::{AVIA_TOPIC, CAMERA_TOPIC, LEICA_TOPIC, MID360_TOPIC, RADAR_TOPIC};
+use crate::radar::RADAR_PERIOD_NS;
 use crate::raycast::Ray;
 use crate::rng::{Stream, mix64, stream_rng};
-use crate::scan_pattern::ScanPattern;
-use crate::scene::Scene;
-use crate::sky::Sky;
-use crate::trajectory::Flight;
+use crate::setup::{CAMERA_FPS, Event, Setup};
 use crate::truth::{CameraTruth, FrameTruth, ScanTruth, SensorTruth, SimTruth};
-use crate::world::{Lighting, World};
+use crate::world::World;
 use crate::writer::SimLog;
 use crate::{LidarMessageFormat, SimConfig, SimError};
 
-const CAMERA_FPS: f64 = 30.0;
-const LEICA_HZ: f64 = 20.0;
+const LIDAR_TOPICS: [&str; 2] = [AVIA_TOPIC, MID360_TOPIC];
 /// Total station position, rig frame (beside the rig, on its tripod).
 const LEICA_STATION_M: [f64; 3] = [-2.0, 1.5, -0.1];
 
@@ -57,14 +51,6 @@ pub struct SimOutputs {
     pub stats: SimStats,
 }
 
-#[derive(Clone, Copy, Debug)]
-enum Event {
-    Camera { index: usize, t_mid_s: f64 },
-    Lidar { sensor: usize, stamp_ns: i64 },
-    Radar { stamp_ns: i64 },
-    Leica { t_s: f64 },
-}
-
 fn rows(iso: &Isometry3<f64>) -> [[f64; 4]; 4] {
     let m = iso.to_homogeneous();
     [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|c| m[(r, c)]))
@@ -82,175 +68,93 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(
     mut progress: F,
 ) -> Result<SimOutputs, SimError> {
     config.validate()?;
-    let seed = config.seed;
-    let duration = config.duration_s;
-    let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics))?;
-    let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), mix64(seed ^ 0x5CE1E));
-    let drone = DroneModel::new(config.drone);
-    let flight = Flight::plan(
-        &drone,
-        &scene,
-        duration,
-        &mut stream_rng(seed, Stream::Flight),
-    )?;
-    let lighting = Lighting::random(&mut stream_rng(seed, Stream::Sun), config.night);
-    let world = World {
-        scene,
-        flight,
-        drone,
-        lighting,
-    };
-    let sky = Sky::new(lighting, mix64(seed ^ 0xC10D));
-
-    let mut clock_rng = stream_rng(seed, Stream::Clocks);
-    let clocks = [
-        SensorClock::random(&mut clock_rng),
-        SensorClock::random(&mut clock_rng),
-        SensorClock::random(&mut clock_rng),
-    ];
-    let mut lidars = [
-        Lidar::new(
-            "avia",
-            ScanPattern::Avia,
-            mounts.rig_from_avia,
-            clocks[0],
-            stream_rng(seed, Stream::Avia),
-        ),
-        Lidar::new(
-            "mid360",
-            ScanPattern::Mid360,
-            mounts.rig_from_mid360,
-            clocks[1],
-            stream_rng(seed, Stream::Mid360),
-        ),
-    ];
-    let lidar_topics = [AVIA_TOPIC, MID360_TOPIC];
-    let lidar_formats = [config.avia_format, config.mid360_format];
-    let mut radar = Radar::new(
-        mounts.rig_from_radar,
-        clocks[2],
-        stream_rng(seed, Stream::Radar),
+    let mut setup = Setup::new(config)?;
+    let mut develop = Develop::new(
+        setup.exposure,
+        &setup.background,
+        setup.rays.width,
+        setup.rays.height,
+        config.jpeg_quality,
     );
-
-    let rays = CameraRays::new(mounts.camera, mounts.rig_from_camera);
-    let bg = Background::render(&world, &sky, &rays);
-    let exposure = Exposure::for_lighting(config.night);
-    let mut develop = Develop::new(exposure, &bg, rays.width, rays.height, config.jpeg_quality);
-    let camera_key = mix64(seed ^ mix64(Stream::Camera as u64));
-
-    // Schedule, ordered by when each frame's data is complete.
-    let mut events: Vec<(f64, Event)> = Vec::new();
-    let frames = (duration * CAMERA_FPS).floor() as usize;
-    for index in 0..frames {
-        let t_mid_s = (index as f64 + 0.5) / CAMERA_FPS;
-        events.push((
-            t_mid_s + exposure.exposure_s / 2.0 + 0.008,
-            Event::Camera { index, t_mid_s },
-        ));
-    }
-    for (sensor, lidar) in lidars.iter().enumerate() {
-        for stamp_ns in lidar
-            .clock
-            .frame_stamps(LIDAR_PERIOD_NS, lidar.phase_ns, 0.0, duration)
-        {
-            events.push((
-                lidar.clock.reference_s(stamp_ns + LIDAR_PERIOD_NS),
-                Event::Lidar { sensor, stamp_ns },
-            ));
-        }
-    }
-    for stamp_ns in radar
-        .clock
-        .frame_stamps(RADAR_PERIOD_NS, radar.phase_ns, 0.0, duration)
-    {
-        events.push((
-            radar.clock.reference_s(stamp_ns) + 0.015,
-            Event::Radar { stamp_ns },
-        ));
-    }
-    let leica_count = ((duration * LEICA_HZ) - 0.37).ceil().max(0.0) as usize;
-    for j in 0..leica_count {
-        let t_s = (j as f64 + 0.37) / LEICA_HZ;
-        events.push((t_s, Event::Leica { t_s }));
-    }
-    events.sort_by(|a, b| a.0.total_cmp(&b.0));
-
+    let formats = [config.avia_format, config.mid360_format];
     let mut out = SimLog::new(log, config.encoding)?;
     let recorder = Recorder::new();
-    let mut rec_rng = stream_rng(seed, Stream::Recorder);
-    let mut leica_rng = stream_rng(seed, Stream::Leica);
-    let mut frame_truth = Vec::with_capacity(frames);
-    let mut scan_truth = Vec::new();
+    let mut rec_rng = stream_rng(config.seed, Stream::Recorder);
+    let mut leica_rng = stream_rng(config.seed, Stream::Leica);
+    let (mut frames, mut scans) = (Vec::new(), Vec::new());
     let mut stats = SimStats::default();
-    for (ready_s, event) in events {
+    for (ready_s, event) in setup.schedule(config.duration_s) {
+        // Anything still to come arrives after `ready_s`.
         out.flush_until(reference_ns(ready_s) as u64)?;
+        let s = &mut setup;
         match event {
             Event::Camera { index, t_mid_s } => {
-                let key = mix64(camera_key ^ index as u64);
-                let render =
-                    render_drone(&world, &sky, &rays, &bg, t_mid_s, exposure.exposure_s, key);
-                develop.develop(&bg, render.patch.as_ref(), key);
-                let jpeg = develop.encode_jpeg(index)?;
-                let stamp = reference_ns(t_mid_s);
-                let msg = out.image(CAMERA_TOPIC, stamp, jpeg);
+                let key = mix64(s.camera_key ^ index as u64);
+                let exposure_s = s.exposure.exposure_s;
+                let render = render_drone(
+                    &s.world,
+                    &s.sky,
+                    &s.rays,
+                    &s.background,
+                    t_mid_s,
+                    exposure_s,
+                    key,
+                );
+                develop.develop(&s.background, render.patch.as_ref(), key);
+                let msg = out.image(
+                    CAMERA_TOPIC,
+                    reference_ns(t_mid_s),
+                    develop.encode_jpeg(index)?,
+                );
                 out.push(
                     CAMERA_TOPIC,
                     recorder.log_time_ns(&mut rec_rng, ready_s, 0.012),
                     msg,
                 );
-                frame_truth.push(frame_record(&world, &rays, t_mid_s, &render));
+                frames.push(frame_record(&s.world, &s.rays, t_mid_s, &render));
                 stats.camera_frames += 1;
-                progress(t_mid_s / duration);
+                progress(t_mid_s / config.duration_s);
             }
             Event::Lidar { sensor, stamp_ns } => {
-                let scan = lidars[sensor].scan(&world, stamp_ns);
-                let msg = out.lidar(
-                    lidar_topics[sensor],
-                    lidars[sensor].name,
-                    &scan,
-                    lidar_formats[sensor],
-                    sensor as u8,
-                );
+                let lidar = &mut s.lidars[sensor];
+                let scan = lidar.scan(&s.world, stamp_ns);
+                let topic = LIDAR_TOPICS[sensor];
+                let msg = out.lidar(topic, lidar.name, &scan, formats[sensor], sensor as u8);
                 out.push(
-                    lidar_topics[sensor],
+                    topic,
                     recorder.log_time_ns(&mut rec_rng, ready_s, 0.002),
                     msg,
                 );
-                let mid = world
+                let mid = s
+                    .world
                     .drone_state(0.5 * (scan.start_s + scan.end_s))
                     .position_m;
-                scan_truth.push(ScanTruth {
-                    sensor: lidars[sensor].name.to_owned(),
+                let labels: Vec<bool> = scan.points.iter().map(|p| p.from_drone).collect();
+                scans.push(scan_record(
+                    lidar.name,
                     stamp_ns,
-                    reference_start_ns: reference_ns(scan.start_s),
-                    shots: scan.shots as usize,
-                    points: scan.points.len(),
-                    drone_returns: scan.drone_returns as usize,
-                    drone_point_indices: (0..scan.points.len() as u32)
-                        .filter(|&i| scan.points[i as usize].from_drone)
-                        .collect(),
-                    drone_range_m: (mid - lidars[sensor].rig_from_sensor.translation.vector).norm(),
-                });
+                    scan.start_s,
+                    scan.shots as usize,
+                    &labels,
+                    &mid,
+                    &lidar.rig_from_sensor,
+                ));
                 stats.lidar_points += scan.points.len() as u64;
             }
             Event::Radar { stamp_ns } => {
-                let frame = radar.frame(&world, stamp_ns);
+                let frame = s.radar.frame(&s.world, stamp_ns);
                 stats.radar_points += frame.points.len() as u64;
-                let drone_point_indices: Vec<u32> = (0..frame.points.len() as u32)
-                    .filter(|&i| frame.points[i as usize].from_drone)
-                    .collect();
-                scan_truth.push(ScanTruth {
-                    sensor: "radar".into(),
+                let at = s.world.drone_state(frame.time_s).position_m;
+                let labels: Vec<bool> = frame.points.iter().map(|p| p.from_drone).collect();
+                scans.push(scan_record(
+                    "radar",
                     stamp_ns,
-                    reference_start_ns: reference_ns(frame.time_s),
-                    shots: 0,
-                    points: frame.points.len(),
-                    drone_returns: drone_point_indices.len(),
-                    drone_point_indices,
-                    drone_range_m: (world.drone_state(frame.time_s).position_m
-                        - radar.rig_from_sensor.translation.vector)
-                        .norm(),
-                });
+                    frame.time_s,
+                    0,
+                    &labels,
+                    &at,
+                    &s.radar.rig_from_sensor,
+                ));
                 let msg = out.radar(RADAR_TOPIC, &frame);
                 out.push(
                     RADAR_TOPIC,
@@ -259,7 +163,7 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(
                 );
             }
             Event::Leica { t_s } => {
-                if let Some(p) = leica_measurement(&world, t_s, &mut leica_rng) {
+                if let Some(p) = leica_measurement(&s.world, t_s, &mut leica_rng) {
                     let msg = out.ground_truth(LEICA_TOPIC, reference_ns(t_s), p);
                     out.push(
                         LEICA_TOPIC,
@@ -275,75 +179,102 @@ pub fn simulate_with_progress<W: Write + Seek, F: FnMut(f64)>(
     stats.log_bytes = sink
         .stream_position()
         .map_err(|e| SimError::Log(format!("reading the log size: {e}")))?;
+    Ok(SimOutputs {
+        rig_yaml: setup.mounts.rig().to_yaml(),
+        camchain_yaml: camchain::to_yaml(setup.camera(), CAMERA_TOPIC),
+        truth: truth(config, &setup, frames, scans),
+        stats,
+    })
+}
 
-    let sensor = |name: &str,
-                  topic: &str,
-                  clock: SensorClock,
-                  rate_hz: f64,
-                  format: Option<LidarMessageFormat>| SensorTruth {
-        name: name.into(),
-        topic: topic.into(),
-        clock,
-        rate_hz,
-        message: match format {
-            Some(LidarMessageFormat::LivoxCustom) => "LivoxCustomMsg".into(),
-            Some(LidarMessageFormat::PointCloud2) | None => "PointCloud2".into(),
-        },
-    };
-    let c = &mounts.camera;
-    let truth = SimTruth {
-        seed,
+/// The truth file's header and the per-frame records.
+fn truth(
+    config: &SimConfig,
+    setup: &Setup,
+    frames: Vec<FrameTruth>,
+    scans: Vec<ScanTruth>,
+) -> SimTruth {
+    let sensor =
+        |name: &str, topic: &str, clock: SensorClock, rate_hz: f64, format: LidarMessageFormat| {
+            SensorTruth {
+                name: name.into(),
+                topic: topic.into(),
+                clock,
+                rate_hz,
+                message: match format {
+                    LidarMessageFormat::LivoxCustom => "LivoxCustomMsg".into(),
+                    LidarMessageFormat::PointCloud2 => "PointCloud2".into(),
+                },
+            }
+        };
+    let (m, c) = (&setup.mounts, setup.camera());
+    let [avia, mid] = &setup.lidars;
+    SimTruth {
+        seed: config.seed,
         drone: config.drone,
-        drone_dimensions: world.drone.dims.clone(),
+        drone_dimensions: setup.world.drone.dims.clone(),
         night: config.night,
-        duration_s: duration,
+        duration_s: config.duration_s,
         log_start_ns: LOG_START_NS,
         camera: CameraTruth {
             topic: CAMERA_TOPIC.into(),
-            rig_from_camera: rows(&mounts.rig_from_camera),
-            rig_from_camera_reported: rows(&mounts.rig_from_camera_reported),
-            extrinsic_error_deg: mounts.extrinsic_error_deg,
-            extrinsic_error_axis_in_camera: mounts.extrinsic_error_axis.into(),
+            rig_from_camera: rows(&m.rig_from_camera),
+            rig_from_camera_reported: rows(&m.rig_from_camera_reported),
+            extrinsic_error_deg: m.extrinsic_error_deg,
+            extrinsic_error_axis_in_camera: m.extrinsic_error_axis.into(),
             intrinsics: [c.xi, c.fu, c.fv, c.pu, c.pv],
             distortion: [c.k1, c.k2, c.p1, c.p2],
             frame_rate_hz: CAMERA_FPS,
-            exposure_s: exposure.exposure_s,
+            exposure_s: setup.exposure.exposure_s,
         },
         sensors: vec![
-            sensor(
-                "avia",
-                AVIA_TOPIC,
-                clocks[0],
-                10.0,
-                Some(config.avia_format),
-            ),
+            sensor("avia", AVIA_TOPIC, avia.clock, 10.0, config.avia_format),
             sensor(
                 "mid360",
                 MID360_TOPIC,
-                clocks[1],
+                mid.clock,
                 10.0,
-                Some(config.mid360_format),
+                config.mid360_format,
             ),
             sensor(
                 "radar",
                 RADAR_TOPIC,
-                clocks[2],
+                setup.radar.clock,
                 1e9 / RADAR_PERIOD_NS as f64,
-                None,
+                LidarMessageFormat::PointCloud2,
             ),
         ],
         ground_truth_topic: LEICA_TOPIC.into(),
         ground_truth_station_m: LEICA_STATION_M,
-        sun_direction: world.lighting.sun_dir.into(),
-        frames: frame_truth,
-        scans: scan_truth,
-    };
-    Ok(SimOutputs {
-        rig_yaml: mounts.rig().to_yaml(),
-        camchain_yaml: camchain::to_yaml(&mounts.camera, CAMERA_TOPIC),
-        truth,
-        stats,
-    })
+        sun_direction: setup.world.lighting.sun_dir.into(),
+        frames,
+        scans,
+    }
+}
+
+/// The truth record of one LiDAR scan or radar frame.
+fn scan_record(
+    sensor: &str,
+    stamp_ns: i64,
+    start_s: f64,
+    shots: usize,
+    from_drone: &[bool],
+    drone_at_m: &Vector3<f64>,
+    rig_from_sensor: &Isometry3<f64>,
+) -> ScanTruth {
+    let drone_point_indices: Vec<u32> = (0..from_drone.len() as u32)
+        .filter(|&i| from_drone[i as usize])
+        .collect();
+    ScanTruth {
+        sensor: sensor.to_owned(),
+        stamp_ns,
+        reference_start_ns: reference_ns(start_s),
+        shots,
+        points: from_drone.len(),
+        drone_returns: drone_point_indices.len(),
+        drone_point_indices,
+        drone_range_m: (drone_at_m - rig_from_sensor.translation.vector).norm(),
+    }
 }
 
 /// The truth record of one camera frame.
@@ -351,7 +282,7 @@ pub(crate) fn frame_record(
     world: &World,
     rays: &CameraRays,
     t_s: f64,
-    render: &crate::drone_render::DroneRender,
+    render: &DroneRender,
 ) -> FrameTruth {
     let st = world.drone_state(t_s);
     let outline = drone_outline_px(world, rays, &st);

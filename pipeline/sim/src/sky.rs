@@ -210,14 +210,14 @@ mod tests {
     }
 
     #[test]
-    fn night_is_five_orders_darker_than_day() {
+    fn night_sky_is_three_to_five_orders_darker_than_day() {
         let (day, night) = (
             Sky::new(lighting(false, 0.3), 4),
             Sky::new(lighting(true, 0.3), 4),
         );
         let d = Vector3::new(0.6, 0.3, 0.5).normalize();
         let (a, b) = (day.radiance(&d, 0.0), night.radiance(&d, 0.0));
-        assert!(b[1] < a[1] * 1e-3 && b[1] > 0.0, "{a:?} vs {b:?}");
+        assert!(b[1] < a[1] * 1e-3 && b[1] > a[1] * 1e-5, "{a:?} vs {b:?}");
         assert_eq!(night.sun_irradiance(), [0.0; 3]);
         // a sunlit white wall is near saturation by day
         let wall = day.shade([0.8; 3], &Vector3::new(0.5, 0.0, 0.866), 1.0, [0.0; 3]);

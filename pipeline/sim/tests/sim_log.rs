@@ -264,7 +264,15 @@ fn the_drone_is_dark_where_the_truth_projects_it() {
 
 #[test]
 fn ros1_logs_carry_the_mid360_as_livox_custom_messages() {
-    let r = run(&SimConfig::cli(3, 0.35, DroneType::Phantom4, true, true));
+    // Through a buffered file, as the CLI writes it.
+    let config = SimConfig::cli(3, 0.35, DroneType::Phantom4, true, true);
+    let mut file = tempfile::tempfile().unwrap();
+    let out = simulate(&config, std::io::BufWriter::new(&mut file)).unwrap();
+    let mut bytes = Vec::new();
+    std::io::Seek::rewind(&mut file).unwrap();
+    std::io::Read::read_to_end(&mut file, &mut bytes).unwrap();
+    assert_eq!(bytes.len() as u64, out.stats.log_bytes);
+    let r = Run { bytes, out };
     let messages = decode_all(&r.bytes);
     let kinds: BTreeMap<&str, MessageKind> = messages
         .iter()

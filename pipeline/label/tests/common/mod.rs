@@ -89,6 +89,10 @@ pub struct Figures {
     /// Labelled fraction of frames where the drone is visible within 50 m.
     pub coverage: f64,
     pub visible_frames_50m: usize,
+    /// The same over the frames where also some range sensor returned from
+    /// the drone within ±0.3 s (what a LiDAR/radar labeller can see).
+    pub observable_coverage: f64,
+    pub observable_frames: usize,
     /// Labels on frames where the drone is not in the image / not visible.
     pub labels_not_in_image: usize,
     pub labels_not_visible: usize,
@@ -130,6 +134,18 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     let visible: Vec<_> = truth.frames.iter().filter(|t| t.visible && t.range_m <= 50.0).collect();
     f.visible_frames_50m = visible.len();
     f.coverage = visible.iter().filter(|t| labelled.contains(&t.timestamp_ns)).count() as f64 / visible.len().max(1) as f64;
+    // Scans with drone returns, by the camera-clock middle of the scan.
+    let mut returns: Vec<i64> =
+        truth.scans.iter().filter(|s| s.drone_returns > 0).map(|s| s.reference_start_ns + 50_000_000).collect();
+    returns.sort_unstable();
+    let observed = |t: i64| {
+        let i = returns.partition_point(|&r| r < t - 300_000_000);
+        returns.get(i).is_some_and(|&r| r <= t + 300_000_000)
+    };
+    let observable: Vec<_> = visible.iter().filter(|t| observed(t.timestamp_ns)).collect();
+    f.observable_frames = observable.len();
+    f.observable_coverage =
+        observable.iter().filter(|t| labelled.contains(&t.timestamp_ns)).count() as f64 / observable.len().max(1) as f64;
     f.median_px = quantile(&mut px.clone(), 0.5);
     f.p90_px = quantile(&mut px, 0.9);
     f.median_pos_m = quantile(&mut pos.clone(), 0.5);
@@ -162,6 +178,26 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     f
 }
 
-pub fn drone_name(d: DroneType) -> &'static str {
-    d.name()
+impl Figures {
+    /// One line for the report.
+    pub fn line(&self) -> String {
+        format!(
+            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° | cam clock err {:.1} ms sensor {:.1} ms",
+            self.labels,
+            self.median_px,
+            self.p90_px,
+            self.median_pos_m,
+            self.p90_pos_m,
+            self.median_vel_mps,
+            self.coverage,
+            self.visible_frames_50m,
+            self.observable_coverage,
+            self.observable_frames,
+            self.labels_not_in_image,
+            self.labels_not_visible,
+            self.rotation_error_deg,
+            self.camera_offset_error_ms,
+            self.sensor_offset_error_ms
+        )
+    }
 }

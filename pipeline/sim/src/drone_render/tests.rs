@@ -292,7 +292,6 @@ fn the_scene_hides_the_drone_and_the_truth_says_so() {
     );
     let r = render(&w, &s.day, 0.5, 0.003);
     let rec = crate::simulate::frame_record(&w, &s.rays, 0.5, &r);
-    eprintln!("DBG behind lens: pixel {:?} in_image {} patch {}", rec.pixel, rec.in_image, r.patch.is_some());
     assert!(r.patch.is_none() && !rec.in_image && rec.pixel.is_none());
 }
 

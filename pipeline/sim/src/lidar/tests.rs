@@ -66,7 +66,7 @@ fn drone_returns_fall_with_range_tens_at_10_m_about_none_at_80_m() {
                 crate::clocks::LOG_START_NS + 1_000_000_000 + k * LIDAR_PERIOD_NS,
             );
             total += drone_points(&lidar, &w, &scan);
-            labelled += scan.drone_returns as usize;
+            labelled += scan.points.iter().filter(|p| p.from_drone).count();
         }
         assert!(
             (labelled as f64 - total as f64).abs() <= 2.0 + 0.05 * total as f64,
