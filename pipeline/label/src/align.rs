@@ -18,15 +18,17 @@
 //!
 //! (`ṽ`, `w` the projected and observed flow vectors; the scales `s` make
 //! pixels, px/s and px/s² commensurate — the paper's `‖X2 − X2_ORB‖²` with a
-//! diagonal metric), and each frame's `L` is capped so that frames whose
-//! drone was not seen cost the same at every θ.
+//! diagonal metric). Each frame costs `ρ(L) = c·L/(c + L)` (Geman–McClure
+//! style, bounded by `c`), so a frame whose drone was not seen costs about
+//! the same at every θ while near-misses count smoothly — a hard cap lets
+//! a wrong θ win by scraping a few more frames under it.
 //!
 //! Estimation: a grid over δ; at each δ the rotation by annealed iterations
 //! of association and a weighted Kabsch (Wahba) fit of predicted rays to the
 //! lifted observed rays, with the position scale shrinking 8× → 1×; the best
 //! δ then seeds a Levenberg–Marquardt refinement of all four parameters on
-//! the full loss, re-associating at every step (iteratively reweighted with
-//! the cap as a hard outlier threshold).
+//! the full loss, re-associating at every step (iteratively reweighted by
+//! `ρ'(L)`).
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 use uavcast_geometry::MeiCamera;
@@ -128,6 +130,10 @@ pub struct AlignProblem<'a> {
 struct Pair {
     frame: usize,
     cue: usize,
+    /// IRLS weight ρ'(L).
+    weight: f64,
+    /// Whether L is below the scale `c` (a match, for counting).
+    matched: bool,
 }
 
 fn rotation(omega: &Vector3<f64>) -> UnitQuaternion<f64> {
@@ -230,10 +236,11 @@ impl<'a> AlignProblem<'a> {
         Some([du.x, du.y, dv.x, dv.y, da.x, da.y, dn.x, dn.y])
     }
 
-    /// The best cue of every frame under θ (frames without a projection or
-    /// whose best loss exceeds the cap get none) and the total capped loss.
+    /// The best cue of every frame under θ (frames without a projection get
+    /// none) and the total robust loss.
     fn associate(&self, omega: &Vector3<f64>, delta: f64, anneal: f64) -> (Vec<Pair>, f64, Vec<Option<Projected>>) {
         let cap = self.params.loss_cap;
+        let rho = |l: f64| cap * l / (cap + l);
         let mut pairs = Vec::new();
         let mut total = 0.0;
         let mut projections = Vec::with_capacity(self.frames.len());
@@ -252,9 +259,10 @@ impl<'a> AlignProblem<'a> {
                 .map(|(j, c)| (j, self.loss(&p, c, dt1, anneal)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             match best {
-                Some((j, l)) if l <= cap => {
-                    total += l;
-                    pairs.push(Pair { frame: f, cue: j });
+                Some((j, l)) if l.is_finite() => {
+                    total += rho(l);
+                    let weight = (cap / (cap + l)).powi(2);
+                    pairs.push(Pair { frame: f, cue: j, weight, matched: l <= cap });
                 }
                 _ => total += cap,
             }
@@ -278,7 +286,7 @@ impl<'a> AlignProblem<'a> {
                     r
                 }
             };
-            h += b.into_inner() * ray.transpose();
+            h += pair.weight * b.into_inner() * ray.transpose();
             n += 1;
         }
         if n < 3 {
@@ -323,7 +331,8 @@ impl<'a> AlignProblem<'a> {
             let frame = &self.frames[pair.frame];
             let p = self.project(frame, &omega, x[3])?;
             let dt1 = frame.times_s[1] - frame.times_s[0];
-            out.extend(self.residuals(&p, &frame.cues[pair.cue], dt1, 1.0)?);
+            let w = pair.weight.sqrt();
+            out.extend(self.residuals(&p, &frame.cues[pair.cue], dt1, 1.0)?.iter().map(|r| r * w));
         }
         Some(out)
     }
@@ -405,6 +414,7 @@ impl<'a> AlignProblem<'a> {
         let (pairs, _, proj) = self.associate(omega, delta_s, 1.0);
         pairs
             .iter()
+            .filter(|p| p.matched)
             .filter_map(|p| {
                 let frame = &self.frames[p.frame];
                 let cue = &frame.cues[p.cue];
@@ -423,7 +433,7 @@ impl<'a> AlignProblem<'a> {
     /// (for diagnostics).
     pub fn total_loss(&self, omega: &Vector3<f64>, delta_s: f64) -> (f64, usize) {
         let (pairs, loss, _) = self.associate(omega, delta_s, 1.0);
-        (loss + self.prior_cost(omega), pairs.len())
+        (loss + self.prior_cost(omega), pairs.iter().filter(|p| p.matched).count())
     }
 }
 
@@ -459,11 +469,13 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     let (x, cov) = problem.refine(x0);
     let omega = Vector3::new(x[0], x[1], x[2]);
     let (pairs, loss, _) = problem.associate(&omega, x[3], 1.0);
-    if pairs.len() < p.min_frames {
+    let matched = pairs.iter().filter(|p| p.matched).count();
+    if matched < p.min_frames {
         return None;
     }
     let rays: Vec<Vector3<f64>> = pairs
         .iter()
+        .filter(|p| p.matched)
         .filter_map(|pair| problem.camera.lift(&problem.frames[pair.frame].cues[pair.cue].position_px))
         .map(|r| r.into_inner())
         .collect();
@@ -480,7 +492,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     Some(Alignment {
         rotation_correction: rotation(&omega),
         camera_offset_s: x[3],
-        frames_matched: pairs.len(),
+        frames_matched: matched,
         frames_considered: considered,
         loss_initial: loss0 / considered as f64,
         loss_final: loss / considered as f64,
