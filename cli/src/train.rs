@@ -9,7 +9,7 @@ use std::io::{BufReader, BufWriter};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use uavcast_estimator::{EvalLog, EvalOptions, TrainLog, TrainOptions, TrainProgress};
+use uavcast_estimator::{EstimatorConfig, EvalLog, EvalOptions, TrainLog, TrainOptions, TrainProgress, Variant};
 
 use crate::label::load_rig;
 
@@ -36,6 +36,18 @@ pub struct TrainArgs {
     /// Start from freshly initialised weights.
     #[arg(long)]
     from_scratch: bool,
+    /// Free-form provenance (e.g. how the logs were made) recorded in the
+    /// manifest's training description (beyond the contract).
+    #[arg(long)]
+    note: Option<String>,
+    /// Ablation (beyond the contract): the encoder of a fresh model,
+    /// `mamba` (default) or `transformer-encoder`; only with --from-scratch.
+    #[arg(long, requires = "from_scratch")]
+    encoder: Option<String>,
+    /// Ablation (beyond the contract): labels by naive projection with the
+    /// rig.yaml extrinsic, no cross-modal alignment.
+    #[arg(long)]
+    no_align: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -43,19 +55,34 @@ pub struct EvalArgs {
     /// Model directory (model.onnx + manifest.json).
     #[arg(long)]
     model: PathBuf,
-    #[arg(long)]
-    log: PathBuf,
-    #[arg(long)]
-    rig: PathBuf,
+    /// Log to evaluate on; beyond the contract it may be repeated (the logs
+    /// are scored together, and per tag when `--tags` is given).
+    #[arg(long = "log", required = true)]
+    logs: Vec<PathBuf>,
+    /// rig.yaml of the log; repeated, one per `--log` in order (one rig.yaml
+    /// for every log when given once).
+    #[arg(long = "rig", required = true)]
+    rigs: Vec<PathBuf>,
     /// Output metrics.json.
     #[arg(long)]
     out: PathBuf,
     /// Evaluate frames stamped from this, ns.
     #[arg(long)]
     from_ns: Option<i64>,
-    /// Also write every frame's estimate here (estimates.csv).
+    /// Also write every frame's estimate here (estimates.csv; the first log's
+    /// frames when several are given).
     #[arg(long)]
     estimates: Option<PathBuf>,
+    /// Beyond the contract: comma-separated split tags of each log (e.g.
+    /// `day,phantom4`), one `--tags` per `--log` in order; adds per-tag rows.
+    #[arg(long = "tags")]
+    tags: Vec<String>,
+    /// Beyond the contract: an ablation row `NAME=MODEL_DIR` (another
+    /// trained model run through the same estimator), repeatable; the name
+    /// `no-event-windows` with no `=DIR` runs the primary model without
+    /// event-cue windows (acquisition by a whole-frame tile sweep instead).
+    #[arg(long = "variant")]
+    variants: Vec<String>,
 }
 
 fn ort_library() -> PathBuf {
@@ -71,11 +98,16 @@ fn read_checkpoint(dir: &Path) -> anyhow::Result<Vec<u8>> {
 
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let (rig, camera) = load_rig(&args.rig)?;
+    let mut options_init_from_default = false;
     let init_checkpoint = match (&args.init, args.from_scratch) {
         (Some(dir), _) => Some(read_checkpoint(dir)?),
         (None, true) => None,
         (None, false) => match read_checkpoint(Path::new(DEFAULT_MODEL_DIR)) {
-            Ok(bytes) => Some(bytes),
+            Ok(bytes) => {
+                eprintln!("train: starting from {DEFAULT_MODEL_DIR}/checkpoint.safetensors (its architecture; --from-scratch for a fresh default model)");
+                options_init_from_default = true;
+                Some(bytes)
+            }
             Err(e) => {
                 eprintln!("train: no shipped default model to start from ({e:#}); training from scratch");
                 None
@@ -87,10 +119,34 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
         logs.push(TrainLog { name: path.display().to_string(), reader: BufReader::new(file), rig: rig.clone(), camera });
     }
+    let mut model = uavcast_estimator::ModelConfig::default();
+    match args.encoder.as_deref() {
+        None | Some("mamba") => {}
+        Some("transformer-encoder") => model.encoder = uavcast_estimator::EncoderKind::TransformerEncoder,
+        Some(other) => anyhow::bail!("--encoder {other:?}: expected mamba or transformer-encoder"),
+    }
+    let label = uavcast_label::LabelConfig { align: !args.no_align, ..uavcast_label::LabelConfig::default() };
     let options = TrainOptions {
         until_ns: args.until_ns,
+        model,
+        label,
         init_checkpoint,
-        description: format!("uavcast train --log {:?} --until-ns {:?}", args.logs, args.until_ns),
+        description: format!(
+            "uavcast train --log {:?} --rig {} --until-ns {:?} --{}{}",
+            args.logs,
+            args.rig.display(),
+            args.until_ns,
+            match (&args.init, args.from_scratch) {
+                (Some(d), _) => format!("init {}", d.display()),
+                (None, true) => "from-scratch".to_string(),
+                (None, false) => format!("init {DEFAULT_MODEL_DIR} (default)"),
+            },
+            args.note.as_ref().map(|n| format!("; note: {n}")).unwrap_or_default()
+        ) + &format!(
+            "; encoder {}; label alignment {}",
+            args.encoder.as_deref().unwrap_or("mamba"),
+            if args.no_align { "off (--no-align)" } else { "on" }
+        ),
         ..TrainOptions::default()
     };
     let trained = uavcast_estimator::train(&mut logs, &options, &mut |p| match p {
@@ -98,10 +154,16 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             eprintln!("train: log {log}: labelling {stage} done")
         }
         TrainProgress::Labelling { .. } => {}
-        TrainProgress::Frames { log, frames } => eprintln!("train: log {log}: {frames} labelled frames read"),
+        TrainProgress::Frames { log, frames } if frames % 300 == 0 => eprintln!("train: log {log}: {frames} camera frames read"),
+        TrainProgress::Frames { .. } => {}
         TrainProgress::Stage { stage, samples } => eprintln!("train: stage {stage} on {samples} samples"),
     })
-    .context("training")?;
+    .with_context(|| match (&args.init, args.from_scratch) {
+        (None, false) if options_init_from_default => format!(
+            "training (starting from {DEFAULT_MODEL_DIR}/checkpoint.safetensors; pass --from-scratch to train a fresh model)"
+        ),
+        _ => "training".to_string(),
+    })?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let write = |name: &str, bytes: &[u8]| {
         let path = args.out.join(name);
@@ -120,32 +182,80 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
-    let (rig, camera) = load_rig(&args.rig)?;
-    let onnx_path = args.model.join("model.onnx");
-    let manifest_path = args.model.join("manifest.json");
+fn load_model_dir(dir: &Path, threads: usize) -> anyhow::Result<uavcast_estimator::OrtModel> {
+    let onnx_path = dir.join("model.onnx");
+    let manifest_path = dir.join("manifest.json");
     let onnx = std::fs::read(&onnx_path).with_context(|| format!("reading {}", onnx_path.display()))?;
     let manifest =
         std::fs::read_to_string(&manifest_path).with_context(|| format!("reading {}", manifest_path.display()))?;
+    let (model, _manifest) = uavcast_estimator::load_ort(&ort_library(), &onnx, &manifest, threads)
+        .with_context(|| format!("loading {} with ONNX Runtime", dir.display()))?;
+    Ok(model)
+}
+
+pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
+    if args.rigs.len() != 1 && args.rigs.len() != args.logs.len() {
+        anyhow::bail!("give one --rig for all logs or one per --log ({} logs, {} rigs)", args.logs.len(), args.rigs.len());
+    }
+    if !args.tags.is_empty() && args.tags.len() != args.logs.len() {
+        anyhow::bail!("give one --tags per --log ({} logs, {} --tags)", args.logs.len(), args.tags.len());
+    }
     let threads = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
-    let (mut model, _manifest) = uavcast_estimator::load_ort(&ort_library(), &onnx, &manifest, threads)
-        .with_context(|| format!("loading {} with ONNX Runtime", args.model.display()))?;
-    let file = File::open(&args.log).with_context(|| format!("opening {}", args.log.display()))?;
-    let mut logs =
-        vec![EvalLog { name: args.log.display().to_string(), reader: BufReader::new(file), rig, camera, tags: Vec::new() }];
+    let mut model = load_model_dir(&args.model, threads)?;
+    let mut ablation_models = Vec::new();
+    let mut variant_specs = Vec::new();
+    for spec in &args.variants {
+        match spec.split_once('=') {
+            Some((name, dir)) if !name.is_empty() && !dir.is_empty() => {
+                ablation_models.push(load_model_dir(Path::new(dir), threads)?);
+                variant_specs.push((name.to_string(), true));
+            }
+            None if spec == "no-event-windows" => variant_specs.push((spec.clone(), false)),
+            _ => anyhow::bail!("--variant {spec:?}: expected NAME=MODEL_DIR or no-event-windows"),
+        }
+    }
+    let mut ablation_iter = ablation_models.iter_mut();
+    let mut variants = Vec::new();
+    for (name, with_model) in variant_specs {
+        let (model, config) = if with_model {
+            let m = ablation_iter.next().context("variant model")?;
+            (Some(m as &mut dyn uavcast_estimator::CropModel), EstimatorConfig::default())
+        } else {
+            (None, EstimatorConfig { event_windows: false, sweep_windows: 2, ..EstimatorConfig::default() })
+        };
+        variants.push(Variant { method: name, model, config });
+    }
+    let mut logs = Vec::with_capacity(args.logs.len());
+    for (i, path) in args.logs.iter().enumerate() {
+        let (rig, camera) = load_rig(&args.rigs[if args.rigs.len() == 1 { 0 } else { i }])?;
+        let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+        let tags = args.tags.get(i).map(|t| t.split(',').filter(|s| !s.is_empty()).map(String::from).collect()).unwrap_or_default();
+        logs.push(EvalLog { name: path.display().to_string(), reader: BufReader::new(file), rig, camera, tags });
+    }
     let options = EvalOptions { from_ns: args.from_ns, ..EvalOptions::default() };
-    let output = uavcast_estimator::evaluate(&mut model, &mut [], &mut logs, &options, &mut |_| {})
-        .with_context(|| format!("evaluating on {}", args.log.display()))?;
+    let output = uavcast_estimator::evaluate(&mut model, &mut variants, &mut logs, &options, &mut |_| {})
+        .with_context(|| format!("evaluating on {:?}", args.logs))?;
     std::fs::write(&args.out, serde_json::to_string_pretty(&output.metrics)?)
         .with_context(|| format!("writing {}", args.out.display()))?;
     if let Some(path) = &args.estimates {
         let out = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let rows: Vec<_> = output.estimates.into_iter().flatten().collect();
+        let rows: Vec<_> = output.estimates.into_iter().next().unwrap_or_default();
         uavcast_estimator::write_estimates_csv(&rows, BufWriter::new(out))
             .with_context(|| format!("writing {}", path.display()))?;
     }
+    eprintln!("eval: {:.2} model windows per frame, {} undecodable frames skipped", output.mean_windows, output.skipped_frames);
     for row in &output.metrics.rows {
-        eprintln!("eval: {:<18} frames {:>5}  E0s {:?}  E3s {:?}  E5s {:?}", row.method, row.frames, row.rmse.e0s, row.rmse.e3s, row.rmse.e5s);
+        eprintln!(
+            "eval: {:<18} {:<10} frames {:>5}  det {:?}  E0s {:?}  E3s {:?}  E5s {:?}  1σ {:?}",
+            row.method,
+            row.split.as_deref().unwrap_or("all"),
+            row.frames,
+            row.detection_rate,
+            row.rmse.e0s,
+            row.rmse.e3s,
+            row.rmse.e5s,
+            row.within_1_sigma
+        );
     }
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! Per-frame cost of the online estimator on 1280 × 720 simulated frames,
 //! decode excluded (events, blobs, ORB, crops, the batched model call,
-//! selection, filter), printed as p50 / p90 ms with the mean windows per
-//! frame, for 1 and 2 ONNX Runtime threads.
+//! selection, filter), printed as p50 / p99 ms with the mean windows per
+//! frame, for 1 and 2 ONNX Runtime threads; also split into frames with one
+//! model window (track locked) and frames with more (acquisition).
 //!
 //! The model is `UAVCAST_BENCH_MODEL` (a model directory) when set, else the
 //! default architecture with fresh weights (same cost; detections are then
@@ -46,31 +47,54 @@ fn main() {
         }
     };
     println!("{} frames {}x{}, model: {}", frames.len(), frames[0].width, frames[0].height, if trained { "trained" } else { "default architecture, fresh weights" });
+    let modes: [(&str, EstimatorConfig); 2] = [
+        (
+            if trained { "trained thresholds" } else { "every query accepted (track always locked)" },
+            if trained {
+                EstimatorConfig::default()
+            } else {
+                EstimatorConfig { object_threshold: 0.0, acquisition_threshold: 0.0, ..Default::default() }
+            },
+        ),
+        // Thresholds of 1 accept nothing: every frame is an acquisition frame.
+        ("nothing accepted (always acquiring)", EstimatorConfig { object_threshold: 1.0, acquisition_threshold: 1.0, ..Default::default() }),
+    ];
     for threads in [1, 2] {
+      for (mode, cfg) in modes.clone() {
         let (model, manifest) = load_ort(&library(), &onnx, &manifest, threads).expect("ort");
-        let cfg = if trained {
-            EstimatorConfig::default()
-        } else {
-            EstimatorConfig { object_threshold: 0.0, acquisition_threshold: 0.0, ..Default::default() }
-        };
+        println!("mode: {mode}");
         let mut est = OnlineEstimator::new(model, cfg).expect("estimator");
         let mut ms = Vec::new();
+        let (mut one, mut more) = (Vec::new(), Vec::new());
         let mut windows = 0;
+        let mut detected = 0;
         for f in &frames {
             let view = f.as_ref().expect("view");
             let t = Instant::now();
             let e = est.step(view, None).expect("step");
-            ms.push(t.elapsed().as_secs_f64() * 1e3);
+            let dt = t.elapsed().as_secs_f64() * 1e3;
+            ms.push(dt);
+            if e.windows <= 1 { one.push(dt) } else { more.push(dt) }
             windows += e.windows;
+            detected += usize::from(e.detected);
         }
-        ms.sort_by(f64::total_cmp);
-        let p = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+        let p = |v: &mut Vec<f64>, q: f64| {
+            v.sort_by(f64::total_cmp);
+            if v.is_empty() { f64::NAN } else { v[((v.len() - 1) as f64 * q).round() as usize] }
+        };
         println!(
-            "crop {} px, {threads} thread(s): per frame p50 {:.2} ms, p90 {:.2} ms, {:.2} windows/frame",
+            "crop {} px, {threads} thread(s): per frame p50 {:.2} ms, p99 {:.2} ms, {:.2} windows/frame, {detected}/{} detected; \
+             ≤1 window: {} frames p50 {:.2} ms; >1 windows: {} frames p50 {:.2} ms",
             manifest.config.crop_px,
-            p(0.5),
-            p(0.9),
-            windows as f64 / frames.len() as f64
+            p(&mut ms, 0.5),
+            p(&mut ms, 0.99),
+            windows as f64 / frames.len() as f64,
+            frames.len(),
+            one.len(),
+            p(&mut one, 0.5),
+            more.len(),
+            p(&mut more, 0.5),
         );
+      }
     }
 }

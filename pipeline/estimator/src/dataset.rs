@@ -10,9 +10,12 @@
 //! * **positives**: `positives_per_frame` full-resolution `crop_px` crops
 //!   around the label pixel, displaced by a seeded uniform offset of up to
 //!   `max_offset_fraction · crop_px` so the target is not always centred;
-//!   the box is square with the labeller's *box-extent evidence* — the
-//!   drone's LiDAR extent projected at its range (`projected_size_px`), at
-//!   least `min_box_px` — never ground truth;
+//!   the box is square with the labeller's *box-extent evidence*, never
+//!   ground truth: the drone's LiDAR extent projected at its range
+//!   (`projected_size_px`), widened to hold the label's own pixel
+//!   uncertainty (side ≥ `2 · box_sigma_multiple · pixel_sigma_px`, so the
+//!   drone lies inside the box when the label is off by up to that many σ
+//!   per axis), at least `min_box_px`;
 //! * **negatives** (no box): windows on two-polarity event blobs farther
 //!   than `negative_exclusion_px` from the label (clutter that fires events:
 //!   what online acquisition must reject), and random windows elsewhere;
@@ -54,6 +57,8 @@ pub struct DatasetConfig {
     pub negative_exclusion_px: f64,
     /// Smallest box side, px.
     pub min_box_px: f64,
+    /// The box reaches this many label σ (`pixel_sigma_px`) from its centre.
+    pub box_sigma_multiple: f64,
     /// Labels with a lower score are skipped.
     pub min_label_score: f64,
     #[serde(skip)]
@@ -71,6 +76,7 @@ impl Default for DatasetConfig {
             random_negatives_per_frame: 1,
             negative_exclusion_px: 64.0,
             min_box_px: 2.0,
+            box_sigma_multiple: 2.0,
             min_label_score: 0.0,
             cues: CueConfig::default(),
         }
@@ -132,6 +138,14 @@ fn crop_sample(cfg: &ModelConfig, frame: &FrameRef<'_>, counts: &[i8], rect: Rec
     })
 }
 
+/// The side of a label's square box, px: the projected LiDAR extent, at
+/// least `2 · box_sigma_multiple` label σ, at least `min_box_px` (a
+/// non-finite extent or σ counts as absent).
+pub fn box_side_px(label: &LabelRow, cfg: &DatasetConfig) -> f64 {
+    let finite = |v: f64| if v.is_finite() && v > 0.0 { v } else { 0.0 };
+    finite(label.projected_size_px).max(2.0 * cfg.box_sigma_multiple * finite(label.pixel_sigma_px)).max(cfg.min_box_px)
+}
+
 /// The box of a target at `pixel` with side `size` inside `rect`, clipped to
 /// the crop; `None` when the centre falls outside.
 pub fn box_in_crop(rect: Rect, pixel: [f64; 2], size: f64) -> Option<BoxTarget> {
@@ -158,6 +172,9 @@ pub fn build_log_dataset<R: Read>(
 ) -> Result<LogDataset> {
     if cfg.frame_stride == 0 || !(0.0..0.5).contains(&cfg.max_offset_fraction) {
         return Err(EstimatorError::config("frame_stride/max_offset_fraction", "need stride ≥ 1 and offset fraction in [0, 0.5)"));
+    }
+    if !(cfg.box_sigma_multiple.is_finite() && cfg.box_sigma_multiple >= 0.0 && cfg.min_box_px.is_finite() && cfg.min_box_px > 0.0) {
+        return Err(EstimatorError::config("box_sigma_multiple/min_box_px", "need a finite σ multiple ≥ 0 and a positive smallest box"));
     }
     let mut by_stamp: Vec<&LabelRow> = labels.iter().filter(|l| l.score >= cfg.min_label_score).collect();
     by_stamp.sort_by_key(|l| l.timestamp_ns);
@@ -197,7 +214,7 @@ pub fn build_log_dataset<R: Read>(
         }
         out.stats.frames_labelled += 1;
         out.stats.orb_states += usize::from(x2_orb.is_some());
-        let size = label.projected_size_px.max(cfg.min_box_px);
+        let size = box_side_px(label, cfg);
         let size = if size.is_finite() { size.min(s as f64) } else { cfg.min_box_px };
         let counts = cues.event_frame().counts().to_vec();
         let max_off = cfg.max_offset_fraction * s as f64;

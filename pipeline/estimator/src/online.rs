@@ -51,8 +51,13 @@ pub struct EstimatorConfig {
     pub acquisition_threshold: f32,
     /// Place windows on event blobs.
     pub event_windows: bool,
-    /// Most event windows per frame.
+    /// Most event windows per frame while no track is held, or while the
+    /// track is coasting on misses (acquisition and re-acquisition).
     pub max_event_windows: usize,
+    /// Most event windows per frame while the track was detected on the
+    /// previous frame (the track window alone usually suffices: one model
+    /// call per frame).
+    pub event_windows_while_tracking: usize,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -70,6 +75,7 @@ impl Default for EstimatorConfig {
             acquisition_threshold: 0.6,
             event_windows: true,
             max_event_windows: 2,
+            event_windows_while_tracking: 0,
             sweep_windows: 0,
             smoothing: true,
             pixel_track: PixelTrackConfig::default(),
@@ -328,9 +334,11 @@ impl StreamState {
             })
         };
         if self.cfg.event_windows {
+            let locked = self.track.as_ref().is_some_and(|tr| tr.misses == 0) && !out.is_empty();
+            let limit = if locked { self.cfg.event_windows_while_tracking } else { self.cfg.max_event_windows };
             let mut added = 0;
-            for blob in self.cues.candidate_blobs()? {
-                if added >= self.cfg.max_event_windows {
+            for blob in if limit == 0 { Vec::new() } else { self.cues.candidate_blobs()? } {
+                if added >= limit {
                     break;
                 }
                 let c = blob.centroid;

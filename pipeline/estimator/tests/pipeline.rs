@@ -159,10 +159,16 @@ fn the_online_estimator_emits_well_formed_estimates() {
         let mut est = OnlineEstimator::new(ort_model(), cfg).unwrap();
         let horizons = est.model_config().horizons_s.len();
         let mut n = 0;
+        let mut previous_detected = false;
         for frame in CameraStream::new(s.log.as_slice(), &s.rig.camera.topic, None, None).take(90) {
             let frame = frame.unwrap();
             let e = est.step(frame.as_ref().unwrap(), None).unwrap();
             n += 1;
+            // While the track was detected on the previous frame only its window runs.
+            if previous_detected {
+                assert_eq!(e.windows, 1, "locked track ran {} windows", e.windows);
+            }
+            previous_detected = e.detected;
             assert_eq!(e.timestamp_ns, frame.timestamp_ns);
             if e.detected {
                 let b = e.pixel_box.unwrap();

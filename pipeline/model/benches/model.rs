@@ -83,8 +83,12 @@ fn bench_ort(lib: &Path, cfgs: &[(String, ModelConfig)]) {
 }
 
 fn bench_training(cfg: &ModelConfig, label: &str) {
+    bench_training_batch(cfg, label, 8);
+}
+
+fn bench_training_batch(cfg: &ModelConfig, label: &str, batch: usize) {
     let n = cfg.crop_px * cfg.crop_px;
-    let det: Vec<DetectionSample> = (0..16)
+    let det: Vec<DetectionSample> = (0..2 * batch)
         .map(|i| DetectionSample {
             rgb: (0..3 * n).map(|j| (((i + j) * 31 % 255) as f32) / 127.5 - 1.0).collect(),
             event: vec![0.0; n],
@@ -93,13 +97,16 @@ fn bench_training(cfg: &ModelConfig, label: &str) {
         .collect();
     let mut tc = TrainConfig::default();
     tc.detector.steps = 4;
-    tc.detector.batch_size = 8;
+    tc.detector.batch_size = batch;
     for s in [&mut tc.stage2, &mut tc.stage3, &mut tc.motion] {
         s.steps = 20;
     }
     let mut t = Trainer::new(cfg.clone(), tc).expect("trainer");
     let r = t.train_detector(&det).expect("train");
-    println!("train {label:<43} detector batch 8: {:7.1} ms/step", r.step_ms);
+    println!("train {label:<43} detector batch {batch}: {:7.1} ms/step", r.step_ms);
+    if batch != 8 {
+        return;
+    }
     let s2: Vec<Stage2Sample> = (0..256)
         .map(|i| Stage2Sample { centre_px: [i as f32, 2.0 * i as f32], x2_orb: [i as f32; 6], x2_target: [i as f32 + 1.0; 6] })
         .collect();
@@ -162,11 +169,37 @@ fn bench_simple_eval(cfg: &ModelConfig, label: &str) {
 
 fn main() {
     let lib = ort_library();
+    let describe = |c: &ModelConfig| {
+        format!("{:?} {}px/p{} D{} depth{} chunk{}", c.encoder, c.crop_px, c.patch_px, c.dim, c.depth, c.ssd_chunk)
+    };
+    if std::env::var_os("UAVCAST_BENCH_BATCHES").is_some() {
+        // Detector step time against batch size at the default architecture.
+        let cfg = ModelConfig::default();
+        for batch in [4, 8, 16, 32] {
+            bench_training_batch(&cfg, &describe(&cfg), batch);
+        }
+        return;
+    }
+    if std::env::var_os("UAVCAST_BENCH_SIZING").is_some() {
+        // The sizing table behind `ModelConfig::default()`: candidate
+        // encoders timed the same way (ORT per crop; a training step).
+        let base = ModelConfig::default();
+        let cands = [
+            ModelConfig { crop_px: 64, patch_px: 4, depth: 4, ssd_chunk: 32, ..base.clone() },
+            ModelConfig { crop_px: 48, patch_px: 4, depth: 2, ssd_chunk: 32, ..base.clone() },
+            ModelConfig { crop_px: 48, patch_px: 6, depth: 4, ssd_chunk: 32, ..base.clone() },
+            ModelConfig { crop_px: 48, patch_px: 6, depth: 2, ssd_chunk: 32, ..base.clone() },
+            ModelConfig { crop_px: 48, patch_px: 6, depth: 2, ssd_chunk: 16, ..base.clone() },
+            ModelConfig { crop_px: 32, patch_px: 4, depth: 2, ssd_chunk: 16, ..base.clone() },
+        ];
+        bench_ort(&lib, &cands.clone().map(|c| (describe(&c), c)));
+        for c in &cands {
+            bench_training(c, &describe(c));
+        }
+        return;
+    }
     let mamba = ModelConfig::default();
     let tf = ModelConfig { encoder: EncoderKind::TransformerEncoder, ..ModelConfig::default() };
-    let describe = |c: &ModelConfig| {
-        format!("{:?} {}px/p{} D{} depth{}", c.encoder, c.crop_px, c.patch_px, c.dim, c.depth)
-    };
     let big = ModelConfig { crop_px: 96, patch_px: 6, ..ModelConfig::default() };
     bench_ort(&lib, &[mamba.clone(), tf.clone(), big].map(|c| (describe(&c), c)));
     for cfg in [&mamba, &tf] {

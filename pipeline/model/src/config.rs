@@ -72,22 +72,26 @@ pub struct ModelConfig {
 }
 
 impl Default for ModelConfig {
-    /// The serving default: a 64 × 64 crop, 4-px patches (256 tokens + class
-    /// token), D = 64, 4 bidirectional Mamba blocks per branch (E = 128, two
-    /// SSD heads of 64, N = 16, chunks of 32), ~0.5 M parameters; ~9 ms per
-    /// crop on one core with ONNX Runtime (see the bench).
+    /// The serving default, sized by the measurements of
+    /// `UAVCAST_BENCH_SIZING=1 cargo bench -p uavcast-model` on the 2-core
+    /// machine: a 48 × 48 full-resolution crop in 6-px patches (64 tokens +
+    /// class token, SSD chunks of 16), D = 64, 2 bidirectional Mamba blocks
+    /// per branch (E = 128, two SSD heads of 64, N = 16), ~0.34 M
+    /// parameters: ~2 ms per crop in ONNX Runtime (one thread) and ~1.2 s per
+    /// detector training step of 8 crops, against 11 ms and 5 s for the
+    /// earlier 64-px / 4-px-patch / depth-4 encoder.
     fn default() -> Self {
         Self {
             encoder: EncoderKind::Mamba,
-            crop_px: 64,
-            patch_px: 4,
+            crop_px: 48,
+            patch_px: 6,
             dim: 64,
-            depth: 4,
+            depth: 2,
             mamba_expand: 2,
             mamba_head_dim: 64,
             mamba_state: 16,
             mamba_conv_kernel: 4,
-            ssd_chunk: 32,
+            ssd_chunk: 16,
             attn_heads: 4,
             mlp_ratio: 2,
             decoder_layers: 2,
@@ -281,7 +285,8 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             seed: 0,
-            detector: StageConfig::new(2000, 16, 3e-4),
+            // ~10 min of the 30-min training budget on 2 cores (see ModelConfig::default).
+            detector: StageConfig::new(500, 8, 1e-3),
             stage2: StageConfig::new(2000, 64, 1e-3),
             stage3: StageConfig::new(2000, 64, 1e-3),
             motion: StageConfig::new(2000, 64, 1e-3),

@@ -84,7 +84,7 @@ fn ort_matches_the_training_forward() {
 
 #[test]
 fn default_size_model_exports_and_matches() {
-    // The serving default (64 × 64 crop, 4 Mamba blocks), untrained.
+    // The serving default (48 × 48 crop, 6-px patches, 2 Mamba blocks), untrained.
     let lib = common::ort_library();
     let cfg = ModelConfig::default();
     let mut t = Trainer::new(cfg.clone(), TrainConfig::default()).unwrap();
