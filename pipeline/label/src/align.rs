@@ -53,14 +53,23 @@ pub struct AlignParams {
     pub max_offset_s: f64,
     pub grid_step_s: f64,
     pub max_rotation_rad: f64,
-    /// σ of the zero-mean prior on the rotation correction, rad: it fixes
-    /// what the images cannot (a drone seen in one direction does not show
-    /// a rotation about that direction).
+    /// Mean and σ of the prior on the rotation correction (rad): it fixes
+    /// what the drone cannot show (a drone seen in one direction does not
+    /// show a rotation about that direction; a straight flight trades a
+    /// clock offset for a rotation). Zero mean with a wide σ, or the rotation
+    /// from static structure ([`crate::edges`]) with a narrow one.
+    pub prior_rotation_rad: Vector3<f64>,
     pub prior_rotation_sigma_rad: f64,
+    /// With a narrow prior the grid over δ keeps the rotation at the prior
+    /// instead of solving it at each δ.
+    pub grid_at_prior_rotation: bool,
     pub lambda: f64,
     /// Position (px), velocity (px/s) and acceleration (px/s²) scales.
     pub scale: [f64; 3],
     pub loss_cap: f64,
+    /// Offsets whose loss is within this of the best are consistent with the
+    /// images (the profile's confidence region).
+    pub profile_delta_loss: f64,
     pub min_frames: usize,
     /// Flow shorter than this has no direction for the cosine term, px.
     pub min_motion_px: f64,
@@ -80,7 +89,9 @@ pub struct Alignment {
     /// Mean capped loss per considered frame before and after.
     pub loss_initial: f64,
     pub loss_final: f64,
-    /// 1σ of the rotation (largest axis), degrees, and of the offset, s.
+    /// Uncertainty of the rotation (degrees) and the offset (s): the spread
+    /// over the offset profile's confidence region, at least the local
+    /// Gauss–Newton σ.
     pub rotation_sigma_deg: f64,
     pub offset_sigma_s: f64,
     /// Angular diameter of the matched observations' directions, degrees: a
@@ -304,7 +315,12 @@ impl<'a> AlignProblem<'a> {
 
     /// Rotation at a fixed offset by annealed association + Kabsch.
     fn rotation_at(&self, delta: f64) -> (Vector3<f64>, f64) {
-        let mut omega = Vector3::zeros();
+        if self.params.grid_at_prior_rotation {
+            let omega = self.params.prior_rotation_rad;
+            let (_, loss, _) = self.associate(&omega, delta, 1.0);
+            return (omega, loss);
+        }
+        let mut omega = self.params.prior_rotation_rad;
         for anneal in [8.0, 4.0, 2.0, 1.0] {
             for _ in 0..2 {
                 let (pairs, _, proj) = self.associate(&omega, delta, anneal);
@@ -320,13 +336,13 @@ impl<'a> AlignProblem<'a> {
     }
 
     fn prior_cost(&self, omega: &Vector3<f64>) -> f64 {
-        omega.norm_squared() / self.params.prior_rotation_sigma_rad.powi(2)
+        (omega - self.params.prior_rotation_rad).norm_squared() / self.params.prior_rotation_sigma_rad.powi(2)
     }
 
     fn stacked_residuals(&self, x: &Vector4<f64>, pairs: &[Pair]) -> Option<Vec<f64>> {
         let omega = Vector3::new(x[0], x[1], x[2]);
         let mut out = Vec::with_capacity(pairs.len() * 8 + 3);
-        out.extend((omega / self.params.prior_rotation_sigma_rad).iter());
+        out.extend(((omega - self.params.prior_rotation_rad) / self.params.prior_rotation_sigma_rad).iter());
         for pair in pairs {
             let frame = &self.frames[pair.frame];
             let p = self.project(frame, &omega, x[3])?;
@@ -461,10 +477,14 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     }
     let (_, loss0, _) = problem.associate(&Vector3::zeros(), 0.0, 1.0);
     let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
-    let (best_delta, (best_omega, _)) = (-steps..=steps)
+    let profile: Vec<(f64, Vector3<f64>, f64)> = (-steps..=steps)
         .map(|i| i as f64 * p.grid_step_s)
-        .map(|d| (d, problem.rotation_at(d)))
-        .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
+        .map(|d| {
+            let (w, l) = problem.rotation_at(d);
+            (d, w, l + problem.prior_cost(&w))
+        })
+        .collect();
+    let &(best_delta, best_omega, best_loss) = profile.iter().min_by(|a, b| a.2.total_cmp(&b.2))?;
     let x0 = Vector4::new(best_omega.x, best_omega.y, best_omega.z, best_delta);
     let (x, cov) = problem.refine(x0);
     let omega = Vector3::new(x[0], x[1], x[2]);
@@ -485,10 +505,21 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     // Twice the 90th-percentile angle from the mean direction: a diameter
     // that a few stray matches do not inflate.
     let spread = angles.get(((angles.len() as f64 - 1.0) * 0.9).round() as usize).map_or(0.0, |a| 2.0 * a.to_degrees());
-    let (rot_sigma, off_sigma) = cov.map_or((f64::NAN, f64::NAN), |c| {
+    let (gn_rot_sigma, gn_off_sigma) = cov.map_or((0.0, 0.0), |c| {
         let rc: Matrix3<f64> = c.fixed_view::<3, 3>(0, 0).into_owned();
         (rc.symmetric_eigenvalues().max().max(0.0).sqrt().to_degrees(), c[(3, 3)].max(0.0).sqrt())
     });
+    // The profile's uncertainty: the offsets whose loss is within
+    // `profile_delta_loss` of the best are all consistent with the images;
+    // their spread is the offset's uncertainty, and the spread of their
+    // rotations the rotation's (a straight flight trades a clock offset for
+    // a rotation along the motion). Never below the local Gauss–Newton σ.
+    let within: Vec<&(f64, Vector3<f64>, f64)> =
+        profile.iter().filter(|(_, _, l)| *l <= best_loss + p.profile_delta_loss).collect();
+    let off_spread = within.iter().map(|(d, _, _)| (d - best_delta).abs()).fold(0.0, f64::max);
+    let rot_spread = within.iter().map(|(_, w, _)| (rotation(w) * rotation(&best_omega).inverse()).angle()).fold(0.0, f64::max);
+    let off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
+    let rot_sigma = rot_spread.to_degrees().max(gn_rot_sigma);
     Some(Alignment {
         rotation_correction: rotation(&omega),
         camera_offset_s: x[3],
@@ -568,10 +599,13 @@ mod tests {
             max_offset_s: 0.3,
             grid_step_s: 0.01,
             max_rotation_rad: 4f64.to_radians(),
+            prior_rotation_rad: Vector3::zeros(),
             prior_rotation_sigma_rad: 2f64.to_radians(),
+            grid_at_prior_rotation: false,
             lambda: 1.0,
             scale: [3.0, 60.0, 2000.0],
             loss_cap: 4.0,
+            profile_delta_loss: 1.0,
             min_frames: 20,
             min_motion_px: 0.3,
         };

@@ -117,6 +117,25 @@ pub struct LabelConfig {
     /// Spans longer than this also estimate a drift, s.
     pub drift_min_span_s: f64,
 
+    // --- rotation from static structure --------------------------------------
+    /// Use LiDAR occluding edges against image edges as the rotation prior of
+    /// the alignment.
+    pub edge_alignment: bool,
+    /// Angular bin of the LiDAR range images, degrees.
+    pub edge_bin_deg: f64,
+    /// A neighbour this many times farther (or empty) makes an occluding edge.
+    pub edge_range_jump: f64,
+    /// Edge points used (a uniform subsample), at most.
+    pub edge_max_points: usize,
+    /// σ of the edge rotation as the alignment's prior, degrees.
+    pub edge_prior_sigma_deg: f64,
+    /// The edge rotation is trusted when the score ±3 prior σ away from the
+    /// optimum is below this fraction of the optimum's on every axis…
+    pub edge_max_sharpness: f64,
+    /// …and the optimum's score is at least this many times the score of
+    /// the rig.yaml rotation.
+    pub edge_min_gain: f64,
+
     // --- image cues and alignment (Algorithm 2) ----------------------------
     /// Largest extrinsic rotation error searched, degrees.
     pub max_rotation_error_deg: f64,
@@ -155,6 +174,9 @@ pub struct LabelConfig {
     /// The alignment uses the track only where its position σ is at most
     /// this, m (radar-only stretches are too coarse to calibrate a camera).
     pub align_max_position_sigma_m: f64,
+    /// Offsets within this loss of the best are consistent with the images:
+    /// their spread is the reported clock (and rotation) uncertainty.
+    pub align_profile_delta_loss: f64,
     /// Fewest matched frames for an alignment.
     pub align_min_frames: usize,
     /// Largest distance between the aligned projection and an image
@@ -163,8 +185,13 @@ pub struct LabelConfig {
     /// Keypoint-to-centre σ of an image observation, as a fraction of the
     /// drone's projected size (plus 1 px).
     pub snap_size_fraction: f64,
+    /// A label without image evidence needs its projection this precise, px.
+    pub max_pixel_sigma_px: f64,
     /// Keep this many pixels inside the image border for a label, px.
     pub image_margin_px: f64,
+    /// The drone is occluded when the camera's ray to it crosses at least
+    /// this many LiDAR structure voxels.
+    pub occlusion_min_voxels: usize,
     /// Return [`crate::Diagnostics`] with the output (costs one more grid pass).
     pub diagnostics: bool,
 }
@@ -211,6 +238,13 @@ impl Default for LabelConfig {
             clock_inlier_sigma: 3.5,
             clock_min_inliers: 10,
             drift_min_span_s: 60.0,
+            edge_alignment: true,
+            edge_bin_deg: 0.2,
+            edge_range_jump: 1.3,
+            edge_max_points: 4000,
+            edge_prior_sigma_deg: 0.1,
+            edge_max_sharpness: 0.99,
+            edge_min_gain: 1.3,
             max_rotation_error_deg: 4.0,
             crop_half_px: 24,
             max_crop_half_px: 160,
@@ -227,10 +261,13 @@ impl Default for LabelConfig {
             x2_scale: [3.0, 20.0, 2000.0],
             align_loss_cap: 4.0,
             align_max_position_sigma_m: 0.12,
+            align_profile_delta_loss: 1.0,
             align_min_frames: 20,
-            snap_max_px: 6.0,
+            snap_max_px: 12.0,
             snap_size_fraction: 0.25,
+            max_pixel_sigma_px: 4.0,
             image_margin_px: 2.0,
+            occlusion_min_voxels: 3,
             diagnostics: false,
         }
     }
@@ -272,9 +309,15 @@ impl LabelConfig {
             ("clock_inlier_sigma", self.clock_inlier_sigma),
             ("drift_min_span_s", self.drift_min_span_s),
             ("max_rotation_error_deg", self.max_rotation_error_deg),
+            ("edge_bin_deg", self.edge_bin_deg),
+            ("edge_range_jump", self.edge_range_jump),
+            ("edge_prior_sigma_deg", self.edge_prior_sigma_deg),
+            ("edge_max_sharpness", self.edge_max_sharpness),
+            ("edge_min_gain", self.edge_min_gain),
             ("align_lambda", self.align_lambda),
             ("align_loss_cap", self.align_loss_cap),
             ("snap_max_px", self.snap_max_px),
+            ("max_pixel_sigma_px", self.max_pixel_sigma_px),
             ("snap_size_fraction", self.snap_size_fraction),
         ];
         for (field, v) in positives {

@@ -96,6 +96,10 @@ pub struct Cues {
     pub orb_crops: usize,
     /// The event contrast threshold chosen from the noise, log units.
     pub event_threshold: f32,
+    /// Mean of the decoded frames (the static camera's background), row
+    /// major, and its size; empty without frames.
+    pub background: Vec<f32>,
+    pub background_size: (usize, usize),
 }
 
 struct Held {
@@ -212,6 +216,16 @@ pub(crate) fn collect_cues<R: Read>(
         };
         let gray = image.to_luma8();
         cues.decoded += 1;
+        let (w, h) = (gray.width() as usize, gray.height() as usize);
+        if cues.background.is_empty() {
+            cues.background = vec![0.0; w * h];
+            cues.background_size = (w, h);
+        }
+        if cues.background_size == (w, h) {
+            for (acc, p) in cues.background.iter_mut().zip(gray.as_raw()) {
+                *acc += f32::from(*p);
+            }
+        }
         let view = GrayView::try_from_image(&gray)
             .map_err(|e| LabelError::Image { timestamp_ns: stamp_ns, problem: e.to_string() })?;
         // A gap in the decoded sequence restarts the event camera and the chains.
@@ -271,6 +285,10 @@ pub(crate) fn collect_cues<R: Read>(
         }
     }
     progress(Progress { stage: Stage::ReadingCamera, done: total_bytes, total: total_bytes });
+    if cues.decoded > 0 {
+        let inv = 1.0 / cues.decoded as f32;
+        cues.background.iter_mut().for_each(|v| *v *= inv);
+    }
     Ok(cues)
 }
 

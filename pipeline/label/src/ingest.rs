@@ -14,6 +14,7 @@ use uavcast_geometry::Rig;
 use uavcast_log::{LogReader, RosMessage, DEFAULT_REORDER_DEPTH};
 
 use crate::cluster::{Cluster, cluster_scan};
+use crate::edges::RangeImage;
 use crate::static_map::{MovingScan, RangeScan, StaticFilter};
 use crate::{LabelConfig, LabelError, Progress, Stage};
 
@@ -38,6 +39,10 @@ pub struct RangeData {
     pub camera_stamps_ns: Vec<i64>,
     /// Messages that could not be decoded or were out of stamp order.
     pub skipped_messages: usize,
+    /// Voxels the LiDARs found to be static structure (occlusion tests).
+    pub structure: crate::static_map::VoxelMap<()>,
+    /// Each LiDAR's static returns as a range image (edge alignment).
+    pub range_images: Vec<RangeImage>,
 }
 
 /// Counts the bytes a reader hands out.
@@ -69,12 +74,11 @@ pub(crate) fn checked_topics(rig: &Rig) -> Result<Vec<String>, LabelError> {
     Ok(topics)
 }
 
-fn moving_into_clusters(
-    scan: MovingScan,
-    data: &mut RangeData,
-    config: &LabelConfig,
-) {
+fn moving_into_clusters(scan: MovingScan, data: &mut RangeData, config: &LabelConfig) {
     let s = scan.sensor_index;
+    if let Some(image) = data.range_images.get_mut(s) {
+        image.add(&scan.static_points_in_rig);
+    }
     let index = data.scans[s].len();
     let clusters = cluster_scan(&scan, index, data.epoch_ns, &config.cluster_params());
     data.scans[s].push(ScanInfo {
@@ -99,6 +103,8 @@ pub(crate) fn read_range_data<R: Read>(
     let by_topic: HashMap<&str, usize> = sensors.iter().enumerate().map(|(i, (t, _))| (t.as_str(), i)).collect();
     let mut filters: Vec<StaticFilter> = sensors.iter().map(|_| StaticFilter::new(config.static_params())).collect();
     let mut data = RangeData { scans: vec![Vec::new(); sensors.len()], ..RangeData::default() };
+    let bin_rad = config.edge_bin_deg.to_radians();
+    data.range_images = rig.lidars.iter().map(|l| RangeImage::new(&l.rig_from_sensor, bin_rad)).collect();
     let mut epoch: Option<i64> = None;
     let count = std::rc::Rc::new(std::cell::Cell::new(0u64));
     let reader = LogReader::new(Counting { inner: log, count: count.clone() }).with_topics(topics);
@@ -155,9 +161,13 @@ pub(crate) fn read_range_data<R: Read>(
             progress(Progress { stage: Stage::ReadingRangeSensors, done, total: total_bytes });
         }
     }
-    for f in &mut filters {
+    for (s, f) in filters.iter_mut().enumerate() {
         for moving in f.finish() {
             moving_into_clusters(moving, &mut data, config);
+        }
+        // Radar structure is too sparse and noisy to judge occlusion by.
+        if s < rig.lidars.len() {
+            data.structure.extend(f.structure().keys().map(|k| (*k, ())));
         }
     }
     progress(Progress { stage: Stage::ReadingRangeSensors, done: total_bytes, total: total_bytes });

@@ -6,15 +6,23 @@
 //! smoothed position covariance through the projection Jacobian, plus the
 //! rotation estimate's σ) against the observation's (1 px plus a fraction of
 //! the drone's projected size, since a keypoint or event blob sits somewhere
-//! on the silhouette). Only an observation within `snap_max_px` — and, for
-//! moving drones, with a consistent image velocity — is used.
+//! on the silhouette). Only an observation within 3σ of the two (at most
+//! `snap_max_px`) and with a consistent image velocity is used.
+//!
+//! A frame gets no label when the drone projects outside the image (or
+//! behind the camera's valid sheet), when LiDAR structure (a tree crown, a
+//! wall) lies on the camera's ray to it (image cues near structure are not
+//! trusted to overrule that), or when, without image evidence, the
+//! projection alone is less precise than `max_pixel_sigma_px`.
 //!
 //! Score = track certainty · image agreement, with track certainty
 //! `exp(−(σ_p / σ_max)²)` (σ_p the smoothed position σ) and image agreement 1
 //! when snapped, 0.8 without an observation, and lower as the observation
 //! disagrees.
 
-use nalgebra::{Isometry3, Matrix2, Point3};
+use nalgebra::{Isometry3, Matrix2, Point3, Vector3};
+
+use crate::static_map::{VoxelMap, structure_on_segment};
 use uavcast_geometry::MeiCamera;
 
 use crate::cues::{CueSource, ImageMotion};
@@ -28,6 +36,7 @@ pub enum Reject {
     NoTrack,
     Uncertain,
     NotVisible,
+    Occluded,
 }
 
 pub(crate) struct Labeller<'a> {
@@ -38,6 +47,12 @@ pub(crate) struct Labeller<'a> {
     /// The drone's size, m (NaN when unknown).
     pub extent_m: f64,
     pub rotation_sigma_rad: f64,
+    /// σ of the camera clock offset, s: a re-timed state is that uncertain
+    /// along its velocity.
+    pub offset_sigma_s: f64,
+    /// LiDAR structure voxels, for occlusion along the camera ray.
+    pub structure: &'a VoxelMap<()>,
+    pub camera_in_rig: Vector3<f64>,
 }
 
 impl Labeller<'_> {
@@ -67,15 +82,37 @@ impl Labeller<'_> {
         if pixel.x < m || pixel.y < m || pixel.x >= size.x - m || pixel.y >= size.y - m {
             return Err(Reject::NotVisible);
         }
+        // Occlusion: LiDAR structure between the camera and the drone (the
+        // last metre before the drone and the first metre after the camera
+        // excluded: the drone's own returns, the rig).
+        let to_drone = p_rig - self.camera_in_rig;
+        let range = to_drone.norm();
+        let occluded = range > 2.0 + cfg.voxel_m && {
+            let dir = to_drone / range;
+            let a = self.camera_in_rig + dir;
+            let b = p_rig - dir * (1.0 + cfg.voxel_m);
+            structure_on_segment(self.structure, &[a.x, a.y, a.z], &[b.x, b.y, b.z], cfg.voxel_m) >= cfg.occlusion_min_voxels
+        };
+        if occluded {
+            return Err(Reject::Occluded);
+        }
         let r_cam = self.camera_from_rig.rotation.to_rotation_matrix();
         let cov_cam = r_cam.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r_cam.matrix().transpose();
         let cov_px: Matrix2<f64> = j * cov_cam * j.transpose();
         let px_per_rad = j.singular_values().max() * pc.norm();
-        let sigma_pred = (cov_px.symmetric_eigenvalues().max().max(0.0) + (px_per_rad * self.rotation_sigma_rad).powi(2)).sqrt();
         let px_per_m = j.singular_values().max();
         let projected_size_px = if self.extent_m.is_finite() { self.extent_m * px_per_m } else { f64::NAN };
         let velocity_cam = r_cam * state.velocity();
         let pixel_velocity = j * velocity_cam;
+        // Re-timing by an uncertain clock offset moves the state along its velocity.
+        let position_sigma = state.position_sigma_m().hypot(state.velocity().norm() * self.offset_sigma_s);
+        if position_sigma > cfg.max_position_sigma_m {
+            return Err(Reject::Uncertain);
+        }
+        let sigma_pred = (cov_px.symmetric_eigenvalues().max().max(0.0)
+            + (px_per_rad * self.rotation_sigma_rad).powi(2)
+            + (pixel_velocity.norm() * self.offset_sigma_s).powi(2))
+        .sqrt();
 
         // The prediction on each cue's stencil: ORB observes frame k, events
         // the middle of the previous interval.
@@ -94,9 +131,12 @@ impl Labeller<'_> {
             1.0 + cfg.snap_size_fraction * if size.is_finite() { size } else { 0.0 }
         };
         let offset = |c: &ImageMotion| predicted(c).map(|p| c.position_px - p);
+        // Within 3σ of the combined uncertainty (at most `snap_max_px`), and
+        // moving consistently.
         let agree = |c: &ImageMotion| {
             let dv = (c.velocity_px_per_s - pixel_velocity).norm();
-            offset(c).is_some_and(|d| d.norm() <= cfg.snap_max_px) && dv <= 3.0 * cfg.x2_scale[1]
+            let gate = (3.0 * sigma_pred.hypot(obs_sigma(c))).min(cfg.snap_max_px);
+            offset(c).is_some_and(|d| d.norm() <= gate) && dv <= 3.0 * cfg.x2_scale[1]
         };
         let best = cues.iter().filter(|c| agree(c)).min_by(|a, b| {
             let d = |c: &ImageMotion| offset(c).map_or(f64::INFINITY, |d| d.norm());
@@ -115,9 +155,16 @@ impl Labeller<'_> {
                 let d = off.norm() / cfg.snap_max_px;
                 (fused, Some(ev), 1.0 - 0.3 * d * d, (1.0 / (wp + wo)).sqrt())
             }
-            None => (pixel, None, 0.8, sigma_pred),
+            None => {
+                // Without image evidence the projection must be precise
+                // enough by itself, and the view must be free.
+                if sigma_pred > cfg.max_pixel_sigma_px {
+                    return Err(Reject::Uncertain);
+                }
+                (pixel, None, 0.8, sigma_pred)
+            }
         };
-        let certainty = (-(state.position_sigma_m() / cfg.max_position_sigma_m).powi(2)).exp();
+        let certainty = (-(position_sigma / cfg.max_position_sigma_m).powi(2)).exp();
         let v = state.velocity();
         let a = state.acceleration();
         Ok(LabelRow {
@@ -129,7 +176,7 @@ impl Labeller<'_> {
             score: (certainty * image_agreement).clamp(1e-6, 1.0),
             pixel_velocity_px_per_s: [pixel_velocity.x, pixel_velocity.y],
             pixel_sigma_px: sigma_px,
-            position_sigma_m: state.position_sigma_m(),
+            position_sigma_m: position_sigma,
             range_m: pc.norm(),
             extent_m: self.extent_m,
             projected_size_px,

@@ -44,6 +44,7 @@ pub mod config;
 pub mod csv;
 pub mod cues;
 pub mod drone;
+pub mod edges;
 mod error;
 pub mod ingest;
 pub mod kinematics;

@@ -110,6 +110,8 @@ pub struct RejectCounts {
     pub uncertain: usize,
     /// The drone projects outside the image or behind the camera.
     pub not_visible: usize,
+    /// LiDAR structure lies between the camera and the drone.
+    pub occluded: usize,
 }
 
 /// What happened in a run.
@@ -124,6 +126,18 @@ pub struct LabelSummary {
     /// or when too few frames matched).
     pub aligned: bool,
     pub rotation_correction: Option<RotationCorrection>,
+    /// The rotation from static structure (LiDAR edges against image
+    /// edges), when trusted; the alignment's prior.
+    pub edge_rotation: Option<RotationCorrection>,
+    /// The edge search's optimum, trusted or not.
+    pub edge_candidate: Option<RotationCorrection>,
+    /// Edge points used and the edge score's gain over the rig.yaml rotation
+    /// (reported whether or not the edge rotation was trusted).
+    pub edge_points: usize,
+    pub edge_score_gain: f64,
+    /// Largest edge score ±3 prior σ from the optimum over the optimum's
+    /// (trusted below `edge_max_sharpness`: a sharp peak).
+    pub edge_sharpness: f64,
     /// `t_reference = t_camera + camera_to_reference_ns` (the reference
     /// range sensor's clock), ns.
     pub camera_to_reference_ns: i64,
@@ -137,6 +151,9 @@ pub struct LabelSummary {
     pub tknn_vectors_kept: usize,
     pub tknn_rejected_gradient: usize,
     pub tknn_rejected_static: usize,
+    /// Cluster points that Temporal-KNN linked over (per-sensor runs and the
+    /// merged run together; its time is `seconds.temporal_knn`).
+    pub tknn_points: u64,
     /// Selected drone tracks and their total duration, s.
     pub track_list: Vec<TrackInfo>,
     pub tracks: usize,
@@ -181,6 +198,8 @@ pub struct StageSeconds {
     pub per_sensor_tracking: f64,
     pub clock_offsets: f64,
     pub merged_tracking: f64,
+    /// Temporal-KNN alone (inside the two tracking stages).
+    pub temporal_knn: f64,
     pub read_camera: f64,
     pub align: f64,
     pub labels: f64,
@@ -209,4 +228,6 @@ pub struct Diagnostics {
     #[serde(skip)]
     pub cues: Vec<Vec<crate::cues::ImageMotion>>,
     pub track: crate::drone::SampledTrajectory,
+    /// Why each unlabelled camera frame got no label: (stamp ns, reason).
+    pub rejects: Vec<(i64, String)>,
 }

@@ -28,6 +28,7 @@ use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
 use crate::drone::DroneTrajectory;
+use crate::edges::{EdgeMap, EdgeRotation, align_edges};
 use crate::ingest::{RangeData, read_range_data};
 use crate::output::*;
 use crate::tknn::{Frame, TknnStats, temporal_knn};
@@ -89,15 +90,19 @@ fn link_and_track(
     frames: &[Frame],
     noise: &[SensorNoise],
     config: &LabelConfig,
-) -> (Vec<Track>, TknnStats) {
-    let (vectors, stats) = if config.temporal_knn {
-        temporal_knn(clusters, frames, &config.tknn_params())
+) -> (Vec<Track>, TknnStats, f64, u64) {
+    let (vectors, stats, tknn_seconds, tknn_points) = if config.temporal_knn {
+        let t0 = std::time::Instant::now();
+        let out = temporal_knn(clusters, frames, &config.tknn_params());
+        let seconds = t0.elapsed().as_secs_f64();
+        let points = frames.iter().flat_map(|f| &f.clusters).map(|&c| clusters[c].points.len() as u64).sum();
+        (out.0, out.1, seconds, points)
     } else {
         let v = nearest_centroid_links(clusters, frames, config.max_speed_mps, config.gate_slack_m);
         let stats = TknnStats { kept: v.len(), ..TknnStats::default() };
-        (v, stats)
+        (v, stats, 0.0, 0)
     };
-    (build_tracks(clusters, &vectors, noise, &config.track_params()), stats)
+    (build_tracks(clusters, &vectors, noise, &config.track_params()), stats, tknn_seconds, tknn_points)
 }
 
 struct Clocks {
@@ -105,6 +110,9 @@ struct Clocks {
     estimates: Vec<SensorClockEstimate>,
     tracking_s: f64,
     offsets_s: f64,
+    /// Temporal-KNN alone within the per-sensor tracking: s, cluster points.
+    tknn_seconds: f64,
+    tknn_points: u64,
 }
 
 /// Steps 2–3: per-sensor tracks and clock offsets.
@@ -113,12 +121,16 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
     let n = sensors.len();
     let t0 = std::time::Instant::now();
     let mut per_sensor: Vec<Vec<Track>> = Vec::with_capacity(n);
+    let (mut tknn_seconds, mut tknn_points) = (0.0, 0u64);
     for s in 0..n {
         let own: Vec<Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).cloned().collect();
         let mut clocks = vec![None; n];
         clocks[s] = Some(ClockModel::IDENTITY);
         let frames = frames_of(data, &own, &clocks);
-        per_sensor.push(link_and_track(&own, &frames, noise, config).0);
+        let (tracks, _, seconds, points) = link_and_track(&own, &frames, noise, config);
+        tknn_seconds += seconds;
+        tknn_points += points;
+        per_sensor.push(tracks);
     }
     let support = |s: usize| per_sensor[s].iter().map(|t| t.clusters.len()).sum::<usize>();
     // A LiDAR with tracks is preferred as the reference; radar only if no LiDAR has any.
@@ -153,7 +165,7 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
             rms_m: fits[s].map_or(0.0, |f| f.rms_m),
         })
         .collect();
-    Clocks { models, estimates, tracking_s, offsets_s: t0.elapsed().as_secs_f64() - tracking_s }
+    Clocks { models, estimates, tracking_s, offsets_s: t0.elapsed().as_secs_f64() - tracking_s, tknn_seconds, tknn_points }
 }
 
 /// The crop of camera frame `k`: the projected track over the possible
@@ -258,10 +270,12 @@ pub fn label_log<R: Read + Seek>(
     }
     let frames = frames_of(&data, &clusters, &clocks.models);
     progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
-    let (tracks, stats) = link_and_track(&clusters, &frames, &noise, config);
+    let (tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);
     summary.tknn_vectors_kept = stats.kept;
     summary.tknn_rejected_gradient = stats.rejected_gradient;
     summary.tknn_rejected_static = stats.rejected_static;
+    summary.seconds.temporal_knn = clocks.tknn_seconds + merged_tknn_seconds;
+    summary.tknn_points = clocks.tknn_points + merged_tknn_points;
     summary.tracks = tracks.len();
     summary.track_seconds = tracks.iter().map(Track::duration_s).sum();
     summary.seconds.merged_tracking = lap(&mut since);
@@ -301,14 +315,39 @@ pub fn label_log<R: Read + Seek>(
         summary.orb_seconds = cues.orb_seconds;
         summary.event_threshold = f64::from(cues.event_threshold);
         progress(Progress { stage: Stage::Aligning, done: 0, total: 1 });
+        // Rotation from static structure, the alignment's prior when trusted.
+        let candidate = if config.edge_alignment { edge_rotation(&data, &cues, camera, &camera_from_rig, config) } else { None };
+        if let Some(c) = &candidate {
+            let e = &c.rotation;
+            summary.edge_points = e.points;
+            summary.edge_score_gain = e.score / e.score_uncorrected.max(1e-9);
+            summary.edge_sharpness = c.sharpness;
+            let w = e.correction.scaled_axis();
+            summary.edge_candidate = Some(RotationCorrection {
+                axis_angle_rad: [w.x, w.y, w.z],
+                angle_deg: w.norm().to_degrees(),
+                sigma_deg: config.edge_prior_sigma_deg,
+            });
+            if c.trusted {
+                summary.edge_rotation = summary.edge_candidate.clone();
+            }
+        }
+        let edge = candidate.filter(|c| c.trusted).map(|c| c.rotation);
+        let (prior_rotation_rad, prior_sigma, grid_at_prior) = match &edge {
+            Some(e) => (e.correction.scaled_axis(), config.edge_prior_sigma_deg.to_radians(), true),
+            None => (nalgebra::Vector3::zeros(), rot / 2.0, false),
+        };
         let params = AlignParams {
             max_offset_s: config.max_clock_offset_s,
             grid_step_s: config.clock_grid_step_s.max(0.005),
             max_rotation_rad: rot,
-            prior_rotation_sigma_rad: rot / 2.0,
+            prior_rotation_rad,
+            prior_rotation_sigma_rad: prior_sigma,
+            grid_at_prior_rotation: grid_at_prior,
             lambda: config.align_lambda,
             scale: config.x2_scale,
             loss_cap: config.align_loss_cap,
+            profile_delta_loss: config.align_profile_delta_loss,
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
         };
@@ -328,6 +367,7 @@ pub fn label_log<R: Read + Seek>(
                 camera_times_s: times_s.clone(),
                 cues: cues.frames.clone(),
                 track: sampled_precise.clone(),
+                rejects: Vec::new(),
             });
         }
         if let Some(a) = align(&problem) {
@@ -345,6 +385,11 @@ pub fn label_log<R: Read + Seek>(
                 angle_deg: w.norm().to_degrees(),
                 sigma_deg: a.rotation_sigma_deg,
             });
+        } else if let Some(e) = &edge {
+            // Too few drone matches for Algorithm 2: the structure's rotation
+            // alone (the clock offset stays unknown: 0).
+            correction = e.correction;
+            summary.rotation_correction = summary.edge_rotation.clone();
         }
         progress(Progress { stage: Stage::Aligning, done: 1, total: 1 });
         summary.seconds.align = lap(&mut since);
@@ -370,6 +415,9 @@ pub fn label_log<R: Read + Seek>(
         config,
         extent_m,
         rotation_sigma_rad: summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians()),
+        offset_sigma_s: summary.camera_offset_sigma_ns * 1e-9,
+        structure: &data.structure,
+        camera_in_rig: rig.camera.rig_from_camera.translation.vector,
     };
     let n = times_s.len();
     let mut rows = Vec::new();
@@ -381,9 +429,13 @@ pub fn label_log<R: Read + Seek>(
                 summary.snapped += usize::from(row.evidence.is_some());
                 rows.push(row);
             }
-            Err(Reject::NoTrack) => summary.rejected.no_track += 1,
-            Err(Reject::Uncertain) => summary.rejected.uncertain += 1,
-            Err(Reject::NotVisible) => summary.rejected.not_visible += 1,
+            Err(reason) if diagnostics.is_some() && reason != Reject::NoTrack => {
+                if let Some(d) = diagnostics.as_mut() {
+                    d.rejects.push((stamp_ns, format!("{reason:?}")));
+                }
+                count_reject(&mut summary.rejected, reason);
+            }
+            Err(reason) => count_reject(&mut summary.rejected, reason),
         }
         if k % 64 == 0 || k + 1 == n {
             progress(Progress { stage: Stage::Labelling, done: k as u64 + 1, total: n as u64 });
@@ -414,6 +466,68 @@ pub fn label_log<R: Read + Seek>(
         })
         .collect();
     Ok(LabelOutput { rows, summary, diagnostics })
+}
+
+fn count_reject(counts: &mut RejectCounts, reason: Reject) {
+    match reason {
+        Reject::NoTrack => counts.no_track += 1,
+        Reject::Uncertain => counts.uncertain += 1,
+        Reject::NotVisible => counts.not_visible += 1,
+        Reject::Occluded => counts.occluded += 1,
+    }
+}
+
+/// The rotation correction from LiDAR occluding edges against the edges of
+/// the mean camera frame; `None` without enough structure or when the
+/// optimum is not clearly better than the rig.yaml rotation and sharp.
+fn edge_rotation(
+    data: &RangeData,
+    cues: &Cues,
+    camera: &MeiCamera,
+    camera_from_rig: &Isometry3<f64>,
+    config: &LabelConfig,
+) -> Option<EdgeCandidate> {
+    let (w, h) = cues.background_size;
+    if cues.background.is_empty() || w < 8 || h < 8 {
+        return None;
+    }
+    let mut points: Vec<Vector3<f64>> =
+        data.range_images.iter().flat_map(|r| r.edge_points(config.edge_range_jump as f32)).collect();
+    if points.len() < 200 {
+        return None;
+    }
+    // A uniform, deterministic subsample.
+    points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)).then(a.z.total_cmp(&b.z)));
+    let stride = points.len().div_ceil(config.edge_max_points.max(1));
+    let points: Vec<Vector3<f64>> = points.into_iter().step_by(stride).collect();
+    let maps: Vec<EdgeMap> = [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&cues.background, w, h, b)).collect();
+    let max = config.max_rotation_error_deg;
+    let levels = [((max / 6.0).to_radians(), 6), ((max / 24.0).to_radians(), 5), ((max / 96.0).to_radians(), 4)];
+    let e = align_edges(&points, camera, camera_from_rig, &maps, &levels)?;
+    // Trusted only when the optimum is sharp: ±3 prior σ away on every axis
+    // the score must drop.
+    let fine = maps.last()?;
+    let at = |dw: Vector3<f64>| {
+        let iso = Isometry3::from_parts(nalgebra::Translation3::identity(), nalgebra::UnitQuaternion::from_scaled_axis(e.correction.scaled_axis() + dw));
+        align_edges(&points, camera, &(iso * camera_from_rig), std::slice::from_ref(fine), &[(0.0, 0)]).map_or(0.0, |x| x.score)
+    };
+    let d = 3.0 * config.edge_prior_sigma_deg.to_radians();
+    let sharpness = [Vector3::x(), Vector3::y(), Vector3::z()]
+        .iter()
+        .map(|a| at(a * d).max(at(-a * d)) / e.score.max(1e-12))
+        .fold(0.0, f64::max);
+    let gain = e.score / e.score_uncorrected.max(1e-9);
+    let trusted = sharpness < config.edge_max_sharpness && gain >= config.edge_min_gain && e.points >= 200;
+    Some(EdgeCandidate { rotation: e, sharpness, trusted })
+}
+
+/// The edge search's result, trusted or not (reported either way).
+struct EdgeCandidate {
+    rotation: EdgeRotation,
+    /// Largest score ratio ±3 prior σ away from the optimum over the optimum
+    /// (below `edge_max_sharpness` on every axis: a sharp peak).
+    sharpness: f64,
+    trusted: bool,
 }
 
 /// The median interval between consecutive stamps, s.

@@ -55,6 +55,48 @@ pub fn voxel_key(point: &[f32; 3], inv_voxel_m: f32) -> u64 {
     key
 }
 
+/// The number of structure voxels a segment from `a` to `b` (rig frame)
+/// passes through (3-D DDA over voxels of `voxel_m`).
+pub fn structure_on_segment(structure: &VoxelMap<()>, a: &[f64; 3], b: &[f64; 3], voxel_m: f64) -> usize {
+    let inv = 1.0 / voxel_m;
+    let cell = |p: &[f64; 3]| [0, 1, 2].map(|i| (p[i] * inv).floor() as i64);
+    let (mut c, end) = (cell(a), cell(b));
+    let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let step = d.map(|x| if x > 0.0 { 1 } else if x < 0.0 { -1 } else { 0 });
+    let mut t_max = [0.0f64; 3];
+    let mut t_delta = [f64::INFINITY; 3];
+    for i in 0..3 {
+        if d[i] != 0.0 {
+            let boundary = (c[i] + i64::from(step[i] > 0)) as f64 * voxel_m;
+            t_max[i] = (boundary - a[i]) / d[i];
+            t_delta[i] = voxel_m / d[i].abs();
+        } else {
+            t_max[i] = f64::INFINITY;
+        }
+    }
+    let key = |c: &[i64; 3]| {
+        let mut k = 0u64;
+        for (axis, v) in c.iter().enumerate() {
+            k |= ((v + (1 << 20)).clamp(0, (1 << 21) - 1) as u64) << (21 * axis);
+        }
+        k
+    };
+    let mut hits = 0;
+    for _ in 0..100_000 {
+        hits += usize::from(structure.contains_key(&key(&c)));
+        if c == end {
+            break;
+        }
+        let i = (0..3).min_by(|&x, &y| t_max[x].total_cmp(&t_max[y])).unwrap_or(0);
+        if t_max[i] > 1.0 {
+            break;
+        }
+        c[i] += step[i];
+        t_max[i] += t_delta[i];
+    }
+    hits
+}
+
 /// The packed keys of a voxel and its 26 neighbours.
 fn neighbours(key: u64) -> impl Iterator<Item = u64> {
     const MASK: u64 = (1 << 21) - 1;
@@ -91,6 +133,8 @@ pub struct MovingScan {
     pub point_offset_s: Vec<f32>,
     /// How many points the scan had before removal.
     pub total_points: usize,
+    /// The static points (structure), for the edge alignment.
+    pub static_points_in_rig: Vec<[f32; 3]>,
 }
 
 /// Parameters of [`StaticFilter`].
@@ -172,6 +216,8 @@ pub struct StaticFilter {
     buffer: VecDeque<Buffered>,
     first_stamp_ns: Option<i64>,
     newest_slot: i64,
+    /// Every voxel judged static at least once.
+    structure: VoxelMap<()>,
 }
 
 impl StaticFilter {
@@ -186,6 +232,7 @@ impl StaticFilter {
             buffer: VecDeque::new(),
             first_stamp_ns: None,
             newest_slot: 0,
+            structure: VoxelMap::default(),
         }
     }
 
@@ -224,7 +271,12 @@ impl StaticFilter {
         out
     }
 
-    fn judge(&self, b: Buffered) -> MovingScan {
+    /// The voxels judged static so far (structure, for occlusion tests).
+    pub fn structure(&self) -> &VoxelMap<()> {
+        &self.structure
+    }
+
+    fn judge(&mut self, b: Buffered) -> MovingScan {
         let (lo, hi) = (b.slot - self.half_window_slots, b.slot + self.half_window_slots);
         let available = (hi.min(self.newest_slot) - lo.max(0) + 1) as f64;
         let min_span = (self.min_span_slots as f64).min((self.params.min_span_fraction * available).ceil()) as i64;
@@ -250,7 +302,10 @@ impl StaticFilter {
                 let span = 64 - i64::from(bits.leading_zeros()) - i64::from(bits.trailing_zeros());
                 bits.count_ones() >= self.params.min_slots && span >= min_span
             });
-            if !is_static {
+            if is_static {
+                self.structure.insert(*k, ());
+                moving.static_points_in_rig.push(b.scan.points_in_rig[i]);
+            } else {
                 moving.points_in_rig.push(b.scan.points_in_rig[i]);
                 moving.point_offset_s.push(b.scan.point_offset_s.get(i).copied().unwrap_or(0.0));
             }
@@ -351,6 +406,20 @@ mod tests {
         out.extend(filter.finish());
         let kept: usize = out.iter().map(|m| m.points_in_rig.len()).sum();
         assert_eq!(kept, 0);
+    }
+
+    #[test]
+    fn segments_count_the_structure_they_cross() {
+        let mut structure = VoxelMap::default();
+        // A wall of voxels at x ∈ [10, 10.5).
+        for y in -10..10 {
+            for z in -10..10 {
+                structure.insert(voxel_key(&[10.2, y as f32 * 0.5 + 0.1, z as f32 * 0.5 + 0.1], 2.0), ());
+            }
+        }
+        assert_eq!(structure_on_segment(&structure, &[0.0, 0.3, 0.2], &[20.0, -1.1, 0.9], 0.5), 1);
+        assert_eq!(structure_on_segment(&structure, &[0.0, 0.3, 0.2], &[9.0, -1.1, 0.9], 0.5), 0);
+        assert_eq!(structure_on_segment(&structure, &[0.0, 0.3, 0.2], &[20.0, 0.3, 30.0], 0.5), 0, "over the wall");
     }
 
     #[test]

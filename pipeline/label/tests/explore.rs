@@ -33,6 +33,11 @@ fn explore() {
             }
         }
         eprintln!("cues {:?}", d.cues_per_frame);
+        let by: std::collections::HashMap<i64, &uavcast_sim::FrameTruth> = log.truth.frames.iter().map(|f| (f.timestamp_ns, f)).collect();
+        for (stamp, why) in &d.rejects {
+            let t = by[stamp];
+            eprintln!("reject {:.2} {why} truth visible {} unoccluded {:?}", (stamp - log.truth.log_start_ns) as f64 * 1e-9, t.visible, t.unoccluded_fraction.map(|x| (x * 100.0).round() / 100.0));
+        }
     }
     {
         use nalgebra::{UnitQuaternion, Vector2, Vector3};
@@ -60,10 +65,13 @@ fn explore() {
             max_offset_s: c.max_clock_offset_s,
             grid_step_s: c.clock_grid_step_s.max(0.005),
             max_rotation_rad: rot,
-            prior_rotation_sigma_rad: rot / 2.0,
+            prior_rotation_rad: out.summary.edge_rotation.as_ref().map_or(Vector3::zeros(), |e| Vector3::from(e.axis_angle_rad)),
+            prior_rotation_sigma_rad: if out.summary.edge_rotation.is_some() { c.edge_prior_sigma_deg.to_radians() } else { rot / 2.0 },
+            grid_at_prior_rotation: out.summary.edge_rotation.is_some(),
             lambda: c.align_lambda,
             scale: c.x2_scale,
             loss_cap: c.align_loss_cap,
+            profile_delta_loss: c.align_profile_delta_loss,
             min_frames: c.align_min_frames,
             min_motion_px: c.min_image_motion_px,
         };
@@ -98,6 +106,15 @@ fn explore() {
         }
     }
     let f = common::figures(&log, &out);
+    if let Some(e) = &out.summary.edge_rotation {
+        use nalgebra::{UnitQuaternion, Vector3};
+        let axis = Vector3::from(log.truth.camera.extrinsic_error_axis_in_camera);
+        let e_true = UnitQuaternion::from_scaled_axis(axis * log.truth.camera.extrinsic_error_deg.to_radians());
+        let e_edge = UnitQuaternion::from_scaled_axis(Vector3::from(e.axis_angle_rad));
+        eprintln!("edge rotation error {:.3} deg (points {}, gain {:.2})", (e_edge * e_true.inverse()).angle().to_degrees(), out.summary.edge_points, out.summary.edge_score_gain);
+    } else {
+        eprintln!("edge rotation: none");
+    }
     eprintln!("{f:#?}");
     let naive = common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() });
     eprintln!("no-align {:#?}", common::figures(&log, &naive));
