@@ -3,8 +3,10 @@
 //!
 //! * range pipeline: points/s through read → rig frame → static removal →
 //!   clustering → per-sensor and merged Temporal-KNN and tracks;
-//! * Temporal-KNN alone: clusters/s of `temporal_knn` on the log's clusters;
-//! * ORB: ms per crop as the labeller uses it (detection and matching);
+//! * Temporal-KNN alone: cluster points/s through `temporal_knn` (timed
+//!   inside the run, per-sensor and merged passes);
+//! * ORB: ms per camera frame and per crop as the labeller uses it
+//!   (detection and matching in crops around the projected track);
 //! * real-time factor: wall time of `label_log` over the log's duration.
 //!
 //! `UAVCAST_BENCH_SECONDS` (default 20) and `UAVCAST_BENCH_SEED` (default 4)
@@ -33,7 +35,7 @@ fn main() {
     println!("simulated {seconds} s log (seed {seed}): {:.1} MB in {:.1} s", bytes.len() as f64 / 1e6, t0.elapsed().as_secs_f64());
 
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!("machine: {threads} hardware threads (the labeller runs on one)");
+    println!("machine: {threads} hardware threads (the labeller runs on one; other load on the machine slows it)");
     let mut best = f64::INFINITY;
     let mut out = None;
     for run in 0..3 {
@@ -54,18 +56,23 @@ fn main() {
         "  read+static+cluster {:.3} s, per-sensor TKNN+tracks {:.3} s, clocks {:.3} s, merged TKNN+tracks {:.3} s",
         s.seconds.read_range_sensors, s.seconds.per_sensor_tracking, s.seconds.clock_offsets, s.seconds.merged_tracking
     );
-    let tknn_points = s.points_moving as f64;
     println!(
-        "Temporal-KNN + tracks: {} moving points / {} clusters in {:.3} s = {:.0} k moving points/s",
+        "Temporal-KNN: {} cluster points ({} moving of {} range points) in {:.4} s = {:.2} M points/s (per-sensor and merged runs)",
+        s.tknn_points,
         s.points_moving,
-        s.clusters,
-        s.seconds.per_sensor_tracking + s.seconds.merged_tracking,
-        tknn_points / (s.seconds.per_sensor_tracking + s.seconds.merged_tracking) / 1e3
+        s.points_total,
+        s.seconds.temporal_knn,
+        s.tknn_points as f64 / s.seconds.temporal_knn.max(1e-12) / 1e6
     );
     println!(
-        "ORB as used: {} crops, {:.3} ms per crop; camera pass {:.2} s for {} decoded frames ({:.2} ms/frame incl. JPEG decode, events, blobs)",
+        "ORB: {:.3} ms per camera frame ({} frames; {} crops, {:.3} ms per crop, detection + matching)",
+        1e3 * s.orb_seconds / s.frames.max(1) as f64,
+        s.frames,
         s.orb_crops,
-        1e3 * s.orb_seconds / s.orb_crops.max(1) as f64,
+        1e3 * s.orb_seconds / s.orb_crops.max(1) as f64
+    );
+    println!(
+        "camera pass {:.2} s for {} decoded frames ({:.2} ms/frame incl. JPEG decode, events, blobs, ORB)",
         s.seconds.read_camera,
         s.frames_decoded,
         1e3 * s.seconds.read_camera / s.frames_decoded.max(1) as f64

@@ -1,16 +1,19 @@
-//! Per-seed accuracy figures of the labeller and its ablations on simulated
-//! logs, as a table for reports:
+//! Per-seed accuracy figures of the labeller and its `--no-align` ablation
+//! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [SECONDS] [SEED...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [CASE...]
 //! ```
 //!
-//! Every seed runs day and night, ROS 2 and ROS 1 alternately, cycling
-//! through the four drone types. Figures: 2-D error (median, p90, px) against
-//! the true projection of the true position; 3-D position and velocity
-//! errors within 50 m; coverage of the frames where the drone is visible
-//! within 50 m, and of those that some range sensor also saw; camera
-//! rotation and clock errors; the same for `--no-align` and `--no-tknn`.
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
+//! without cases a default set runs (every drone, day and night, ROS 1 and
+//! ROS 2). Figures: 2-D error (median, p90, px) against the true projection
+//! of the true position; 3-D position and velocity errors within 50 m;
+//! coverage of the frames where the drone is visible within 50 m (and of
+//! those some range sensor also returned from within ±0.3 s); labels on
+//! frames where the drone is not visible; the camera rotation error (angle
+//! of estimated · true⁻¹) and the camera clock error; the `--no-align`
+//! median. The truth (`SimTruth`) is used here for scoring only.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -18,31 +21,128 @@ mod common;
 use uavcast_label::LabelConfig;
 use uavcast_sim::DroneType;
 
+struct Case {
+    seed: u64,
+    drone: DroneType,
+    night: bool,
+    ros1: bool,
+}
+
+fn parse_case(s: &str) -> Result<Case, String> {
+    let parts: Vec<&str> = s.split(':').collect();
+    let [seed, drone, light, ros] = parts.as_slice() else {
+        return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2"));
+    };
+    let seed = seed.parse().map_err(|e| format!("case {s:?}: seed: {e}"))?;
+    let drone = DroneType::ALL
+        .iter()
+        .copied()
+        .find(|d| d.name() == *drone)
+        .ok_or_else(|| format!("case {s:?}: drone must be one of {:?}", DroneType::ALL.map(|d| d.name())))?;
+    let night = match *light {
+        "day" => false,
+        "night" => true,
+        other => return Err(format!("case {s:?}: expected day or night, got {other:?}")),
+    };
+    let ros1 = match *ros {
+        "ros1" => true,
+        "ros2" => false,
+        other => return Err(format!("case {s:?}: expected ros1 or ros2, got {other:?}")),
+    };
+    Ok(Case { seed, drone, night, ros1 })
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let seconds: f64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(20.0);
-    let seeds: Vec<u64> = if args.len() > 1 { args[1..].iter().filter_map(|s| s.parse().ok()).collect() } else { (1..=8).collect() };
-    println!("{seconds} s logs; seeds {seeds:?}");
-    for (i, &seed) in seeds.iter().enumerate() {
-        let drone = DroneType::ALL[i % 4];
-        for night in [false, true] {
-            let ros1 = (i + usize::from(night)) % 2 == 1;
-            let log = common::sim(seed, seconds, drone, night, ros1);
-            let name = format!(
-                "seed {seed:3} {:8} {:5} {}",
-                drone.name(),
-                if night { "night" } else { "day" },
-                if ros1 { "ros1" } else { "ros2" }
-            );
-            let t = std::time::Instant::now();
-            let out = common::label(&log, &LabelConfig::default());
-            let wall = t.elapsed().as_secs_f64();
-            let f = common::figures(&log, &out);
-            println!("{name} full      {} | spread {:.0}° | {wall:.1} s", f.line(), out.summary.align_observed_spread_deg);
-            let naive = common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() }));
-            println!("{name} no-align  {}", naive.line());
-            let plain = common::figures(&log, &common::label(&log, &LabelConfig { temporal_knn: false, ..LabelConfig::default() }));
-            println!("{name} no-tknn   {}", plain.line());
+    let mut seconds = 14.0;
+    let mut no_tknn = false;
+    let mut cases = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--seconds" => match args.next().and_then(|s| s.parse().ok()) {
+                Some(s) => seconds = s,
+                None => {
+                    eprintln!("--seconds needs a number");
+                    std::process::exit(2);
+                }
+            },
+            "--no-tknn" => no_tknn = true,
+            other => match parse_case(other) {
+                Ok(c) => cases.push(c),
+                Err(e) => {
+                    eprintln!("{e}");
+                    std::process::exit(2);
+                }
+            },
         }
+    }
+    if cases.is_empty() {
+        let default = [
+            "4:mavic2:day:ros2",
+            "6:mavic3:day:ros1",
+            "8:phantom4:night:ros2",
+            "11:m300:night:ros1",
+            "5:mavic2:day:ros2",
+            "3:mavic3:night:ros2",
+            "7:phantom4:day:ros1",
+            "9:m300:day:ros2",
+            "12:mavic2:night:ros1",
+        ];
+        cases = default.iter().map(|s| parse_case(s).expect("default case")).collect();
+    }
+    println!("{seconds} s logs, `cargo run --release -p uavcast-label --example accuracy -- --seconds {seconds} CASES`");
+    println!();
+    println!(
+        "| seed | drone | light | ros | labels | median px | p90 px | 3-D median m | vel median m/s | coverage % (observable %) | not-visible labels | rotation err ° | camera clock err ms | no-align median px | label s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for case in &cases {
+        let log = common::sim(case.seed, seconds, case.drone, case.night, case.ros1);
+        let t = std::time::Instant::now();
+        let out = common::label(&log, &LabelConfig::default());
+        let wall = t.elapsed().as_secs_f64();
+        let f = common::figures(&log, &out);
+        let edge_error_deg = out.summary.edge_candidate.as_ref().map(|r| common::rotation_error_deg(&log, r));
+        let naive = common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() }));
+        eprintln!(
+            "seed {} {} full: {} | spread {:.0}° | edge {:?} (candidate err {:?}°, points {}, gain {:.2}, sharpness {:.3}) | align matched {}/{} loss {:.2}→{:.2} | rejected {:?}",
+            case.seed,
+            case.drone.name(),
+            f.line(),
+            out.summary.align_observed_spread_deg,
+            out.summary.edge_rotation.as_ref().map(|r| r.angle_deg),
+            edge_error_deg,
+            out.summary.edge_points,
+            out.summary.edge_score_gain,
+            out.summary.edge_sharpness,
+            out.summary.align_frames_matched,
+            out.summary.align_frames_considered,
+            out.summary.align_loss_initial,
+            out.summary.align_loss_final,
+            out.summary.rejected,
+        );
+        eprintln!("seed {} {} no-align: {}", case.seed, case.drone.name(), naive.line());
+        if no_tknn {
+            let plain = common::figures(&log, &common::label(&log, &LabelConfig { temporal_knn: false, ..LabelConfig::default() }));
+            eprintln!("seed {} {} no-tknn: {}", case.seed, case.drone.name(), plain.line());
+        }
+        println!(
+            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {:.1} ({:.1}) | {} | {:.3} | {:.1} | {:.2} | {wall:.1} |",
+            case.seed,
+            case.drone.name(),
+            if case.night { "night" } else { "day" },
+            if case.ros1 { "ros1" } else { "ros2" },
+            f.labels,
+            f.median_px,
+            f.p90_px,
+            f.median_pos_m,
+            f.median_vel_mps,
+            100.0 * f.coverage,
+            100.0 * f.observable_coverage,
+            f.labels_not_visible,
+            f.rotation_error_deg,
+            f.camera_offset_error_ms,
+            naive.median_px,
+        );
     }
 }

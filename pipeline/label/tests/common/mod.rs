@@ -151,14 +151,11 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     f.median_pos_m = quantile(&mut pos.clone(), 0.5);
     f.p90_pos_m = quantile(&mut pos, 0.9);
     f.median_vel_mps = quantile(&mut vel, 0.5);
-    // Rotation: camera_from_rig(true) = E · camera_from_rig(reported), E = exp(axis · angle).
-    let axis = Vector3::from(truth.camera.extrinsic_error_axis_in_camera);
-    let e_true = UnitQuaternion::from_scaled_axis(axis * truth.camera.extrinsic_error_deg.to_radians());
     let s = &out.summary;
-    let e_est = s.rotation_correction.as_ref().map_or(UnitQuaternion::identity(), |r| {
-        UnitQuaternion::from_scaled_axis(Vector3::from(r.axis_angle_rad))
-    });
-    f.rotation_error_deg = (e_est * e_true.inverse()).angle().to_degrees();
+    f.rotation_error_deg = s.rotation_correction.as_ref().map_or_else(
+        || rotation_error_deg(log, &uavcast_label::RotationCorrection { axis_angle_rad: [0.0; 3], angle_deg: 0.0, sigma_deg: f64::NAN }),
+        |r| rotation_error_deg(log, r),
+    );
     // Clocks: sensor_ns = camera_ns + offset ⇒ t_camera = t_sensor − offset.
     let mut worst: f64 = 0.0;
     let mut cam_err = f64::NAN;
@@ -176,6 +173,15 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     f.sensor_offset_error_ms = worst;
     f.camera_offset_error_ms = cam_err;
     f
+}
+
+/// Angle of `estimate · truth⁻¹`, degrees: camera_from_rig(true) =
+/// E · camera_from_rig(reported), E = exp(axis · angle).
+pub fn rotation_error_deg(log: &SimLog, estimate: &uavcast_label::RotationCorrection) -> f64 {
+    let axis = Vector3::from(log.truth.camera.extrinsic_error_axis_in_camera);
+    let e_true = UnitQuaternion::from_scaled_axis(axis * log.truth.camera.extrinsic_error_deg.to_radians());
+    let e_est = UnitQuaternion::from_scaled_axis(Vector3::from(estimate.axis_angle_rad));
+    (e_est * e_true.inverse()).angle().to_degrees()
 }
 
 impl Figures {
