@@ -88,9 +88,9 @@ fn ort_model() -> OrtModel {
     load_ort(&ort_library(), &m.onnx, &m.manifest.to_json().unwrap(), 1).unwrap().0
 }
 
+/// Box extent comes from the labelling's evidence (projected LiDAR extent,
+/// widened to hold the label's own pixel σ); ground truth only checks it.
 #[test]
-#[ignore = "known failure (see the stop note): after the simulator's data change the true pixel lies in only 38 % of \
-            dataset boxes — boxes of 2–4 px are tighter than the label error; box extent must grow with label σ"]
 fn dataset_boxes_contain_the_true_drone_pixel() {
     let s = sim();
     assert!(s.labels.rows.len() >= 20, "labeller gave {} rows", s.labels.rows.len());
@@ -115,6 +115,7 @@ fn dataset_boxes_contain_the_true_drone_pixel() {
     }
     let centred = set.frames.iter().filter(|f| (f.probe.boxes[0].cxcywh[0] - 0.5).abs() < 0.02).count();
     assert!(centred * 4 < set.frames.len(), "{centred} of {} probes centred", set.frames.len());
+    eprintln!("true pixel inside {inside} of {} data-set boxes", set.frames.len());
     assert!(inside * 10 >= set.frames.len() * 8, "true pixel inside {inside} of {} boxes", set.frames.len());
 }
 

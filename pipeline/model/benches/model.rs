@@ -92,7 +92,7 @@ fn bench_training_batch(cfg: &ModelConfig, label: &str, batch: usize) {
         .map(|i| DetectionSample {
             rgb: (0..3 * n).map(|j| (((i + j) * 31 % 255) as f32) / 127.5 - 1.0).collect(),
             event: vec![0.0; n],
-            boxes: vec![BoxTarget { cxcywh: [0.3 + 0.02 * i as f32, 0.5, 0.05, 0.05], class: 0 }],
+            boxes: vec![BoxTarget { cxcywh: [0.3 + 0.02 * (i % 16) as f32, 0.5, 0.05, 0.05], class: 0 }],
         })
         .collect();
     let mut tc = TrainConfig::default();

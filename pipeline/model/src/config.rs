@@ -77,9 +77,11 @@ impl Default for ModelConfig {
     /// machine: a 48 × 48 full-resolution crop in 6-px patches (64 tokens +
     /// class token, SSD chunks of 16), D = 64, 2 bidirectional Mamba blocks
     /// per branch (E = 128, two SSD heads of 64, N = 16), ~0.34 M
-    /// parameters: ~2 ms per crop in ONNX Runtime (one thread) and ~1.2 s per
-    /// detector training step of 8 crops, against 11 ms and 5 s for the
-    /// earlier 64-px / 4-px-patch / depth-4 encoder.
+    /// parameters: ~2 ms per crop in ONNX Runtime (one thread) against 11 ms
+    /// for the earlier 64-px / 4-px-patch / depth-4 encoder, and a detector
+    /// training step of 8 crops 4× cheaper (1.2 s vs 5.1 s with candle's
+    /// default threading; ~0.27 s with one candle thread, which `uavcast
+    /// train` sets).
     fn default() -> Self {
         Self {
             encoder: EncoderKind::Mamba,
@@ -285,8 +287,9 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             seed: 0,
-            // ~10 min of the 30-min training budget on 2 cores (see ModelConfig::default).
-            detector: StageConfig::new(500, 8, 1e-3),
+            // ~0.45 s per step of 16 crops with one candle thread on the
+            // shared 2-core machine: ~11 min of the 30-min training budget.
+            detector: StageConfig::new(1500, 16, 1e-3),
             stage2: StageConfig::new(2000, 64, 1e-3),
             stage3: StageConfig::new(2000, 64, 1e-3),
             motion: StageConfig::new(2000, 64, 1e-3),
