@@ -142,6 +142,8 @@ pub struct JobFilter {
     pub state: Option<JobState>,
     /// Only jobs created at or after this time (ms since the epoch).
     pub since_ms: Option<i64>,
+    /// Only jobs on this upload.
+    pub upload_id: Option<String>,
     /// Most rows returned (newest first); 0 means 100.
     pub limit: u32,
 }
@@ -257,12 +259,14 @@ impl Store {
         let limit = if filter.limit == 0 { 100 } else { filter.limit.min(1000) };
         let rows: Vec<JobRow> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
             "SELECT {JOB_COLUMNS} FROM jobs WHERE (? IS NULL OR kind = ?) AND (? IS NULL OR state = ?) \
-             AND created_at_ms >= ? ORDER BY created_at_ms DESC, id DESC LIMIT ?"
+             AND (? IS NULL OR upload_id = ?) AND created_at_ms >= ? ORDER BY created_at_ms DESC, id DESC LIMIT ?"
         )))
         .bind(filter.kind.map(JobKind::as_str))
         .bind(filter.kind.map(JobKind::as_str))
         .bind(filter.state.map(JobState::as_str))
         .bind(filter.state.map(JobState::as_str))
+        .bind(filter.upload_id.as_deref())
+        .bind(filter.upload_id.as_deref())
         .bind(filter.since_ms.unwrap_or(i64::MIN))
         .bind(i64::from(limit))
         .fetch_all(self.pool())

@@ -41,7 +41,7 @@ pub use error::StoreError;
 pub use artifacts::{ArtifactStore, LocalArtifacts};
 pub use jobs::{Claim, JobFilter, JobKind, JobProgress, JobRecord, JobState, NewJob, Outcome, Reaped};
 pub use models::{ModelRecord, NewModel};
-pub use params::{JobParams, LabelOverrides, SweepGrid};
+pub use params::{JobParams, LabelOverrides, SweepGrid, TrainingParams};
 pub use runs::{MetricDelta, RunLogLine, RunRecord, SeriesPoint, StepRecord, SweepPoint, compare_metrics};
 pub use uploads::{NewUpload, UploadRecord, new_upload_id};
 

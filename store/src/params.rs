@@ -61,6 +61,57 @@ impl SweepGrid {
     }
 }
 
+/// Architecture presets a training job may start from scratch with.
+pub const MODEL_PRESETS: &[&str] = &["default", "tiny", "tiny-transformer"];
+
+/// Training settings a `train` or `pipeline` job may choose (the rest are
+/// `uavcast_model::TrainConfig::default()`); the worker maps them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingParams {
+    /// Architecture of a fresh model: `default` (`ModelConfig::default()`),
+    /// `tiny` (`ModelConfig::tiny(Mamba)`), `tiny-transformer`. Needs
+    /// `from_scratch` (a model trained from a checkpoint keeps its architecture).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// Optimiser steps of every one of the four stages (default: TrainConfig's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u32>,
+    /// Samples per step of every stage.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub batch_size: Option<u32>,
+    /// Seed of initialisation and batch sampling.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+/// Most optimiser steps per stage a job may ask for.
+pub const MAX_TRAIN_STEPS: u32 = 1_000_000;
+
+impl TrainingParams {
+    pub fn validate(&self, from_scratch: bool) -> Result<(), String> {
+        if let Some(m) = &self.model {
+            if !MODEL_PRESETS.contains(&m.as_str()) {
+                return Err(format!("params.training.model: unknown preset `{m}`: expected one of {}", MODEL_PRESETS.join(", ")));
+            }
+            if !from_scratch {
+                return Err("params.training.model: an architecture applies only with \"from_scratch\": true".into());
+            }
+        }
+        if let Some(s) = self.steps
+            && !(1..=MAX_TRAIN_STEPS).contains(&s)
+        {
+            return Err(format!("params.training.steps: expected 1–{MAX_TRAIN_STEPS}, got {s}"));
+        }
+        if let Some(b) = self.batch_size
+            && !(1..=4096).contains(&b)
+        {
+            return Err(format!("params.training.batch_size: expected 1–4096, got {b}"));
+        }
+        Ok(())
+    }
+}
+
 /// The parameters of a job, by kind (`params_json`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -83,6 +134,9 @@ pub struct JobParams {
     /// The model to evaluate (`evaluate`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model_version: Option<String>,
+    /// Training settings (`train`, `pipeline`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<TrainingParams>,
 }
 
 fn finite_positive(field: &str, v: Option<f64>) -> Result<(), String> {
@@ -139,6 +193,18 @@ impl JobParams {
             }
             (JobKind::Label | JobKind::Train | JobKind::Evaluate | JobKind::Pipeline, None) => {}
         }
+        if let Some(t) = &params.training {
+            if !matches!(kind, JobKind::Train | JobKind::Pipeline) {
+                return Err(format!("params.training: only train and pipeline jobs train, not {kind} jobs"));
+            }
+            t.validate(params.from_scratch)?;
+        }
+        if let (Some(u), Some(f)) = (params.until_ns, params.from_ns)
+            && kind == JobKind::Pipeline
+            && f < u
+        {
+            return Err(format!("params.from_ns: evaluation from {f} ns overlaps training until {u} ns (from_ns < until_ns)"));
+        }
         if kind == JobKind::Evaluate && params.model_version.as_deref().is_none_or(str::is_empty) {
             return Err("params.model_version: an evaluate job names the model to evaluate".into());
         }
@@ -161,5 +227,17 @@ mod tests {
         assert!(e.contains("tau"), "{e}");
         assert!(JobParams::parse(JobKind::Label, &json!(null)).is_ok());
         assert!(JobParams::parse(JobKind::Evaluate, &json!({})).unwrap_err().contains("model_version"));
+        let tiny = json!({"from_scratch": true, "training": {"model": "tiny", "steps": 5}});
+        assert_eq!(JobParams::parse(JobKind::Pipeline, &tiny).unwrap().training.unwrap().steps, Some(5));
+        let e = JobParams::parse(JobKind::Pipeline, &json!({"training": {"model": "tiny"}})).unwrap_err();
+        assert!(e.contains("from_scratch"), "{e}");
+        let e = JobParams::parse(JobKind::Train, &json!({"from_scratch": true, "training": {"model": "huge"}})).unwrap_err();
+        assert!(e.contains("params.training.model") && e.contains("tiny"), "{e}");
+        let e = JobParams::parse(JobKind::Label, &json!({"training": {}})).unwrap_err();
+        assert!(e.contains("params.training"), "{e}");
+        let e = JobParams::parse(JobKind::Train, &json!({"training": {"steps": 0}})).unwrap_err();
+        assert!(e.contains("params.training.steps"), "{e}");
+        let e = JobParams::parse(JobKind::Pipeline, &json!({"until_ns": 10, "from_ns": 5})).unwrap_err();
+        assert!(e.contains("from_ns"), "{e}");
     }
 }

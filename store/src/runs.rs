@@ -235,6 +235,18 @@ impl Store {
         .transpose()
     }
 
+    /// The runs of the jobs matching `filter` (newest first), each with its
+    /// job; `None` for a job that has not started a run yet.
+    pub async fn list_runs(&self, filter: &crate::JobFilter) -> Result<Vec<(crate::JobRecord, Option<RunRecord>)>, StoreError> {
+        let jobs = self.list_jobs(filter).await?;
+        let mut out = Vec::with_capacity(jobs.len());
+        for job in jobs {
+            let run = self.get_run(&job.id).await?;
+            out.push((job, run));
+        }
+        Ok(out)
+    }
+
     pub async fn run_series(&self, job_id: &str) -> Result<Vec<SeriesPoint>, StoreError> {
         let rows: Vec<(String, i64, f64)> =
             sqlx::query_as("SELECT series, step, value FROM run_series WHERE job_id = ? ORDER BY series, step")
