@@ -68,6 +68,11 @@ pub struct ServerConfig {
     /// Estimates buffered per subscriber; a slower subscriber skips ahead.
     #[arg(long, env = "UAVCAST_SUBSCRIBER_BUFFER", default_value_t = 64)]
     pub subscriber_buffer: usize,
+
+    /// How often the database is checked for a model promoted by another
+    /// process (the worker), milliseconds; 0 turns the check off.
+    #[arg(long, env = "UAVCAST_MODEL_SYNC_INTERVAL_MS", default_value_t = 2000)]
+    pub model_sync_interval_ms: u64,
 }
 
 impl Default for ServerConfig {
@@ -86,6 +91,7 @@ impl Default for ServerConfig {
             request_timeout_s: 30,
             max_concurrent_requests: 512,
             subscriber_buffer: 64,
+            model_sync_interval_ms: 2000,
         }
     }
 }
@@ -113,6 +119,11 @@ impl ServerConfig {
     /// as the worker has it.
     pub fn artifacts_dir(&self) -> PathBuf {
         self.data_dir.join("artifacts")
+    }
+
+    /// Period of the promoted-model check, `None` when turned off.
+    pub fn model_sync_interval(&self) -> Option<Duration> {
+        (self.model_sync_interval_ms > 0).then(|| Duration::from_millis(self.model_sync_interval_ms.max(50)))
     }
 
     pub fn request_timeout(&self) -> Duration {

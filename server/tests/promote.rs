@@ -123,3 +123,42 @@ async fn a_promoted_model_is_loaded_again_after_restart() {
     let second = uavcast_server::Server::new(config).with_model_loader(loader).bind().await.unwrap();
     assert_eq!(second.service().current_model_version().as_deref(), Some("blob-v2"));
 }
+
+/// The worker promotes by writing the database only; the service notices
+/// within its sync interval and swaps, with the open stream unharmed. A
+/// promoted directory that does not load leaves the current model serving.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_model_promoted_in_the_database_by_another_process_is_picked_up() {
+    let loader = std::sync::Arc::new(uavcast_server::test_support::BrightestBlobLoader::default());
+    let server = start_with(loader, |c| c.model_sync_interval_ms = 50).await;
+    let camera = server.register_camera("front").await;
+    let stream = server.open_stream(&camera).await;
+
+    let broken = server.add_model("blob-gone").await;
+    std::fs::remove_dir(&broken).unwrap();
+    server.store.promote_model("blob-gone").await.unwrap();
+    server.add_model("blob-v2").await;
+
+    let mut versions = Vec::new();
+    let mut ts = 1_000;
+    for i in 0..200 {
+        if i == 10 {
+            server.store.promote_model("blob-v2").await.unwrap();
+        }
+        ts += 100;
+        let res = server.post_jpeg(&stream, ts, jpeg_frame(W, H, (50, 50))).await;
+        assert_eq!(res.status(), 200, "frame {i}");
+        let version = res.json::<Value>().await.unwrap()["model_version"].as_str().unwrap().to_owned();
+        let done = version == "blob-v2";
+        versions.push(version);
+        if done {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    assert_eq!(versions.last().map(String::as_str), Some("blob-v2"), "{versions:?}");
+    // Until the good promotion, the broken one never replaced the first model.
+    assert!(versions[..10].iter().all(|v| v == FIRST_MODEL), "{versions:?}");
+    let ready: Value = server.http.get(server.url("/readyz")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(ready["model_version"], "blob-v2");
+}

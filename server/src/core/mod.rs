@@ -154,8 +154,12 @@ impl ForecastService {
         let this = self.clone();
         let idle = self.inner.config.stream_idle_timeout();
         let period = (idle / 4).clamp(std::time::Duration::from_millis(100), std::time::Duration::from_secs(5));
+        let sync_period = self.inner.config.model_sync_interval();
         tokio::spawn(async move {
             let mut tick = tokio::time::interval(period);
+            // With the check off, the timer still exists but is never polled.
+            let mut sync_tick = tokio::time::interval(sync_period.unwrap_or(std::time::Duration::from_secs(3600)));
+            sync_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
             let stop = this.shutdown_signal();
             tokio::pin!(stop);
             loop {
@@ -164,6 +168,11 @@ impl ForecastService {
                         let expired = this.inner.streams.expire_idle(idle);
                         if expired > 0 {
                             tracing::info!(expired, "closed idle streams");
+                        }
+                    }
+                    _ = sync_tick.tick(), if sync_period.is_some() => {
+                        if let Err(e) = this.models().sync_with_store(this.store()).await {
+                            tracing::warn!(error = %e, "checking the database for a promoted model failed");
                         }
                     }
                     () = &mut stop => break,

@@ -2,7 +2,10 @@
 //! [`EstimatorFactory`], and the `do_*` operations on registered models.
 //!
 //! Promotion loads the new model first (off the runtime), then marks it
-//! active in the database, then swaps the handle. Frames in flight finish
+//! active in the database, then swaps the handle. A model promoted by
+//! another process (the worker writes the database only) is picked up by
+//! [`ModelRegistry::sync_with_store`], which the maintenance task calls
+//! every `model_sync_interval_ms`. Frames in flight finish
 //! with the model they started with; every later frame of every open stream
 //! uses the new one. Promotions are serialised so two concurrent ones cannot
 //! leave the database and the handle disagreeing.
@@ -31,6 +34,9 @@ pub(crate) struct ModelRegistry {
     /// Why nothing is loaded (shown by `/readyz` and `model_unavailable`).
     unavailable: Mutex<String>,
     promote_lock: tokio::sync::Mutex<()>,
+    /// The promoted version whose directory last failed to load during a
+    /// sync (not retried until the promotion changes).
+    sync_failed: Mutex<Option<String>>,
 }
 
 impl ModelRegistry {
@@ -40,6 +46,7 @@ impl ModelRegistry {
             current: ArcSwapOption::empty(),
             unavailable: Mutex::new("no model loaded yet".to_owned()),
             promote_lock: tokio::sync::Mutex::new(()),
+            sync_failed: Mutex::new(None),
         }
     }
 
@@ -89,6 +96,49 @@ impl ModelRegistry {
             }
         }
         Ok(())
+    }
+}
+
+impl ModelRegistry {
+    /// Swaps to the database's active model when it is not the one serving
+    /// (promoted by another process). Returns the version swapped to. A model
+    /// that fails to load is logged once and the current one keeps serving.
+    pub async fn sync_with_store(&self, store: &Store) -> Result<Option<String>, ServiceError> {
+        let _one_at_a_time = self.promote_lock.lock().await;
+        let Some(active) = store.active_model().await? else { return Ok(None) };
+        let serving = self.current().map(|m| m.version.clone());
+        if serving.as_deref() == Some(active.version.as_str()) {
+            return Ok(None);
+        }
+        let already_failed = {
+            let failed = self.sync_failed.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            failed.as_deref() == Some(active.version.as_str())
+        };
+        if already_failed {
+            return Ok(None);
+        }
+        let dir = PathBuf::from(&active.model_dir);
+        let outcome = match self.load(dir.clone()).await {
+            Ok(factory) if factory.model_version() == active.version => Ok(factory),
+            Ok(factory) => Err(format!(
+                "the directory {} holds model version `{}`, registered as `{}`",
+                dir.display(),
+                factory.model_version(),
+                active.version
+            )),
+            Err(e) => Err(e.to_string()),
+        };
+        match outcome {
+            Ok(factory) => {
+                self.swap(factory);
+                Ok(Some(active.version))
+            }
+            Err(problem) => {
+                tracing::warn!(model_version = %active.version, %problem, "promoted model not loaded; the current model keeps serving");
+                *self.sync_failed.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(active.version);
+                Ok(None)
+            }
+        }
     }
 }
 
