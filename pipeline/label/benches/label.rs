@@ -22,6 +22,15 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
+/// CPU time of the calling thread so far, s (Linux `/proc/thread-self/schedstat`;
+/// `None` elsewhere). Wall time on a shared machine counts other processes'
+/// load; the thread's own CPU time does not.
+fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
 fn main() {
     let seconds: f64 = env_or("UAVCAST_BENCH_SECONDS", 20.0);
     let seed: u64 = env_or("UAVCAST_BENCH_SEED", 4);
@@ -37,16 +46,23 @@ fn main() {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("machine: {threads} hardware threads (the labeller runs on one; other load on the machine slows it)");
     let mut best = f64::INFINITY;
+    let mut best_cpu = f64::INFINITY;
     let mut out = None;
     for run in 0..3 {
         let t = Instant::now();
+        let c0 = thread_cpu_s();
         let o = label_log_bytes(&bytes, &rig, &camera, &LabelConfig::default(), &mut |_| {}).expect("label");
         let wall = t.elapsed().as_secs_f64();
-        println!("run {run}: label_log {wall:.2} s");
+        let cpu = c0.zip(thread_cpu_s()).map(|(a, b)| b - a);
+        println!("run {run}: label_log {wall:.2} s wall, {} CPU", cpu.map_or("?".to_owned(), |c| format!("{c:.2} s")));
+        best_cpu = best_cpu.min(cpu.unwrap_or(f64::INFINITY));
         if wall < best {
             best = wall;
             out = Some(o);
         }
+    }
+    if let Ok(load) = std::fs::read_to_string("/proc/loadavg") {
+        println!("load average during the runs: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
     }
     let out = out.expect("three runs");
     let s = &out.summary;
@@ -79,8 +95,9 @@ fn main() {
     );
     println!("alignment {:.3} s, labels {:.3} s", s.seconds.align, s.seconds.labels);
     println!(
-        "real-time factor: {best:.2} s for a {seconds} s log = {:.3} (target: < 10 s on 2 cores)",
-        best / seconds
+        "real-time factor: {best:.2} s wall for a {seconds} s log = {:.3} (target: < 10 s on 2 cores); on its own CPU time {best_cpu:.2} s = {:.3}",
+        best / seconds,
+        best_cpu / seconds
     );
     println!("labelled {} of {} frames", s.labelled, s.frames);
 }

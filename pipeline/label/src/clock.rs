@@ -14,7 +14,6 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::cluster::Cluster;
-use crate::kinematics::ray_covariance;
 use crate::tracks::{SensorNoise, Track};
 
 /// Maps a sensor clock onto the reference clock:
@@ -129,13 +128,7 @@ pub fn estimate_offset(
     let candidates: Vec<(Vector3<f64>, f64, Matrix3<f64>)> = clusters
         .iter()
         .filter_map(|c| {
-            let cov = ray_covariance(
-                &c.centroid_in_rig,
-                &noise.origin_in_rig,
-                noise.range_sigma_m,
-                noise.angle_sigma_rad,
-                target_sigma_m.max(c.extent_m / 2.0),
-            );
+            let cov = noise.covariance(&c.centroid_in_rig, 1.0, target_sigma_m.max(c.extent_m / 2.0));
             let info = cov.try_inverse()?;
             let sigma_max = cov.symmetric_eigenvalues().max().sqrt();
             let reach = params.inlier_sigma * sigma_max + params.max_speed_mps * params.max_offset_s;
@@ -298,7 +291,7 @@ mod tests {
             min_inliers: 10,
             drift_min_span_s: 1e9,
         };
-        let noise = SensorNoise { origin_in_rig: Vector3::zeros(), range_sigma_m: 0.03, angle_sigma_rad: 0.002 };
+        let noise = SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002);
         let est = estimate_offset(&[track], &refs, &noise, 0.1, &params).unwrap();
         assert!((est.clock.offset_s - true_offset).abs() < 0.002, "{est:?}");
         assert!(est.inliers >= 75, "{est:?}");

@@ -76,8 +76,11 @@ pub struct LabelConfig {
     pub lidar_angle_sigma_rad: f64,
     /// Radar range σ, m.
     pub radar_range_sigma_m: f64,
-    /// Radar angular σ, rad.
+    /// Radar azimuth σ, rad.
     pub radar_angle_sigma_rad: f64,
+    /// Radar elevation σ, rad (single-chip 77 GHz radars resolve elevation
+    /// with few virtual channels: a few degrees).
+    pub radar_elevation_sigma_rad: f64,
     /// σ of a cluster centroid about the target's centre (size, visible side), m.
     pub target_sigma_m: f64,
     /// Per-point time gap that splits a cluster into two measurements, s.
@@ -221,7 +224,8 @@ impl Default for LabelConfig {
             lidar_range_sigma_m: 0.03,
             lidar_angle_sigma_rad: 0.002,
             radar_range_sigma_m: 0.3,
-            radar_angle_sigma_rad: 0.02,
+            radar_angle_sigma_rad: 0.021,
+            radar_elevation_sigma_rad: 0.052,
             target_sigma_m: 0.1,
             split_gap_s: 0.01,
             jerk_psd_m2_per_s5: 20.0,
@@ -298,6 +302,7 @@ impl LabelConfig {
             ("lidar_angle_sigma_rad", self.lidar_angle_sigma_rad),
             ("radar_range_sigma_m", self.radar_range_sigma_m),
             ("radar_angle_sigma_rad", self.radar_angle_sigma_rad),
+            ("radar_elevation_sigma_rad", self.radar_elevation_sigma_rad),
             ("target_sigma_m", self.target_sigma_m),
             ("split_gap_s", self.split_gap_s),
             ("jerk_psd_m2_per_s5", self.jerk_psd_m2_per_s5),

@@ -42,11 +42,15 @@ fn noise_models(rig: &Rig, config: &LabelConfig) -> Vec<SensorNoise> {
         origin_in_rig: s.rig_from_sensor.translation.vector,
         range_sigma_m: config.lidar_range_sigma_m,
         angle_sigma_rad: config.lidar_angle_sigma_rad,
+        elevation_sigma_rad: config.lidar_angle_sigma_rad,
+        up_in_rig: s.rig_from_sensor.rotation * Vector3::z(),
     });
     let radar = rig.radars.iter().map(|s| SensorNoise {
         origin_in_rig: s.rig_from_sensor.translation.vector,
         range_sigma_m: config.radar_range_sigma_m,
         angle_sigma_rad: config.radar_angle_sigma_rad,
+        elevation_sigma_rad: config.radar_elevation_sigma_rad,
+        up_in_rig: s.rig_from_sensor.rotation * Vector3::z(),
     });
     lidar.chain(radar).collect()
 }
@@ -149,6 +153,42 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
         if let Some(e) = estimate_offset(&per_sensor[reference], &own, &noise[s], config.target_sigma_m, &config.offset_params()) {
             models[s] = Some(e.clock);
             fits[s] = Some(e);
+        }
+    }
+    // A sensor that sees the drone only where the reference does not (the
+    // drone left one field of view for another) may still overlap the
+    // tracks of all the sensors on known clocks together: retry against
+    // those merged tracks while that finds new clocks.
+    for _ in 0..n {
+        let missing: Vec<usize> = (0..n).filter(|&s| models[s].is_none()).collect();
+        if missing.is_empty() || models.iter().filter(|m| m.is_some()).count() < 2 {
+            break;
+        }
+        let known: Vec<Cluster> = data
+            .clusters
+            .iter()
+            .filter_map(|c| {
+                let clock = models[c.sensor_index]?;
+                let mut c = c.clone();
+                c.time_s = clock.to_reference(c.sensor_time_s);
+                Some(c)
+            })
+            .collect();
+        let frames = frames_of(data, &known, &models);
+        let (merged, _, seconds, points) = link_and_track(&known, &frames, noise, config);
+        tknn_seconds += seconds;
+        tknn_points += points;
+        let mut found = false;
+        for s in missing {
+            let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
+            if let Some(e) = estimate_offset(&merged, &own, &noise[s], config.target_sigma_m, &config.offset_params()) {
+                models[s] = Some(e.clock);
+                fits[s] = Some(e);
+                found = true;
+            }
+        }
+        if !found {
+            break;
         }
     }
     let estimates = sensors
@@ -262,12 +302,20 @@ pub fn label_log<R: Read + Seek>(
     summary.seconds.per_sensor_tracking = clocks.tracking_s;
     summary.seconds.clock_offsets = clocks.offsets_s;
     lap(&mut since);
-    let mut clusters = data.clusters.clone();
-    for c in &mut clusters {
-        if let Some(clock) = clocks.models[c.sensor_index] {
+    // Only sensors on a known clock take part: the track builder grows
+    // tracks over every cluster it is given, and a cluster on an unknown
+    // clock sits at the wrong time (measured: a radar 171 ms off put labels
+    // 1–1.4 m off along the flight).
+    let clusters: Vec<Cluster> = data
+        .clusters
+        .iter()
+        .filter_map(|c| {
+            let clock = clocks.models[c.sensor_index]?;
+            let mut c = c.clone();
             c.time_s = clock.to_reference(c.sensor_time_s);
-        }
-    }
+            Some(c)
+        })
+        .collect();
     let frames = frames_of(&data, &clusters, &clocks.models);
     progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
     let (tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);

@@ -31,7 +31,42 @@ pub struct SensorNoise {
     /// Where the sensor sits in the rig frame (rays start here).
     pub origin_in_rig: Vector3<f64>,
     pub range_sigma_m: f64,
+    /// Angular σ across the ray in the sensor's horizontal direction
+    /// (azimuth), rad.
     pub angle_sigma_rad: f64,
+    /// Angular σ across the ray in the sensor's vertical direction
+    /// (elevation), rad: a single-chip radar resolves elevation far worse
+    /// than azimuth; a LiDAR the same as its azimuth.
+    pub elevation_sigma_rad: f64,
+    /// The sensor's up axis (its z), rig frame.
+    pub up_in_rig: Vector3<f64>,
+}
+
+impl SensorNoise {
+    /// Isotropic across the ray (azimuth σ = elevation σ), up = rig z.
+    pub fn isotropic(origin_in_rig: Vector3<f64>, range_sigma_m: f64, angle_sigma_rad: f64) -> Self {
+        Self { origin_in_rig, range_sigma_m, angle_sigma_rad, elevation_sigma_rad: angle_sigma_rad, up_in_rig: Vector3::z() }
+    }
+
+    /// Covariance of a position measured at `position_in_rig`, with the
+    /// range and angular σ divided by `averaged.sqrt()` (a mean of that many
+    /// returns) and an isotropic floor (the target's extent), m².
+    pub fn covariance(&self, position_in_rig: &Vector3<f64>, averaged: f64, floor_sigma_m: f64) -> Matrix3<f64> {
+        let k = 1.0 / averaged.max(1.0).sqrt();
+        let ray = position_in_rig - self.origin_in_rig;
+        let range = ray.norm().max(1e-3);
+        let r = ray / range;
+        let up = self.up_in_rig - r * r.dot(&self.up_in_rig);
+        if up.norm() < 1e-6 || (self.elevation_sigma_rad - self.angle_sigma_rad).abs() < 1e-12 {
+            return ray_covariance(position_in_rig, &self.origin_in_rig, self.range_sigma_m * k, self.angle_sigma_rad * k, floor_sigma_m);
+        }
+        let el = up.normalize();
+        let az = r.cross(&el);
+        r * r.transpose() * (self.range_sigma_m * k).powi(2)
+            + az * az.transpose() * (self.angle_sigma_rad * k * range).powi(2)
+            + el * el.transpose() * (self.elevation_sigma_rad * k * range).powi(2)
+            + Matrix3::identity() * floor_sigma_m.powi(2)
+    }
 }
 
 /// Parameters of [`build_tracks`].
@@ -87,13 +122,7 @@ pub fn cluster_measurements(cluster: &Cluster, noise: &SensorNoise, params: &Tra
             acc + Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
         }) / n;
         let time = group.iter().map(|p| p.sensor_time_s).sum::<f64>() / n + shift;
-        let cov = ray_covariance(
-            &mean,
-            &noise.origin_in_rig,
-            noise.range_sigma_m / n.sqrt(),
-            noise.angle_sigma_rad / n.sqrt(),
-            params.target_sigma_m,
-        );
+        let cov = noise.covariance(&mean, n, params.target_sigma_m);
         out.push(PositionMeasurement { time_s: time, position_in_rig: mean, covariance_m2: cov });
     }
     out
@@ -160,13 +189,7 @@ impl Builder<'_> {
         let cl = &self.clusters[c];
         let s = track.trajectory.state_at(cl.time_s);
         let noise = &self.noise[cl.sensor_index];
-        let r = ray_covariance(
-            &cl.centroid_in_rig,
-            &noise.origin_in_rig,
-            noise.range_sigma_m,
-            noise.angle_sigma_rad,
-            self.params.target_sigma_m.max(cl.extent_m / 2.0),
-        );
+        let r = noise.covariance(&cl.centroid_in_rig, 1.0, self.params.target_sigma_m.max(cl.extent_m / 2.0));
         let p: Matrix3<f64> = s.covariance.fixed_view::<3, 3>(0, 0) + r;
         let d = cl.centroid_in_rig - s.position();
         p.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
@@ -390,4 +413,32 @@ pub fn nearest_centroid_links(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod noise_tests {
+    use super::*;
+
+    #[test]
+    fn radar_covariance_is_wider_in_elevation_than_in_azimuth() {
+        let noise = SensorNoise {
+            origin_in_rig: Vector3::zeros(),
+            range_sigma_m: 0.1,
+            angle_sigma_rad: 0.02,
+            elevation_sigma_rad: 0.05,
+            up_in_rig: Vector3::z(),
+        };
+        // 30 m ahead along x: azimuth is y, elevation z.
+        let c = noise.covariance(&Vector3::new(30.0, 0.0, 0.0), 1.0, 0.0);
+        assert!((c[(0, 0)].sqrt() - 0.1).abs() < 1e-9, "{c}");
+        assert!((c[(1, 1)].sqrt() - 0.6).abs() < 1e-9, "{c}");
+        assert!((c[(2, 2)].sqrt() - 1.5).abs() < 1e-9, "{c}");
+        // Four returns averaged halve every σ; the floor adds isotropically.
+        let c4 = noise.covariance(&Vector3::new(30.0, 0.0, 0.0), 4.0, 0.2);
+        assert!((c4[(2, 2)] - (0.75f64.powi(2) + 0.04)).abs() < 1e-9, "{c4}");
+        // Isotropic noise matches the ray covariance.
+        let iso = SensorNoise::isotropic(Vector3::zeros(), 0.1, 0.02);
+        let p = Vector3::new(10.0, 5.0, 3.0);
+        assert!((iso.covariance(&p, 1.0, 0.1) - ray_covariance(&p, &Vector3::zeros(), 0.1, 0.02, 0.1)).norm() < 1e-12);
+    }
 }
