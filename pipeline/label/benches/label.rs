@@ -100,4 +100,38 @@ fn main() {
         best_cpu / seconds
     );
     println!("labelled {} of {} frames", s.labelled, s.frames);
+
+    // ORB on whole frames (8 levels, scale 1.2, 500 features: the OpenCV
+    // defaults), for comparison with the crops the labeller uses.
+    let mut frames = Vec::new();
+    let reader = uavcast_log::LogReader::new(std::io::Cursor::new(&bytes[..])).with_topics([rig.camera.topic.clone()]);
+    for item in reader.stamp_ordered(uavcast_log::DEFAULT_REORDER_DEPTH) {
+        let Ok(m) = item else { continue };
+        let image = match &m.message {
+            uavcast_log::RosMessage::CompressedImage(c) => c.to_dynamic_image(),
+            uavcast_log::RosMessage::Image(i) => i.to_dynamic_image(),
+            _ => continue,
+        };
+        if let Ok(image) = image {
+            frames.push(image.to_luma8());
+        }
+        if frames.len() == 20 {
+            break;
+        }
+    }
+    let mut orb = uavcast_vision::orb::Orb::new(uavcast_vision::orb::OrbConfig::default()).expect("orb");
+    let t = Instant::now();
+    let mut keypoints = 0;
+    for f in &frames {
+        let view = uavcast_vision::GrayView::try_from_image(f).expect("view");
+        keypoints += orb.detect_and_compute(view).map_or(0, |x| x.keypoints().len());
+    }
+    println!(
+        "ORB on whole {}×{} frames (8 levels, 500 features): {:.2} ms/frame over {} frames, {:.0} keypoints/frame",
+        frames.first().map_or(0, |f| f.width()),
+        frames.first().map_or(0, |f| f.height()),
+        1e3 * t.elapsed().as_secs_f64() / frames.len().max(1) as f64,
+        frames.len(),
+        keypoints as f64 / frames.len().max(1) as f64
+    );
 }
