@@ -110,7 +110,11 @@ fn main() {
         let image = match &m.message {
             uavcast_log::RosMessage::CompressedImage(c) => c.to_dynamic_image(),
             uavcast_log::RosMessage::Image(i) => i.to_dynamic_image(),
-            _ => continue,
+            uavcast_log::RosMessage::PointCloud2(_)
+            | uavcast_log::RosMessage::LivoxCustomMsg(_)
+            | uavcast_log::RosMessage::CameraInfo(_)
+            | uavcast_log::RosMessage::PointStamped(_)
+            | uavcast_log::RosMessage::PoseStamped(_) => continue,
         };
         if let Ok(image) = image {
             frames.push(image.to_luma8());
