@@ -27,12 +27,24 @@ fn library() -> PathBuf {
 }
 
 fn main() {
-    let mut log = Cursor::new(Vec::new());
-    let sim = uavcast_sim::SimConfig { seed: 11, duration_s: 4.0, ..Default::default() };
-    let out = uavcast_sim::simulate(&sim, &mut log).expect("simulate");
-    let rig = uavcast_geometry::Rig::from_yaml(&out.rig_yaml).expect("rig");
+    // `UAVCAST_BENCH_LOG`: a `uavcast sim` output directory (log.mcap + rig.yaml);
+    // else 10 s of simulator seed 3 (the drone in view and moving).
+    let (log, rig) = match std::env::var_os("UAVCAST_BENCH_LOG") {
+        Some(dir) => {
+            let dir = PathBuf::from(dir);
+            let log = std::fs::read(dir.join("log.mcap")).expect("log.mcap");
+            let rig = uavcast_geometry::Rig::from_yaml(&std::fs::read_to_string(dir.join("rig.yaml")).expect("rig.yaml")).expect("rig");
+            (log, rig)
+        }
+        None => {
+            let mut log = Cursor::new(Vec::new());
+            let sim = uavcast_sim::SimConfig { seed: 3, duration_s: 10.0, ..Default::default() };
+            let out = uavcast_sim::simulate(&sim, &mut log).expect("simulate");
+            (log.into_inner(), uavcast_geometry::Rig::from_yaml(&out.rig_yaml).expect("rig"))
+        }
+    };
     let frames: Vec<Frame> =
-        CameraStream::new(log.get_ref().as_slice(), &rig.camera.topic, None, None).map(|f| f.expect("frame")).collect();
+        CameraStream::new(log.as_slice(), &rig.camera.topic, None, None).map(|f| f.expect("frame")).collect();
     let (onnx, manifest, trained) = match std::env::var_os("UAVCAST_BENCH_MODEL") {
         Some(dir) => {
             let dir = PathBuf::from(dir);

@@ -10,21 +10,26 @@
 //!    * **event windows** on the largest two-polarity event blobs over the
 //!      whole frame (acquisition and re-acquisition: the coarse pass that
 //!      costs one blob labelling of the event frame, not a model call per
-//!      tile) — up to `max_event_windows`, skipping blobs the track window covers;
+//!      tile) — up to `max_event_windows` while lost or coasting, up to
+//!      `event_windows_while_tracking` while the track was detected on the
+//!      previous frame, skipping blobs the track window covers;
 //!    * optionally **sweep windows**: tiles visited round-robin while no
 //!      track exists (the event-free acquisition, for the ablation);
 //! 3. one batched model call over all windows;
-//! 4. the best query: in a window, a query whose centre lies inside the
-//!    track's gate and has `object_prob ≥ object_threshold` wins; otherwise a
-//!    query with `object_prob ≥ acquisition_threshold` (re)starts the track;
+//! 4. the best query: queries inside the track's gate need `object_prob ≥
+//!    object_threshold`, others `≥ acquisition_threshold`; the highest
+//!    `object_prob` wins, in-gate queries counting `gate_preference` more; an
+//!    out-of-gate winner (re)starts the track;
 //! 5. 3-D position/velocity: f3's X3 of that query through a
 //!    constant-velocity Kalman filter ([`PositionFilter`]); forecasts are
 //!    the motion head's displacements applied to the filtered position.
 //!
 //! σ reported with a forecast is the radius that holds the forecast error
-//! with 68.3 % probability under the motion head's isotropic Gaussian
-//! (per-axis σ × 1.878), so "error ≤ σ" is the 1-σ coverage a 1-D reader
-//! expects — what `uavcast-eval`'s `within_1_sigma` counts.
+//! with 68.3 % probability under an isotropic Gaussian (per-axis σ × 1.878),
+//! so "error ≤ σ" is the 1-σ coverage a 1-D reader expects — what
+//! `uavcast-eval`'s `within_1_sigma` counts. Its per-axis σ combines the
+//! motion head's σ with the filter's current-position σ (the forecast is
+//! the head's displacement applied to the filtered position).
 //! Frames without an accepted query are "not detected": nothing is made up.
 
 use serde::{Deserialize, Serialize};
@@ -55,9 +60,14 @@ pub struct EstimatorConfig {
     /// track is coasting on misses (acquisition and re-acquisition).
     pub max_event_windows: usize,
     /// Most event windows per frame while the track was detected on the
-    /// previous frame (the track window alone usually suffices: one model
-    /// call per frame).
+    /// previous frame (fewer model calls than acquisition; at least one
+    /// keeps a track that locked onto clutter from shutting out the moving
+    /// target).
     pub event_windows_while_tracking: usize,
+    /// Bonus of a query inside the track's gate over one outside when
+    /// choosing (added to `object_prob`): the track is preferred, but a
+    /// clearly more confident detection elsewhere takes over.
+    pub gate_preference: f32,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -75,7 +85,8 @@ impl Default for EstimatorConfig {
             acquisition_threshold: 0.6,
             event_windows: true,
             max_event_windows: 2,
-            event_windows_while_tracking: 0,
+            event_windows_while_tracking: 1,
+            gate_preference: 0.15,
             sweep_windows: 0,
             smoothing: true,
             pixel_track: PixelTrackConfig::default(),
@@ -249,9 +260,10 @@ impl StreamState {
                 if q.object_prob < threshold {
                     continue;
                 }
+                let rank = |g: bool, p: f32| p + if g { self.cfg.gate_preference } else { 0.0 };
                 let better = match &best {
                     None => true,
-                    Some((g, p, _, _)) => (in_gate, q.object_prob) > (*g, *p),
+                    Some((g, p, _, _)) => rank(in_gate, q.object_prob) > rank(*g, *p),
                 };
                 if better {
                     best = Some((in_gate, q.object_prob, b, q));
@@ -284,13 +296,16 @@ impl StreamState {
         } else {
             (raw, [q.x3[3], q.x3[4], q.x3[5]].map(f64::from))
         };
+        // The forecast starts from the filtered position, so its error holds
+        // that position's error too: per-axis σ² = σ²(motion head) + σ²(filter).
+        let position_sigma = if self.cfg.smoothing { self.filter.as_ref().map_or(0.0, PositionFilter::position_sigma_m) } else { 0.0 };
         let forecasts = q
             .forecasts
             .iter()
             .map(|f| ForecastOut {
                 horizon_s: f64::from(f.horizon_s),
                 position_m: [0, 1, 2].map(|a| position[a] + f64::from(f.position_m[a]) - raw[a]),
-                sigma_m: f64::from(f.sigma_m) * RADIUS_68_PER_SIGMA,
+                sigma_m: f64::from(f.sigma_m).hypot(position_sigma) * RADIUS_68_PER_SIGMA,
             })
             .collect();
         Ok(Estimate {

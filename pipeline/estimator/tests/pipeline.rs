@@ -165,9 +165,11 @@ fn the_online_estimator_emits_well_formed_estimates() {
             let frame = frame.unwrap();
             let e = est.step(frame.as_ref().unwrap(), None).unwrap();
             n += 1;
-            // While the track was detected on the previous frame only its window runs.
+            // While the track was detected on the previous frame: its window and
+            // at most `event_windows_while_tracking` event windows.
+            let locked_limit = 1 + est.config().event_windows_while_tracking;
             if previous_detected {
-                assert_eq!(e.windows, 1, "locked track ran {} windows", e.windows);
+                assert!(e.windows >= 1 && e.windows <= locked_limit, "locked track ran {} windows", e.windows);
             }
             previous_detected = e.detected;
             assert_eq!(e.timestamp_ns, frame.timestamp_ns);
