@@ -190,6 +190,12 @@ pub struct LabelConfig {
     pub snap_size_fraction: f64,
     /// A label without image evidence needs its projection this precise, px.
     pub max_pixel_sigma_px: f64,
+    /// Label frames where the track alone is too coarse (σ above
+    /// `max_position_sigma_m`, at most `image_fusion_max_sigma_m`) when an
+    /// image observation agrees: the position is then put on the camera ray
+    /// through the observed pixel, and must reach `max_position_sigma_m`.
+    pub image_fusion: bool,
+    pub image_fusion_max_sigma_m: f64,
     /// Keep this many pixels inside the image border for a label, px.
     pub image_margin_px: f64,
     /// The drone is occluded when the camera's ray to it crosses at least
@@ -270,6 +276,8 @@ impl Default for LabelConfig {
             snap_max_px: 12.0,
             snap_size_fraction: 0.25,
             max_pixel_sigma_px: 4.0,
+            image_fusion: true,
+            image_fusion_max_sigma_m: 2.0,
             image_margin_px: 2.0,
             occlusion_min_voxels: 3,
             diagnostics: false,
@@ -308,6 +316,7 @@ impl LabelConfig {
             ("jerk_psd_m2_per_s5", self.jerk_psd_m2_per_s5),
             ("gate_chi2", self.gate_chi2),
             ("max_position_sigma_m", self.max_position_sigma_m),
+            ("image_fusion_max_sigma_m", self.image_fusion_max_sigma_m),
             ("align_max_position_sigma_m", self.align_max_position_sigma_m),
             ("max_clock_offset_s", self.max_clock_offset_s),
             ("clock_grid_step_s", self.clock_grid_step_s),

@@ -106,7 +106,11 @@ impl Labeller<'_> {
         let pixel_velocity = j * velocity_cam;
         // Re-timing by an uncertain clock offset moves the state along its velocity.
         let position_sigma = state.position_sigma_m().hypot(state.velocity().norm() * self.offset_sigma_s);
-        if position_sigma > cfg.max_position_sigma_m {
+        // Between `max_position_sigma_m` and `image_fusion_max_sigma_m` (a
+        // radar-only stretch: good range, coarse angles) the label needs an
+        // image observation, which then fixes the direction (see below).
+        let needs_image = position_sigma > cfg.max_position_sigma_m;
+        if needs_image && (!cfg.image_fusion || position_sigma > cfg.image_fusion_max_sigma_m) {
             return Err(Reject::Uncertain);
         }
         let sigma_pred = (cov_px.symmetric_eigenvalues().max().max(0.0)
@@ -142,6 +146,15 @@ impl Labeller<'_> {
             let d = |c: &ImageMotion| offset(c).map_or(f64::INFINITY, |d| d.norm());
             d(a).total_cmp(&d(b))
         });
+        // A coarse track takes its direction from the image, so the
+        // observation must be unambiguous: the only agreeing cue, and moving
+        // as the track moves within one velocity scale.
+        let best = if needs_image {
+            let agreeing: Vec<&ImageMotion> = cues.iter().filter(|c| agree(c)).collect();
+            best.filter(|c| agreeing.len() == 1 && (c.velocity_px_per_s - pixel_velocity).norm() <= cfg.x2_scale[1])
+        } else {
+            best
+        };
         let (label_px, evidence, image_agreement, sigma_px) = match best.and_then(|c| Some((c, offset(c)?))) {
             Some((c, off)) => {
                 let (wp, wo) = (1.0 / sigma_pred.max(0.3).powi(2), 1.0 / obs_sigma(c).powi(2));
@@ -158,12 +171,40 @@ impl Labeller<'_> {
             None => {
                 // Without image evidence the projection must be precise
                 // enough by itself, and the view must be free.
-                if sigma_pred > cfg.max_pixel_sigma_px {
+                if needs_image || sigma_pred > cfg.max_pixel_sigma_px {
                     return Err(Reject::Uncertain);
                 }
                 (pixel, None, 0.8, sigma_pred)
             }
         };
+        // An imprecise track with an image observation: the drone is on the
+        // camera ray through the label pixel, at the point of that ray the
+        // track's covariance makes likeliest (the range is what a radar
+        // measures well); σ from the distance along the ray and the pixel
+        // and rotation uncertainty across it.
+        let (p_rig, position_sigma) = if needs_image {
+            let rig_from_camera = self.camera_from_rig.inverse();
+            let Some(ray) = self.camera.lift(&label_px) else { return Err(Reject::Uncertain) };
+            let d = rig_from_camera.rotation * ray.into_inner();
+            let origin = rig_from_camera.translation.vector;
+            let cov: nalgebra::Matrix3<f64> = state.covariance.fixed_view::<3, 3>(0, 0).into_owned();
+            let Some(info) = cov.try_inverse() else { return Err(Reject::Uncertain) };
+            let dd = (d.transpose() * info * d)[(0, 0)];
+            if !(dd > 0.0) {
+                return Err(Reject::Uncertain);
+            }
+            let s_along = (d.transpose() * info * (p_rig - origin))[(0, 0)] / dd;
+            let fused = origin + d * s_along;
+            let across = sigma_px / px_per_m.max(1e-9);
+            let sigma = (1.0 / dd + across * across + (self.rotation_sigma_rad * s_along).powi(2)).sqrt();
+            if sigma > cfg.max_position_sigma_m {
+                return Err(Reject::Uncertain);
+            }
+            (fused, sigma)
+        } else {
+            (p_rig, position_sigma)
+        };
+        let pc = (self.camera_from_rig * Point3::from(p_rig)).coords;
         let certainty = (-(position_sigma / cfg.max_position_sigma_m).powi(2)).exp();
         let v = state.velocity();
         let a = state.acceleration();

@@ -329,14 +329,16 @@ pub fn label_log<R: Read + Seek>(
     summary.seconds.merged_tracking = lap(&mut since);
     progress(Progress { stage: Stage::Tracking, done: 2, total: 2 });
     let extent_m = drone_extent_m(&tracks, &clusters);
-    let drone = DroneTrajectory {
-        tracks,
-        max_position_sigma_m: config.max_position_sigma_m,
-        max_extrapolation_s: config.grow_s,
+    // The labeller sees the track as far as an image observation may still
+    // make a label of it; crops are placed wherever a label may be; the
+    // alignment uses only the well-measured parts of the track.
+    let label_sigma_m = if config.image_fusion && config.align {
+        config.max_position_sigma_m.max(config.image_fusion_max_sigma_m)
+    } else {
+        config.max_position_sigma_m
     };
-    // Crops are placed wherever a label may be; the alignment uses only the
-    // well-measured parts of the track.
-    let sampled = drone.sampled(0.002, config.max_position_sigma_m);
+    let drone = DroneTrajectory { tracks, max_position_sigma_m: label_sigma_m, max_extrapolation_s: config.grow_s };
+    let sampled = drone.sampled(0.002, label_sigma_m);
     let sampled_precise = drone.sampled(0.002, config.align_max_position_sigma_m);
     let camera_from_rig = rig.camera.rig_from_camera.inverse();
     let times_s: Vec<f64> = data.camera_stamps_ns.iter().map(|t| (t - data.epoch_ns) as f64 * NS).collect();
