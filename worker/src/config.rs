@@ -49,7 +49,23 @@ pub struct WorkerConfig {
     /// Stop after this many jobs (0: run until shut down); for tests and batch use.
     #[arg(long, env = "UAVCAST_WORKER_MAX_JOBS", default_value_t = 0)]
     pub max_jobs: u64,
+
+    /// The shipped default model: initial weights of training jobs that
+    /// neither train from scratch nor find a promoted model's checkpoint.
+    #[arg(long, env = "UAVCAST_MODEL_DIR", default_value = "models/default")]
+    pub default_model_dir: PathBuf,
+
+    /// ONNX Runtime library for evaluation [default: third_party/ort/libonnxruntime.so.1.31.1].
+    #[arg(long, env = "ORT_DYLIB_PATH")]
+    pub ort_library: Option<PathBuf>,
+
+    /// Intra-op threads of the evaluation's ONNX Runtime session.
+    #[arg(long, env = "UAVCAST_WORKER_EVAL_THREADS", default_value_t = 1)]
+    pub eval_threads: usize,
 }
+
+/// Where the set-up script puts ONNX Runtime.
+pub const DEFAULT_ORT_LIBRARY: &str = "third_party/ort/libonnxruntime.so.1.31.1";
 
 impl Default for WorkerConfig {
     fn default() -> Self {
@@ -64,6 +80,9 @@ impl Default for WorkerConfig {
             backoff_base_ms: 5_000,
             backoff_max_ms: 300_000,
             max_jobs: 0,
+            default_model_dir: PathBuf::from("models/default"),
+            ort_library: None,
+            eval_threads: 1,
         }
     }
 }
@@ -77,6 +96,11 @@ impl WorkerConfig {
     /// Where artefacts live: `<data-dir>/artifacts` (as the server has it).
     pub fn artifacts_dir(&self) -> PathBuf {
         self.data_dir.join("artifacts")
+    }
+
+    /// `--ort-library`, else [`DEFAULT_ORT_LIBRARY`].
+    pub fn ort_library(&self) -> PathBuf {
+        self.ort_library.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_ORT_LIBRARY))
     }
 
     pub fn worker_id(&self) -> String {
@@ -122,7 +146,7 @@ mod tests {
 
     #[test]
     fn clap_defaults_equal_default_and_backoff_doubles() {
-        if std::env::vars().all(|(k, _)| !k.starts_with("UAVCAST_")) {
+        if std::env::vars().all(|(k, _)| !k.starts_with("UAVCAST_") && k != "ORT_DYLIB_PATH") {
             assert_eq!(Cli::try_parse_from(["w"]).unwrap().worker, WorkerConfig::default());
         }
         let c = WorkerConfig { backoff_base_ms: 100, backoff_max_ms: 1000, ..WorkerConfig::default() };

@@ -8,8 +8,8 @@
 //! sweep point recorded with a unique (job, idx) key).
 //!
 //! Ending an attempt: success → `succeeded`; cancel → `cancelled`;
-//! a permanent error (bad parameters, missing or invalid inputs, a step not
-//! in this build) → `failed` with the reason; any other error → back to the
+//! a permanent error (bad parameters, missing or invalid inputs) → `failed`
+//! with the reason; any other error → back to the
 //! queue after `backoff_ms(attempt)` while attempts remain, else `failed`;
 //! lease lost → nothing (the job belongs to another worker now); worker
 //! shutdown → back to the queue at once.
@@ -206,6 +206,7 @@ async fn resolve_inputs(shared: &Shared, job: &JobRecord) -> Result<StepInputs, 
         log_sha256: upload.log_sha256,
         rig_yaml: text(rig, "rig.yaml")?,
         camchain_yaml: text(camchain, "camchain.yaml")?,
+        channels: upload.channels,
     })
 }
 
@@ -226,17 +227,40 @@ async fn execute(a: &Arc<Attempt>) -> Result<(), JobError> {
         a.set_progress("resuming", job.progress.percent, "resuming from the last checkpoint");
     }
     let steps = a.shared.steps.clone();
+    let store = &a.shared.store;
+    // Training starts from the promoted model's weights unless from scratch.
+    let init = match (job.kind, params.from_scratch) {
+        (JobKind::Train | JobKind::Pipeline, false) => match store.active_model().await? {
+            Some(m) => json!({"init_model_dir": m.model_dir}),
+            None => json!({}),
+        },
+        _ => json!({}),
+    };
+    let none = json!({});
     match job.kind {
-        JobKind::Label => run_step(a, &steps.label, "label", &params.label, &inputs, &mut checkpoint, (0, 1)).await,
+        JobKind::Label => run_step(a, &steps.label, "label", &params.label, &inputs, &mut checkpoint, &none, (0, 1)).await,
         JobKind::Train => {
-            run_step(a, &steps.label, "label", &params.label, &inputs, &mut checkpoint, (0, 2)).await?;
-            run_step(a, &steps.train, "train", &params.label, &inputs, &mut checkpoint, (1, 2)).await
+            run_step(a, &steps.label, "label", &params.label, &inputs, &mut checkpoint, &none, (0, 2)).await?;
+            run_step(a, &steps.train, "train", &params.label, &inputs, &mut checkpoint, &init, (1, 2)).await
         }
-        JobKind::Evaluate => run_step(a, &steps.evaluate, "evaluate", &params.label, &inputs, &mut checkpoint, (0, 1)).await,
+        JobKind::Evaluate => {
+            let version = params.model_version.clone().unwrap_or_default();
+            let model = store
+                .get_model(&version)
+                .await?
+                .ok_or_else(|| JobError::Permanent(format!("model `{version}` is not registered")))?;
+            let extra = json!({"model_dir": model.model_dir, "model_version": model.version});
+            run_step(a, &steps.evaluate, "evaluate", &params.label, &inputs, &mut checkpoint, &extra, (0, 1)).await?;
+            if let Some(metrics) = checkpoint.pointer("/steps/evaluate/metrics") {
+                let key = promote::eval_key(&inputs.log_sha256, params.from_ns);
+                store.record_model_evaluation(&model.version, &key, metrics, Some(&job.id)).await?;
+            }
+            Ok(())
+        }
         JobKind::Pipeline => {
-            run_step(a, &steps.label, "label", &params.label, &inputs, &mut checkpoint, (0, 4)).await?;
-            run_step(a, &steps.train, "train", &params.label, &inputs, &mut checkpoint, (1, 4)).await?;
-            run_step(a, &steps.evaluate, "evaluate", &params.label, &inputs, &mut checkpoint, (2, 4)).await?;
+            run_step(a, &steps.label, "label", &params.label, &inputs, &mut checkpoint, &none, (0, 4)).await?;
+            run_step(a, &steps.train, "train", &params.label, &inputs, &mut checkpoint, &init, (1, 4)).await?;
+            run_step(a, &steps.evaluate, "evaluate", &params.label, &inputs, &mut checkpoint, &none, (2, 4)).await?;
             promote::register(a, &params, &inputs, &mut checkpoint).await
         }
         JobKind::Sweep => sweep(a, &params, &inputs, &mut checkpoint).await,
@@ -248,8 +272,8 @@ fn sha256_hex(bytes: &[u8]) -> String {
     uavcast_store::hex(&sha2::Sha256::digest(bytes))
 }
 
-/// Runs one step on a blocking thread with progress mapped into
-/// `(index, count)` of the job.
+/// Runs one step on its own thread with progress mapped into `(index,
+/// count)` of the job; returns `Stopped` as soon as the job must stop.
 pub(crate) async fn call_step(
     a: &Arc<Attempt>,
     runner: &Arc<dyn StepRunner>,
@@ -267,7 +291,8 @@ pub(crate) async fn call_step(
     let stage = key.to_owned();
     let ctx = StepContext {
         job_id: a.job.id.clone(),
-        output_prefix: format!("jobs/{}/{key}", a.job.id),
+        // Per attempt: an abandoned attempt's thread cannot overwrite a later attempt's files.
+        output_prefix: format!("jobs/{}/{key}/attempt-{}", a.job.id, a.job.attempts),
         inputs: Arc::clone(inputs),
         label: label.clone(),
         state,
@@ -280,18 +305,43 @@ pub(crate) async fn call_step(
     };
     a.set_progress(key, 100.0 * index as f64 / count.max(1) as f64, &format!("{name} started"));
     let runner = Arc::clone(runner);
-    let out = tokio::task::spawn_blocking(move || runner.run(&ctx))
-        .await
-        .map_err(|e| JobError::Transient(format!("step `{name}` panicked: {e}")))?;
+    let (tx, mut rx) = tokio::sync::oneshot::channel();
+    // A plain thread, not the blocking pool: a step abandoned on cancel must
+    // not hold up the runtime's (and so the process's) shutdown.
+    std::thread::Builder::new()
+        .name(format!("step-{name}"))
+        .spawn(move || {
+            let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| runner.run(&ctx)));
+            let _ = tx.send(out);
+        })
+        .map_err(|e| JobError::Transient(format!("starting step `{name}`: {e}")))?;
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    let out = loop {
+        tokio::select! {
+            out = &mut rx => break out.map_err(|_| JobError::Transient(format!("step `{name}` ended without a result")))?,
+            _ = tick.tick() => {
+                if a.cancel.is_set() {
+                    tracing::info!(job_id = %a.job.id, step = key, "job stopping; the step's thread is abandoned (its result will be discarded)");
+                    return Err(JobError::Stopped);
+                }
+            }
+        }
+    };
+    let out = out.map_err(|panic| {
+        let what = panic.downcast_ref::<String>().cloned().or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()));
+        JobError::Transient(format!("step `{name}` panicked: {}", what.unwrap_or_default()))
+    })?;
     match out {
         Ok(out) => Ok(out),
         Err(StepError::Cancelled) => Err(JobError::Stopped),
-        Err(e @ (StepError::Unavailable(_) | StepError::InvalidInput(_))) => Err(JobError::Permanent(format!("step `{key}`: {e}"))),
+        Err(e @ StepError::InvalidInput(_)) => Err(JobError::Permanent(format!("step `{key}`: {e}"))),
         Err(e @ StepError::Failed(_)) => Err(JobError::Transient(format!("step `{key}`: {e}"))),
     }
 }
 
-/// Runs a step unless the checkpoint has it, then records it with its checkpoint.
+/// Runs a step unless the checkpoint has it, then records it with its
+/// checkpoint; `extra` adds keys to the step's state (model directories).
+#[allow(clippy::too_many_arguments)]
 async fn run_step(
     a: &Arc<Attempt>,
     runner: &Arc<dyn StepRunner>,
@@ -299,13 +349,17 @@ async fn run_step(
     label: &LabelOverrides,
     inputs: &Arc<StepInputs>,
     checkpoint: &mut Value,
+    extra: &Value,
     at: (usize, usize),
 ) -> Result<(), JobError> {
     if checkpoint.pointer(&format!("/steps/{key}")).is_some() {
         tracing::info!(job_id = %a.job.id, step = key, "step done in an earlier attempt; skipped");
         return Ok(());
     }
-    let state = json!({"params": a.job.params, "steps": checkpoint.get("steps").cloned().unwrap_or(json!({}))});
+    let mut state = json!({"params": a.job.params, "steps": checkpoint.get("steps").cloned().unwrap_or(json!({}))});
+    if let (Some(into), Some(from)) = (state.as_object_mut(), extra.as_object()) {
+        into.extend(from.iter().map(|(k, v)| (k.clone(), v.clone())));
+    }
     let out = call_step(a, runner, key, label, inputs, state, at).await?;
     checkpoint["steps"][key] = out.outputs.clone();
     let record = StepRecord {

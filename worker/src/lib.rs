@@ -9,7 +9,7 @@
 //! * [`config::WorkerConfig`] — the clap settings (`UAVCAST_*`), with `Default`;
 //! * [`run_worker`] — the loop, until `shutdown` resolves; [`Worker`] to plug
 //!   other [`steps::StepRunner`]s in;
-//! * [`steps`] — the step seam and the real label step;
+//! * [`steps`] — the step seam and the label, train and evaluate steps;
 //! * `executor` — one attempt of one job: inputs, plan, checkpoints, end;
 //! * [`promote`] — the `register` step and the promotion rule;
 //! * [`ops`] — `pub async fn` helpers for the `uavcast jobs …` commands.
@@ -34,6 +34,8 @@ use std::future::Future;
 use std::sync::Arc;
 
 pub use config::{WorkerConfig, code_version};
+/// The store crate, for callers of [`ops`] (the CLI).
+pub use uavcast_store as store;
 pub use steps::{CancelFlag, StepContext, StepError, StepInputs, StepOutput, StepRunner, Steps};
 use tokio::sync::Semaphore;
 use uavcast_store::{ArtifactStore, LocalArtifacts, Store, StoreError};
@@ -82,7 +84,8 @@ impl Worker {
     /// and the default [`Steps`].
     pub fn new(config: WorkerConfig, store: Store) -> Self {
         let artifacts = Arc::new(LocalArtifacts::new(config.artifacts_dir()));
-        Self { config, store, artifacts, steps: Steps::default() }
+        let steps = Steps::from_config(&config);
+        Self { config, store, artifacts, steps }
     }
 
     pub fn with_steps(mut self, steps: Steps) -> Self {

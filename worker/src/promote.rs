@@ -68,12 +68,15 @@ pub(crate) async fn register(a: &Arc<Attempt>, params: &JobParams, inputs: &Arc<
         .and_then(Value::as_str)
         .ok_or_else(|| JobError::Permanent("the train step reported no model_dir".into()))?
         .to_owned();
+    let mut registered_by = None;
     match store.register_model(&NewModel { version: version.clone(), model_dir: model_dir.clone(), metrics: metrics.clone() }).await {
         Ok(_) => {}
         Err(StoreError::Conflict { .. }) => {
+            // The same bytes (the version is the model.onnx digest): a retry of
+            // this step, or another job that trained the identical model.
             let existing = store.get_model(&version).await?;
-            if existing.as_ref().map(|m| m.model_dir.as_str()) != Some(model_dir.as_str()) {
-                return Err(JobError::Permanent(format!("model version `{version}` is already registered with another directory")));
+            if let Some(m) = existing.filter(|m| m.model_dir != model_dir) {
+                registered_by = Some(m.model_dir);
             }
         }
         Err(e) => return Err(e.into()),
@@ -101,7 +104,10 @@ pub(crate) async fn register(a: &Arc<Attempt>, params: &JobParams, inputs: &Arc<
     if promote {
         store.promote_model(&version).await?;
     }
-    let outcome = json!({"model_version": version, "promoted": promote, "reason": reason, "eval_key": key});
+    let mut outcome = json!({"model_version": version, "promoted": promote, "reason": reason, "eval_key": key});
+    if let Some(dir) = &registered_by {
+        outcome["already_registered_with"] = json!(dir);
+    }
     checkpoint["steps"]["register"] = outcome.clone();
     let record = StepRecord {
         checkpoint: checkpoint.clone(),

@@ -4,12 +4,22 @@
 //! storage — so a step only reads its inputs, reports progress, checks
 //! [`CancelFlag`] and returns a [`StepOutput`].
 //!
-//! * [`label::LabelStep`] — the real labeller (`uavcast_label::label_log`);
-//! * [`Unavailable`] — `train` and `evaluate` until `uavcast-estimator`
-//!   exposes its entry points: the job fails with
-//!   `step not available in this build`.
+//! * [`label::LabelStep`] — the labeller (`uavcast_label::label_log`);
+//! * [`train::TrainStep`] — `uavcast_estimator::train` (as `uavcast train`);
+//! * [`evaluate::EvaluateStep`] — `uavcast_estimator::evaluate` with the
+//!   model in ONNX Runtime (as `uavcast eval`).
+//!
+//! Steps run on their own thread; when the job must stop (cancel, lost
+//! lease, shutdown) the executor stops waiting at once. The label, train
+//! and evaluate steps read the log through a reader that fails once the
+//! cancel flag is set, so reading and labelling stop at the next read; an
+//! optimisation stage of `uavcast_model`'s trainer has no cancel hook and
+//! runs to its end on the abandoned thread (its result is discarded; each
+//! attempt writes into its own artefact directory, so it overwrites nothing).
 
+pub mod evaluate;
 pub mod label;
+pub mod train;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -48,6 +58,8 @@ pub struct StepInputs {
     pub log_sha256: String,
     pub rig_yaml: String,
     pub camchain_yaml: String,
+    /// The upload's channels `[{topic, schema_name, message_count}]`.
+    pub channels: serde_json::Value,
 }
 
 /// What a step gets.
@@ -82,9 +94,6 @@ pub enum StepError {
     /// The cancel flag was set.
     #[error("cancelled")]
     Cancelled,
-    /// The step is not part of this build (permanent).
-    #[error("step not available in this build: {0}")]
-    Unavailable(String),
     /// The inputs cannot work (permanent: retrying cannot help).
     #[error("{0}")]
     InvalidInput(String),
@@ -101,22 +110,6 @@ pub trait StepRunner: Send + Sync {
     fn run(&self, ctx: &StepContext) -> Result<StepOutput, StepError>;
 }
 
-/// A step this build does not have.
-#[derive(Debug)]
-pub struct Unavailable {
-    pub name: &'static str,
-    pub why: &'static str,
-}
-
-impl StepRunner for Unavailable {
-    fn name(&self) -> &'static str {
-        self.name
-    }
-    fn run(&self, _ctx: &StepContext) -> Result<StepOutput, StepError> {
-        Err(StepError::Unavailable(format!("`{}`: {}", self.name, self.why)))
-    }
-}
-
 /// The steps a worker runs jobs with.
 #[derive(Clone)]
 pub struct Steps {
@@ -125,20 +118,20 @@ pub struct Steps {
     pub evaluate: Arc<dyn StepRunner>,
 }
 
-impl Default for Steps {
-    /// The real label step; train and evaluate are [`Unavailable`] until
-    /// `uavcast-estimator` publishes `train`/`evaluate` entry points.
-    fn default() -> Self {
+impl Steps {
+    /// The real steps, with the model paths and threads of `config`.
+    pub fn from_config(config: &crate::WorkerConfig) -> Self {
         Self {
             label: Arc::new(label::LabelStep),
-            train: Arc::new(Unavailable {
-                name: "train",
-                why: "uavcast-estimator has no train() entry point yet",
-            }),
-            evaluate: Arc::new(Unavailable {
-                name: "evaluate",
-                why: "uavcast-estimator's evaluate() is not wired into the worker yet",
-            }),
+            train: Arc::new(train::TrainStep { default_model_dir: config.default_model_dir.clone() }),
+            evaluate: Arc::new(evaluate::EvaluateStep { ort_library: config.ort_library(), threads: config.eval_threads.max(1) }),
         }
+    }
+}
+
+impl Default for Steps {
+    /// [`Steps::from_config`] of `WorkerConfig::default()`.
+    fn default() -> Self {
+        Self::from_config(&crate::WorkerConfig::default())
     }
 }

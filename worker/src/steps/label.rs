@@ -20,9 +20,9 @@ use super::{CancelFlag, StepContext, StepError, StepOutput, StepRunner};
 pub struct LabelStep;
 
 /// A reader that errors once the flag is set.
-struct Cancellable<R> {
-    inner: R,
-    cancel: CancelFlag,
+pub(crate) struct Cancellable<R> {
+    pub(crate) inner: R,
+    pub(crate) cancel: CancelFlag,
 }
 
 impl<R: Read> Read for Cancellable<R> {
