@@ -44,7 +44,8 @@ pub struct SubmitJob {
     pub kind: String,
     pub upload_id: String,
     /// Kind-specific parameters: `{"label": {"tau_mps", "lambda", "k", "align", "temporal_knn"},
-    /// "sweep": {"tau_mps": [..], "lambda": [..], "k": [..]}, "until_ns", "from_ns", "from_scratch", "model_version"}`.
+    /// "sweep": {"tau_mps": [..], "lambda": [..], "k": [..]}, "until_ns", "from_ns", "from_scratch", "model_version",
+    /// "training": {"model": "default"|"tiny"|"tiny-transformer", "steps", "batch_size", "seed"}}`.
     #[serde(default)]
     #[schema(value_type = Object)]
     pub params: serde_json::Value,
@@ -129,6 +130,37 @@ pub struct RunView {
     /// Sweep settings and their metrics `{idx, params, metrics, created_at_ms}`.
     #[schema(value_type = Vec<Object>)]
     pub sweep: serde_json::Value,
+}
+
+/// Filters of the job and run lists; `None` or empty matches everything.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct RunFilter {
+    /// `label`, `train`, `evaluate`, `pipeline`, `sweep`.
+    pub kind: Option<String>,
+    /// `queued`, `running`, `succeeded`, `failed`, `cancelled`.
+    pub state: Option<String>,
+    /// Only jobs on this upload.
+    pub upload_id: Option<String>,
+    /// Created at or after (ms since the epoch).
+    pub since_ms: Option<i64>,
+    /// Runs only: the model a step trained, evaluated or registered (`sha256:…`).
+    pub model_version: Option<String>,
+    /// Most rows (default 100, at most 1000).
+    pub limit: Option<u32>,
+}
+
+/// A run in a list: its job, code version, inputs, outputs and metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct RunSummary {
+    pub job: JobView,
+    pub code_version: Option<String>,
+    #[schema(value_type = Object)]
+    pub inputs: serde_json::Value,
+    #[schema(value_type = Object)]
+    pub outputs: serde_json::Value,
+    #[schema(value_type = Object)]
+    pub metrics: serde_json::Value,
 }
 
 /// One metric of two runs.

@@ -6,7 +6,7 @@
 use uavcast_store::{JobFilter, JobKind, JobParams, JobState, NewJob, compare_metrics};
 
 use super::ForecastService;
-use super::job_types::{JobView, MetricDeltaView, RunComparison, RunView, SubmitJob};
+use super::job_types::{JobView, MetricDeltaView, RunComparison, RunFilter, RunSummary, RunView, SubmitJob};
 use crate::error::ServiceError;
 
 /// Attempts a job gets unless the request says otherwise.
@@ -14,6 +14,25 @@ pub const DEFAULT_MAX_ATTEMPTS: u32 = 3;
 
 fn invalid(m: impl Into<String>) -> ServiceError {
     ServiceError::InvalidRequest(m.into())
+}
+
+fn job_filter(f: &RunFilter) -> Result<JobFilter, ServiceError> {
+    let kind = f.kind.as_deref().filter(|k| !k.is_empty()).map(str::parse::<JobKind>).transpose().map_err(|e| invalid(format!("kind: {e}")))?;
+    let state = f.state.as_deref().filter(|s| !s.is_empty()).map(str::parse::<JobState>).transpose().map_err(|e| invalid(format!("state: {e}")))?;
+    if let Some(l) = f.limit
+        && l > 1000
+    {
+        return Err(invalid(format!("limit: expected at most 1000, got {l}")));
+    }
+    let upload_id = f.upload_id.clone().filter(|u| !u.is_empty());
+    Ok(JobFilter { kind, state, since_ms: f.since_ms, upload_id, limit: f.limit.unwrap_or(100) })
+}
+
+/// Whether a run's outputs name `version` as the model of one of its steps.
+fn mentions_model(outputs: &serde_json::Value, version: &str) -> bool {
+    outputs.as_object().is_some_and(|steps| {
+        steps.values().any(|o| o.get("model_version").and_then(serde_json::Value::as_str) == Some(version))
+    })
 }
 
 impl ForecastService {
@@ -32,12 +51,38 @@ impl ForecastService {
         Ok(self.store().insert_job(&job).await?.into())
     }
 
-    /// `kind`, `state`: names or empty; `since_ms`: created at or after.
-    pub async fn do_list_jobs(&self, kind: Option<&str>, state: Option<&str>, since_ms: Option<i64>, limit: Option<u32>) -> Result<Vec<JobView>, ServiceError> {
-        let kind = kind.filter(|k| !k.is_empty()).map(str::parse::<JobKind>).transpose().map_err(|e| invalid(format!("kind: {e}")))?;
-        let state = state.filter(|s| !s.is_empty()).map(str::parse::<JobState>).transpose().map_err(|e| invalid(format!("state: {e}")))?;
-        let filter = JobFilter { kind, state, since_ms, limit: limit.unwrap_or(100) };
-        Ok(self.store().list_jobs(&filter).await?.into_iter().map(JobView::from).collect())
+    /// `kind`, `state`, `upload_id`: names or empty; `since_ms`: created at or after.
+    pub async fn do_list_jobs(&self, filter: &RunFilter) -> Result<Vec<JobView>, ServiceError> {
+        Ok(self.store().list_jobs(&job_filter(filter)?).await?.into_iter().map(JobView::from).collect())
+    }
+
+    /// Runs with the job filters plus `model_version` (the model a run
+    /// trained, evaluated or registered), newest first; without their
+    /// series, logs and sweep points (see [`Self::do_get_run`]).
+    pub async fn do_list_runs(&self, filter: &RunFilter) -> Result<Vec<RunSummary>, ServiceError> {
+        let want = filter.model_version.as_deref().filter(|v| !v.is_empty());
+        let mut jf = job_filter(filter)?;
+        if want.is_some() {
+            // The model filter is applied after the query: look further back.
+            jf.limit = 1000;
+        }
+        let limit = match filter.limit {
+            Some(0) | None => 100,
+            Some(n) => n.min(1000),
+        } as usize;
+        let runs = self.store().list_runs(&jf).await?;
+        Ok(runs
+            .into_iter()
+            .filter(|(_, run)| want.is_none_or(|v| run.as_ref().is_some_and(|r| mentions_model(&r.outputs, v))))
+            .take(limit)
+            .map(|(job, run)| RunSummary {
+                job: job.into(),
+                code_version: run.as_ref().map(|r| r.code_version.clone()),
+                inputs: run.as_ref().map_or_else(|| serde_json::json!({}), |r| r.inputs.clone()),
+                outputs: run.as_ref().map_or_else(|| serde_json::json!({}), |r| r.outputs.clone()),
+                metrics: run.as_ref().map_or_else(|| serde_json::json!({}), |r| r.metrics.clone()),
+            })
+            .collect())
     }
 
     pub async fn do_get_job(&self, id: &str) -> Result<JobView, ServiceError> {

@@ -12,6 +12,7 @@
 mod cameras;
 pub mod convert;
 mod forecast;
+mod jobs;
 mod models;
 
 use std::convert::Infallible;
@@ -25,6 +26,7 @@ use tonic_health::ServingStatus;
 use tower::{Service, ServiceExt};
 use uavcast_proto::v1::cameras_server::CamerasServer;
 use uavcast_proto::v1::forecast_server::ForecastServer;
+use uavcast_proto::v1::jobs_server::JobsServer;
 use uavcast_proto::v1::models_server::ModelsServer;
 use uavcast_store::{ApiKeyRecord, Role};
 
@@ -93,7 +95,11 @@ pub fn router(service: ForecastService) -> Result<axum::Router, tonic_reflection
         ForecastServer::new(forecast::ForecastGrpc { service: service.clone() })
             .max_decoding_message_size(max),
     );
-    let router = mount(router, ModelsServer::new(models::ModelsGrpc { service }).max_decoding_message_size(max));
+    let router = mount(
+        router,
+        ModelsServer::new(models::ModelsGrpc { service: service.clone() }).max_decoding_message_size(max),
+    );
+    let router = mount(router, JobsServer::new(jobs::JobsGrpc { service }).max_decoding_message_size(max));
     let router = mount(router, health);
     Ok(mount(router, reflection).layer(axum::middleware::from_fn(record_metrics)))
 }
@@ -122,7 +128,7 @@ async fn record_metrics(request: axum::extract::Request, next: axum::middleware:
 /// Keeps the health service in step with readiness until shutdown.
 async fn report_health(service: ForecastService, reporter: tonic_health::server::HealthReporter) {
     reporter.set_service_status("", ServingStatus::Serving).await;
-    for name in ["uavcast.v1.Cameras", "uavcast.v1.Models"] {
+    for name in ["uavcast.v1.Cameras", "uavcast.v1.Models", "uavcast.v1.Jobs"] {
         reporter.set_service_status(name, ServingStatus::Serving).await;
     }
     let stop = service.shutdown_signal();

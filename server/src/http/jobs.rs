@@ -11,7 +11,7 @@ use utoipa::IntoParams;
 use super::ApiError;
 use super::auth::AdminKey;
 use crate::core::ForecastService;
-use crate::core::job_types::{JobView, RunComparison, RunView, SubmitJob, UploadView};
+use crate::core::job_types::{JobView, RunComparison, RunFilter, RunSummary, RunView, SubmitJob, UploadView};
 use crate::core::uploads::UploadMeta;
 use crate::error::ServiceError;
 
@@ -106,13 +106,15 @@ pub struct JobQuery {
     pub kind: Option<String>,
     /// `queued`, `running`, `succeeded`, `failed`, `cancelled`.
     pub state: Option<String>,
+    /// Only jobs on this upload.
+    pub upload_id: Option<String>,
     /// Created at or after (ms since the epoch).
     pub since_ms: Option<i64>,
     /// Most rows (default 100, at most 1000).
     pub limit: Option<u32>,
 }
 
-/// List jobs (and so runs) with filters, newest first.
+/// List jobs with filters, newest first.
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", security(("bearer" = []), ("api_key" = [])),
     params(JobQuery),
     responses((status = 200, description = "Jobs", body = Vec<JobView>),
@@ -120,7 +122,19 @@ pub struct JobQuery {
         (status = 401, description = "Missing or invalid API key", body = ApiError),
         (status = 403, description = "Not an admin key", body = ApiError)))]
 pub async fn list_jobs(_key: AdminKey, State(service): State<ForecastService>, Query(q): Query<JobQuery>) -> Result<Json<Vec<JobView>>, ServiceError> {
-    Ok(Json(service.do_list_jobs(q.kind.as_deref(), q.state.as_deref(), q.since_ms, q.limit).await?))
+    let filter = RunFilter { kind: q.kind, state: q.state, upload_id: q.upload_id, since_ms: q.since_ms, model_version: None, limit: q.limit };
+    Ok(Json(service.do_list_jobs(&filter).await?))
+}
+
+/// List runs with filters (job kind, state, upload, time, model version), newest first.
+#[utoipa::path(get, path = "/v1/runs", tag = "jobs", security(("bearer" = []), ("api_key" = [])),
+    params(RunFilter),
+    responses((status = 200, description = "Runs (without series, logs and sweep points: see `GET /v1/runs/{job_id}`)", body = Vec<RunSummary>),
+        (status = 400, description = "Bad filter", body = ApiError),
+        (status = 401, description = "Missing or invalid API key", body = ApiError),
+        (status = 403, description = "Not an admin key", body = ApiError)))]
+pub async fn list_runs(_key: AdminKey, State(service): State<ForecastService>, Query(q): Query<RunFilter>) -> Result<Json<Vec<RunSummary>>, ServiceError> {
+    Ok(Json(service.do_list_runs(&q).await?))
 }
 
 /// Get a job and its progress.

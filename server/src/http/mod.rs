@@ -83,6 +83,7 @@ fn api_router() -> OpenApiRouter<ForecastService> {
         .routes(routes!(jobs::list_jobs, jobs::submit_job))
         .routes(routes!(jobs::get_job))
         .routes(routes!(jobs::cancel_job))
+        .routes(routes!(jobs::list_runs))
         .routes(routes!(jobs::compare_runs))
         .routes(routes!(jobs::get_run))
         .routes(routes!(jobs::list_uploads))
