@@ -5,6 +5,7 @@
 //! only place that reads files, environment variables and arguments; every
 //! subcommand hands bytes and parsed values to the pipeline crates.
 
+mod jobs;
 mod label;
 mod progress;
 mod project;
@@ -45,6 +46,9 @@ enum Command {
     Keys(serve::KeysCommand),
     /// Run the background job worker (label, train, evaluate, pipeline, sweep jobs).
     Worker(worker::WorkerArgs),
+    /// Submit, list, follow and cancel jobs; read and compare runs.
+    #[command(subcommand)]
+    Jobs(jobs::JobsCommand),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +62,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => serve::serve(args),
         Command::Keys(command) => serve::keys(command),
         Command::Worker(args) => worker::run(args),
+        Command::Jobs(command) => jobs::run(command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
