@@ -44,9 +44,12 @@ impl OrtModelLoader {
 }
 
 fn read(path: PathBuf) -> Result<Vec<u8>, ModelLoadError> {
-    std::fs::read(&path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => ModelLoadError::Missing { path },
-        _ => ModelLoadError::Invalid { problem: e.to_string(), path },
+    std::fs::read(&path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            ModelLoadError::Missing { path }
+        } else {
+            ModelLoadError::Invalid { problem: e.to_string(), path }
+        }
     })
 }
 
@@ -106,7 +109,15 @@ fn failed(e: uavcast_estimator::EstimatorError) -> EstimatorError {
         E::Model(ModelError::Overloaded { capacity }) => {
             EstimatorError::Failed(format!("model overloaded: {capacity} batches waiting"))
         }
-        other => EstimatorError::Failed(other.to_string()),
+        other @ (E::Log(_)
+        | E::Image { .. }
+        | E::Vision(_)
+        | E::Model(_)
+        | E::Label(_)
+        | E::Truth(_)
+        | E::NotEnoughData(_)
+        | E::Config { .. }
+        | E::Io { .. }) => EstimatorError::Failed(other.to_string()),
     }
 }
 

@@ -99,10 +99,12 @@ pub fn read_truth<R: Read>(reader: R, rig: &Rig, max_gap_s: f64) -> Result<Truth
             Err(e) if !e.is_fatal() => continue,
             Err(e) => return Err(e.into()),
         };
-        let p = match &m.message {
-            RosMessage::PointStamped(p) => p.point.coords,
-            RosMessage::PoseStamped(p) => p.pose.position.coords,
-            _ => continue,
+        let p = if let RosMessage::PointStamped(p) = &m.message {
+            p.point.coords
+        } else if let RosMessage::PoseStamped(p) = &m.message {
+            p.pose.position.coords
+        } else {
+            continue;
         };
         if p.iter().all(|v| v.is_finite()) {
             samples.push((m.message.stamp_ns(), p));

@@ -80,20 +80,21 @@ impl Frame {
 
     /// Decodes a `CompressedImage` or `Image`; `Ok(None)` for other messages.
     pub fn from_message(message: &RosMessage) -> Result<Option<Self>> {
-        let (stamp, decoded) = match message {
-            RosMessage::CompressedImage(m) => (m.header.stamp_ns, m.to_dynamic_image()),
-            RosMessage::Image(m) => (m.header.stamp_ns, m.to_dynamic_image()),
-            _ => return Ok(None),
+        let (stamp, decoded) = if let RosMessage::CompressedImage(m) = message {
+            (m.header.stamp_ns, m.to_dynamic_image())
+        } else if let RosMessage::Image(m) = message {
+            (m.header.stamp_ns, m.to_dynamic_image())
+        } else {
+            return Ok(None);
         };
         let image = decoded.map_err(|e| EstimatorError::Image { timestamp_ns: stamp, problem: e.to_string() })?;
         let (w, h) = (image.width() as usize, image.height() as usize);
-        let frame = match image {
-            image::DynamicImage::ImageLuma8(g) => {
-                let gray = g.into_raw();
-                let rgb = gray.iter().flat_map(|&v| [v, v, v]).collect();
-                Self { timestamp_ns: stamp, width: w, height: h, gray, rgb }
-            }
-            other => Self::from_rgb(stamp, w, h, other.into_rgb8().into_raw())?,
+        let frame = if let image::DynamicImage::ImageLuma8(g) = image {
+            let gray = g.into_raw();
+            let rgb = gray.iter().flat_map(|&v| [v, v, v]).collect();
+            Self { timestamp_ns: stamp, width: w, height: h, gray, rgb }
+        } else {
+            Self::from_rgb(stamp, w, h, image.into_rgb8().into_raw())?
         };
         Ok(Some(frame))
     }
