@@ -191,7 +191,7 @@ pub fn run(command: JobsCommand) -> anyhow::Result<()> {
                 let end = watch(&store, &job_id, Duration::from_millis(poll_ms.max(50))).await?;
                 match end.state {
                     JobState::Succeeded => eprintln!("uavcast: job {} succeeded", end.id),
-                    other => anyhow::bail!("job {} ended {other}: {}", end.id, end.error.as_deref().unwrap_or(&end.progress.message)),
+                    other @ (JobState::Queued | JobState::Running | JobState::Failed | JobState::Cancelled) => anyhow::bail!("job {} ended {other}: {}", end.id, end.error.as_deref().unwrap_or(&end.progress.message)),
                 }
             }
             JobsCommand::Cancel { job_id, store } => {

@@ -47,7 +47,14 @@ impl From<StoreError> for JobError {
     fn from(e: StoreError) -> Self {
         match e {
             StoreError::LeaseLost(_) => Self::Stopped,
-            other => Self::Transient(other.to_string()),
+            other @ (StoreError::Open { .. }
+            | StoreError::Migrate(_)
+            | StoreError::Conflict { .. }
+            | StoreError::Corrupt { .. }
+            | StoreError::InvalidArtifactKey(_)
+            | StoreError::ArtifactMissing(_)
+            | StoreError::Artifact { .. }
+            | StoreError::Database(_)) => Self::Transient(other.to_string()),
         }
     }
 }
@@ -197,7 +204,14 @@ async fn resolve_inputs(shared: &Shared, job: &JobRecord) -> Result<StepInputs, 
         StoreError::ArtifactMissing(key) => JobError::Permanent(format!(
             "input artefact `{key}` of upload `{upload_id}` is missing (deleted from the data directory?)"
         )),
-        other => JobError::Transient(other.to_string()),
+        other @ (StoreError::Open { .. }
+        | StoreError::Migrate(_)
+        | StoreError::Conflict { .. }
+        | StoreError::Corrupt { .. }
+        | StoreError::LeaseLost(_)
+        | StoreError::InvalidArtifactKey(_)
+        | StoreError::Artifact { .. }
+        | StoreError::Database(_)) => JobError::Transient(other.to_string()),
     })?;
     let text = |b: Vec<u8>, what: &str| String::from_utf8(b).map_err(|_| JobError::Permanent(format!("{what} is not UTF-8")));
     Ok(StepInputs {
