@@ -76,8 +76,10 @@ async fn uploads_are_validated_and_rejections_say_why_and_leave_nothing() {
     .await;
     let s = sim();
 
-    // Client keys cannot upload.
-    let res = upload(&server, &server.client, s.log.clone(), &s.rig, &s.camchain).await;
+    // Client keys cannot upload. The refusal comes before the body is read,
+    // so the body is small: with a multi-MB one the server may close the
+    // connection while the client is still writing (EPIPE, no response).
+    let res = upload(&server, &server.client, s.log[..16 * 1024].to_vec(), &s.rig, &s.camchain).await;
     expect_error(res, 403, "permission_denied").await;
 
     let truncated = s.log[..s.log.len() * 2 / 3].to_vec();
@@ -126,8 +128,11 @@ async fn oversized_uploads_answer_413_and_leave_nothing() {
     })
     .await;
     let s = sim();
-    assert!(s.log.len() > 10_000);
-    let res = upload(&server, &server.admin, s.log.clone(), &s.rig, &s.camchain).await;
+    // Over the limit, but small enough to sit in the socket buffers: the
+    // server answers 413 as soon as the limit is passed and closes, and a
+    // client still writing megabytes would see EPIPE instead of the answer.
+    let over_limit = s.log[..30_000].to_vec();
+    let res = upload(&server, &server.admin, over_limit, &s.rig, &s.camchain).await;
     assert_eq!(res.status(), 413, "{}", res.text().await.unwrap());
     assert_eq!(artefact_files(&server), Vec::<String>::new());
 }
