@@ -98,9 +98,14 @@ impl WorkerConfig {
         self.data_dir.join("artifacts")
     }
 
-    /// `--ort-library`, else [`DEFAULT_ORT_LIBRARY`].
+    /// `--ort-library` (or `ORT_DYLIB_PATH` through clap), else
+    /// `ORT_DYLIB_PATH` for a config built in code (e.g. [`Default`]), else
+    /// [`DEFAULT_ORT_LIBRARY`] relative to the working directory.
     pub fn ort_library(&self) -> PathBuf {
-        self.ort_library.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_ORT_LIBRARY))
+        self.ort_library
+            .clone()
+            .or_else(|| std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from))
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_ORT_LIBRARY))
     }
 
     pub fn worker_id(&self) -> String {
