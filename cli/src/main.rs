@@ -11,6 +11,7 @@ mod progress;
 mod project;
 mod serve;
 mod sim;
+mod threads;
 mod train;
 mod worker;
 

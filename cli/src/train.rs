@@ -96,37 +96,8 @@ fn read_checkpoint(dir: &Path) -> anyhow::Result<Vec<u8>> {
     std::fs::read(&path).with_context(|| format!("reading {}", path.display()))
 }
 
-/// Threads candle's CPU kernels use while training, unless
-/// `RAYON_NUM_THREADS` is set: candle otherwise sizes its gemm splits by
-/// the host's physical cores, and on the 2-core machine shared with other
-/// jobs a detector step took 4–5× longer (measured: batch 8, 1.24 s vs
-/// 0.27 s with one thread; `UAVCAST_BENCH_BATCHES=1 cargo bench -p uavcast-model`).
-const TRAIN_THREADS: &str = "1";
-
-/// candle reads its thread count from the environment only, and setting the
-/// environment in-process is `unsafe`: run this command again as a child
-/// with `RAYON_NUM_THREADS` set. `None` when it is already set (go on here).
-fn rerun_with_thread_limit() -> anyhow::Result<Option<()>> {
-    if std::env::var_os("RAYON_NUM_THREADS").is_some() {
-        return Ok(None);
-    }
-    let exe = std::env::current_exe().context("locating the uavcast executable to set RAYON_NUM_THREADS")?;
-    let status = std::process::Command::new(&exe)
-        .args(std::env::args_os().skip(1))
-        .env("RAYON_NUM_THREADS", TRAIN_THREADS)
-        .status()
-        .with_context(|| format!("running {} with RAYON_NUM_THREADS={TRAIN_THREADS}", exe.display()))?;
-    if status.success() {
-        Ok(Some(()))
-    } else {
-        anyhow::bail!("training failed ({status}); the messages above say why")
-    }
-}
-
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
-    if rerun_with_thread_limit()?.is_some() {
-        return Ok(());
-    }
+    crate::threads::exec_with_candle_thread_limit("train");
     let (rig, camera) = load_rig(&args.rig)?;
     let mut options_init_from_default = false;
     let init_checkpoint = match (&args.init, args.from_scratch) {
