@@ -95,15 +95,18 @@ async fn a_pipeline_uploaded_over_rest_is_run_by_the_worker_and_its_model_is_rea
     let http = reqwest::Client::new();
 
     // Upload: client keys are refused; an admin's upload is validated and stored.
-    let form = || {
+    let log = std::fs::read(sim_dir.join("log.mcap")).unwrap();
+    let form = |log: Vec<u8>| {
         reqwest::multipart::Form::new()
             .text("rig", std::fs::read_to_string(sim_dir.join("rig.yaml")).unwrap())
             .text("camchain", std::fs::read_to_string(sim_dir.join("camchain.yaml")).unwrap())
-            .part("log", reqwest::multipart::Part::bytes(std::fs::read(sim_dir.join("log.mcap")).unwrap()).file_name("log.mcap"))
+            .part("log", reqwest::multipart::Part::bytes(log).file_name("log.mcap"))
     };
-    let res = http.post(format!("{base}/v1/uploads")).bearer_auth(&client).multipart(form()).send().await.unwrap();
+    // The refusal comes before the body is read: a small body, or the server
+    // may close while the client still writes megabytes (EPIPE, no answer).
+    let res = http.post(format!("{base}/v1/uploads")).bearer_auth(&client).multipart(form(log[..16 * 1024].to_vec())).send().await.unwrap();
     assert_eq!(res.status(), 403);
-    let res = http.post(format!("{base}/v1/uploads")).bearer_auth(&admin).multipart(form()).send().await.unwrap();
+    let res = http.post(format!("{base}/v1/uploads")).bearer_auth(&admin).multipart(form(log)).send().await.unwrap();
     assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
     let upload: Value = res.json().await.unwrap();
     let upload_id = upload["id"].as_str().unwrap().to_owned();
