@@ -9,7 +9,7 @@ use std::io::{BufReader, BufWriter};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use uavcast_estimator::{EstimatorConfig, EvalLog, EvalOptions, TrainLog, TrainOptions, TrainProgress, Variant};
+use uavcast_estimator::{AcquisitionCue, EstimatorConfig, EvalLog, EvalOptions, TrainLog, TrainOptions, TrainProgress, Variant};
 
 use crate::label::load_rig;
 
@@ -78,9 +78,11 @@ pub struct EvalArgs {
     #[arg(long = "tags")]
     tags: Vec<String>,
     /// Beyond the contract: an ablation row `NAME=MODEL_DIR` (another
-    /// trained model run through the same estimator), repeatable; the name
-    /// `no-event-windows` with no `=DIR` runs the primary model without
-    /// event-cue windows (acquisition by a whole-frame tile sweep instead).
+    /// trained model run through the same estimator), repeatable; two names
+    /// with no `=DIR` run the primary model with another acquisition:
+    /// `event-acquisition` (cue windows on event blobs instead of
+    /// foreground blobs) and `sweep-acquisition` (no cue windows: a
+    /// whole-frame tile sweep while no track is held).
     #[arg(long = "variant")]
     variants: Vec<String>,
 }
@@ -158,6 +160,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         TrainProgress::Frames { log, frames } if frames % 300 == 0 => eprintln!("train: log {log}: {frames} camera frames read"),
         TrainProgress::Frames { .. } => {}
         TrainProgress::Stage { stage, samples } => eprintln!("train: stage {stage} on {samples} samples"),
+        TrainProgress::Calibrating { log, frames } => eprintln!("train: σ calibration: log {log}: {frames} frames estimated"),
     })
     .with_context(|| match (&args.init, args.from_scratch) {
         (None, false) if options_init_from_default => format!(
@@ -211,8 +214,8 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
                 ablation_models.push(load_model_dir(Path::new(dir), threads)?);
                 variant_specs.push((name.to_string(), true));
             }
-            None if spec == "no-event-windows" => variant_specs.push((spec.clone(), false)),
-            _ => anyhow::bail!("--variant {spec:?}: expected NAME=MODEL_DIR or no-event-windows"),
+            None if spec == "event-acquisition" || spec == "sweep-acquisition" => variant_specs.push((spec.clone(), false)),
+            _ => anyhow::bail!("--variant {spec:?}: expected NAME=MODEL_DIR, event-acquisition or sweep-acquisition"),
         }
     }
     let mut ablation_iter = ablation_models.iter_mut();
@@ -221,8 +224,10 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
         let (model, config) = if with_model {
             let m = ablation_iter.next().context("variant model")?;
             (Some(m as &mut dyn uavcast_estimator::CropModel), EstimatorConfig::default())
+        } else if name == "event-acquisition" {
+            (None, EstimatorConfig { acquisition_cue: Some(AcquisitionCue::Events), ..EstimatorConfig::default() })
         } else {
-            (None, EstimatorConfig { event_windows: false, sweep_windows: 2, ..EstimatorConfig::default() })
+            (None, EstimatorConfig { acquisition_cue: None, sweep_windows: 2, ..EstimatorConfig::default() })
         };
         variants.push(Variant { method: name, model, config });
     }

@@ -3,9 +3,12 @@
 //!
 //! * the event frame of each camera frame (simulated from the previous
 //!   frame by [`EventSimulator`], or a real event frame when one is given);
-//! * candidate event blobs over the whole frame (the coarse acquisition
-//!   pass): two-polarity blobs — a moving target darkens the pixels it
-//!   arrives on and brightens those it leaves — no larger than a drone can be;
+//! * candidate event blobs over the whole frame: two-polarity blobs — a
+//!   moving target darkens the pixels it arrives on and brightens those it
+//!   leaves — no larger than a drone can be;
+//! * candidate foreground blobs over the whole frame (the coarse acquisition
+//!   pass): pixels that stand out of their own running background
+//!   ([`uavcast_vision::foreground`]), drone-sized, most significant first;
 //! * X2_ORB: ORB keypoints matched through the last three frames inside a
 //!   crop around where the target is expected; the moving keypoint nearest
 //!   the expected pixel gives `(u, v, u̇, v̇, ü, v̈)` at the current frame
@@ -13,6 +16,7 @@
 //!   state is `None` and callers fall back to their pixel track.
 
 use uavcast_vision::events::{BlobConfig, EventBlob, EventConfig, EventFrame, EventSimulator};
+use uavcast_vision::foreground::{ForegroundConfig, ForegroundModel};
 use uavcast_vision::orb::{FlowConfig, MatchConfig, OrbConfig, OrbMotionState, OrbTracker, ScoreType};
 
 use crate::error::{EstimatorError, Result};
@@ -23,6 +27,12 @@ use crate::frame::{FrameRef, window};
 pub struct CueConfig {
     /// Contrast thresholds etc. of the simulated event camera.
     pub events: EventConfig,
+    /// The running background of the foreground cue.
+    pub foreground: ForegroundConfig,
+    /// Chebyshev link radius of foreground pixels.
+    pub foreground_link_radius: usize,
+    /// Fewest pixels of a foreground blob.
+    pub foreground_min_pixels: usize,
     /// Chebyshev link radius of blob pixels (bridges a fragmented target).
     pub blob_link_radius: usize,
     /// Fewest active pixels of a candidate blob.
@@ -47,6 +57,9 @@ impl Default for CueConfig {
     fn default() -> Self {
         Self {
             events: EventConfig::default(),
+            foreground: ForegroundConfig::default(),
+            foreground_link_radius: 2,
+            foreground_min_pixels: 2,
             blob_link_radius: 3,
             blob_min_pixels: 2,
             blob_max_side_px: 48,
@@ -68,6 +81,8 @@ pub struct CueTracker {
     /// Whether the ORB tracker saw the previous frame.
     orb_continuous: bool,
     events: EventFrame,
+    background: ForegroundModel,
+    foreground: EventFrame,
 }
 
 impl CueTracker {
@@ -91,6 +106,8 @@ impl CueTracker {
             orb: OrbTracker::new(orb, flow)?,
             orb_continuous: false,
             events: EventFrame::empty(1, 1)?,
+            background: ForegroundModel::new(cfg.foreground.clone())?,
+            foreground: EventFrame::empty(1, 1)?,
             cfg,
         })
     }
@@ -100,12 +117,14 @@ impl CueTracker {
         &self.cfg
     }
 
-    /// Feeds the frame's luma to the event simulator (always, so the next
-    /// frame's events are right) and returns this frame's event counts: the
-    /// real ones when given (same size as the frame), else the simulated.
+    /// Feeds the frame's luma to the event simulator and the background
+    /// model (always, so the next frame's cues are right) and returns this
+    /// frame's event counts: the real ones when given (same size as the
+    /// frame), else the simulated.
     pub fn events(&mut self, frame: &FrameRef<'_>, real: Option<&[i8]>) -> Result<&EventFrame> {
         let gray = frame.gray_view()?;
         self.simulator.step_into(gray, &mut self.events)?;
+        self.foreground = self.background.step(gray)?;
         if let Some(counts) = real {
             if counts.len() != frame.width * frame.height {
                 return Err(EstimatorError::Frame(format!(
@@ -136,6 +155,17 @@ impl CueTracker {
                 b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px && p.min(n) >= c.blob_polarity_balance * p.max(n)
             })
             .collect())
+    }
+
+    /// Drone-sized blobs of this frame's foreground (after
+    /// [`CueTracker::events`]), largest summed |z| first.
+    pub fn foreground_blobs(&self) -> Result<Vec<EventBlob>> {
+        let c = &self.cfg;
+        let cfg = BlobConfig { link_radius: c.foreground_link_radius, min_pixels: c.foreground_min_pixels };
+        let mut blobs: Vec<EventBlob> =
+            self.foreground.blobs(&cfg)?.into_iter().filter(|b| b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px).collect();
+        blobs.sort_by(|a, b| b.events.cmp(&a.events));
+        Ok(blobs)
     }
 
     /// X2_ORB at this frame near `expected_px`; `expected_px = None` (no

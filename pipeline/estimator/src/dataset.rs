@@ -16,9 +16,10 @@
 //!   uncertainty (side ≥ `2 · box_sigma_multiple · pixel_sigma_px`, so the
 //!   drone lies inside the box when the label is off by up to that many σ
 //!   per axis), at least `min_box_px`;
-//! * **negatives** (no box): windows on two-polarity event blobs farther
-//!   than `negative_exclusion_px` from the label (clutter that fires events:
-//!   what online acquisition must reject), and random windows elsewhere;
+//! * **negatives** (no box): windows on foreground blobs and on
+//!   two-polarity event blobs farther than `negative_exclusion_px` from the
+//!   label (clutter the online acquisition cues present to the model, which
+//!   it must reject), and random windows elsewhere;
 //! * a **probe**: one more offset crop, kept aside, on which the trained
 //!   stage-1 model is run to give stage 2 its detected centres;
 //! * X2_ORB from ORB matched through the last three frames in a window
@@ -52,6 +53,7 @@ pub struct DatasetConfig {
     /// Largest offset of the target from the crop centre, per axis, as a fraction of the crop side.
     pub max_offset_fraction: f64,
     pub event_negatives_per_frame: usize,
+    pub foreground_negatives_per_frame: usize,
     pub random_negatives_per_frame: usize,
     /// A negative window's centre lies at least this far from the label pixel, px.
     pub negative_exclusion_px: f64,
@@ -73,6 +75,7 @@ impl Default for DatasetConfig {
             positives_per_frame: 2,
             max_offset_fraction: 0.35,
             event_negatives_per_frame: 1,
+            foreground_negatives_per_frame: 1,
             random_negatives_per_frame: 1,
             negative_exclusion_px: 64.0,
             min_box_px: 2.0,
@@ -104,6 +107,8 @@ pub struct DatasetStats {
     pub frames_labelled: usize,
     pub positives: usize,
     pub event_negatives: usize,
+    #[serde(default)]
+    pub foreground_negatives: usize,
     pub random_negatives: usize,
     pub orb_states: usize,
 }
@@ -116,6 +121,7 @@ impl DatasetStats {
         self.frames_labelled += o.frames_labelled;
         self.positives += o.positives;
         self.event_negatives += o.event_negatives;
+        self.foreground_negatives += o.foreground_negatives;
         self.random_negatives += o.random_negatives;
         self.orb_states += o.orb_states;
     }
@@ -237,6 +243,15 @@ pub fn build_log_dataset<R: Read>(
             {
                 out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
                 out.stats.event_negatives += 1;
+            }
+        }
+        let foreground = cues.foreground_blobs()?;
+        for blob in foreground.iter().filter(|b| far(b.centroid.map(f64::from))).take(cfg.foreground_negatives_per_frame) {
+            if let Some(rect) = window(f64::from(blob.centroid[0]), f64::from(blob.centroid[1]), s, view.width, view.height)
+                && box_in_crop(rect, label.pixel, size).is_none()
+            {
+                out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
+                out.stats.foreground_negatives += 1;
             }
         }
         for _ in 0..cfg.random_negatives_per_frame {

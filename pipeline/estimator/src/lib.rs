@@ -23,6 +23,7 @@
 //! ```
 
 pub mod backend;
+pub mod calibrate;
 pub mod csv;
 pub mod cues;
 pub mod dataset;
@@ -41,5 +42,5 @@ pub use csv::{ESTIMATES_HEADER, write_estimates_csv};
 pub use error::{EstimatorError, Result};
 pub use evaluate::{EvalLog, EvalOptions, EvalOutput, Variant, evaluate};
 pub use frame::{Frame, FrameRef};
-pub use online::{Estimate, EstimatorConfig, OnlineEstimator, StreamState};
-pub use train::{TrainLog, TrainOptions, TrainProgress, TrainedModel, train};
+pub use online::{AcquisitionCue, Estimate, EstimatorConfig, OnlineEstimator, StreamState};
+pub use train::{PrecomputedLabels, TrainLog, TrainOptions, TrainProgress, TrainedModel, train};

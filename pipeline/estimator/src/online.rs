@@ -7,12 +7,19 @@
 //!    and a downscaled frame loses it:
 //!    * **track window** at the pixel track's prediction (the last estimate
 //!      moved by its image velocity), with X2_ORB measured around it;
-//!    * **event windows** on the largest two-polarity event blobs over the
-//!      whole frame (acquisition and re-acquisition: the coarse pass that
-//!      costs one blob labelling of the event frame, not a model call per
-//!      tile) — up to `max_event_windows` while lost or coasting, up to
-//!      `event_windows_while_tracking` while the track was detected on the
-//!      previous frame, skipping blobs the track window covers;
+//!    * **cue windows** on candidate blobs over the whole frame (acquisition
+//!      and re-acquisition: the coarse pass that costs one blob labelling,
+//!      not a model call per tile): by default **foreground** blobs — pixels
+//!      that stand out of their own running background, most significant
+//!      first — or, as an ablation, two-polarity **event** blobs, most events
+//!      first. Up to `max_cue_windows` while lost or coasting, up to
+//!      `cue_windows_while_tracking` while the track was detected on the
+//!      previous frame, skipping blobs the track window covers. Measured
+//!      with `examples/acquisition` on four held-out sim logs (drone visible
+//!      within 50 m): the largest foreground blob lies on the drone on
+//!      79 / 86 / 100 / 82 % of frames, the two largest event blobs on
+//!      40 / 0 / 97 / 3 % (slow drones fire few events; night gain noise
+//!      fires ~60 event blobs per frame);
 //!    * optionally **sweep windows**: tiles visited round-robin while no
 //!      track exists (the event-free acquisition, for the ablation);
 //! 3. one batched model call over all windows;
@@ -54,16 +61,16 @@ pub struct EstimatorConfig {
     pub object_threshold: f32,
     /// Least `object_prob` of a query that starts or restarts a track.
     pub acquisition_threshold: f32,
-    /// Place windows on event blobs.
-    pub event_windows: bool,
-    /// Most event windows per frame while no track is held, or while the
+    /// Which blobs place cue windows (`None`: no cue windows).
+    pub acquisition_cue: Option<AcquisitionCue>,
+    /// Most cue windows per frame while no track is held, or while the
     /// track is coasting on misses (acquisition and re-acquisition).
-    pub max_event_windows: usize,
-    /// Most event windows per frame while the track was detected on the
+    pub max_cue_windows: usize,
+    /// Most cue windows per frame while the track was detected on the
     /// previous frame (fewer model calls than acquisition; at least one
     /// keeps a track that locked onto clutter from shutting out the moving
     /// target).
-    pub event_windows_while_tracking: usize,
+    pub cue_windows_while_tracking: usize,
     /// Bonus of a query inside the track's gate over one outside when
     /// choosing (added to `object_prob`): the track is preferred, but a
     /// clearly more confident detection elsewhere takes over.
@@ -83,9 +90,9 @@ impl Default for EstimatorConfig {
         Self {
             object_threshold: 0.5,
             acquisition_threshold: 0.6,
-            event_windows: true,
-            max_event_windows: 2,
-            event_windows_while_tracking: 1,
+            acquisition_cue: Some(AcquisitionCue::Foreground),
+            max_cue_windows: 2,
+            cue_windows_while_tracking: 1,
             gate_preference: 0.15,
             sweep_windows: 0,
             smoothing: true,
@@ -94,6 +101,16 @@ impl Default for EstimatorConfig {
             cues: CueConfig::default(),
         }
     }
+}
+
+/// The blobs cue windows are placed on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AcquisitionCue {
+    /// Pixels standing out of their running background (static camera).
+    Foreground,
+    /// Two-polarity event blobs.
+    Events,
 }
 
 /// A detection box in full-image pixels.
@@ -114,6 +131,10 @@ pub struct ForecastOut {
     pub position_m: [f64; 3],
     /// 68.3 % error radius, m (see the module docs).
     pub sigma_m: f64,
+    /// The motion head's own per-axis σ (calibrated), before the filter's
+    /// position σ is combined in, m (what σ calibration rescales).
+    #[serde(skip)]
+    pub head_sigma_m: f64,
 }
 
 /// Where a window came from.
@@ -121,6 +142,7 @@ pub struct ForecastOut {
 #[serde(rename_all = "kebab-case")]
 pub enum WindowSource {
     Track,
+    Foreground,
     Event,
     Sweep,
 }
@@ -306,6 +328,7 @@ impl StreamState {
                 horizon_s: f64::from(f.horizon_s),
                 position_m: [0, 1, 2].map(|a| position[a] + f64::from(f.position_m[a]) - raw[a]),
                 sigma_m: f64::from(f.sigma_m).hypot(position_sigma) * RADIUS_68_PER_SIGMA,
+                head_sigma_m: f64::from(f.sigma_m),
             })
             .collect();
         Ok(Estimate {
@@ -348,11 +371,16 @@ impl StreamState {
                 x >= w.rect.x + margin && x + margin < w.rect.right() && y >= w.rect.y + margin && y + margin < w.rect.bottom()
             })
         };
-        if self.cfg.event_windows {
+        if let Some(cue) = self.cfg.acquisition_cue {
             let locked = self.track.as_ref().is_some_and(|tr| tr.misses == 0) && !out.is_empty();
-            let limit = if locked { self.cfg.event_windows_while_tracking } else { self.cfg.max_event_windows };
+            let limit = if locked { self.cfg.cue_windows_while_tracking } else { self.cfg.max_cue_windows };
+            let (blobs, source) = match (limit, cue) {
+                (0, _) => (Vec::new(), WindowSource::Event),
+                (_, AcquisitionCue::Foreground) => (self.cues.foreground_blobs()?, WindowSource::Foreground),
+                (_, AcquisitionCue::Events) => (self.cues.candidate_blobs()?, WindowSource::Event),
+            };
             let mut added = 0;
-            for blob in if limit == 0 { Vec::new() } else { self.cues.candidate_blobs()? } {
+            for blob in blobs {
                 if added >= limit {
                     break;
                 }
@@ -361,7 +389,7 @@ impl StreamState {
                     continue;
                 }
                 if let Some(rect) = window(f64::from(c[0]), f64::from(c[1]), s, fw, fh) {
-                    out.push(Window { rect, source: WindowSource::Event, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0 });
+                    out.push(Window { rect, source, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0 });
                     added += 1;
                 }
             }

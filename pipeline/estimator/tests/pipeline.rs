@@ -100,7 +100,7 @@ fn dataset_boxes_contain_the_true_drone_pixel() {
     let st = &set.stats;
     assert_eq!(st.frames_read, s.truth.frames.len());
     assert_eq!(st.frames_labelled, s.labels.rows.len());
-    assert_eq!(set.detection.len(), st.positives + st.event_negatives + st.random_negatives);
+    assert_eq!(set.detection.len(), st.positives + st.event_negatives + st.foreground_negatives + st.random_negatives);
     assert!(st.positives >= s.labels.rows.len(), "{st:?}");
     assert!(set.detection.iter().all(|d| d.validate(&cfg).is_ok()));
     let mut inside = 0;
@@ -166,8 +166,8 @@ fn the_online_estimator_emits_well_formed_estimates() {
             let e = est.step(frame.as_ref().unwrap(), None).unwrap();
             n += 1;
             // While the track was detected on the previous frame: its window and
-            // at most `event_windows_while_tracking` event windows.
-            let locked_limit = 1 + est.config().event_windows_while_tracking;
+            // at most `cue_windows_while_tracking` cue windows.
+            let locked_limit = 1 + est.config().cue_windows_while_tracking;
             if previous_detected {
                 assert!(e.windows >= 1 && e.windows <= locked_limit, "locked track ran {} windows", e.windows);
             }
@@ -194,7 +194,7 @@ fn evaluate_writes_metrics_rows_and_estimates() {
     let mut primary = ort_model();
     let mut other = ort_model();
     let mut variants = [
-        Variant { method: "uavcast-no-event-windows".into(), model: None, config: EstimatorConfig { event_windows: false, sweep_windows: 2, ..Default::default() } },
+        Variant { method: "uavcast-sweep-acquisition".into(), model: None, config: EstimatorConfig { acquisition_cue: None, sweep_windows: 2, ..Default::default() } },
         Variant { method: "ablation-model".into(), model: Some(&mut other as &mut dyn CropModel), config: EstimatorConfig::default() },
     ];
     let from_ns = s.truth.frames[450].timestamp_ns;
@@ -202,7 +202,7 @@ fn evaluate_writes_metrics_rows_and_estimates() {
     let opts = EvalOptions { from_ns: Some(from_ns), ..EvalOptions::default() };
     let out = evaluate(&mut primary, &mut variants, &mut logs, &opts, &mut |_| {}).unwrap();
     let methods: Vec<&str> = out.metrics.rows.iter().map(|r| r.method.as_str()).collect();
-    assert_eq!(methods, ["uavcast", "cv-extrapolation", "ca-extrapolation", "kalman-cv", "uavcast-no-event-windows", "ablation-model"]);
+    assert_eq!(methods, ["uavcast", "cv-extrapolation", "ca-extrapolation", "kalman-cv", "uavcast-sweep-acquisition", "ablation-model"]);
     assert_eq!(out.estimates[0].len(), s.truth.frames.len() - 450);
     let eligible = s.truth.frames[450..].iter().filter(|f| f.visible && f.range_m <= 50.0).count();
     let json = serde_json::to_value(&out.metrics).unwrap();

@@ -5,6 +5,8 @@
 //!
 //! - [`events`]: event-camera frames simulated from consecutive grayscale
 //!   frames (or taken from a real camera) and their blobs.
+//! - [`foreground`]: a per-pixel running background for static cameras
+//!   and the pixels that stand out of it (the estimator's acquisition cue).
 //! - [`orb`]: OpenCV-compatible ORB keypoints and descriptors over a scale
 //!   pyramid, optionally on a crop; Hamming matching; ORB flow and the 6-D
 //!   motion states `X2_ORB`.
@@ -16,6 +18,7 @@
 
 mod error;
 pub mod events;
+pub mod foreground;
 mod image;
 pub mod orb;
 
