@@ -81,7 +81,11 @@ impl Default for ModelConfig {
     /// for the earlier 64-px / 4-px-patch / depth-4 encoder, and a detector
     /// training step of 8 crops 4× cheaper (1.2 s vs 5.1 s with candle's
     /// default threading; ~0.27 s with one candle thread, which `uavcast
-    /// train` sets).
+    /// train` sets). Two object queries: a crop holds at most one drone, and
+    /// with six the class head had not separated drone from background
+    /// after 600 steps (class CE 0.48 → 0.53; with two 0.51 → 0.17, best
+    /// query within 8 px on 68 / 90 % of held-out crops vs 65 / 79 %;
+    /// `examples/detector_lab`).
     fn default() -> Self {
         Self {
             encoder: EncoderKind::Mamba,
@@ -97,7 +101,7 @@ impl Default for ModelConfig {
             attn_heads: 4,
             mlp_ratio: 2,
             decoder_layers: 2,
-            num_queries: 6,
+            num_queries: 2,
             num_classes: 1,
             f2_hidden: vec![6, 128],
             f3_hidden: vec![128, 64],
@@ -281,6 +285,13 @@ pub struct TrainConfig {
     pub no_object_weight: f32,
     /// Stage 2: weight of the X2_ORB motion-consistency MSE beside the X2 MSE.
     pub orb_consistency_weight: f32,
+    /// Stage 1: weight of the dense objectness loss on the decoder's
+    /// proposal logits — cross-entropy over "class token = no drone, else
+    /// the patch holding the box centre". It gives the encoder a direct
+    /// per-token signal, which DETR's set loss alone delivers slowly (0
+    /// disables; absent in manifests written before it existed).
+    #[serde(default)]
+    pub dense_objectness_weight: f32,
 }
 
 impl Default for TrainConfig {
@@ -298,6 +309,7 @@ impl Default for TrainConfig {
             match_class_weight: 1.0,
             no_object_weight: 0.1,
             orb_consistency_weight: 0.1,
+            dense_objectness_weight: 1.0,
         }
     }
 }

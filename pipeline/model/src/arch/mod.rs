@@ -27,7 +27,7 @@ use crate::graph::Graph;
 pub use detr::DetrOut;
 pub use heads::{MotionOut, X2_DIM, X3_DIM};
 
-/// Stage 1: `rgb [B, 3, S, S]`, `event [B, 1, S, S]` → logits and boxes.
+/// Stage 1: `rgb [B, 3, S, S]`, `event [B, 1, S, S]` → logits, boxes and the proposal logits.
 pub fn detector<G: Graph>(g: &mut G, cfg: &ModelConfig, rgb: &G::T, event: &G::T) -> Result<DetrOut<G::T>> {
     let tokens = embed::dual_patch_embed(g, cfg, rgb, event)?;
     let enc = match cfg.encoder {
@@ -58,7 +58,8 @@ pub struct ServingOut<T> {
     pub x3: T,
     /// `[B, M, K, 3]` forecast positions at `cfg.horizons_s`, metres.
     pub future_position_m: T,
-    /// `[B, M, K]` per-axis σ of those forecasts, metres.
+    /// `[B, M, K]` per-axis σ of those forecasts, metres (times the
+    /// per-horizon calibration buffer `motion.sigma_scale`).
     pub future_sigma_m: T,
 }
 
@@ -101,6 +102,10 @@ pub fn serving<G: Graph>(
     let horizons = g.constant("horizons_s", &cfg.horizons_s, &[k, 1])?;
     let mo = heads::motion_head(g, cfg, &x3k, &x2k, &orbk, &tk, &horizons)?;
     let sigma = g.reshape(&mo.sigma_m, &[b, m, k])?;
+    // Per-horizon calibration of σ, fitted after training on how the
+    // online estimator's forecasts actually erred (1 until then).
+    let sigma_scale = g.buffer("motion.sigma_scale", &[k], 1.0)?;
+    let sigma = g.mul(&sigma, &sigma_scale)?;
     Ok(ServingOut {
         class_logits: det.logits,
         boxes: det.boxes,

@@ -198,7 +198,25 @@ impl Trainer {
         Ok(std::array::from_fn(|i| y[i]))
     }
 
-    /// The motion head alone at the configured horizons.
+    /// Sets the per-horizon σ calibration (`motion.sigma_scale`, one factor
+    /// per configured horizon, each finite and positive).
+    pub fn set_sigma_scale(&mut self, scale: &[f32]) -> Result<()> {
+        let k = self.cfg.horizons_s.len();
+        if scale.len() != k || scale.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(ModelError::InvalidConfig(format!("sigma scale needs {k} positive factors, got {scale:?}")));
+        }
+        self.params.set_buffer("motion.sigma_scale", scale, &[k])
+    }
+
+    /// The per-horizon σ calibration (ones before [`Trainer::set_sigma_scale`]).
+    pub fn sigma_scale(&self) -> Vec<f32> {
+        self.params
+            .get("motion.sigma_scale")
+            .and_then(|t| t.to_vec1::<f32>().ok())
+            .unwrap_or_else(|| vec![1.0; self.cfg.horizons_s.len()])
+    }
+
+    /// The motion head alone at the configured horizons (σ calibrated).
     pub fn forecast(&mut self, x3: &[f32; 9], x2: &[f32; 6], x2_orb: &[f32; 6], track_time_s: f32) -> Result<Vec<Forecast>> {
         let k = self.cfg.horizons_s.len();
         let cpu = &Device::Cpu;
@@ -208,7 +226,10 @@ impl Trainer {
         let mut g = CandleGraph::new(&mut self.params);
         let mo = arch::heads::motion_head(&mut g, &self.cfg, &a, &b, &c, &t, &h)?;
         let pos = mo.position_m.flatten_all()?.to_vec1::<f32>()?;
-        let sig = mo.sigma_m.flatten_all()?.to_vec1::<f32>()?;
+        let mut sig = mo.sigma_m.flatten_all()?.to_vec1::<f32>()?;
+        if let Some(scale) = self.params.get("motion.sigma_scale").and_then(|t| t.to_vec1::<f32>().ok()) {
+            sig.iter_mut().zip(scale).for_each(|(s, c)| *s *= c);
+        }
         Ok((0..k)
             .map(|i| Forecast { horizon_s: self.cfg.horizons_s[i], position_m: [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]], sigma_m: sig[i] })
             .collect())

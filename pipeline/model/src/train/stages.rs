@@ -10,7 +10,7 @@ use crate::error::{ModelError, Result};
 use crate::graph::{CandleGraph, Params};
 use crate::hungarian::{MatchWeights, match_queries};
 use crate::losses::{gaussian_nll, giou_loss, mse, weighted_cross_entropy};
-use crate::samples::{DetectionSample, MotionSample, Stage2Sample, Stage3Sample};
+use crate::samples::{BoxTarget, DetectionSample, MotionSample, Stage2Sample, Stage3Sample};
 
 const CPU: &Device = &Device::Cpu;
 
@@ -109,7 +109,32 @@ pub(crate) fn detector_loss(
         comps.push(("giou", gl.to_scalar::<f32>()?));
         total = ((total + (l1 * f64::from(tc.lambda_l1))?)? + (gl * f64::from(tc.lambda_giou))?)?;
     }
+    if tc.dense_objectness_weight > 0.0 {
+        let logits = &out.proposal_logits;
+        let target = dense_targets(cfg, idx.iter().map(|&i| samples[i].boxes.first()));
+        let target = Tensor::from_vec(target, (b, cfg.tokens()), CPU)?;
+        let ones = Tensor::ones(b, candle_core::DType::F32, CPU)?;
+        let l = weighted_cross_entropy(logits, &target, &ones)?;
+        comps.push(("dense", l.to_scalar::<f32>()?));
+        total = (total + (l * f64::from(tc.dense_objectness_weight))?)?;
+    }
     Ok(BatchLoss { total, components: comps })
+}
+
+/// One-hot rows `[B · (J + 1)]` of the dense objectness target: index 0 (the
+/// class token) for a crop without a drone, else 1 + the row-major index of
+/// the patch holding the box centre.
+pub(crate) fn dense_targets<'a>(cfg: &ModelConfig, boxes: impl Iterator<Item = Option<&'a BoxTarget>>) -> Vec<f32> {
+    let (grid, j1) = (cfg.grid(), cfg.tokens());
+    let cell = |v: f32| ((v * grid as f32).floor().max(0.0) as usize).min(grid - 1);
+    let mut out = Vec::new();
+    for b in boxes {
+        let mut row = vec![0.0f32; j1];
+        let k = b.map_or(0, |b| 1 + cell(b.cxcywh[1]) * grid + cell(b.cxcywh[0]));
+        row[k] = 1.0;
+        out.extend(row);
+    }
+    out
 }
 
 /// Fits f2's standardisation from its samples.

@@ -89,3 +89,48 @@ fn schedule_warms_up_then_decays() {
     assert!(schedule(&sc, 55) < 1.0 && schedule(&sc, 55) > schedule(&sc, 99));
     assert!(schedule(&sc, 99) >= 0.1);
 }
+
+#[test]
+fn dense_targets_pick_the_class_token_or_the_centre_patch() {
+    let cfg = ModelConfig::tiny(EncoderKind::Mamba); // 4 × 4 patches
+    let a = BoxTarget { cxcywh: [0.1, 0.1, 0.05, 0.05], class: 0 }; // patch (0, 0)
+    let b = BoxTarget { cxcywh: [0.6, 0.9, 0.05, 0.05], class: 0 }; // row 3, col 2
+    let edge = BoxTarget { cxcywh: [1.0, 1.0, 0.05, 0.05], class: 0 }; // clamped to (3, 3)
+    let t = stages::dense_targets(&cfg, [Some(&a), None, Some(&b), Some(&edge)].into_iter());
+    let j1 = cfg.tokens();
+    assert_eq!(t.len(), 4 * j1);
+    let hot: Vec<usize> = t.chunks(j1).map(|r| r.iter().position(|&v| v == 1.0).unwrap()).collect();
+    assert_eq!(hot, [1, 0, 1 + 3 * 4 + 2, 1 + 15]);
+    assert!(t.chunks(j1).all(|r| r.iter().sum::<f32>() == 1.0));
+}
+
+/// The detector's proposal follows the dense target after a few steps on
+/// crops whose only bright pixel block marks the drone.
+#[test]
+fn the_proposal_learns_where_the_drone_is() {
+    let cfg = ModelConfig::tiny(EncoderKind::Mamba);
+    let mut tc = TrainConfig::default();
+    tc.detector = StageConfig { steps: 60, batch_size: 8, learning_rate: 3e-3, weight_decay: 0.0, grad_clip_norm: 1.0, warmup_steps: 3 };
+    let s = cfg.crop_px;
+    let sample = |i: usize| {
+        let (px, py) = (2 + (i * 5) % 12, 2 + (i * 3) % 12);
+        let mut rgb = vec![-1.0f32; 3 * s * s];
+        let mut event = vec![0.0f32; s * s];
+        for c in 0..3 {
+            for y in py..py + 2 {
+                for x in px..px + 2 {
+                    rgb[c * s * s + y * s + x] = 1.0;
+                    event[y * s + x] = 1.0;
+                }
+            }
+        }
+        let centre = [(px as f32 + 1.0) / s as f32, (py as f32 + 1.0) / s as f32];
+        DetectionSample { rgb, event, boxes: vec![BoxTarget { cxcywh: [centre[0], centre[1], 0.125, 0.125], class: 0 }] }
+    };
+    let samples: Vec<DetectionSample> = (0..32).map(sample).collect();
+    let mut t = Trainer::new(cfg.clone(), tc).unwrap();
+    let report = t.train_detector(&samples).unwrap();
+    let dense = &report.components.iter().find(|(n, _)| n == "dense").unwrap().1;
+    let (first, last) = (dense[..5].iter().sum::<f32>() / 5.0, dense[dense.len() - 5..].iter().sum::<f32>() / 5.0);
+    assert!(last < 0.5 * first, "dense loss {first} → {last}");
+}
