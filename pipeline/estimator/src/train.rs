@@ -19,7 +19,10 @@
 //!    central difference;
 //! 3. f3 on f2's X2 (the trained f2), box size, class probabilities → the label's X3;
 //! 4. the motion head on f3's X3 (the trained f3) → label positions 1–5 s
-//!    later, where a label exists within `future_tolerance_s` of that time.
+//!    later, where a label exists within `future_tolerance_s` of that time;
+//! 5. σ calibration ([`crate::calibrate`]): the online estimator with the
+//!    trained model over the training logs, forecasts against later labels,
+//!    one σ factor per horizon.
 
 use std::io::{Read, Seek, SeekFrom};
 
@@ -35,7 +38,10 @@ use uavcast_model::serving::ServingInput;
 use uavcast_model::train::{TrainReport, Trainer};
 use uavcast_model::{ModelConfig, TrainConfig};
 
+use crate::calibrate::{self, SigmaCalibration};
 use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame, build_log_dataset};
+use crate::frame::CameraStream;
+use crate::online::{EstimatorConfig, StreamState};
 use crate::error::{EstimatorError, Result};
 use crate::logcut::cut_log;
 use crate::track::{PixelTrack, PixelTrackConfig};
@@ -70,6 +76,24 @@ pub struct TrainOptions {
     pub segment_gap_s: f64,
     /// Free-form provenance written into the manifest.
     pub description: String,
+    /// Fit the per-horizon σ calibration afterwards ([`crate::calibrate`]),
+    /// running `estimator` over the training logs.
+    pub calibrate_sigma: bool,
+    /// The online estimator's settings the calibration runs with (the
+    /// serving defaults).
+    pub estimator: EstimatorConfig,
+    /// Labels already made for log `i` with the same `label` config and the
+    /// whole log (e.g. a pipeline's `label` step): used instead of labelling
+    /// again. Ignored with `until_ns` — then the log is relabelled from its
+    /// cut copy, so nothing after `until_ns` informs training.
+    pub precomputed_labels: Vec<Option<PrecomputedLabels>>,
+}
+
+/// One log's labels and summary, as [`uavcast_label::label_log`] returned them.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct PrecomputedLabels {
+    pub rows: Vec<LabelRow>,
+    pub summary: LabelSummary,
 }
 
 impl Default for TrainOptions {
@@ -86,6 +110,9 @@ impl Default for TrainOptions {
             future_tolerance_s: 0.021,
             segment_gap_s: 0.5,
             description: String::new(),
+            precomputed_labels: Vec::new(),
+            calibrate_sigma: true,
+            estimator: EstimatorConfig::default(),
         }
     }
 }
@@ -96,6 +123,8 @@ pub enum TrainProgress {
     Labelling { log: usize, stage: String, done: u64, total: u64 },
     Frames { log: usize, frames: usize },
     Stage { stage: &'static str, samples: usize },
+    /// σ calibration: frames of log `log` run through the online estimator.
+    Calibrating { log: usize, frames: usize },
 }
 
 /// What a training run returns; the caller writes `model.onnx`,
@@ -110,6 +139,7 @@ pub struct TrainedModel {
     pub stage2_from_detector: usize,
     pub stage2_from_labels: usize,
     pub motion_samples: usize,
+    pub sigma_calibration: Option<SigmaCalibration>,
 }
 
 struct LogData {
@@ -150,7 +180,10 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
                 (out, set)
             }
             None => {
-                let out = label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)?;
+                let out = match options.precomputed_labels.get(li).cloned().flatten() {
+                    Some(p) => uavcast_label::LabelOutput { rows: p.rows, summary: p.summary, diagnostics: None },
+                    None => label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)?,
+                };
                 seek0(&mut log.reader)?;
                 let set = build_log_dataset(&mut log.reader, &topic, &out.rows, &cfg, &dcfg, None, &mut |n| {
                     progress(TrainProgress::Frames { log: li, frames: n })
@@ -267,16 +300,32 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         progress(TrainProgress::Stage { stage: "motion", samples: motion.len() });
         report.stages.push(trainer.train_motion(&motion)?);
     }
+    let sigma_calibration = if options.calibrate_sigma && !motion.is_empty() {
+        let c = calibrate_sigma(&mut trainer, logs, &data, options, progress)?;
+        trainer.set_sigma_scale(&c.scale)?;
+        Some(c)
+    } else {
+        None
+    };
+    let calibration_text = sigma_calibration.as_ref().map_or(String::new(), |c| {
+        format!(
+            "; σ calibration on the training logs (online estimator vs pseudo-labels): scale {:?}, pairs {:?}, coverage {:?} → {:?}",
+            c.scale,
+            c.pairs,
+            c.coverage_before.iter().map(|v| (v * 1000.0).round() / 1000.0).collect::<Vec<_>>(),
+            c.coverage_after.iter().map(|v| (v * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+        )
+    });
     let description = TrainingDescription {
         data: format!(
-            "{}{}logs: {}; until_ns: {:?}; labelled frames per log: {:?}; stage-2 centres from the detector: {from_detector}, from jittered labels: {from_labels}",
+            "{}{}logs: {}; until_ns: {:?}; labelled frames per log: {:?}; stage-2 centres from the detector: {from_detector}, from jittered labels: {from_labels}{calibration_text}",
             options.description,
             if options.description.is_empty() { "" } else { "; " },
             logs.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", "),
             options.until_ns,
             summaries.iter().map(|s| s.labelled).collect::<Vec<_>>(),
         ),
-        samples: [("detector", stats.positives + stats.event_negatives + stats.random_negatives), ("stage2", s2.len()), ("stage3", s3.len()), ("motion", motion.len())]
+        samples: [("detector", stats.positives + stats.event_negatives + stats.foreground_negatives + stats.random_negatives), ("stage2", s2.len()), ("stage3", s3.len()), ("motion", motion.len())]
             .into_iter()
             .map(|(k, v)| (k.to_string(), v))
             .collect(),
@@ -293,7 +342,42 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         stage2_from_detector: from_detector,
         stage2_from_labels: from_labels,
         motion_samples: motion.len(),
+        sigma_calibration,
     })
+}
+
+/// Runs the online estimator with the trained model over every training
+/// log's camera frames (before `until_ns`) and fits the σ factors.
+fn calibrate_sigma<R: Read + Seek>(
+    trainer: &mut Trainer,
+    logs: &mut [TrainLog<R>],
+    data: &[LogData],
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<SigmaCalibration> {
+    let horizons = trainer.config().horizons_s.clone();
+    let mut pairs = vec![Vec::new(); horizons.len()];
+    for (li, (log, d)) in logs.iter_mut().zip(data).enumerate() {
+        seek0(&mut log.reader)?;
+        let mut state = StreamState::new(options.estimator.clone())?;
+        let mut frames = 0;
+        for frame in CameraStream::new(&mut log.reader, &log.rig.camera.topic, None, options.until_ns) {
+            let frame = match frame {
+                Ok(f) => f,
+                Err(EstimatorError::Image { .. }) => continue,
+                Err(e) => return Err(e),
+            };
+            let e = state.step(trainer, frame.as_ref()?, None)?;
+            if e.detected {
+                calibrate::collect_pairs(&e, &d.labels, options.future_tolerance_s, &mut pairs);
+            }
+            frames += 1;
+            if frames % 300 == 0 {
+                progress(TrainProgress::Calibrating { log: li, frames });
+            }
+        }
+    }
+    Ok(calibrate::fit(&horizons, &pairs, 30))
 }
 
 type Detection = ([f64; 2], [f32; 2], Vec<f32>);

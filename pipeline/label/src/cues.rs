@@ -45,7 +45,7 @@ use crate::ingest::Counting;
 use crate::{LabelConfig, LabelError, Progress, Stage};
 
 /// Where an image motion came from, which also fixes its time stencil.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum CueSource {
     /// A keypoint matched through frames `k, k+1, k+2`: position at `t_k`,
     /// velocity `(o_{k+1} − o_k)/(t_{k+1} − t_k)`, acceleration the second

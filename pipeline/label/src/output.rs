@@ -1,7 +1,7 @@
 //! What a labelling run returns: one [`LabelRow`] per labelled camera frame
 //! and a [`LabelSummary`] of the run, plus [`Progress`] reports on the way.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::cues::CueSource;
 
@@ -29,7 +29,7 @@ pub struct Progress {
 }
 
 /// The image observation a label was snapped to.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ImageEvidence {
     pub source: CueSource,
     /// The observed position, px.
@@ -41,7 +41,7 @@ pub struct ImageEvidence {
 }
 
 /// One label: the drone at a camera frame's stamp.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LabelRow {
     /// The camera frame's stamp (camera clock), ns.
     pub timestamp_ns: i64,
@@ -72,7 +72,7 @@ pub struct LabelRow {
 }
 
 /// The clock of one range sensor.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SensorClockEstimate {
     pub name: String,
     pub topic: String,
@@ -91,7 +91,7 @@ pub struct SensorClockEstimate {
 }
 
 /// The camera correction the alignment found.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RotationCorrection {
     /// Axis-angle ω (camera frame, rad): `camera_from_rig = exp(ω) · camera_from_rig(rig.yaml)`.
     pub axis_angle_rad: [f64; 3],
@@ -102,7 +102,7 @@ pub struct RotationCorrection {
 }
 
 /// Why camera frames got no label.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RejectCounts {
     /// No track near the frame's time.
     pub no_track: usize,
@@ -115,7 +115,7 @@ pub struct RejectCounts {
 }
 
 /// What happened in a run.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LabelSummary {
     pub frames: usize,
     pub labelled: usize,
@@ -179,7 +179,7 @@ pub struct LabelSummary {
 }
 
 /// One selected drone track.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrackInfo {
     /// First and last measurement, camera clock, ns.
     pub start_ns: i64,
@@ -192,7 +192,7 @@ pub struct TrackInfo {
 }
 
 /// Wall-clock seconds per stage.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageSeconds {
     pub read_range_sensors: f64,
     pub per_sensor_tracking: f64,

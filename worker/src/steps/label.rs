@@ -1,6 +1,8 @@
 //! The `label` step: `uavcast_label::label_log` over the uploaded log, with
 //! the job's τ/λ/K overrides; writes `labels.csv` and `summary.json` as
-//! artefacts and reports the run's summary as metrics.
+//! artefacts (and `labels.json`, every field of the rows and the summary,
+//! which a pipeline's train step uses instead of labelling again) and reports
+//! the run's summary as metrics.
 //!
 //! Cancellation inside the step: the log is read through a reader that
 //! fails once the cancel flag is set, so the labeller stops at its next
@@ -108,10 +110,15 @@ impl StepRunner for LabelStep {
         let mut csv = Vec::new();
         uavcast_label::write_labels_csv(&out.rows, &mut csv).map_err(|e| StepError::Failed(format!("labels.csv: {e}")))?;
         let labels_key = format!("{}/labels.csv", ctx.output_prefix);
+        // Every field of the rows and the summary, for a pipeline's train step.
+        let full_key = format!("{}/labels.json", ctx.output_prefix);
+        let full = serde_json::to_vec(&json!({"rows": &out.rows, "summary": &out.summary}))
+            .map_err(|e| StepError::Failed(format!("labels.json: {e}")))?;
         let summary_key = format!("{}/summary.json", ctx.output_prefix);
         let summary = serde_json::to_value(&out.summary).unwrap_or_default();
         let store_err = |e: uavcast_store::StoreError| StepError::Failed(format!("storing label artefacts: {e}"));
         ctx.artifacts.put_bytes(&labels_key, &csv).map_err(store_err)?;
+        ctx.artifacts.put_bytes(&full_key, &full).map_err(store_err)?;
         ctx.artifacts.put_bytes(&summary_key, summary.to_string().as_bytes()).map_err(store_err)?;
         let s = &out.summary;
         let mean_score = if out.rows.is_empty() { 0.0 } else { out.rows.iter().map(|r| r.score).sum::<f64>() / out.rows.len() as f64 };
@@ -133,7 +140,7 @@ impl StepRunner for LabelStep {
             format!("labelled {} of {} camera frames ({} tracks, aligned: {})", s.labelled, s.frames, s.tracks, s.aligned),
         )];
         Ok(StepOutput {
-            outputs: json!({"labels_csv": labels_key, "summary_json": summary_key, "labels": out.rows.len()}),
+            outputs: json!({"labels_csv": labels_key, "labels_json": full_key, "summary_json": summary_key, "labels": out.rows.len()}),
             metrics,
             series,
             logs,

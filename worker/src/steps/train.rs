@@ -11,14 +11,16 @@
 //! executor passes the promoted model's directory) and the shipped default
 //! model directory that has one, else fresh weights (said in the log).
 //!
-//! Note: `uavcast_estimator::train` labels the log itself (it takes logs,
-//! not labels), so a pipeline labels twice: once in its `label` step (whose
-//! labels.csv and summary are the run's record) and once inside training.
+//! Labels: in a pipeline, the `label` step's `labels.json` (same job, same
+//! overrides) is handed to training, so the log is labelled once; without
+//! it (a `train` job), or with `until_ns` (training must not see labels
+//! made with data after it), or when it cannot be read, training labels the
+//! log itself (said in the run's log).
 
 use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
-use uavcast_estimator::{EstimatorError, TrainLog, TrainOptions, TrainProgress};
+use uavcast_estimator::{EstimatorError, PrecomputedLabels, TrainLog, TrainOptions, TrainProgress};
 use uavcast_model::train::Stage;
 use uavcast_model::{EncoderKind, ModelConfig, ModelError, TrainConfig};
 use uavcast_store::{JobParams, SeriesPoint, TrainingParams};
@@ -105,6 +107,26 @@ fn map_error(e: EstimatorError) -> StepError {
     }
 }
 
+/// The labels this job's `label` step stored, if it ran and they parse.
+fn label_step_labels(ctx: &StepContext, logs: &mut Vec<(String, String)>) -> Option<PrecomputedLabels> {
+    let key = ctx.state.get("steps")?.get("label")?.get("labels_json")?.as_str()?;
+    let parsed = ctx
+        .artifacts
+        .get_bytes(key)
+        .map_err(|e| e.to_string())
+        .and_then(|b| serde_json::from_slice::<PrecomputedLabels>(&b).map_err(|e| e.to_string()));
+    match parsed {
+        Ok(p) => {
+            logs.push(("info".into(), format!("training on the label step's {} labels ({key})", p.rows.len())));
+            Some(p)
+        }
+        Err(e) => {
+            logs.push(("warn".into(), format!("the label step's {key} is unusable ({e}); labelling again")));
+            None
+        }
+    }
+}
+
 fn read_checkpoint(dir: &Path) -> Option<Vec<u8>> {
     std::fs::read(dir.join("checkpoint.safetensors")).ok()
 }
@@ -175,6 +197,7 @@ impl StepRunner for TrainStep {
         })?;
         let reader = Cancellable { inner: std::io::BufReader::with_capacity(1 << 20, file), cancel: ctx.cancel.clone() };
         let mut logs = vec![TrainLog { name: format!("upload {}", ctx.inputs.upload_id), reader, rig, camera }];
+        let precomputed = if params.until_ns.is_some() { None } else { label_step_labels(ctx, &mut logs_out) };
         let options = TrainOptions {
             until_ns: params.until_ns,
             label,
@@ -182,6 +205,7 @@ impl StepRunner for TrainStep {
             train,
             init_checkpoint,
             description: format!("uavcast worker job {} (upload {}, log sha256 {})", ctx.job_id, ctx.inputs.upload_id, ctx.inputs.log_sha256),
+            precomputed_labels: vec![precomputed],
             ..TrainOptions::default()
         };
         let progress = ctx.progress.clone();
@@ -194,6 +218,7 @@ impl StepRunner for TrainStep {
             TrainProgress::Stage { stage, samples } => {
                 progress(stage_start(stage), &format!("training stage {stage} on {samples} samples"));
             }
+            TrainProgress::Calibrating { frames, .. } => progress(0.95, &format!("σ calibration: {frames} frames estimated")),
         };
         let trained = match uavcast_estimator::train(&mut logs, &options, &mut report) {
             Ok(t) => t,
@@ -242,7 +267,7 @@ impl StepRunner for TrainStep {
             "parameters": trained.manifest.parameters,
             "labelled_frames": trained.label_summaries.iter().map(|s| s.labelled).sum::<usize>(),
             "dataset": {"frames_read": d.frames_read, "frames_labelled": d.frames_labelled, "positives": d.positives,
-                        "event_negatives": d.event_negatives, "random_negatives": d.random_negatives, "orb_states": d.orb_states},
+                        "event_negatives": d.event_negatives, "foreground_negatives": d.foreground_negatives, "random_negatives": d.random_negatives, "orb_states": d.orb_states},
             "stage2_from_detector": trained.stage2_from_detector,
             "stage2_from_labels": trained.stage2_from_labels,
             "motion_samples": trained.motion_samples,
