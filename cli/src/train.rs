@@ -48,6 +48,10 @@ pub struct TrainArgs {
     /// rig.yaml extrinsic, no cross-modal alignment.
     #[arg(long)]
     no_align: bool,
+    /// Ablation (beyond the contract): a model without event cues (its event
+    /// branch sees zeros in training and serving); only with --from-scratch.
+    #[arg(long, requires = "from_scratch")]
+    no_events: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -73,6 +77,11 @@ pub struct EvalArgs {
     /// frames when several are given).
     #[arg(long)]
     estimates: Option<PathBuf>,
+    /// Beyond the contract: write every log's estimates into this directory,
+    /// as `<index>-<log file's parent directory name>.csv` (index from 0, in
+    /// `--log` order).
+    #[arg(long)]
+    estimates_dir: Option<PathBuf>,
     /// Beyond the contract: comma-separated split tags of each log (e.g.
     /// `day,phantom4`), one `--tags` per `--log` in order; adds per-tag rows.
     #[arg(long = "tags")]
@@ -128,6 +137,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         Some("transformer-encoder") => model.encoder = uavcast_estimator::EncoderKind::TransformerEncoder,
         Some(other) => anyhow::bail!("--encoder {other:?}: expected mamba or transformer-encoder"),
     }
+    model.use_events = !args.no_events;
     let label = uavcast_label::LabelConfig { align: !args.no_align, ..uavcast_label::LabelConfig::default() };
     let options = TrainOptions {
         until_ns: args.until_ns,
@@ -146,9 +156,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             },
             args.note.as_ref().map(|n| format!("; note: {n}")).unwrap_or_default()
         ) + &format!(
-            "; encoder {}; label alignment {}",
+            "; encoder {}; label alignment {}; event cues {}",
             args.encoder.as_deref().unwrap_or("mamba"),
-            if args.no_align { "off (--no-align)" } else { "on" }
+            if args.no_align { "off (--no-align)" } else { "on" },
+            if args.no_events { "off (--no-events)" } else { "on" }
         ),
         ..TrainOptions::default()
     };
@@ -243,6 +254,15 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
         .with_context(|| format!("evaluating on {:?}", args.logs))?;
     std::fs::write(&args.out, serde_json::to_string_pretty(&output.metrics)?)
         .with_context(|| format!("writing {}", args.out.display()))?;
+    if let Some(dir) = &args.estimates_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (i, (rows, log)) in output.estimates.iter().zip(&args.logs).enumerate() {
+            let stem = log.parent().and_then(|p| p.file_name()).map_or_else(|| "log".to_owned(), |n| n.to_string_lossy().into_owned());
+            let path = dir.join(format!("{i}-{stem}.csv"));
+            let out = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+            uavcast_estimator::write_estimates_csv(rows, BufWriter::new(out)).with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
     if let Some(path) = &args.estimates {
         let out = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let rows: Vec<_> = output.estimates.into_iter().next().unwrap_or_default();

@@ -67,6 +67,10 @@ pub struct ModelConfig {
     pub horizons_s: Vec<f32>,
     /// Event count that maps to ±1 at the event-branch input.
     pub event_count_scale: f32,
+    /// Feed event cues to the event branch; `false` (the `no-events`
+    /// ablation) feeds it zeros in training and serving alike.
+    #[serde(default = "yes")]
+    pub use_events: bool,
     /// LayerNorm epsilon.
     pub norm_eps: f32,
 }
@@ -108,9 +112,14 @@ impl Default for ModelConfig {
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             event_count_scale: 4.0,
+            use_events: true,
             norm_eps: 1e-5,
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl ModelConfig {
@@ -137,6 +146,7 @@ impl ModelConfig {
             motion_hidden: vec![16, 16],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             event_count_scale: 4.0,
+            use_events: true,
             norm_eps: 1e-5,
         }
     }

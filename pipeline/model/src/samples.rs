@@ -110,11 +110,15 @@ pub fn rgb_to_input(cfg: &ModelConfig, rgb_hwc: &[u8]) -> Result<Vec<f32>> {
 }
 
 /// Signed per-pixel event counts (`crop_px²`, row-major, as in the vision
-/// crate's event frame) → model input `clamp(count / event_count_scale, −1, 1)`.
+/// crate's event frame) → model input `clamp(count / event_count_scale, −1, 1)`
+/// (all zeros for a model without event cues, `cfg.use_events == false`).
 pub fn events_to_input(cfg: &ModelConfig, counts: &[i8]) -> Result<Vec<f32>> {
     let n = cfg.crop_px * cfg.crop_px;
     if counts.len() != n {
         return Err(ModelError::InputSize { what: "event crop".into(), expected: n, actual: counts.len() });
+    }
+    if !cfg.use_events {
+        return Ok(vec![0.0; n]);
     }
     Ok(counts.iter().map(|&c| (f32::from(c) / cfg.event_count_scale).clamp(-1.0, 1.0)).collect())
 }
