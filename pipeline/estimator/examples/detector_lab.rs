@@ -95,6 +95,10 @@ fn main() {
     }
 }
 
+/// One scored crop: kind (0 positive, 1 foreground negative, 2 random
+/// negative), the true pixel, the crop origin and its two inputs.
+type Crop = (usize, [f64; 2], [f32; 2], Vec<f32>, Vec<f32>);
+
 fn score(trainer: &mut Trainer, cfg: &ModelConfig, dir: &Path) {
     let (rig, _) = rig(dir);
     let log = std::fs::read(dir.join("log.mcap")).expect("log");
@@ -104,11 +108,10 @@ fn score(trainer: &mut Trainer, cfg: &ModelConfig, dir: &Path) {
     let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let s = cfg.crop_px;
-    // (kind 0 positive / 1 event negative / 2 random negative, true pixel, input)
-    let mut batch: Vec<(usize, [f64; 2], [f32; 2], Vec<f32>, Vec<f32>)> = Vec::new();
+    let mut batch: Vec<Crop> = Vec::new();
     let mut counts = [[0usize; 2]; 3];
     let mut errs = Vec::new();
-    let mut flush = |batch: &mut Vec<(usize, [f64; 2], [f32; 2], Vec<f32>, Vec<f32>)>, trainer: &mut Trainer| {
+    let mut flush = |batch: &mut Vec<Crop>, trainer: &mut Trainer| {
         if batch.is_empty() {
             return;
         }

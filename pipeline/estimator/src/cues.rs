@@ -164,7 +164,7 @@ impl CueTracker {
         let cfg = BlobConfig { link_radius: c.foreground_link_radius, min_pixels: c.foreground_min_pixels };
         let mut blobs: Vec<EventBlob> =
             self.foreground.blobs(&cfg)?.into_iter().filter(|b| b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px).collect();
-        blobs.sort_by(|a, b| b.events.cmp(&a.events));
+        blobs.sort_by_key(|b| std::cmp::Reverse(b.events));
         Ok(blobs)
     }
 

@@ -214,7 +214,7 @@ impl StepRunner for TrainStep {
                 let frac = if total > 0 { done as f64 / total as f64 } else { 0.0 };
                 progress(0.3 * frac.clamp(0.0, 1.0), &format!("labelling for training: {stage}"));
             }
-            TrainProgress::Frames { frames, .. } => progress(0.35, &format!("building the training set: {frames} labelled frames")),
+            TrainProgress::Frames { frames, .. } => progress(0.35, &format!("building the training set: {frames} camera frames read")),
             TrainProgress::Stage { stage, samples } => {
                 progress(stage_start(stage), &format!("training stage {stage} on {samples} samples"));
             }

@@ -109,8 +109,10 @@ fn dense_targets_pick_the_class_token_or_the_centre_patch() {
 #[test]
 fn the_proposal_learns_where_the_drone_is() {
     let cfg = ModelConfig::tiny(EncoderKind::Mamba);
-    let mut tc = TrainConfig::default();
-    tc.detector = StageConfig { steps: 60, batch_size: 8, learning_rate: 3e-3, weight_decay: 0.0, grad_clip_norm: 1.0, warmup_steps: 3 };
+    let tc = TrainConfig {
+        detector: StageConfig { steps: 60, batch_size: 8, learning_rate: 3e-3, weight_decay: 0.0, grad_clip_norm: 1.0, warmup_steps: 3 },
+        ..TrainConfig::default()
+    };
     let s = cfg.crop_px;
     let sample = |i: usize| {
         let (px, py) = (2 + (i * 5) % 12, 2 + (i * 3) % 12);
