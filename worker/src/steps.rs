@@ -12,10 +12,10 @@
 //! Steps run on their own thread; when the job must stop (cancel, lost
 //! lease, shutdown) the executor stops waiting at once. The label, train
 //! and evaluate steps read the log through a reader that fails once the
-//! cancel flag is set, so reading and labelling stop at the next read; an
-//! optimisation stage of `uavcast_model`'s trainer has no cancel hook and
-//! runs to its end on the abandoned thread (its result is discarded; each
-//! attempt writes into its own artefact directory, so it overwrites nothing).
+//! cancel flag is set, so reading and labelling stop at the next read; the
+//! trainer checks the same flag before every optimiser step, so training
+//! stops within one step on the abandoned thread (each attempt writes into
+//! its own artefact directory, so nothing is overwritten either way).
 
 pub mod evaluate;
 pub mod label;
@@ -40,6 +40,11 @@ impl CancelFlag {
     }
     pub fn is_set(&self) -> bool {
         self.0.load(Ordering::SeqCst)
+    }
+    /// The flag itself, for code that polls it outside the worker (the
+    /// trainer checks it before every optimiser step).
+    pub fn shared(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.0)
     }
     /// `Err(StepError::Cancelled)` once set: `ctx.cancel.check()?` between units of work.
     pub fn check(&self) -> Result<(), StepError> {

@@ -130,6 +130,10 @@ async fn a_tiny_pipeline_registers_its_model_with_metrics_and_promotion_follows_
     let detector_loss: Vec<_> = report.series.iter().filter(|p| p.series == "train.detector.loss").collect();
     assert!(detector_loss.len() >= 2 && detector_loss.last().unwrap().step == 19, "{detector_loss:?}");
     assert!(report.logs.iter().any(|l| l.message.starts_with("trained model sha256:")), "{:#?}", report.logs);
+    // The pipeline labels once: training used the label step's labels.json.
+    let labels = report.metrics["label"]["labelled"].as_u64().unwrap();
+    let reused = format!("training on the label step's {labels} labels");
+    assert!(report.logs.iter().any(|l| l.message.starts_with(&reused)), "{reused:?} not in {:#?}", report.logs);
     let metrics_key = report.outputs["evaluate"]["metrics_json"].as_str().unwrap();
     let on_disk: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("artifacts").join(metrics_key)).unwrap()).unwrap();
     assert_eq!(on_disk, model.metrics);

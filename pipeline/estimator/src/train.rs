@@ -25,6 +25,8 @@
 //!    one σ factor per horizon.
 
 use std::io::{Read, Seek, SeekFrom};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -87,6 +89,9 @@ pub struct TrainOptions {
     /// again. Ignored with `until_ns` — then the log is relabelled from its
     /// cut copy, so nothing after `until_ns` informs training.
     pub precomputed_labels: Vec<Option<PrecomputedLabels>>,
+    /// Checked before every optimiser step ([`Trainer::set_stop_flag`]):
+    /// once set, training ends with `ModelError::Stopped`.
+    pub stop: Option<Arc<AtomicBool>>,
 }
 
 /// One log's labels and summary, as [`uavcast_label::label_log`] returned them.
@@ -111,6 +116,7 @@ impl Default for TrainOptions {
             segment_gap_s: 0.5,
             description: String::new(),
             precomputed_labels: Vec::new(),
+            stop: None,
             calibrate_sigma: true,
             estimator: EstimatorConfig::default(),
         }
@@ -157,6 +163,9 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         Some(bytes) => Trainer::from_checkpoint(bytes, options.train.clone())?,
         None => Trainer::new(options.model.clone(), options.train.clone())?,
     };
+    if let Some(flag) = &options.stop {
+        trainer.set_stop_flag(Arc::clone(flag));
+    }
     let cfg = trainer.config().clone();
     let mut detection = Vec::new();
     let mut data = Vec::new();

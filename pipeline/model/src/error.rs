@@ -58,6 +58,9 @@ pub enum ModelError {
     #[error("ONNX Runtime: {0}")]
     Ort(String),
     /// The inference thread has stopped (its handle was shut down or it panicked).
+    #[error("training stopped on request at {stage} step {step}")]
+    Stopped { stage: &'static str, step: usize },
+
     #[error("the inference thread is not running")]
     InferenceStopped,
     /// The inference queue is full; the caller should shed load (HTTP 429).

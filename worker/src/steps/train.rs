@@ -206,6 +206,7 @@ impl StepRunner for TrainStep {
             init_checkpoint,
             description: format!("uavcast worker job {} (upload {}, log sha256 {})", ctx.job_id, ctx.inputs.upload_id, ctx.inputs.log_sha256),
             precomputed_labels: vec![precomputed],
+            stop: Some(ctx.cancel.shared()),
             ..TrainOptions::default()
         };
         let progress = ctx.progress.clone();

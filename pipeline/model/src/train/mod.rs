@@ -7,6 +7,8 @@
 
 mod stages;
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use candle_core::{Device, Tensor, Var, backprop::GradStore};
@@ -94,6 +96,7 @@ pub struct Trainer {
     cfg: ModelConfig,
     train: TrainConfig,
     params: Params,
+    stop: Option<Arc<AtomicBool>>,
 }
 
 impl Trainer {
@@ -101,7 +104,7 @@ impl Trainer {
     pub fn new(cfg: ModelConfig, train: TrainConfig) -> Result<Self> {
         cfg.validate()?;
         train.validate()?;
-        let mut t = Self { params: Params::new(train.seed), cfg, train };
+        let mut t = Self { params: Params::new(train.seed), cfg, train, stop: None };
         t.materialise()?;
         Ok(t)
     }
@@ -110,9 +113,16 @@ impl Trainer {
     pub fn from_checkpoint(bytes: &[u8], train: TrainConfig) -> Result<Self> {
         train.validate()?;
         let (cfg, params) = checkpoint::load(bytes)?;
-        let mut t = Self { cfg, train, params };
+        let mut t = Self { cfg, train, params, stop: None };
         t.materialise()?; // fails if a stored shape disagrees with the config
         Ok(t)
+    }
+
+    /// A flag checked before every optimiser step: once set, the running
+    /// stage ends with [`ModelError::Stopped`] (a cancelled job stops within
+    /// one step, not at the end of the stage).
+    pub fn set_stop_flag(&mut self, flag: Arc<AtomicBool>) {
+        self.stop = Some(flag);
     }
 
     /// The architecture.
@@ -323,6 +333,9 @@ impl Trainer {
         };
         let start = Instant::now();
         for step in 0..sc.steps {
+            if self.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+                return Err(ModelError::Stopped { stage: stage.label(), step });
+            }
             let mut idx = Vec::with_capacity(sc.batch_size);
             while idx.len() < sc.batch_size.min(n) {
                 if order.is_empty() {

@@ -136,3 +136,19 @@ fn the_proposal_learns_where_the_drone_is() {
     let (first, last) = (dense[..5].iter().sum::<f32>() / 5.0, dense[dense.len() - 5..].iter().sum::<f32>() / 5.0);
     assert!(last < 0.5 * first, "dense loss {first} → {last}");
 }
+
+#[test]
+fn a_set_stop_flag_ends_the_stage_before_its_next_step() {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let cfg = ModelConfig::tiny(EncoderKind::Mamba);
+    let mut t = Trainer::new(cfg.clone(), TrainConfig::default()).unwrap();
+    let flag = Arc::new(AtomicBool::new(true));
+    t.set_stop_flag(flag);
+    let n = cfg.crop_px * cfg.crop_px;
+    let s = DetectionSample { rgb: vec![0.0; 3 * n], event: vec![0.0; n], boxes: vec![] };
+    match t.train_detector(&[s]) {
+        Err(ModelError::Stopped { stage: "detector", step: 0 }) => {}
+        other => panic!("expected a stop at step 0, got {:?}", other.map(|r| r.loss.len())),
+    }
+}
