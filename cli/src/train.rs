@@ -91,7 +91,9 @@ pub struct EvalArgs {
     /// with no `=DIR` run the primary model with another acquisition:
     /// `event-acquisition` (cue windows on event blobs instead of
     /// foreground blobs) and `sweep-acquisition` (no cue windows: a
-    /// whole-frame tile sweep while no track is held).
+    /// whole-frame tile sweep while no track is held);
+    /// `estimator:{"object_threshold":0.4,…}` runs it with those
+    /// `EstimatorConfig` fields changed.
     #[arg(long = "variant")]
     variants: Vec<String>,
 }
@@ -219,7 +221,28 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
     let mut model = load_model_dir(&args.model, threads)?;
     let mut ablation_models = Vec::new();
     let mut variant_specs = Vec::new();
+    let mut config_variants = Vec::new();
     for spec in &args.variants {
+        if let Some(json) = spec.strip_prefix("estimator:") {
+            // The primary model with estimator settings changed: the
+            // default EstimatorConfig as JSON, these keys replaced.
+            let mut base = serde_json::to_value(EstimatorConfig::default())?;
+            let over: serde_json::Value =
+                serde_json::from_str(json).with_context(|| format!("--variant {spec:?}: expected estimator:{{JSON object}}"))?;
+            let (Some(b), Some(o)) = (base.as_object_mut(), over.as_object()) else {
+                anyhow::bail!("--variant {spec:?}: expected estimator:{{JSON object}}");
+            };
+            for (k, v) in o {
+                if !b.contains_key(k) {
+                    anyhow::bail!("--variant {spec:?}: unknown estimator setting `{k}`");
+                }
+                b.insert(k.clone(), v.clone());
+            }
+            let config: EstimatorConfig = serde_json::from_value(base).with_context(|| format!("--variant {spec:?}"))?;
+            let name = format!("estimator-{}", o.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(","));
+            config_variants.push((name, config));
+            continue;
+        }
         match spec.split_once('=') {
             Some((name, dir)) if !name.is_empty() && !dir.is_empty() => {
                 ablation_models.push(load_model_dir(Path::new(dir), threads)?);
@@ -241,6 +264,9 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
             (None, EstimatorConfig { acquisition_cue: None, sweep_windows: 2, ..EstimatorConfig::default() })
         };
         variants.push(Variant { method: name, model, config });
+    }
+    for (name, config) in config_variants {
+        variants.push(Variant { method: name, model: None, config });
     }
     let mut logs = Vec::with_capacity(args.logs.len());
     for (i, path) in args.logs.iter().enumerate() {

@@ -92,7 +92,11 @@ impl Default for EstimatorConfig {
             acquisition_threshold: 0.6,
             acquisition_cue: Some(AcquisitionCue::Foreground),
             max_cue_windows: 2,
-            cue_windows_while_tracking: 1,
+            // 2, not 1: measured on two validation logs (seeds 205/206, not
+            // trained on), one cue window beside a locked track let the
+            // track stay on a night light (25 % of detections on the drone,
+            // E0s 21.8 m); two let the moving drone take over (E0s 8.2 m).
+            cue_windows_while_tracking: 2,
             gate_preference: 0.15,
             sweep_windows: 0,
             smoothing: true,
