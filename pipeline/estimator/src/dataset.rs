@@ -236,22 +236,16 @@ pub fn build_log_dataset<R: Read>(
             }
         }
         let far = |c: [f64; 2]| (c[0] - label.pixel[0]).hypot(c[1] - label.pixel[1]) >= cfg.negative_exclusion_px;
-        let blobs = cues.candidate_blobs()?;
-        for blob in blobs.iter().filter(|b| far(b.centroid.map(f64::from))).take(cfg.event_negatives_per_frame) {
-            if let Some(rect) = window(f64::from(blob.centroid[0]), f64::from(blob.centroid[1]), s, view.width, view.height)
-                && box_in_crop(rect, label.pixel, size).is_none()
-            {
-                out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
-                out.stats.event_negatives += 1;
-            }
-        }
-        let foreground = cues.foreground_blobs()?;
-        for blob in foreground.iter().filter(|b| far(b.centroid.map(f64::from))).take(cfg.foreground_negatives_per_frame) {
-            if let Some(rect) = window(f64::from(blob.centroid[0]), f64::from(blob.centroid[1]), s, view.width, view.height)
-                && box_in_crop(rect, label.pixel, size).is_none()
-            {
-                out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
-                out.stats.foreground_negatives += 1;
+        // Negatives on the cue blobs the online acquisition would window.
+        let cue_blobs = [(cues.candidate_blobs()?, cfg.event_negatives_per_frame, false), (cues.foreground_blobs()?, cfg.foreground_negatives_per_frame, true)];
+        for (blobs, limit, foreground) in cue_blobs {
+            for blob in blobs.iter().filter(|b| far(b.centroid.map(f64::from))).take(limit) {
+                if let Some(rect) = window(f64::from(blob.centroid[0]), f64::from(blob.centroid[1]), s, view.width, view.height)
+                    && box_in_crop(rect, label.pixel, size).is_none()
+                {
+                    out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
+                    *if foreground { &mut out.stats.foreground_negatives } else { &mut out.stats.event_negatives } += 1;
+                }
             }
         }
         for _ in 0..cfg.random_negatives_per_frame {
