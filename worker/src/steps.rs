@@ -140,3 +140,22 @@ impl Default for Steps {
         Self::from_config(&crate::WorkerConfig::default())
     }
 }
+
+/// How a step that called `uavcast_estimator` reports its error: bad data
+/// or settings are the input's fault (the job fails for good), I/O and
+/// runtime failures may pass (retried). `config_is_input`: whether a model
+/// configuration, checkpoint or empty training set is the input's fault
+/// (training, from the job's parameters) or not (evaluation of a stored model).
+pub(crate) fn estimator_error(what: &str, e: uavcast_estimator::EstimatorError, config_is_input: bool) -> StepError {
+    use uavcast_estimator::EstimatorError as E;
+    use uavcast_model::ModelError as M;
+    match e {
+        E::Model(M::InvalidConfig(_) | M::Checkpoint(_) | M::NoSamples(_)) if config_is_input => {
+            StepError::InvalidInput(format!("{what}: {e}"))
+        }
+        E::Io { .. } | E::Vision(_) | E::Model(_) => StepError::Failed(format!("{what}: {e}")),
+        E::Log(_) | E::Image { .. } | E::Frame(_) | E::Label(_) | E::Truth(_) | E::NotEnoughData(_) | E::Config { .. } => {
+            StepError::InvalidInput(format!("{what}: {e}"))
+        }
+    }
+}

@@ -13,6 +13,8 @@
 //! Run: `cargo run --release -p uavcast-estimator --example detector_lab --
 //! [--steps N] [--batch N] [--dense W] [--lr X] [--queries M] [--no-object-weight W] [--save CKPT] --train SIM_DIR… --test SIM_DIR…`
 
+mod common;
+
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -27,13 +29,6 @@ use uavcast_model::samples::{events_to_input, rgb_to_input};
 use uavcast_model::serving::ServingInput;
 use uavcast_model::train::Trainer;
 use uavcast_model::{ModelConfig, TrainConfig};
-
-fn rig(dir: &Path) -> (uavcast_geometry::Rig, uavcast_geometry::MeiCamera) {
-    let rig = uavcast_geometry::Rig::from_yaml(&std::fs::read_to_string(dir.join("rig.yaml")).expect("rig")).expect("rig");
-    let cam = std::fs::read_to_string(dir.join(&rig.camera.camchain)).expect("camchain");
-    let camera = uavcast_geometry::camchain::parse(&cam).expect("camchain").camera;
-    (rig, camera)
-}
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -61,8 +56,7 @@ fn main() {
     let start = Instant::now();
     let mut samples = Vec::new();
     for (i, dir) in train.iter().enumerate() {
-        let (rig, camera) = rig(dir);
-        let log = std::fs::read(dir.join("log.mcap")).expect("log");
+        let common::SimDir { log, rig, camera, .. } = common::SimDir::load(dir);
         let out = label_log(Cursor::new(&log), &rig, &camera, &LabelConfig::default(), &mut |_| {}).expect("label");
         let dcfg = DatasetConfig { seed: i as u64, ..Default::default() };
         let set = build_log_dataset(log.as_slice(), &rig.camera.topic, &out.rows, &cfg, &dcfg, None, &mut |_| {}).expect("dataset");
@@ -100,11 +94,7 @@ fn main() {
 type Crop = (usize, [f64; 2], [f32; 2], Vec<f32>, Vec<f32>);
 
 fn score(trainer: &mut Trainer, cfg: &ModelConfig, dir: &Path) {
-    let (rig, _) = rig(dir);
-    let log = std::fs::read(dir.join("log.mcap")).expect("log");
-    let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("truth.json")).expect("truth")).expect("json");
-    let by_stamp: std::collections::HashMap<i64, &serde_json::Value> =
-        truth["frames"].as_array().expect("frames").iter().map(|f| (f["timestamp_ns"].as_i64().unwrap_or(0), f)).collect();
+    let sim = common::SimDir::load(dir);
     let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let s = cfg.crop_px;
@@ -137,15 +127,11 @@ fn score(trainer: &mut Trainer, cfg: &ModelConfig, dir: &Path) {
         }
         batch.clear();
     };
-    for f in CameraStream::new(log.as_slice(), &rig.camera.topic, None, None) {
+    for f in CameraStream::new(sim.log.as_slice(), &sim.rig.camera.topic, None, None) {
         let f = f.expect("frame");
         let v = f.as_ref().expect("view");
         cues.events(&v, None).expect("events");
-        let Some(t) = by_stamp.get(&v.timestamp_ns) else { continue };
-        if !t["visible"].as_bool().unwrap_or(false) || t["range_m"].as_f64().unwrap_or(1e9) > 50.0 {
-            continue;
-        }
-        let p = [t["pixel"][0].as_f64().unwrap_or(0.0), t["pixel"][1].as_f64().unwrap_or(0.0)];
+        let Some((_, p)) = sim.eligible(v.timestamp_ns) else { continue };
         let ev = cues.event_frame().counts();
         let push = |kind: usize, c: [f64; 2], batch: &mut Vec<_>| {
             if let Some(r) = window(c[0], c[1], s, v.width, v.height) {

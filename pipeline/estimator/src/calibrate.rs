@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use uavcast_label::LabelRow;
 
 use crate::online::{Estimate, RADIUS_68_PER_SIGMA};
+use crate::train::label_near;
 
 /// The fraction a calibrated σ radius should hold.
 pub const TARGET_COVERAGE: f64 = 0.6827;
@@ -54,14 +55,7 @@ pub struct SigmaCalibration {
 pub fn collect_pairs(estimate: &Estimate, labels: &[LabelRow], tolerance_s: f64, out: &mut [Vec<SigmaPair>]) {
     for (k, f) in estimate.forecasts.iter().enumerate().take(out.len()) {
         let t = estimate.timestamp_ns + (f.horizon_s * 1e9).round() as i64;
-        let i = labels.partition_point(|l| l.timestamp_ns < t);
-        let near = [i.checked_sub(1), Some(i)]
-            .into_iter()
-            .flatten()
-            .filter_map(|j| labels.get(j))
-            .filter(|l| ((l.timestamp_ns - t).abs() as f64) * 1e-9 <= tolerance_s)
-            .min_by_key(|l| (l.timestamp_ns - t).abs());
-        let Some(l) = near else { continue };
+        let Some(l) = label_near(labels, t, tolerance_s) else { continue };
         let e = (0..3).map(|a| (f.position_m[a] - l.position_in_rig_m[a]).powi(2)).sum::<f64>().sqrt();
         let head = f.head_sigma_m.max(0.0);
         let combined = f.sigma_m / RADIUS_68_PER_SIGMA;

@@ -124,7 +124,7 @@ impl CueTracker {
     pub fn events(&mut self, frame: &FrameRef<'_>, real: Option<&[i8]>) -> Result<&EventFrame> {
         let gray = frame.gray_view()?;
         self.simulator.step_into(gray, &mut self.events)?;
-        self.foreground = self.background.step(gray)?;
+        self.background.step_into(gray, &mut self.foreground)?;
         if let Some(counts) = real {
             if counts.len() != frame.width * frame.height {
                 return Err(EstimatorError::Frame(format!(

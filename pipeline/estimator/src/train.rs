@@ -438,6 +438,11 @@ fn pixel_acceleration(labels: &[LabelRow], l: &LabelRow) -> [f64; 2] {
 
 /// The label position at `t_ns` (nearest label within `tol_s`).
 fn future_label(labels: &[LabelRow], t_ns: i64, tol_s: f64) -> Option<[f64; 3]> {
+    label_near(labels, t_ns, tol_s).map(|x| x.position_in_rig_m)
+}
+
+/// The label nearest `t_ns` within `tol_s` (labels sorted by stamp).
+pub(crate) fn label_near(labels: &[LabelRow], t_ns: i64, tol_s: f64) -> Option<&LabelRow> {
     let i = labels.partition_point(|x| x.timestamp_ns < t_ns);
     [i.checked_sub(1), Some(i)]
         .into_iter()
@@ -445,5 +450,4 @@ fn future_label(labels: &[LabelRow], t_ns: i64, tol_s: f64) -> Option<[f64; 3]> 
         .filter_map(|j| labels.get(j))
         .filter(|x| ((x.timestamp_ns - t_ns).abs() as f64) * 1e-9 <= tol_s)
         .min_by_key(|x| (x.timestamp_ns - t_ns).abs())
-        .map(|x| x.position_in_rig_m)
 }

@@ -82,14 +82,13 @@ pub struct ForegroundModel {
     mean: Vec<f32>,
     var: Vec<f32>,
     frames: usize,
-    scores: Vec<i8>,
 }
 
 impl ForegroundModel {
     /// A model that learns its background from the first frame on.
     pub fn new(cfg: ForegroundConfig) -> Result<Self, VisionError> {
         cfg.validate()?;
-        Ok(Self { cfg, width: 0, height: 0, mean: Vec::new(), var: Vec::new(), frames: 0, scores: Vec::new() })
+        Ok(Self { cfg, width: 0, height: 0, mean: Vec::new(), var: Vec::new(), frames: 0 })
     }
 
     /// Forgets the background (the next frame starts a new warm-up).
@@ -105,40 +104,45 @@ impl ForegroundModel {
     /// Scores `gray` against the background, then learns it. A frame of a
     /// new size restarts the model.
     pub fn step(&mut self, gray: GrayView<'_>) -> Result<EventFrame, VisionError> {
+        let mut frame = EventFrame::empty(1, 1)?;
+        self.step_into(gray, &mut frame)?;
+        Ok(frame)
+    }
+
+    /// As [`ForegroundModel::step`], writing into `frame` (resized as
+    /// needed) so that a stream reuses one buffer.
+    pub fn step_into(&mut self, gray: GrayView<'_>, frame: &mut EventFrame) -> Result<(), VisionError> {
+        gray.validate()?;
         let (w, h) = (gray.width(), gray.height());
-        let n = w * h;
         if (w, h) != (self.width, self.height) || self.frames == 0 {
             self.width = w;
             self.height = h;
             self.mean.clear();
-            self.var.clear();
-            self.mean.reserve(n);
             for y in 0..h {
-                let Some(row) = gray.row(y) else { continue };
-                self.mean.extend(row.iter().map(|&v| f32::from(v)));
+                self.mean.extend(gray.row_unchecked(y).iter().map(|&v| f32::from(v)));
             }
-            self.var.resize(n, self.cfg.initial_sigma * self.cfg.initial_sigma);
+            self.var.clear();
+            self.var.resize(w * h, self.cfg.initial_sigma * self.cfg.initial_sigma);
             self.frames = 1;
-            return EventFrame::empty(w, h);
+            return frame.reset(w, h);
         }
-        self.scores.clear();
-        self.scores.resize(n, 0);
+        frame.reset(w, h)?;
+        let scores = frame.resize_for_overwrite(w, h)?;
         let score = self.frames >= self.cfg.warmup_frames;
         let (a, a_fg) = (self.cfg.learning_rate, self.cfg.foreground_learning_rate);
         let k2 = self.cfg.threshold_sigma * self.cfg.threshold_sigma;
         let min_var = self.cfg.min_sigma * self.cfg.min_sigma;
         for y in 0..h {
-            let Some(row) = gray.row(y) else { continue };
+            let row = gray.row_unchecked(y);
             let o = y * w;
-            let (mean, var, out) = (&mut self.mean[o..o + w], &mut self.var[o..o + w], &mut self.scores[o..o + w]);
+            let (mean, var, out) = (&mut self.mean[o..o + w], &mut self.var[o..o + w], &mut scores[o..o + w]);
             for x in 0..w {
                 let d = f32::from(row[x]) - mean[x];
                 let v = var[x].max(min_var);
                 let d2 = d * d;
                 let fg = d2 > k2 * v;
                 if score && fg {
-                    let z = d / v.sqrt();
-                    out[x] = z.round().clamp(-127.0, 127.0) as i8;
+                    out[x] = (d / v.sqrt()).round().clamp(-127.0, 127.0) as i8;
                 }
                 let r = if fg { a_fg } else { a };
                 mean[x] += r * d;
@@ -146,7 +150,7 @@ impl ForegroundModel {
             }
         }
         self.frames += 1;
-        EventFrame::from_counts(w, h, std::mem::take(&mut self.scores))
+        Ok(())
     }
 }
 

@@ -12,12 +12,12 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
-use uavcast_estimator::{EstimatorError, EvalLog, EvalOptions};
+use uavcast_estimator::{EvalLog, EvalOptions};
 use uavcast_store::SeriesPoint;
 
 use super::label::Cancellable;
 use super::train::job_params;
-use super::{StepContext, StepError, StepOutput, StepRunner};
+use super::{StepContext, StepError, StepOutput, StepRunner, estimator_error};
 
 /// The real evaluation step.
 #[derive(Clone, Debug)]
@@ -26,21 +26,6 @@ pub struct EvaluateStep {
     pub ort_library: PathBuf,
     /// Intra-op threads of the evaluation session.
     pub threads: usize,
-}
-
-fn map_error(e: EstimatorError) -> StepError {
-    match e {
-        EstimatorError::Io { .. } | EstimatorError::Vision(_) | EstimatorError::Model(_) => {
-            StepError::Failed(format!("evaluating: {e}"))
-        }
-        EstimatorError::Log(_)
-        | EstimatorError::Image { .. }
-        | EstimatorError::Frame(_)
-        | EstimatorError::Label(_)
-        | EstimatorError::Truth(_)
-        | EstimatorError::NotEnoughData(_)
-        | EstimatorError::Config { .. } => StepError::InvalidInput(format!("evaluating: {e}")),
-    }
 }
 
 /// The model directory the step evaluates.
@@ -106,7 +91,7 @@ impl StepRunner for EvaluateStep {
         let output = match uavcast_estimator::evaluate(&mut model, &mut [], &mut logs, &options, &mut report) {
             Ok(o) => o,
             Err(_) if ctx.cancel.is_set() => return Err(StepError::Cancelled),
-            Err(e) => return Err(map_error(e)),
+            Err(e) => return Err(estimator_error("evaluating", e, false)),
         };
         ctx.cancel.check()?;
         let metrics = serde_json::to_value(&output.metrics).map_err(|e| StepError::Failed(format!("metrics.json: {e}")))?;

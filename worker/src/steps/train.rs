@@ -20,13 +20,13 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
-use uavcast_estimator::{EstimatorError, PrecomputedLabels, TrainLog, TrainOptions, TrainProgress};
+use uavcast_estimator::{PrecomputedLabels, TrainLog, TrainOptions, TrainProgress};
 use uavcast_model::train::Stage;
-use uavcast_model::{EncoderKind, ModelConfig, ModelError, TrainConfig};
+use uavcast_model::{EncoderKind, ModelConfig, TrainConfig};
 use uavcast_store::{JobParams, SeriesPoint, TrainingParams};
 
 use super::label::{Cancellable, label_config};
-use super::{StepContext, StepError, StepOutput, StepRunner};
+use super::{StepContext, StepError, StepOutput, StepRunner, estimator_error};
 
 /// The real training step.
 #[derive(Clone, Debug)]
@@ -87,23 +87,6 @@ fn stage_start(stage: &str) -> f64 {
         "stage2" => 0.75,
         "stage3" => 0.85,
         _ => 0.92,
-    }
-}
-
-fn map_error(e: EstimatorError) -> StepError {
-    match e {
-        EstimatorError::Io { .. } | EstimatorError::Vision(_) => StepError::Failed(format!("training: {e}")),
-        EstimatorError::Model(ModelError::InvalidConfig(_) | ModelError::Checkpoint(_) | ModelError::NoSamples(_)) => {
-            StepError::InvalidInput(format!("training: {e}"))
-        }
-        EstimatorError::Model(_) => StepError::Failed(format!("training: {e}")),
-        EstimatorError::Log(_)
-        | EstimatorError::Image { .. }
-        | EstimatorError::Frame(_)
-        | EstimatorError::Label(_)
-        | EstimatorError::Truth(_)
-        | EstimatorError::NotEnoughData(_)
-        | EstimatorError::Config { .. } => StepError::InvalidInput(format!("training: {e}")),
     }
 }
 
@@ -224,7 +207,7 @@ impl StepRunner for TrainStep {
         let trained = match uavcast_estimator::train(&mut logs, &options, &mut report) {
             Ok(t) => t,
             Err(_) if ctx.cancel.is_set() => return Err(StepError::Cancelled),
-            Err(e) => return Err(map_error(e)),
+            Err(e) => return Err(estimator_error("training", e, true)),
         };
         ctx.cancel.check()?;
         (ctx.progress)(0.98, "writing the model");

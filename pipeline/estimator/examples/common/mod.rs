@@ -1,0 +1,42 @@
+//! What the measurement examples share: one `uavcast sim --out` directory
+//! (log.mcap, rig.yaml and its camchain, truth.json) loaded whole. Ground
+//! truth is read here only to *measure*.
+
+// Each example includes this module and uses only part of it.
+#![allow(dead_code)]
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_sim::{FrameTruth, SimTruth};
+
+/// A simulated log with its rig and per-frame truth.
+pub struct SimDir {
+    pub log: Vec<u8>,
+    pub rig: Rig,
+    pub camera: MeiCamera,
+    /// Truth per camera stamp, ns.
+    pub frames: HashMap<i64, FrameTruth>,
+}
+
+impl SimDir {
+    /// Reads `dir` (panics with the file that is missing or bad: these are
+    /// measurement tools).
+    pub fn load(dir: &Path) -> Self {
+        let read = |name: &Path| std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()));
+        let rig = Rig::from_yaml(&String::from_utf8_lossy(&read(Path::new("rig.yaml")))).expect("rig.yaml");
+        let camera = uavcast_geometry::camchain::parse(&String::from_utf8_lossy(&read(&rig.camera.camchain))).expect("camchain").camera;
+        let truth: SimTruth = serde_json::from_slice(&read(Path::new("truth.json"))).expect("truth.json");
+        let frames = truth.frames.into_iter().map(|f| (f.timestamp_ns, f)).collect();
+        Self { log: read(Path::new("log.mcap")), rig, camera, frames }
+    }
+
+    /// The truth at `stamp_ns` when the drone is visible within 50 m (the
+    /// frames `uavcast eval` scores), with its true pixel.
+    pub fn eligible(&self, stamp_ns: i64) -> Option<(&FrameTruth, [f64; 2])> {
+        let t = self.frames.get(&stamp_ns)?;
+        (t.visible && t.range_m <= 50.0).then_some(())?;
+        t.pixel.map(|p| (t, p))
+    }
+}
