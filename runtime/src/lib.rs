@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use uavcast_estimator::{EstimatorConfig, FrameRef, SharedModel, StreamState, load_ort};
+use uavcast_geometry::RigCamera;
 use uavcast_model::ModelError;
 use uavcast_model::export::Manifest;
 use uavcast_server::estimator::{
@@ -89,7 +90,8 @@ impl EstimatorFactory for OrtEstimatorFactory {
     }
 
     fn new_stream(&self, camera: &CameraRecord) -> Result<Box<dyn FrameEstimator>, EstimatorError> {
-        let state = StreamState::new(self.estimator.clone()).map_err(|e| EstimatorError::Failed(e.to_string()))?;
+        let rig_camera = RigCamera { camera: camera.intrinsics.clone(), rig_from_camera: camera.rig_from_camera };
+        let state = StreamState::new(self.estimator.clone(), rig_camera).map_err(|e| EstimatorError::Failed(e.to_string()))?;
         let size = (camera.intrinsics.width_px as usize, camera.intrinsics.height_px as usize);
         Ok(Box::new(OrtStream { model: self.model.clone(), state, size }))
     }

@@ -27,21 +27,26 @@ fn library() -> PathBuf {
 }
 
 fn main() {
-    // `UAVCAST_BENCH_LOG`: a `uavcast sim` output directory (log.mcap + rig.yaml);
-    // else 10 s of simulator seed 3 (the drone in view and moving).
-    let (log, rig) = match std::env::var_os("UAVCAST_BENCH_LOG") {
+    // `UAVCAST_BENCH_LOG`: a `uavcast sim` output directory (log.mcap,
+    // rig.yaml, camchain.yaml); else 10 s of simulator seed 3 (the drone in
+    // view and moving).
+    let (log, rig, camchain) = match std::env::var_os("UAVCAST_BENCH_LOG") {
         Some(dir) => {
             let dir = PathBuf::from(dir);
             let log = std::fs::read(dir.join("log.mcap")).expect("log.mcap");
             let rig = uavcast_geometry::Rig::from_yaml(&std::fs::read_to_string(dir.join("rig.yaml")).expect("rig.yaml")).expect("rig");
-            (log, rig)
+            (log, rig, std::fs::read_to_string(dir.join("camchain.yaml")).expect("camchain.yaml"))
         }
         None => {
             let mut log = Cursor::new(Vec::new());
             let sim = uavcast_sim::SimConfig { seed: 3, duration_s: 10.0, ..Default::default() };
             let out = uavcast_sim::simulate(&sim, &mut log).expect("simulate");
-            (log.into_inner(), uavcast_geometry::Rig::from_yaml(&out.rig_yaml).expect("rig"))
+            (log.into_inner(), uavcast_geometry::Rig::from_yaml(&out.rig_yaml).expect("rig"), out.camchain_yaml)
         }
+    };
+    let camera = uavcast_geometry::RigCamera {
+        camera: uavcast_geometry::camchain::parse(&camchain).expect("camchain").camera,
+        rig_from_camera: rig.camera.rig_from_camera,
     };
     let frames: Vec<Frame> =
         CameraStream::new(log.as_slice(), &rig.camera.topic, None, None).map(|f| f.expect("frame")).collect();
@@ -75,7 +80,7 @@ fn main() {
       for (mode, cfg) in modes.clone() {
         let (model, manifest) = load_ort(&library(), &onnx, &manifest, threads).expect("ort");
         println!("mode: {mode}");
-        let mut est = OnlineEstimator::new(model, cfg).expect("estimator");
+        let mut est = OnlineEstimator::new(model, cfg, camera.clone()).expect("estimator");
         let mut ms = Vec::new();
         let (mut one, mut more) = (Vec::new(), Vec::new());
         let mut windows = 0;

@@ -111,6 +111,8 @@ fn score(trainer: &mut Trainer, cfg: &ModelConfig, dir: &Path) {
             crop_origin_px: batch.iter().map(|b| b.2).collect(),
             x2_orb: vec![[0.0; 6]; batch.len()],
             track_time_s: vec![0.0; batch.len()],
+            // Only the detector's outputs are read.
+            pixel_ray: vec![uavcast_model::serving::NEUTRAL_RAY; batch.len()],
         };
         let out = trainer.forward(&input).expect("forward");
         for (i, (kind, p, o, _, _)) in batch.iter().enumerate() {

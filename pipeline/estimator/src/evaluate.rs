@@ -17,7 +17,7 @@ use std::io::{Read, Seek, SeekFrom};
 use nalgebra::Vector3;
 use uavcast_eval::baselines::{BaselineConfig, extrapolation, kalman_cv};
 use uavcast_eval::{FrameEstimate, HORIZONS_S, MethodRow, MetricsFile, TruthTrack, score};
-use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_geometry::{MeiCamera, Rig, RigCamera};
 use uavcast_log::{DEFAULT_REORDER_DEPTH, LogReader, RosMessage};
 
 use crate::backend::CropModel;
@@ -158,8 +158,10 @@ pub fn evaluate<R: Read + Seek>(
         log.reader.seek(SeekFrom::Start(0)).map_err(|e| EstimatorError::Io { what: "log (seek)", source: e })?;
         let truth = read_truth(&mut log.reader, &log.rig, options.truth_max_gap_s)?;
         log.reader.seek(SeekFrom::Start(0)).map_err(|e| EstimatorError::Io { what: "log (seek)", source: e })?;
-        let mut primary_state = StreamState::new(options.estimator.clone())?;
-        let mut states: Vec<StreamState> = variants.iter().map(|v| StreamState::new(v.config.clone())).collect::<Result<_>>()?;
+        let camera = RigCamera { camera: log.camera.clone(), rig_from_camera: log.rig.camera.rig_from_camera };
+        let mut primary_state = StreamState::new(options.estimator.clone(), camera.clone())?;
+        let mut states: Vec<StreamState> =
+            variants.iter().map(|v| StreamState::new(v.config.clone(), camera.clone())).collect::<Result<_>>()?;
         let mut ours: Vec<Estimate> = Vec::new();
         let mut theirs: Vec<Vec<FrameEstimate>> = vec![Vec::new(); variants.len()];
         let camera_from_rig = log.rig.camera.rig_from_camera.inverse();

@@ -27,9 +27,11 @@
 //!    object_threshold`, others `≥ acquisition_threshold`; the highest
 //!    `object_prob` wins, in-gate queries counting `gate_preference` more; an
 //!    out-of-gate winner (re)starts the track;
-//! 5. 3-D position/velocity: f3's X3 of that query through a
-//!    constant-velocity Kalman filter ([`PositionFilter`]); forecasts are
-//!    the motion head's displacements applied to the filtered position.
+//! 5. 3-D position/velocity: f3's X3 of that query — its range along the
+//!    viewing ray of X2's pixel (the stream's camera calibration gives the
+//!    ray; f3 gives the range) — through a constant-velocity Kalman filter
+//!    ([`PositionFilter`]); forecasts are the motion head's displacements
+//!    applied to the filtered position.
 //!
 //! σ reported with a forecast is the radius that holds the forecast error
 //! with 68.3 % probability under an isotropic Gaussian (per-axis σ × 1.878),
@@ -42,7 +44,10 @@
 use serde::{Deserialize, Serialize};
 use uavcast_model::ModelConfig;
 use uavcast_model::samples::{events_to_input, rgb_to_input};
-use uavcast_model::serving::{QueryOutput, ServingInput};
+use nalgebra::{Vector2, Vector3};
+use uavcast_geometry::RigCamera;
+use uavcast_model::arch::RAY_DIM;
+use uavcast_model::serving::{NEUTRAL_RAY, QueryOutput, ServingInput};
 use uavcast_vision::Rect;
 
 use crate::backend::CropModel;
@@ -188,6 +193,8 @@ struct Window {
     source: WindowSource,
     x2_orb: [f32; 6],
     track_time_s: f32,
+    /// The viewing ray at the window's centre (set once windows are placed).
+    pixel_ray: [f32; RAY_DIM],
 }
 
 /// The per-stream state (tracks, cues, filters), stepped with any model:
@@ -195,6 +202,7 @@ struct Window {
 /// (e.g. ablations) with the same model.
 pub struct StreamState {
     cfg: EstimatorConfig,
+    camera: RigCamera,
     cues: CueTracker,
     track: Option<PixelTrack>,
     filter: Option<PositionFilter>,
@@ -209,9 +217,9 @@ pub struct OnlineEstimator<M: CropModel> {
 }
 
 impl<M: CropModel> OnlineEstimator<M> {
-    /// A fresh stream.
-    pub fn new(model: M, cfg: EstimatorConfig) -> Result<Self> {
-        Ok(Self { model, state: StreamState::new(cfg)? })
+    /// A fresh stream of `camera`'s frames.
+    pub fn new(model: M, cfg: EstimatorConfig, camera: RigCamera) -> Result<Self> {
+        Ok(Self { model, state: StreamState::new(cfg, camera)? })
     }
 
     /// The model's configuration.
@@ -231,13 +239,14 @@ impl<M: CropModel> OnlineEstimator<M> {
 }
 
 impl StreamState {
-    /// A fresh stream.
-    pub fn new(cfg: EstimatorConfig) -> Result<Self> {
+    /// A fresh stream of `camera`'s frames (its calibration puts detections
+    /// on their viewing rays).
+    pub fn new(cfg: EstimatorConfig, camera: RigCamera) -> Result<Self> {
         if !(0.0..=1.0).contains(&cfg.object_threshold) || !(0.0..=1.0).contains(&cfg.acquisition_threshold) {
             return Err(EstimatorError::config("object_threshold", "thresholds must lie in [0, 1]"));
         }
         let cues = CueTracker::new(cfg.cues.clone())?;
-        Ok(Self { cfg, cues, track: None, filter: None, sweep_next: 0, last: None })
+        Ok(Self { cfg, camera, cues, track: None, filter: None, sweep_next: 0, last: None })
     }
 
     /// Estimates the drone in `frame`; `real_events` (one count per pixel)
@@ -309,7 +318,10 @@ impl StreamState {
                 self.filter = None;
             }
         }
-        let raw = [q.x3[0], q.x3[1], q.x3[2]].map(f64::from);
+        // f3 placed the drone on the ray of X2's pixel linearised about the
+        // window centre; the exact ray of that pixel, at f3's range:
+        let graph_position = [q.x3[0], q.x3[1], q.x3[2]].map(f64::from);
+        let raw = self.on_exact_ray(&q, graph_position);
         let (position, velocity) = if self.cfg.smoothing {
             match &mut self.filter {
                 Some(f) => {
@@ -330,7 +342,7 @@ impl StreamState {
             .iter()
             .map(|f| ForecastOut {
                 horizon_s: f64::from(f.horizon_s),
-                position_m: [0, 1, 2].map(|a| position[a] + f64::from(f.position_m[a]) - raw[a]),
+                position_m: [0, 1, 2].map(|a| position[a] + f64::from(f.position_m[a]) - graph_position[a]),
                 sigma_m: f64::from(f.sigma_m).hypot(position_sigma) * RADIUS_68_PER_SIGMA,
                 head_sigma_m: f64::from(f.sigma_m),
             })
@@ -345,6 +357,17 @@ impl StreamState {
             source: Some(w.source),
             windows: windows.len(),
         })
+    }
+
+    /// `graph_position` moved onto the exact viewing ray of the query's X2
+    /// pixel, keeping its range from the camera centre (unchanged when the
+    /// pixel has no ray).
+    fn on_exact_ray(&self, q: &QueryOutput, graph_position: [f64; 3]) -> [f64; 3] {
+        let Some(ray) = self.camera.pixel_ray(Vector2::new(f64::from(q.x2[0]), f64::from(q.x2[1]))) else {
+            return graph_position;
+        };
+        let range = (Vector3::from(graph_position) - ray.origin_m).norm();
+        (ray.origin_m + range * ray.direction).into()
     }
 
     fn miss(&mut self, t: i64, windows: usize) -> Estimate {
@@ -365,7 +388,7 @@ impl StreamState {
             && let Some(rect) = window(p[0], p[1], s, fw, fh)
         {
             let x2_orb = orb.unwrap_or_else(|| tr.motion_state(t));
-            out.push(Window { rect, source: WindowSource::Track, x2_orb, track_time_s: tr.age_s(t) as f32 });
+            out.push(Window { rect, source: WindowSource::Track, x2_orb, track_time_s: tr.age_s(t) as f32, pixel_ray: NEUTRAL_RAY });
         }
         // A blob closer than this to a window's edge is left to its own window.
         let margin = s / 8;
@@ -393,7 +416,7 @@ impl StreamState {
                     continue;
                 }
                 if let Some(rect) = window(f64::from(c[0]), f64::from(c[1]), s, fw, fh) {
-                    out.push(Window { rect, source, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0 });
+                    out.push(Window { rect, source, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0, pixel_ray: NEUTRAL_RAY });
                     added += 1;
                 }
             }
@@ -406,10 +429,19 @@ impl StreamState {
                 let c = [((k % nx) * s + s / 2) as f64, ((k / nx) * s + s / 2) as f64];
                 if let Some(rect) = window(c[0], c[1], s, fw, fh) {
                     let x2_orb = [c[0] as f32, c[1] as f32, 0.0, 0.0, 0.0, 0.0];
-                    out.push(Window { rect, source: WindowSource::Sweep, x2_orb, track_time_s: 0.0 });
+                    out.push(Window { rect, source: WindowSource::Sweep, x2_orb, track_time_s: 0.0, pixel_ray: NEUTRAL_RAY });
                 }
             }
         }
+        // A window whose centre has no viewing ray cannot place a detection in 3-D.
+        let half = (s / 2) as f64;
+        out.retain_mut(|w| match self.camera.pixel_ray(Vector2::new(w.rect.x as f64 + half, w.rect.y as f64 + half)) {
+            Some(r) => {
+                w.pixel_ray = r.to_row();
+                true
+            }
+            None => false,
+        });
         Ok(out)
     }
 
@@ -424,6 +456,7 @@ fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows
         input.crop_origin_px.push([w.rect.x as f32, w.rect.y as f32]);
         input.x2_orb.push(w.x2_orb);
         input.track_time_s.push(w.track_time_s);
+        input.pixel_ray.push(w.pixel_ray);
     }
     Ok(input)
 }

@@ -32,11 +32,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
-use uavcast_geometry::{MeiCamera, Rig};
+use nalgebra::{Vector2, Vector3};
+use uavcast_geometry::{MeiCamera, Rig, RigCamera};
 use uavcast_label::{LabelConfig, LabelRow, LabelSummary, label_log};
 use uavcast_model::export::{Manifest, TrainingDescription, export};
 use uavcast_model::samples::{FutureTarget, MotionSample, Stage2Sample, Stage3Sample};
-use uavcast_model::serving::ServingInput;
+use uavcast_model::arch::RAY_DIM;
+use uavcast_model::serving::{NEUTRAL_RAY, ServingInput};
 use uavcast_model::train::{TrainReport, Trainer};
 use uavcast_model::{ModelConfig, TrainConfig};
 
@@ -54,6 +56,13 @@ pub struct TrainLog<R> {
     pub reader: R,
     pub rig: Rig,
     pub camera: MeiCamera,
+}
+
+impl<R> TrainLog<R> {
+    /// The log's camera on its rig (as the rig file gives it).
+    pub fn rig_camera(&self) -> RigCamera {
+        RigCamera { camera: self.camera.clone(), rig_from_camera: self.rig.camera.rig_from_camera }
+    }
 }
 
 /// Settings of a training run.
@@ -151,6 +160,7 @@ pub struct TrainedModel {
 struct LogData {
     labels: Vec<LabelRow>,
     frames: Vec<LabelledFrame>,
+    camera: RigCamera,
 }
 
 fn seek0<R: Seek>(r: &mut R) -> Result<()> {
@@ -205,7 +215,7 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         summaries.push(labels.summary);
         let mut rows = labels.rows;
         rows.sort_by_key(|l| l.timestamp_ns);
-        data.push(LogData { labels: rows, frames: set.frames });
+        data.push(LogData { labels: rows, frames: set.frames, camera: log.rig_camera() });
     }
     if stats.positives == 0 {
         return Err(EstimatorError::NotEnoughData(format!(
@@ -274,10 +284,16 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
 
     let mut s3 = Vec::new();
     let labels_of: Vec<&LabelRow> = data.iter().flat_map(|d| d.frames.iter().map(|f| &f.label)).collect();
-    for ((s, (size, class_prob, _)), l) in s2.iter().zip(&extra).zip(&labels_of) {
+    for ((s, (size, class_prob, d)), l) in s2.iter().zip(&extra).zip(&labels_of) {
         let x2 = trainer.predict_x2(s.centre_px, s.x2_orb)?;
         let x3_target = [l.position_in_rig_m, l.velocity_in_rig_mps, l.acceleration_in_rig_mps2].concat();
-        s3.push(Stage3Sample { x2, box_size_px: *size, class_prob: class_prob.clone(), x3_target: std::array::from_fn(|i| x3_target[i] as f32) });
+        s3.push(Stage3Sample {
+            x2,
+            box_size_px: *size,
+            class_prob: class_prob.clone(),
+            pixel_ray: label_ray(&d.camera, l)?,
+            x3_target: std::array::from_fn(|i| x3_target[i] as f32),
+        });
     }
     progress(TrainProgress::Stage { stage: "stage3", samples: s3.len() });
     report.stages.push(trainer.train_stage3(&s3)?);
@@ -302,7 +318,7 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         if futures.is_empty() {
             continue;
         }
-        let x3 = trainer.predict_x3(s3s.x2, s3s.box_size_px, &s3s.class_prob)?;
+        let x3 = trainer.predict_x3(s3s.x2, s3s.box_size_px, &s3s.class_prob, &s3s.pixel_ray)?;
         motion.push(MotionSample { x3, x2: s3s.x2, x2_orb: s2s.x2_orb, track_time_s: (t - start) as f32 * 1e-9, futures });
     }
     if !motion.is_empty() {
@@ -368,7 +384,7 @@ fn calibrate_sigma<R: Read + Seek>(
     let mut pairs = vec![Vec::new(); horizons.len()];
     for (li, (log, d)) in logs.iter_mut().zip(data).enumerate() {
         seek0(&mut log.reader)?;
-        let mut state = StreamState::new(options.estimator.clone())?;
+        let mut state = StreamState::new(options.estimator.clone(), log.rig_camera())?;
         let mut frames = 0;
         for frame in CameraStream::new(&mut log.reader, &log.rig.camera.topic, None, options.until_ns) {
             let frame = match frame {
@@ -389,6 +405,24 @@ fn calibrate_sigma<R: Read + Seek>(
     Ok(calibrate::fit(&horizons, &pairs, 30))
 }
 
+/// Stage 3's ray for a label: the ray from the camera centre to the 3-D
+/// label, with the per-pixel derivatives at the label's pixel. Referenced
+/// to the label pixel, so f3 sees the ray that agrees with the 3-D label
+/// even where the rig file's extrinsic is off (the alignment found the
+/// pixel; the LiDAR the position), moved by f2's pixel error to first order.
+fn label_ray(camera: &RigCamera, l: &LabelRow) -> Result<[f32; RAY_DIM]> {
+    camera
+        .pixel_ray(Vector2::from(l.pixel))
+        .and_then(|r| r.towards(&Vector3::from(l.position_in_rig_m)))
+        .map(|r| r.to_row())
+        .ok_or_else(|| {
+            EstimatorError::NotEnoughData(format!(
+                "label at {} ns: pixel {:?} has no viewing ray in the camera model, or the position is the camera centre",
+                l.timestamp_ns, l.pixel
+            ))
+        })
+}
+
 type Detection = ([f64; 2], [f32; 2], Vec<f32>);
 
 /// The stage-1 model on each frame's probe crop: its most confident query
@@ -403,6 +437,8 @@ fn detect_probes(trainer: &mut Trainer, frames: &[LabelledFrame], o: &TrainOptio
             crop_origin_px: chunk.iter().map(|f| f.probe_origin_px).collect(),
             x2_orb: chunk.iter().map(|f| f.x2_orb.unwrap_or([0.0; 6])).collect(),
             track_time_s: vec![0.0; chunk.len()],
+            // Only the detector's outputs are read here.
+            pixel_ray: vec![NEUTRAL_RAY; chunk.len()],
         };
         let res = trainer.forward(&input)?;
         for (b, f) in chunk.iter().enumerate() {

@@ -33,6 +33,12 @@ struct Sim {
 }
 
 /// 20 s: the labeller needs a few seconds of track before it labels.
+impl Sim {
+    fn rig_camera(&self) -> uavcast_geometry::RigCamera {
+        uavcast_geometry::RigCamera { camera: self.camera.clone(), rig_from_camera: self.rig.camera.rig_from_camera }
+    }
+}
+
 fn sim() -> &'static Sim {
     static SIM: OnceLock<Sim> = OnceLock::new();
     SIM.get_or_init(|| {
@@ -121,6 +127,7 @@ fn dataset_boxes_contain_the_true_drone_pixel() {
 
 #[test]
 fn a_tiny_model_trains_exports_and_ort_reproduces_it() {
+    let s = sim();
     let m = trained();
     let report = m.manifest.training.report.as_ref().unwrap();
     let names: Vec<_> = report.stages.iter().map(|s| format!("{:?}", s.stage)).collect();
@@ -141,6 +148,9 @@ fn a_tiny_model_trains_exports_and_ort_reproduces_it() {
         crop_origin_px: vec![[400.0, 200.0], [10.0, 600.0]],
         x2_orb: vec![[416.0, 216.0, 5.0, -3.0, 0.0, 0.0], [26.0, 616.0, 0.0, 0.0, 0.0, 0.0]],
         track_time_s: vec![1.5, 0.0],
+        pixel_ray: [[420.0, 220.0], [30.0, 620.0]]
+            .map(|p| s.rig_camera().pixel_ray(nalgebra::Vector2::from(p)).unwrap().to_row())
+            .to_vec(),
     };
     let a = candle.forward(&input).unwrap();
     let b = ort_model().run(&input).unwrap();
@@ -157,7 +167,7 @@ fn the_online_estimator_emits_well_formed_estimates() {
     let s = sim();
     // Thresholds 0 accept any query: every frame with a window must come out detected.
     for (cfg, all) in [(EstimatorConfig { object_threshold: 0.0, acquisition_threshold: 0.0, ..Default::default() }, true), (EstimatorConfig::default(), false)] {
-        let mut est = OnlineEstimator::new(ort_model(), cfg).unwrap();
+        let mut est = OnlineEstimator::new(ort_model(), cfg, s.rig_camera()).unwrap();
         let horizons = est.model_config().horizons_s.len();
         let mut n = 0;
         let mut previous_detected = false;

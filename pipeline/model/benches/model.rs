@@ -39,6 +39,7 @@ fn serving_input(cfg: &ModelConfig) -> ServingInput {
         crop_origin_px: vec![[600.0, 300.0]],
         x2_orb: vec![[630.0, 330.0, 4.0, -2.0, 0.0, 0.0]],
         track_time_s: vec![3.0],
+        pixel_ray: vec![uavcast_model::serving::NEUTRAL_RAY],
     }
 }
 
@@ -111,7 +112,7 @@ fn bench_training_batch(cfg: &ModelConfig, label: &str, batch: usize) {
         .map(|i| Stage2Sample { centre_px: [i as f32, 2.0 * i as f32], x2_orb: [i as f32; 6], x2_target: [i as f32 + 1.0; 6] })
         .collect();
     let s3: Vec<Stage3Sample> = (0..256)
-        .map(|i| Stage3Sample { x2: [i as f32; 6], box_size_px: [3.0, 3.0], class_prob: vec![0.9, 0.1], x3_target: [i as f32; 9] })
+        .map(|i| Stage3Sample { x2: [i as f32; 6], box_size_px: [3.0, 3.0], class_prob: vec![0.9, 0.1], pixel_ray: uavcast_model::serving::NEUTRAL_RAY, x3_target: [5.0 + i as f32; 9] })
         .collect();
     let mo: Vec<MotionSample> = (0..256)
         .map(|i| MotionSample {

@@ -12,7 +12,7 @@ use prost::Message;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::arch::{self, SERVING_INPUTS, SERVING_OUTPUTS};
+use crate::arch::{self, RAY_DIM, SERVING_INPUTS, SERVING_OUTPUTS};
 use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{ModelError, Result};
 use crate::graph::{OnnxGraph, Params, WeightMode, onnx::OPSET};
@@ -106,7 +106,7 @@ fn hex(bytes: &[u8]) -> String {
 
 fn io_shapes(cfg: &ModelConfig) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
     let (s, m, k, c1) = (cfg.crop_px, cfg.num_queries, cfg.horizons_s.len(), cfg.num_classes + 1);
-    let inputs = vec![vec![1, 3, s, s], vec![1, 1, s, s], vec![1, 2], vec![1, 6], vec![1, 1]];
+    let inputs = vec![vec![1, 3, s, s], vec![1, 1, s, s], vec![1, 2], vec![1, 6], vec![1, 1], vec![1, RAY_DIM]];
     let outputs =
         vec![vec![1, m, c1], vec![1, m, 4], vec![1, m], vec![1, m, 6], vec![1, m, 9], vec![1, m, k, 3], vec![1, m, k]];
     (inputs, outputs)
@@ -125,7 +125,7 @@ pub fn serving_model_proto(cfg: &ModelConfig, params: &Params) -> Result<candle_
     let (in_shapes, _) = io_shapes(cfg);
     let mut g = OnnxGraph::new(params, WeightMode::Initializers);
     let v: Vec<_> = SERVING_INPUTS.iter().zip(&in_shapes).map(|(n, s)| g.input(n, s)).collect();
-    let o = arch::serving(&mut g, cfg, &v[0], &v[1], &v[2], &v[3], &v[4])?;
+    let o = arch::serving(&mut g, cfg, &v[0], &v[1], &v[2], &v[3], &v[4], &v[5])?;
     let outs = [
         &o.class_logits,
         &o.boxes,
@@ -162,6 +162,10 @@ pub fn export(cfg: &ModelConfig, params: &Params, training: TrainingDescription)
         ("crop_origin_px", "[B,2] full-image pixel (x, y) of the crop's top-left corner"),
         ("x2_orb", "[B,6] ORB-measured (u, v, du/dt, dv/dt, d2u/dt2, d2v/dt2), px, px/s, px/s²"),
         ("track_time_s", "[B,1] seconds since the track started"),
+        (
+            "pixel_ray",
+            "[B,14] viewing ray at the crop centre, rig frame: pixel (u, v), camera centre (m), unit ray, d(ray)/du, d(ray)/dv (per px)",
+        ),
         ("boxes", "(cx, cy, w, h) normalised to the crop"),
     ];
     let manifest = Manifest {

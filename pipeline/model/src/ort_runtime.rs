@@ -19,7 +19,7 @@ use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::value::Tensor;
 
-use crate::arch::{SERVING_INPUTS, SERVING_OUTPUTS};
+use crate::arch::{LEGACY_SERVING_INPUTS, RAY_DIM, SERVING_INPUTS, SERVING_OUTPUTS};
 use crate::config::ModelConfig;
 use crate::error::{ModelError, Result};
 use crate::export::Manifest;
@@ -68,6 +68,8 @@ impl Default for OrtOptions {
 pub struct OrtModel {
     session: Session,
     cfg: ModelConfig,
+    /// Exported before stage 3 took `pixel_ray` ([`LEGACY_SERVING_INPUTS`]).
+    legacy_inputs: bool,
 }
 
 fn builder_err<E: std::fmt::Display>(e: E) -> ModelError {
@@ -90,10 +92,11 @@ impl OrtModel {
             .map_err(builder_err)?;
         let session = builder.commit_from_memory(onnx)?;
         let names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
-        if names != SERVING_INPUTS {
+        let legacy_inputs = names == LEGACY_SERVING_INPUTS;
+        if names != SERVING_INPUTS && !legacy_inputs {
             return Err(ModelError::Ort(format!("model inputs {names:?}, expected {SERVING_INPUTS:?}")));
         }
-        Ok(Self { session, cfg: manifest.config.clone() })
+        Ok(Self { session, cfg: manifest.config.clone(), legacy_inputs })
     }
 
     /// The architecture this model was exported with.
@@ -110,7 +113,12 @@ impl OrtModel {
         let origin = Tensor::from_array((vec![b, 2], input.crop_origin_flat()))?;
         let orb = Tensor::from_array((vec![b, 6], input.x2_orb_flat()))?;
         let time = Tensor::from_array((vec![b, 1], input.track_time_s.clone()))?;
-        let outputs = self.session.run(ort::inputs![rgb, event, origin, orb, time])?;
+        let outputs = if self.legacy_inputs {
+            self.session.run(ort::inputs![rgb, event, origin, orb, time])?
+        } else {
+            let ray = Tensor::from_array((vec![b, RAY_DIM as i64], input.pixel_ray_flat()))?;
+            self.session.run(ort::inputs![rgb, event, origin, orb, time, ray])?
+        };
         let mut out = ServingOutput {
             batch: input.batch(),
             queries: self.cfg.num_queries,

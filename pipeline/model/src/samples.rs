@@ -52,6 +52,9 @@ pub struct Stage3Sample {
     pub box_size_px: [f32; 2],
     /// Softmax of the matched query's class logits (`num_classes + 1`).
     pub class_prob: Vec<f32>,
+    /// The viewing ray at a reference pixel near X2's (see
+    /// [`crate::arch::heads::f3`]).
+    pub pixel_ray: [f32; crate::arch::RAY_DIM],
     /// X3 pseudo-label: 3-D position, velocity, acceleration (rig frame).
     pub x3_target: [f32; 9],
 }

@@ -3,9 +3,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::arch::{X2_DIM, X3_DIM};
+use crate::arch::{RAY_DIM, X2_DIM, X3_DIM};
 use crate::config::ModelConfig;
 use crate::error::{ModelError, Result};
+
+/// A placeholder `pixel_ray` row for calls that read only the detector's
+/// outputs (no camera at hand): finite, so every output stays finite, but
+/// its X3 and forecasts mean nothing.
+pub const NEUTRAL_RAY: [f32; RAY_DIM] = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 1e-3];
 
 /// One batch of crops to run the whole model on. Every field holds `batch` entries.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -20,6 +25,9 @@ pub struct ServingInput {
     pub x2_orb: Vec<[f32; 6]>,
     /// Seconds since each track started.
     pub track_time_s: Vec<f32>,
+    /// The viewing ray at each crop's centre (see [`crate::arch::heads::f3`]
+    /// and `uavcast_geometry::PixelRay::to_row`).
+    pub pixel_ray: Vec<[f32; RAY_DIM]>,
 }
 
 impl ServingInput {
@@ -36,6 +44,7 @@ impl ServingInput {
             ("event", n * b, self.event.len()),
             ("x2_orb", b, self.x2_orb.len()),
             ("track_time_s", b, self.track_time_s.len()),
+            ("pixel_ray", b, self.pixel_ray.len()),
         ];
         if b == 0 {
             return Err(ModelError::InputSize { what: "crop_origin_px".into(), expected: 1, actual: 0 });
@@ -51,6 +60,11 @@ impl ServingInput {
     /// `x2_orb` flattened row-major.
     pub fn x2_orb_flat(&self) -> Vec<f32> {
         self.x2_orb.iter().flatten().copied().collect()
+    }
+
+    /// `pixel_ray` flattened row-major.
+    pub fn pixel_ray_flat(&self) -> Vec<f32> {
+        self.pixel_ray.iter().flatten().copied().collect()
     }
 
     /// `crop_origin_px` flattened row-major.

@@ -2,6 +2,8 @@
 //! scan, padding is exact, every parameter gets a gradient, and gradients
 //! match finite differences.
 
+mod common;
+
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -37,7 +39,7 @@ fn chunked_ssd_equals_sequential_scan() {
     }
 }
 
-fn random_inputs(cfg: &ModelConfig, b: usize, seed: u64) -> [Tensor; 5] {
+fn random_inputs(cfg: &ModelConfig, b: usize, seed: u64) -> [Tensor; 6] {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let s = cfg.crop_px;
     let t = |v: Vec<f32>, shape: &[usize]| Tensor::from_vec(v, shape, CPU).unwrap();
@@ -47,6 +49,7 @@ fn random_inputs(cfg: &ModelConfig, b: usize, seed: u64) -> [Tensor; 5] {
         t(uniform(&mut rng, b * 2, 0.0, 600.0), &[b, 2]),
         t(uniform(&mut rng, b * 6, -50.0, 50.0), &[b, 6]),
         t(uniform(&mut rng, b, 0.0, 10.0), &[b, 1]),
+        t((0..b).flat_map(|i| common::pinhole_ray(100.0 + 300.0 * i as f32, 200.0 + 50.0 * i as f32)).collect(), &[b, 14]),
     ]
 }
 
@@ -106,9 +109,9 @@ fn all_outputs_loss(cfg: &ModelConfig, params: &mut Params, seed: u64) -> Tensor
 
 /// Σ mean((w ⊙ output)²) over the outputs (only the O(1) detector outputs when `detector_only`).
 fn outputs_loss(cfg: &ModelConfig, params: &mut Params, seed: u64, detector_only: bool) -> Tensor {
-    let [rgb, evt, origin, orb, time] = random_inputs(cfg, 2, seed);
+    let [rgb, evt, origin, orb, time, ray] = random_inputs(cfg, 2, seed);
     let mut g = CandleGraph::new(params);
-    let o = arch::serving(&mut g, cfg, &rgb, &evt, &origin, &orb, &time).unwrap();
+    let o = arch::serving(&mut g, cfg, &rgb, &evt, &origin, &orb, &time, &ray).unwrap();
     let mut loss = Tensor::new(0f32, CPU).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed + 1000);
     let all = [&o.class_logits, &o.boxes, &o.x2, &o.x3, &o.future_position_m, &o.future_sigma_m];

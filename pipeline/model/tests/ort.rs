@@ -25,6 +25,7 @@ fn input(cfg: &ModelConfig, batch: usize, seed: u64) -> ServingInput {
         inp.crop_origin_px.push([rng.gen_range(0.0..1200.0), rng.gen_range(0.0..650.0)]);
         inp.x2_orb.push(std::array::from_fn(|_| rng.gen_range(-30.0..30.0)));
         inp.track_time_s.push(rng.gen_range(0.0..30.0));
+        inp.pixel_ray.push(common::pinhole_ray(rng.gen_range(0.0..1280.0), rng.gen_range(0.0..720.0)));
     }
     inp
 }
@@ -103,7 +104,7 @@ fn manifest_round_trips_and_hash_tracks_architecture_only() {
     let a = export(t.config(), t.params(), desc.clone()).unwrap();
     let json = a.manifest.to_json().unwrap();
     assert_eq!(Manifest::from_json(&json).unwrap(), a.manifest);
-    assert_eq!(a.manifest.inputs.len(), 5);
+    assert_eq!(a.manifest.inputs.len(), 6);
     assert_eq!(a.manifest.outputs[5].shape, vec![None, Some(3), Some(5), Some(3)]);
 
     // Same architecture, other weights: same architecture hash, other model hash.

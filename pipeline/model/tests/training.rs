@@ -78,6 +78,7 @@ fn training_is_reproducible_and_checkpoints_round_trip() {
         crop_origin_px: vec![[300.0, 200.0]],
         x2_orb: vec![[310.0, 210.0, 5.0, -3.0, 0.1, 0.2]],
         track_time_s: vec![2.5],
+        pixel_ray: vec![common::pinhole_ray(310.0, 210.0)],
     };
     let bytes = a.checkpoint().unwrap();
     let mut restored = Trainer::from_checkpoint(&bytes, tc).unwrap();
@@ -105,7 +106,7 @@ fn lifting_stages_learn_their_mappings() {
     let mean_p: Vec<f32> = (0..3).map(|i| test.iter().map(|s| s.x3_target[i]).sum::<f32>() / 128.0).collect();
     let (mut err, mut spread) = (0.0f32, 0.0f32);
     for s in &test {
-        let x3 = t.predict_x3(s.x2, s.box_size_px, &s.class_prob).unwrap();
+        let x3 = t.predict_x3(s.x2, s.box_size_px, &s.class_prob, &s.pixel_ray).unwrap();
         for i in 0..3 {
             err += (x3[i] - s.x3_target[i]).powi(2);
             spread += (mean_p[i] - s.x3_target[i]).powi(2);

@@ -5,8 +5,10 @@
 //! - f2 (stage 2): box centre `c` (full-image pixels) and the ORB-measured 2-D
 //!   motion state X2_ORB → X2 = (u, v, u̇, v̇, ü, v̈) of the LiDAR projection
 //!   (pixels, px/s, px/s²), as a learned correction of `(c, u̇_ORB, ü_ORB)`;
-//! - f3 (stage 3): X2, box size (pixels), class probabilities → X3 =
-//!   (position, velocity, acceleration) in the rig frame (m, m/s, m/s²);
+//! - f3 (stage 3): X2, box size (pixels), class probabilities and the
+//!   pixel's viewing ray → X3 = (position, velocity, acceleration) in the
+//!   rig frame (m, m/s, m/s²), as range and range rates along the ray
+//!   ([`f3`]);
 //! - motion head: X3 (whose first three entries are the current position),
 //!   X2, X2_ORB, the track time t and a horizon Δt → the position at t + Δt
 //!   and an isotropic σ (m), parameterised as a displacement and log σ in
@@ -65,19 +67,136 @@ pub fn f2<G: Graph>(g: &mut G, cfg: &ModelConfig, centre_px: &G::T, x2_orb: &G::
     g.add(&base, &correction)
 }
 
-/// Stage 3: X2 `[.., 6]`, `box_size_px [.., 2]`, `class_prob [.., C + 1]` → X3 `[.., 9]`.
-pub fn f3<G: Graph>(g: &mut G, cfg: &ModelConfig, x2: &G::T, box_size_px: &G::T, class_prob: &G::T) -> Result<G::T> {
+/// Width of a `pixel_ray` row: the pixel `(u, v)` it was lifted at, the
+/// camera centre (3, m), the unit viewing ray (3) and its derivatives per
+/// pixel ∂d/∂u, ∂d/∂v (3 each), all in the rig frame.
+pub const RAY_DIM: usize = 14;
+
+/// Stage-3 outputs.
+pub struct F3Out<T> {
+    /// `[.., 9]` X3 = (position, velocity, acceleration), rig frame.
+    pub x3: T,
+    /// `[.., 1]` ln(range / m) from the camera centre.
+    pub log_range: T,
+}
+
+/// Plain-number twin of the graph's angular-size feature (for fitting the
+/// stage-3 buffers): ln(apparent size in radians) of a `size_px` box seen
+/// through `ray` — the mean box side, at least ½ px, times the geometric
+/// mean of |∂d/∂u| and |∂d/∂v|.
+pub fn log_angular_size(size_px: [f32; 2], ray: &[f32; RAY_DIM]) -> f32 {
+    let norm = |a: &[f32]| a.iter().map(|v| v * v).sum::<f32>().sqrt();
+    let rad_per_px = (norm(&ray[8..11]) * norm(&ray[11..14])).sqrt();
+    let side = (0.5 * (size_px[0] + size_px[1])).max(0.5);
+    (side * rad_per_px).ln()
+}
+
+/// Stage 3: X2 `[.., 6]`, `box_size_px [.., 2]`, `class_prob [.., C + 1]`,
+/// `ray [.., RAY_DIM]` (the viewing ray at a reference pixel near the box;
+/// leading shapes broadcast) → X3 `[.., 9]`, structured by the camera:
+///
+/// - the detection's ray `d` is the reference ray moved to X2's pixel by
+///   the ray derivatives (first order; the estimator re-lifts the exact ray
+///   afterwards), normalised;
+/// - the MLP sees X2, the box size, its apparent size as an angle α
+///   ([`log_angular_size`]), the class probabilities and `d`, and predicts
+///   the standardised `(ln r + ln α, ṙ, r̈)` (buffers `f3.norm_out.*`): a
+///   target of a given physical size has `r·α` constant, so the range
+///   follows from α wherever in the fisheye image the target is, and the
+///   network learns the residual;
+/// - position `o + r·d`; velocity `ṙ·d + r·ḋ` and acceleration
+///   `r̈·d + 2ṙ·ḋ + r·d̈`, with `ḋ = ∂d/∂u·u̇ + ∂d/∂v·v̇` and `d̈` likewise from
+///   (ü, v̈) (the ray's second derivatives neglected).
+pub fn f3<G: Graph>(
+    g: &mut G,
+    cfg: &ModelConfig,
+    x2: &G::T,
+    box_size_px: &G::T,
+    class_prob: &G::T,
+    ray: &G::T,
+) -> Result<F3Out<G::T>> {
+    let last = g.shape(x2).len() - 1;
+    let part = |g: &mut G, t: &G::T, a: usize, b: usize| g.slice(t, last, a, b);
+    let reference = part(g, ray, 0, 2)?;
+    let origin = part(g, ray, 2, 5)?;
+    let d0 = part(g, ray, 5, 8)?;
+    let du = part(g, ray, 8, 11)?;
+    let dv = part(g, ray, 11, 14)?;
+    let pixel = part(g, x2, 0, 2)?;
+    let delta = g.sub(&pixel, &reference)?;
+    let shift = along(g, &du, &dv, &delta, 0, last)?;
+    let dir = g.add(&d0, &shift)?;
+    let dir = unit(g, &dir, last)?;
+
+    let du_norm = norm(g, &du, last)?;
+    let dv_norm = norm(g, &dv, last)?;
+    let rad_per_px = g.mul(&du_norm, &dv_norm)?;
+    let rad_per_px = g.unary(&rad_per_px, Unary::Sqrt)?;
+    let side = g.mean_keepdim(box_size_px, last)?;
+    let side = g.affine(&side, 1.0, -0.5)?;
+    let side = g.unary(&side, Unary::Relu)?;
+    let side = g.affine(&side, 1.0, 0.5)?;
+    let angle = g.mul(&side, &rad_per_px)?;
+    let log_angle = g.unary(&angle, Unary::Log)?;
+
     let a = standardise(g, "f3.norm_x2", x2, X2_DIM)?;
     let s = standardise(g, "f3.norm_size", box_size_px, 2)?;
+    let la = standardise(g, "f3.norm_log_angle", &log_angle, 1)?;
     let y = mlp_multi(
         g,
         "f3.mlp",
-        &[("x2", &a), ("size", &s), ("class", class_prob)],
+        &[("x2", &a), ("size", &s), ("log_angle", &la), ("class", class_prob), ("ray", &dir)],
         &cfg.f3_hidden,
-        X3_DIM,
+        3,
         Act::Relu,
     )?;
-    destandardise(g, "f3.norm_x3", &y, X3_DIM)
+    let y = destandardise(g, "f3.norm_out", &y, 3)?;
+    let log_range_angle = g.slice(&y, last, 0, 1)?;
+    let log_range = g.sub(&log_range_angle, &log_angle)?;
+    let range = g.unary(&log_range, Unary::Exp)?;
+    let range_rate = g.slice(&y, last, 1, 2)?;
+    let range_accel = g.slice(&y, last, 2, 3)?;
+
+    let d_dot = along(g, &du, &dv, x2, 2, last)?;
+    let d_ddot = along(g, &du, &dv, x2, 4, last)?;
+    let r_d = g.mul(&range, &dir)?;
+    let position = g.add(&origin, &r_d)?;
+    let v_radial = g.mul(&range_rate, &dir)?;
+    let v_across = g.mul(&range, &d_dot)?;
+    let velocity = g.add(&v_radial, &v_across)?;
+    let a_radial = g.mul(&range_accel, &dir)?;
+    let a_coriolis = g.mul(&range_rate, &d_dot)?;
+    let a_coriolis = g.affine(&a_coriolis, 2.0, 0.0)?;
+    let a_across = g.mul(&range, &d_ddot)?;
+    let acceleration = g.add(&a_radial, &a_coriolis)?;
+    let acceleration = g.add(&acceleration, &a_across)?;
+    let x3 = g.concat(&[&position, &velocity, &acceleration], last)?;
+    Ok(F3Out { x3, log_range })
+}
+
+/// `du · x[i] + dv · x[i + 1]` (x's entries along its last axis): the ray's
+/// change for a pixel step (i = 0 of a pixel offset) or its rates (X2's
+/// velocity i = 2, acceleration i = 4).
+fn along<G: Graph>(g: &mut G, du: &G::T, dv: &G::T, x: &G::T, i: usize, last: usize) -> Result<G::T> {
+    let xa = g.slice(x, last, i, i + 1)?;
+    let xb = g.slice(x, last, i + 1, i + 2)?;
+    let ta = g.mul(du, &xa)?;
+    let tb = g.mul(dv, &xb)?;
+    g.add(&ta, &tb)
+}
+
+/// √(Σ x²) over the last axis (width 3), keeping it.
+fn norm<G: Graph>(g: &mut G, x: &G::T, last: usize) -> Result<G::T> {
+    let sq = g.mul(x, x)?;
+    let mean = g.mean_keepdim(&sq, last)?;
+    let sum = g.affine(&mean, 3.0, 0.0)?;
+    g.unary(&sum, Unary::Sqrt)
+}
+
+/// `x / |x|` over the last axis (width 3).
+fn unit<G: Graph>(g: &mut G, x: &G::T, last: usize) -> Result<G::T> {
+    let n = norm(g, x, last)?;
+    g.div(x, &n)
 }
 
 /// Motion-head outputs (all broadcast to the common leading shape).

@@ -25,7 +25,7 @@ use crate::error::Result;
 use crate::graph::Graph;
 
 pub use detr::DetrOut;
-pub use heads::{MotionOut, X2_DIM, X3_DIM};
+pub use heads::{F3Out, MotionOut, RAY_DIM, X2_DIM, X3_DIM};
 
 /// Stage 1: `rgb [B, 3, S, S]`, `event [B, 1, S, S]` → logits, boxes and the proposal logits.
 pub fn detector<G: Graph>(g: &mut G, cfg: &ModelConfig, rgb: &G::T, event: &G::T) -> Result<DetrOut<G::T>> {
@@ -39,7 +39,10 @@ pub fn detector<G: Graph>(g: &mut G, cfg: &ModelConfig, rgb: &G::T, event: &G::T
 }
 
 /// Names of the serving graph's inputs, in order.
-pub const SERVING_INPUTS: [&str; 5] = ["rgb", "event", "crop_origin_px", "x2_orb", "track_time_s"];
+pub const SERVING_INPUTS: [&str; 6] = ["rgb", "event", "crop_origin_px", "x2_orb", "track_time_s", "pixel_ray"];
+/// The inputs of models exported before stage 3 took the pixel's ray (they
+/// still serve: [`crate::ort_runtime`] feeds what a model declares).
+pub const LEGACY_SERVING_INPUTS: [&str; 5] = ["rgb", "event", "crop_origin_px", "x2_orb", "track_time_s"];
 /// Names of the serving graph's outputs, in order.
 pub const SERVING_OUTPUTS: [&str; 7] =
     ["class_logits", "boxes", "object_prob", "x2", "x3", "future_position_m", "future_sigma_m"];
@@ -65,7 +68,8 @@ pub struct ServingOut<T> {
 
 /// Every stage for every query. Inputs: the two crops, `crop_origin_px [B, 2]`
 /// (full-image pixel of the crop's top-left corner), `x2_orb [B, 6]`,
-/// `track_time_s [B, 1]`.
+/// `track_time_s [B, 1]`, `pixel_ray [B, RAY_DIM]` (the viewing ray at the
+/// crop's centre, see [`heads::f3`]).
 pub fn serving<G: Graph>(
     g: &mut G,
     cfg: &ModelConfig,
@@ -74,6 +78,7 @@ pub fn serving<G: Graph>(
     crop_origin_px: &G::T,
     x2_orb: &G::T,
     track_time_s: &G::T,
+    pixel_ray: &G::T,
 ) -> Result<ServingOut<G::T>> {
     let det = detector(g, cfg, rgb, event)?;
     let b = g.shape(rgb)[0];
@@ -93,7 +98,8 @@ pub fn serving<G: Graph>(
     let orb = g.reshape(x2_orb, &[b, 1, X2_DIM])?;
 
     let x2 = heads::f2(g, cfg, &centre_px, &orb)?;
-    let x3 = heads::f3(g, cfg, &x2, &size_px, &probs)?;
+    let ray = g.reshape(pixel_ray, &[b, 1, RAY_DIM])?;
+    let x3 = heads::f3(g, cfg, &x2, &size_px, &probs, &ray)?.x3;
 
     let x3k = g.reshape(&x3, &[b, m, 1, X3_DIM])?;
     let x2k = g.reshape(&x2, &[b, m, 1, X2_DIM])?;

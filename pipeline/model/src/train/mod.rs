@@ -18,7 +18,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::arch;
+use crate::arch::{self, RAY_DIM};
 use crate::checkpoint;
 use crate::config::{ModelConfig, StageConfig, TrainConfig};
 use crate::error::{ModelError, Result};
@@ -153,6 +153,7 @@ impl Trainer {
             crop_origin_px: vec![[0.0; 2]],
             x2_orb: vec![[0.0; 6]],
             track_time_s: vec![0.0],
+            pixel_ray: vec![crate::serving::NEUTRAL_RAY],
         };
         self.forward(&input).map(|_| ())
     }
@@ -167,8 +168,9 @@ impl Trainer {
         let origin = Tensor::from_slice(&input.crop_origin_flat(), (b, 2), cpu)?;
         let orb = Tensor::from_slice(&input.x2_orb_flat(), (b, 6), cpu)?;
         let time = Tensor::from_slice(&input.track_time_s, (b, 1), cpu)?;
+        let ray = Tensor::from_slice(&input.pixel_ray_flat(), (b, RAY_DIM), cpu)?;
         let mut g = CandleGraph::new(&mut self.params);
-        let o = arch::serving(&mut g, &self.cfg, &rgb, &event, &origin, &orb, &time)?;
+        let o = arch::serving(&mut g, &self.cfg, &rgb, &event, &origin, &orb, &time, &ray)?;
         let flat = |t: &Tensor| -> Result<Vec<f32>> { Ok(t.flatten_all()?.to_vec1::<f32>()?) };
         Ok(ServingOutput {
             batch: b,
@@ -194,8 +196,9 @@ impl Trainer {
         Ok(std::array::from_fn(|i| y[i]))
     }
 
-    /// f3 alone: X3 from X2, box size (pixels) and class probabilities.
-    pub fn predict_x3(&mut self, x2: [f32; 6], box_size_px: [f32; 2], class_prob: &[f32]) -> Result<[f32; 9]> {
+    /// f3 alone: X3 from X2, box size (pixels), class probabilities and the
+    /// viewing ray at a reference pixel.
+    pub fn predict_x3(&mut self, x2: [f32; 6], box_size_px: [f32; 2], class_prob: &[f32], pixel_ray: &[f32; RAY_DIM]) -> Result<[f32; 9]> {
         let c1 = self.cfg.num_classes + 1;
         if class_prob.len() != c1 {
             return Err(ModelError::InputSize { what: "class_prob".into(), expected: c1, actual: class_prob.len() });
@@ -203,8 +206,9 @@ impl Trainer {
         let a = Tensor::from_slice(&x2, (1, 6), &Device::Cpu)?;
         let s = Tensor::from_slice(&box_size_px, (1, 2), &Device::Cpu)?;
         let p = Tensor::from_slice(class_prob, (1, c1), &Device::Cpu)?;
+        let r = Tensor::from_slice(pixel_ray, (1, RAY_DIM), &Device::Cpu)?;
         let mut g = CandleGraph::new(&mut self.params);
-        let y = arch::heads::f3(&mut g, &self.cfg, &a, &s, &p)?.flatten_all()?.to_vec1::<f32>()?;
+        let y = arch::heads::f3(&mut g, &self.cfg, &a, &s, &p, &r)?.x3.flatten_all()?.to_vec1::<f32>()?;
         Ok(std::array::from_fn(|i| y[i]))
     }
 

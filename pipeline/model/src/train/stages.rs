@@ -4,7 +4,7 @@
 use candle_core::{Device, Tensor};
 
 use super::BatchLoss;
-use crate::arch::{self, X2_DIM, X3_DIM, heads};
+use crate::arch::{self, RAY_DIM, X2_DIM, X3_DIM, heads};
 use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{ModelError, Result};
 use crate::graph::{CandleGraph, Params};
@@ -187,6 +187,27 @@ pub(crate) fn stage2_loss(
     Ok(BatchLoss { total, components: comps })
 }
 
+/// What f3's MLP predicts for a sample, in physical units:
+/// `(ln r + ln α, ṙ, r̈)` from the X3 target and the sample's ray (r the
+/// range from the camera centre, α the box's angular size).
+fn f3_output_target(s: &Stage3Sample) -> [f32; 3] {
+    let x = &s.x3_target;
+    let r = range_m(s);
+    let o = &s.pixel_ray[2..5];
+    let d = [(x[0] - o[0]) / r, (x[1] - o[1]) / r, (x[2] - o[2]) / r];
+    let dot = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f32>();
+    let range_rate = dot(&x[3..6], &d);
+    let speed2 = dot(&x[3..6], &x[3..6]);
+    let range_accel = dot(&x[6..9], &d) + (speed2 - range_rate * range_rate) / r;
+    [r.ln() + heads::log_angular_size(s.box_size_px, &s.pixel_ray), range_rate, range_accel]
+}
+
+/// The target's range from the sample's camera centre, m (at least 1 mm).
+fn range_m(s: &Stage3Sample) -> f32 {
+    let (x, o) = (&s.x3_target, &s.pixel_ray[2..5]);
+    ((x[0] - o[0]).powi(2) + (x[1] - o[1]).powi(2) + (x[2] - o[2]).powi(2)).sqrt().max(1e-3)
+}
+
 /// Fits f3's standardisation from its samples.
 pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, samples: &[Stage3Sample]) -> Result<()> {
     if samples.is_empty() {
@@ -196,26 +217,44 @@ pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, samples: &[Stag
     if let Some(s) = samples.iter().find(|s| s.class_prob.len() != c1) {
         return Err(ModelError::InputSize { what: "Stage3Sample.class_prob".into(), expected: c1, actual: s.class_prob.len() });
     }
+    if let Some(s) = samples.iter().find(|s| s.pixel_ray.iter().chain(&s.x3_target).any(|v| !v.is_finite())) {
+        return Err(ModelError::InvalidConfig(format!("stage-3 sample with a non-finite ray or target: {s:?}")));
+    }
     let a: Vec<&[f32]> = samples.iter().map(|s| &s.x2[..]).collect();
     let b: Vec<&[f32]> = samples.iter().map(|s| &s.box_size_px[..]).collect();
+    let angles: Vec<[f32; 1]> = samples.iter().map(|s| [heads::log_angular_size(s.box_size_px, &s.pixel_ray)]).collect();
+    let outs: Vec<[f32; 3]> = samples.iter().map(f3_output_target).collect();
     let t: Vec<&[f32]> = samples.iter().map(|s| &s.x3_target[..]).collect();
     fit(params, "f3.norm_x2", &a, X2_DIM)?;
     fit(params, "f3.norm_size", &b, 2)?;
+    fit(params, "f3.norm_log_angle", &angles.iter().map(|r| &r[..]).collect::<Vec<_>>(), 1)?;
+    fit(params, "f3.norm_out", &outs.iter().map(|r| &r[..]).collect::<Vec<_>>(), 3)?;
     fit(params, "f3.norm_x3", &t, X3_DIM)
 }
 
-/// Stage 3 loss: standardised MSE(X̂3, X3).
+/// Stage 3 loss: standardised MSE(X̂3, X3) plus the squared error of ln r
+/// in units of its spread (range is what a monocular camera measures worst,
+/// and its error is relative).
 pub(crate) fn stage3_loss(params: &mut Params, cfg: &ModelConfig, samples: &[Stage3Sample], idx: &[usize]) -> Result<BatchLoss> {
     let c1 = cfg.num_classes + 1;
     let x2 = rows_tensor(&idx.iter().map(|&i| &samples[i].x2[..]).collect::<Vec<_>>(), X2_DIM)?;
     let size = rows_tensor(&idx.iter().map(|&i| &samples[i].box_size_px[..]).collect::<Vec<_>>(), 2)?;
     let cls = rows_tensor(&idx.iter().map(|&i| &samples[i].class_prob[..]).collect::<Vec<_>>(), c1)?;
+    let ray = rows_tensor(&idx.iter().map(|&i| &samples[i].pixel_ray[..]).collect::<Vec<_>>(), RAY_DIM)?;
     let target = rows_tensor(&idx.iter().map(|&i| &samples[i].x3_target[..]).collect::<Vec<_>>(), X3_DIM)?;
+    let log_range: Vec<[f32; 1]> = idx.iter().map(|&i| [range_m(&samples[i]).ln()]).collect();
+    let log_range = rows_tensor(&log_range.iter().map(|r| &r[..]).collect::<Vec<_>>(), 1)?;
     let std = buffer(params, "f3.norm_x3.std")?;
+    let out_std = buffer(params, "f3.norm_out.std")?.narrow(0, 0, 1)?;
     let mut g = CandleGraph::new(params);
-    let pred = heads::f3(&mut g, cfg, &x2, &size, &cls)?;
-    let l = mse(&pred.broadcast_div(&std)?, &target.broadcast_div(&std)?)?;
-    Ok(BatchLoss { components: vec![("x3_mse", l.to_scalar::<f32>()?)], total: l })
+    let pred = heads::f3(&mut g, cfg, &x2, &size, &cls, &ray)?;
+    let l_x3 = mse(&pred.x3.broadcast_div(&std)?, &target.broadcast_div(&std)?)?;
+    let l_range = mse(&pred.log_range.broadcast_div(&out_std)?, &log_range.broadcast_div(&out_std)?)?;
+    let total = (&l_x3 + &l_range)?;
+    Ok(BatchLoss {
+        components: vec![("x3_mse", l_x3.to_scalar::<f32>()?), ("log_range_mse", l_range.to_scalar::<f32>()?)],
+        total,
+    })
 }
 
 /// One (sample, future) pair of the motion head.

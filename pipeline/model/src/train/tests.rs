@@ -16,6 +16,15 @@ fn assert_all_grads(params: &Params, loss: &Tensor, prefix: &str) {
     }
 }
 
+/// A pixel ray whose direction turns with `v` (see `serving::NEUTRAL_RAY`).
+fn ray(v: f32) -> [f32; crate::arch::RAY_DIM] {
+    let mut r = crate::serving::NEUTRAL_RAY;
+    r[0] = v;
+    r[1] = 2.0 * v;
+    r[6] = 0.1 * v;
+    r
+}
+
 /// Every trainable parameter of each stage gets a gradient from that stage's own loss.
 #[test]
 fn each_stage_loss_reaches_all_its_parameters() {
@@ -47,7 +56,7 @@ fn each_stage_loss_reaches_all_its_parameters() {
         let s3: Vec<Stage3Sample> = (0..8)
             .map(|i| {
                 let v = i as f32;
-                Stage3Sample { x2: [v, 1.0, -v, 2.0, v, 0.0], box_size_px: [v + 1.0, 2.0], class_prob: vec![0.7, 0.3], x3_target: [v; 9] }
+                Stage3Sample { x2: [v, 1.0, -v, 2.0, v, 0.0], box_size_px: [v + 1.0, 2.0], class_prob: vec![0.7, 0.3], pixel_ray: ray(v), x3_target: [1.0 + v, 2.0, 10.0 + v, 0.5, v, 0.0, 0.1, 0.0, -v] }
             })
             .collect();
         stages::fit_stage3(&mut t.params, &cfg, &s3).unwrap();

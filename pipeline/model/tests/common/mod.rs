@@ -114,6 +114,27 @@ impl Kinematic {
     }
 }
 
+/// The `pixel_ray` row of pixel (u, v) for that pinhole camera at the
+/// origin (camera frame = rig frame), derivatives by central differences.
+pub fn pinhole_ray(u: f32, v: f32) -> [f32; 14] {
+    let dir = |u: f32, v: f32| {
+        let (x, y) = ((u - 640.0) / 500.0, (v - 360.0) / 500.0);
+        let n = (x * x + y * y + 1.0).sqrt();
+        [x / n, y / n, 1.0 / n]
+    };
+    let (c, h) = (dir(u, v), 0.5);
+    let (up, um, vp, vm) = (dir(u + h, v), dir(u - h, v), dir(u, v + h), dir(u, v - h));
+    let mut row = [0.0; 14];
+    row[0] = u;
+    row[1] = v;
+    for k in 0..3 {
+        row[5 + k] = c[k];
+        row[8 + k] = (up[k] - um[k]) / (2.0 * h);
+        row[11 + k] = (vp[k] - vm[k]) / (2.0 * h);
+    }
+    row
+}
+
 /// Stage-2 samples: the detected centre is displaced radially from the
 /// projection (a distortion-like, position-dependent offset of up to ~8 px)
 /// plus 0.3 px noise; ORB sees 90 % of the true image motion plus noise.
@@ -145,7 +166,8 @@ pub fn stage3_set(n: usize, seed: u64) -> Vec<Stage3Sample> {
         .map(|_| {
             let k = Kinematic::random(&mut rng);
             let w = 500.0 * 0.35 / k.p[2];
-            Stage3Sample { x2: k.x2(), box_size_px: [w, w], class_prob: vec![0.9, 0.1], x3_target: k.x3() }
+            let x2 = k.x2();
+            Stage3Sample { x2, box_size_px: [w, w], class_prob: vec![0.9, 0.1], pixel_ray: pinhole_ray(x2[0], x2[1]), x3_target: k.x3() }
         })
         .collect()
 }
