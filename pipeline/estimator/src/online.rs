@@ -322,12 +322,13 @@ impl StreamState {
         // window centre; the exact ray of that pixel, at f3's range:
         let graph_position = [q.x3[0], q.x3[1], q.x3[2]].map(f64::from);
         let raw = self.on_exact_ray(&q, graph_position);
+        let origin: [f64; 3] = self.camera.rig_from_camera.translation.vector.into();
         let (position, velocity) = if self.cfg.smoothing {
             match &mut self.filter {
                 Some(f) => {
-                    f.update(&self.cfg.filter, t, raw);
+                    f.update(&self.cfg.filter, t, raw, origin);
                 }
-                None => self.filter = Some(PositionFilter::start(&self.cfg.filter, t, raw)),
+                None => self.filter = Some(PositionFilter::start(&self.cfg.filter, t, raw, origin)),
             }
             let f = self.filter.as_ref().ok_or_else(|| EstimatorError::Frame("filter missing".into()))?;
             (f.position(), f.velocity())
