@@ -78,6 +78,8 @@ pub struct F3Out<T> {
     pub x3: T,
     /// `[.., 1]` ln(range / m) from the camera centre.
     pub log_range: T,
+    /// `[.., 3]` the MLP's prediction in physical units: `(ln r + ln α, ṙ, r̈)`.
+    pub range_state: T,
 }
 
 /// Plain-number twin of the graph's angular-size feature (for fitting the
@@ -171,7 +173,7 @@ pub fn f3<G: Graph>(
     let acceleration = g.add(&a_radial, &a_coriolis)?;
     let acceleration = g.add(&acceleration, &a_across)?;
     let x3 = g.concat(&[&position, &velocity, &acceleration], last)?;
-    Ok(F3Out { x3, log_range })
+    Ok(F3Out { x3, log_range, range_state: y })
 }
 
 /// `du · x[i] + dv · x[i + 1]` (x's entries along its last axis): the ray's

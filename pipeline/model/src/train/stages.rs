@@ -232,9 +232,12 @@ pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, samples: &[Stag
     fit(params, "f3.norm_x3", &t, X3_DIM)
 }
 
-/// Stage 3 loss: standardised MSE(X̂3, X3) plus the squared error of ln r
-/// in units of its spread (range is what a monocular camera measures worst,
-/// and its error is relative).
+/// Stage 3 loss: the standardised MSE of what the MLP predicts,
+/// `(ln r + ln α, ṙ, r̈)`, against the same quantities of the X3 label.
+/// Not the MSE of X3 itself: its velocity `ṙ·d + r·ḋ` grows with r times
+/// f2's image-velocity error, and that term alone pulls ranges short
+/// (measured: validation ranges 13 m short at 48 m). X3's standardised MSE
+/// and ln r's are reported beside it.
 pub(crate) fn stage3_loss(params: &mut Params, cfg: &ModelConfig, samples: &[Stage3Sample], idx: &[usize]) -> Result<BatchLoss> {
     let c1 = cfg.num_classes + 1;
     let x2 = rows_tensor(&idx.iter().map(|&i| &samples[i].x2[..]).collect::<Vec<_>>(), X2_DIM)?;
@@ -244,15 +247,22 @@ pub(crate) fn stage3_loss(params: &mut Params, cfg: &ModelConfig, samples: &[Sta
     let target = rows_tensor(&idx.iter().map(|&i| &samples[i].x3_target[..]).collect::<Vec<_>>(), X3_DIM)?;
     let log_range: Vec<[f32; 1]> = idx.iter().map(|&i| [range_m(&samples[i]).ln()]).collect();
     let log_range = rows_tensor(&log_range.iter().map(|r| &r[..]).collect::<Vec<_>>(), 1)?;
+    let outs: Vec<[f32; 3]> = idx.iter().map(|&i| f3_output_target(&samples[i])).collect();
+    let outs = rows_tensor(&outs.iter().map(|r| &r[..]).collect::<Vec<_>>(), 3)?;
     let std = buffer(params, "f3.norm_x3.std")?;
-    let out_std = buffer(params, "f3.norm_out.std")?.narrow(0, 0, 1)?;
+    let out_std = buffer(params, "f3.norm_out.std")?;
     let mut g = CandleGraph::new(params);
     let pred = heads::f3(&mut g, cfg, &x2, &size, &cls, &ray)?;
+    let total = mse(&pred.range_state.broadcast_div(&out_std)?, &outs.broadcast_div(&out_std)?)?;
     let l_x3 = mse(&pred.x3.broadcast_div(&std)?, &target.broadcast_div(&std)?)?;
-    let l_range = mse(&pred.log_range.broadcast_div(&out_std)?, &log_range.broadcast_div(&out_std)?)?;
-    let total = (&l_x3 + &l_range)?;
+    let range_std = out_std.narrow(0, 0, 1)?;
+    let l_range = mse(&pred.log_range.broadcast_div(&range_std)?, &log_range.broadcast_div(&range_std)?)?;
     Ok(BatchLoss {
-        components: vec![("x3_mse", l_x3.to_scalar::<f32>()?), ("log_range_mse", l_range.to_scalar::<f32>()?)],
+        components: vec![
+            ("range_state_mse", total.to_scalar::<f32>()?),
+            ("x3_mse", l_x3.to_scalar::<f32>()?),
+            ("log_range_mse", l_range.to_scalar::<f32>()?),
+        ],
         total,
     })
 }
