@@ -52,6 +52,40 @@ pub struct TrainArgs {
     /// branch sees zeros in training and serving); only with --from-scratch.
     #[arg(long, requires = "from_scratch")]
     no_events: bool,
+    /// Beyond the contract: training hyper-parameters to change, as JSON
+    /// merged onto the defaults (`TrainConfig`), e.g.
+    /// '{"detector":{"steps":0}}' keeps an --init model's detector and
+    /// retrains the later stages, '{"stage3_range_loss":"metres"}'.
+    #[arg(long)]
+    train_config: Option<String>,
+}
+
+/// `patch` merged into `base`, object by object.
+fn merge_json(base: &mut serde_json::Value, patch: serde_json::Value) {
+    match (base, patch) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
+            for (k, v) in p {
+                merge_json(b.entry(k).or_insert(serde_json::Value::Null), v);
+            }
+        }
+        (b, p) => *b = p,
+    }
+}
+
+/// The default `TrainConfig` with `--train-config` merged in.
+fn train_config(patch: Option<&str>) -> anyhow::Result<uavcast_estimator::TrainConfig> {
+    let mut value = serde_json::to_value(uavcast_estimator::TrainConfig::default())?;
+    if let Some(text) = patch {
+        let patch: serde_json::Value = serde_json::from_str(text).context("--train-config: not JSON")?;
+        if !patch.is_object() {
+            anyhow::bail!("--train-config: expected a JSON object of TrainConfig fields, got {patch}");
+        }
+        merge_json(&mut value, patch);
+    }
+    let config: uavcast_estimator::TrainConfig =
+        serde_json::from_value(value).context("--train-config: not a valid TrainConfig")?;
+    config.validate().map_err(|e| anyhow::anyhow!("--train-config: {e}"))?;
+    Ok(config)
 }
 
 #[derive(clap::Args, Debug)]
@@ -141,7 +175,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     }
     model.use_events = !args.no_events;
     let label = uavcast_label::LabelConfig { align: !args.no_align, ..uavcast_label::LabelConfig::default() };
+    let train = train_config(args.train_config.as_deref())?;
     let options = TrainOptions {
+        train,
         until_ns: args.until_ns,
         model,
         label,
@@ -158,10 +194,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             },
             args.note.as_ref().map(|n| format!("; note: {n}")).unwrap_or_default()
         ) + &format!(
-            "; encoder {}; label alignment {}; event cues {}",
+            "; encoder {}; label alignment {}; event cues {}{}",
             args.encoder.as_deref().unwrap_or("mamba"),
             if args.no_align { "off (--no-align)" } else { "on" },
-            if args.no_events { "off (--no-events)" } else { "on" }
+            if args.no_events { "off (--no-events)" } else { "on" },
+            args.train_config.as_ref().map(|t| format!("; --train-config {t}")).unwrap_or_default()
         ),
         ..TrainOptions::default()
     };
@@ -310,4 +347,24 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn train_config_merges_fields_onto_the_defaults() {
+        let d = uavcast_estimator::TrainConfig::default();
+        let c = train_config(Some(r#"{"detector":{"steps":0},"stage3_range_loss":"metres"}"#)).unwrap();
+        assert_eq!(c.detector.steps, 0);
+        assert_eq!(c.detector.batch_size, d.detector.batch_size);
+        assert_eq!(c.stage3_range_loss, uavcast_estimator::RangeLoss::Metres);
+        assert_eq!(c.stage2, d.stage2);
+        assert_eq!(train_config(None).unwrap(), d);
+        for (bad, says) in [("{", "not JSON"), ("[1]", "JSON object"), (r#"{"detectr":{}}"#, "valid TrainConfig"), (r#"{"stage2":{"batch_size":0}}"#, "batch_size")] {
+            let e = format!("{:#}", train_config(Some(bad)).unwrap_err());
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
 }

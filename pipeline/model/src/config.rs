@@ -302,6 +302,21 @@ pub struct TrainConfig {
     /// disables; absent in manifests written before it existed).
     #[serde(default)]
     pub dense_objectness_weight: f32,
+    /// Stage 3: how the range error is scored (absent in manifests written
+    /// before it existed: log).
+    #[serde(default)]
+    pub stage3_range_loss: RangeLoss,
+}
+
+/// How stage 3 scores its range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RangeLoss {
+    /// Squared error of ln r + ln α (relative error, every range alike).
+    #[default]
+    Log,
+    /// Squared error of r in metres (what E0s measures; far targets weigh more).
+    Metres,
 }
 
 impl Default for TrainConfig {
@@ -320,6 +335,7 @@ impl Default for TrainConfig {
             no_object_weight: 0.1,
             orb_consistency_weight: 0.1,
             dense_objectness_weight: 1.0,
+            stage3_range_loss: RangeLoss::Log,
         }
     }
 }

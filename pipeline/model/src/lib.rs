@@ -51,5 +51,5 @@ pub mod samples;
 pub mod serving;
 pub mod train;
 
-pub use config::{EncoderKind, ModelConfig, StageConfig, TrainConfig};
+pub use config::{EncoderKind, ModelConfig, RangeLoss, StageConfig, TrainConfig};
 pub use error::{ModelError, Result};

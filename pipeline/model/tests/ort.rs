@@ -98,6 +98,23 @@ fn default_size_model_exports_and_matches() {
 }
 
 #[test]
+fn a_model_exported_before_the_pixel_ray_input_still_serves() {
+    // The shipped model of 2026-12-13 06:06 (5 inputs, f3 without rays),
+    // kept as a fixture: data directories hold such models.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/legacy-5-input");
+    let onnx = std::fs::read(dir.join("model.onnx")).unwrap();
+    let manifest = Manifest::from_json(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest.inputs.len(), 5);
+    let mut model = OrtModel::load(&common::ort_library(), &onnx, &manifest, OrtOptions::default()).unwrap();
+    let inp = input(&manifest.config, 2, 21);
+    let out = model.run(&inp).unwrap();
+    for (name, values) in out.fields() {
+        assert!(!values.is_empty() && values.iter().all(|v| v.is_finite()), "{name}");
+    }
+    assert!(out.best_query(1).is_some());
+}
+
+#[test]
 fn manifest_round_trips_and_hash_tracks_architecture_only() {
     let t = trained(EncoderKind::Mamba);
     let desc = TrainingDescription { data: "synthetic blobs".into(), ..Default::default() };

@@ -5,7 +5,7 @@ use candle_core::{Device, Tensor};
 
 use super::BatchLoss;
 use crate::arch::{self, RAY_DIM, X2_DIM, X3_DIM, heads};
-use crate::config::{ModelConfig, TrainConfig};
+use crate::config::{ModelConfig, RangeLoss, TrainConfig};
 use crate::error::{ModelError, Result};
 use crate::graph::{CandleGraph, Params};
 use crate::hungarian::{MatchWeights, match_queries};
@@ -238,7 +238,13 @@ pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, samples: &[Stag
 /// f2's image-velocity error, and that term alone pulls ranges short
 /// (measured: validation ranges 13 m short at 48 m). X3's standardised MSE
 /// and ln r's are reported beside it.
-pub(crate) fn stage3_loss(params: &mut Params, cfg: &ModelConfig, samples: &[Stage3Sample], idx: &[usize]) -> Result<BatchLoss> {
+pub(crate) fn stage3_loss(
+    params: &mut Params,
+    cfg: &ModelConfig,
+    tc: &TrainConfig,
+    samples: &[Stage3Sample],
+    idx: &[usize],
+) -> Result<BatchLoss> {
     let c1 = cfg.num_classes + 1;
     let x2 = rows_tensor(&idx.iter().map(|&i| &samples[i].x2[..]).collect::<Vec<_>>(), X2_DIM)?;
     let size = rows_tensor(&idx.iter().map(|&i| &samples[i].box_size_px[..]).collect::<Vec<_>>(), 2)?;
@@ -253,7 +259,20 @@ pub(crate) fn stage3_loss(params: &mut Params, cfg: &ModelConfig, samples: &[Sta
     let out_std = buffer(params, "f3.norm_out.std")?;
     let mut g = CandleGraph::new(params);
     let pred = heads::f3(&mut g, cfg, &x2, &size, &cls, &ray)?;
-    let total = mse(&pred.range_state.broadcast_div(&out_std)?, &outs.broadcast_div(&out_std)?)?;
+    let mut total = mse(&pred.range_state.broadcast_div(&out_std)?, &outs.broadcast_div(&out_std)?)?;
+    if tc.stage3_range_loss == RangeLoss::Metres {
+        // Replace the ln-range term (a third of the mean) by the range error
+        // in metres, in units of the batch's mean range times ln r's spread.
+        let ranges: Vec<f32> = idx.iter().map(|&i| range_m(&samples[i])).collect();
+        let mean_range = ranges.iter().sum::<f32>() / ranges.len().max(1) as f32;
+        let unit = f64::from(mean_range * out_std.narrow(0, 0, 1)?.to_vec1::<f32>()?[0]);
+        let r = Tensor::from_slice(&ranges, (ranges.len(), 1), CPU)?;
+        let pred_log = pred.range_state.narrow(1, 0, 1)?;
+        let target_log = outs.narrow(1, 0, 1)?;
+        let log_part = mse(&pred_log.broadcast_div(&out_std.narrow(0, 0, 1)?)?, &target_log.broadcast_div(&out_std.narrow(0, 0, 1)?)?)?;
+        let metres = mse(&(pred.log_range.exp()? / unit)?, &(r / unit)?)?;
+        total = ((total - (log_part / 3.0)?)? + (metres / 3.0)?)?;
+    }
     let l_x3 = mse(&pred.x3.broadcast_div(&std)?, &target.broadcast_div(&std)?)?;
     let range_std = out_std.narrow(0, 0, 1)?;
     let l_range = mse(&pred.log_range.broadcast_div(&range_std)?, &log_range.broadcast_div(&range_std)?)?;

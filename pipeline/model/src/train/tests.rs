@@ -60,7 +60,7 @@ fn each_stage_loss_reaches_all_its_parameters() {
             })
             .collect();
         stages::fit_stage3(&mut t.params, &cfg, &s3).unwrap();
-        let l = stages::stage3_loss(&mut t.params, &cfg, &s3, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
+        let l = stages::stage3_loss(&mut t.params, &cfg, &tc, &s3, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
         assert_all_grads(&t.params, &l.total, "f3.");
 
         let mo: Vec<MotionSample> = (0..8)
