@@ -264,6 +264,13 @@ impl StreamState {
                 )));
             }
         }
+        let (cw, ch) = (self.camera.camera.width_px as usize, self.camera.camera.height_px as usize);
+        if (frame.width, frame.height) != (cw, ch) {
+            return Err(EstimatorError::Frame(format!(
+                "{}×{} frame from a camera calibrated at {cw}×{ch}",
+                frame.width, frame.height
+            )));
+        }
         self.last = Some((t, frame.width, frame.height));
         self.cues.events(&frame, real_events)?;
         let predicted = self.track.as_ref().map(|tr| tr.predict(t));

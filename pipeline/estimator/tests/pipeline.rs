@@ -232,3 +232,14 @@ fn evaluate_writes_metrics_rows_and_estimates() {
     assert_eq!(text.lines().next().unwrap(), ESTIMATES_HEADER);
     assert_eq!(text.lines().count(), out.estimates[0].len() + 1);
 }
+
+#[test]
+fn a_frame_of_another_size_than_the_calibration_is_refused() {
+    let s = sim();
+    let mut camera = s.rig_camera();
+    camera.camera.width_px = 640;
+    let mut est = OnlineEstimator::new(ort_model(), EstimatorConfig::default(), camera).unwrap();
+    let frame = CameraStream::new(s.log.as_slice(), &s.rig.camera.topic, None, None).next().unwrap().unwrap();
+    let e = est.step(frame.as_ref().unwrap(), None).unwrap_err();
+    assert!(e.to_string().contains("calibrated at 640×720"), "{e}");
+}
