@@ -7,19 +7,21 @@
 //!
 //! * [`frame`] — decoded frames, the camera stream of a log, crops;
 //! * [`cues`] — events (simulated from the previous frame), event blobs, X2_ORB;
-//! * [`track`] — the α-β pixel track and the 3-D constant-velocity filter;
+//! * [`track`] — the α-β pixel track and the 3-D constant-velocity filter
+//!   (measurement noise long along the viewing ray, thin across it);
 //! * [`backend`] — [`CropModel`] over ONNX Runtime, the inference thread, or candle;
 //! * [`online`] — [`OnlineEstimator`] — windows, one batched model call, best query, forecasts;
 //! * [`dataset`] — detector crops and per-frame records from pseudo-labels;
 //! * [`logcut`] — `--until-ns`;
 //! * [`train`] — [`train()`] — label, build, four stages, export;
 //! * [`evaluate`] — [`evaluate()`] — the only reader of ground truth;
+//! * [`calibrate`] — σ calibration of the motion head on the training logs;
 //! * [`csv`] — `estimates.csv`.
 //!
 //! ```text
 //! train(logs, options)   → TrainedModel { onnx, manifest, checkpoint, … }
 //! evaluate(model, variants, logs, options) → EvalOutput { metrics, estimates, … }
-//! OnlineEstimator::new(model, config)?.step(frame, events) → Estimate
+//! OnlineEstimator::new(model, config, rig_camera)?.step(frame, events) → Estimate
 //! ```
 
 pub mod backend;

@@ -36,7 +36,11 @@
 //!   the four streams (2 branches × 2 directions) batched in one set of ops.
 //! - Serving graph: one call per crop runs detector, f2, f3 and the motion
 //!   head for every query; the caller picks the query (highest
-//!   `object_prob`, or the one its tracker gates).
+//!   `object_prob`, or the one its tracker gates). The caller also gives
+//!   each crop's viewing ray (`pixel_ray`, from its camera calibration):
+//!   f3 estimates only the range along it, so the model does not have to
+//!   learn the fisheye's inverse (which the coordinate-regressing f3 did
+//!   3.5–9.5° wrong on held-out logs).
 
 pub mod arch;
 pub mod checkpoint;
