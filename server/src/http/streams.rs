@@ -229,16 +229,20 @@ pub async fn submit_frame(
     headers: HeaderMap,
     request: Request,
 ) -> Result<Json<Estimate>, ServiceError> {
-    let Query(query) = query.map_err(|e| ServiceError::InvalidRequest(e.body_text()))?;
+    // The body is read before the query and format are judged: answering
+    // an HTTP/1 request whose body is still arriving and then closing makes
+    // the client see a reset instead of the 4xx (a race the REST tests hit).
     let content_type = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok());
-    let (data, format, events) = if content_type.is_some_and(|t| t.starts_with("multipart/form-data")) {
+    let multipart = content_type.is_some_and(|t| t.starts_with("multipart/form-data"));
+    let (data, part_type, events) = if multipart {
         let (image, image_type, events) = read_multipart(request).await?;
-        (image, resolve_format(query.format, image_type.as_deref())?, events)
+        (image, image_type, events)
     } else {
-        let format = resolve_format(query.format, content_type)?;
         let data = Bytes::from_request(request, &()).await.map_err(|e| body_error(e.status(), e.body_text()))?;
-        (data, format, None)
+        (data, None, None)
     };
+    let Query(query) = query.map_err(|e| ServiceError::InvalidRequest(e.body_text()))?;
+    let format = resolve_format(query.format, if multipart { part_type.as_deref() } else { content_type })?;
     let events = match (events, query.width, query.height) {
         (None, _, _) => None,
         (Some(counts), Some(width), Some(height)) => {
