@@ -57,10 +57,10 @@ pub enum ModelError {
     /// ONNX Runtime rejected the model or failed while running it.
     #[error("ONNX Runtime: {0}")]
     Ort(String),
-    /// The inference thread has stopped (its handle was shut down or it panicked).
+    /// Training was stopped through [`crate::train::Trainer::set_stop_flag`].
     #[error("training stopped on request at {stage} step {step}")]
     Stopped { stage: &'static str, step: usize },
-
+    /// The inference thread has stopped (its handle was shut down or it panicked).
     #[error("the inference thread is not running")]
     InferenceStopped,
     /// The inference queue is full; the caller should shed load (HTTP 429).

@@ -235,8 +235,7 @@ pub async fn submit_frame(
     let content_type = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok());
     let multipart = content_type.is_some_and(|t| t.starts_with("multipart/form-data"));
     let (data, part_type, events) = if multipart {
-        let (image, image_type, events) = read_multipart(request).await?;
-        (image, image_type, events)
+        read_multipart(request).await?
     } else {
         let data = Bytes::from_request(request, &()).await.map_err(|e| body_error(e.status(), e.body_text()))?;
         (data, None, None)

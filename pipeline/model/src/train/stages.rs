@@ -251,31 +251,27 @@ pub(crate) fn stage3_loss(
     let cls = rows_tensor(&idx.iter().map(|&i| &samples[i].class_prob[..]).collect::<Vec<_>>(), c1)?;
     let ray = rows_tensor(&idx.iter().map(|&i| &samples[i].pixel_ray[..]).collect::<Vec<_>>(), RAY_DIM)?;
     let target = rows_tensor(&idx.iter().map(|&i| &samples[i].x3_target[..]).collect::<Vec<_>>(), X3_DIM)?;
-    let log_range: Vec<[f32; 1]> = idx.iter().map(|&i| [range_m(&samples[i]).ln()]).collect();
-    let log_range = rows_tensor(&log_range.iter().map(|r| &r[..]).collect::<Vec<_>>(), 1)?;
+    let ranges: Vec<f32> = idx.iter().map(|&i| range_m(&samples[i])).collect();
+    let range = Tensor::from_slice(&ranges, (ranges.len(), 1), CPU)?;
     let outs: Vec<[f32; 3]> = idx.iter().map(|&i| f3_output_target(&samples[i])).collect();
     let outs = rows_tensor(&outs.iter().map(|r| &r[..]).collect::<Vec<_>>(), 3)?;
     let std = buffer(params, "f3.norm_x3.std")?;
     let out_std = buffer(params, "f3.norm_out.std")?;
+    let range_std = out_std.narrow(0, 0, 1)?;
     let mut g = CandleGraph::new(params);
     let pred = heads::f3(&mut g, cfg, &x2, &size, &cls, &ray)?;
+    // ln r̂ − ln r is the first output's error (ln α cancels).
+    let l_range = mse(&pred.log_range.broadcast_div(&range_std)?, &range.log()?.broadcast_div(&range_std)?)?;
     let mut total = mse(&pred.range_state.broadcast_div(&out_std)?, &outs.broadcast_div(&out_std)?)?;
     if tc.stage3_range_loss == RangeLoss::Metres {
         // Replace the ln-range term (a third of the mean) by the range error
         // in metres, in units of the batch's mean range times ln r's spread.
-        let ranges: Vec<f32> = idx.iter().map(|&i| range_m(&samples[i])).collect();
         let mean_range = ranges.iter().sum::<f32>() / ranges.len().max(1) as f32;
-        let unit = f64::from(mean_range * out_std.narrow(0, 0, 1)?.to_vec1::<f32>()?[0]);
-        let r = Tensor::from_slice(&ranges, (ranges.len(), 1), CPU)?;
-        let pred_log = pred.range_state.narrow(1, 0, 1)?;
-        let target_log = outs.narrow(1, 0, 1)?;
-        let log_part = mse(&pred_log.broadcast_div(&out_std.narrow(0, 0, 1)?)?, &target_log.broadcast_div(&out_std.narrow(0, 0, 1)?)?)?;
-        let metres = mse(&(pred.log_range.exp()? / unit)?, &(r / unit)?)?;
-        total = ((total - (log_part / 3.0)?)? + (metres / 3.0)?)?;
+        let unit = f64::from(mean_range * range_std.to_vec1::<f32>()?[0]);
+        let metres = mse(&(pred.log_range.exp()? / unit)?, &(range / unit)?)?;
+        total = ((total - (&l_range / 3.0)?)? + (metres / 3.0)?)?;
     }
     let l_x3 = mse(&pred.x3.broadcast_div(&std)?, &target.broadcast_div(&std)?)?;
-    let range_std = out_std.narrow(0, 0, 1)?;
-    let l_range = mse(&pred.log_range.broadcast_div(&range_std)?, &log_range.broadcast_div(&range_std)?)?;
     Ok(BatchLoss {
         components: vec![
             ("range_state_mse", total.to_scalar::<f32>()?),
