@@ -58,6 +58,11 @@ pub struct TrainArgs {
     /// retrains the later stages, '{"stage3_range_loss":"metres"}'.
     #[arg(long)]
     train_config: Option<String>,
+    /// Beyond the contract: every K-th log with labels is kept out of
+    /// training and only calibrates the forecast σ (0: calibrate on the
+    /// training logs themselves).
+    #[arg(long, value_name = "K")]
+    calibration_holdout_every: Option<usize>,
 }
 
 /// `patch` merged into `base`, object by object.
@@ -200,6 +205,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             if args.no_events { "off (--no-events)" } else { "on" },
             args.train_config.as_ref().map(|t| format!("; --train-config {t}")).unwrap_or_default()
         ),
+        calibration_holdout_every: args.calibration_holdout_every.unwrap_or(TrainOptions::default().calibration_holdout_every),
         ..TrainOptions::default()
     };
     let trained = uavcast_estimator::train(&mut logs, &options, &mut |p| match p {

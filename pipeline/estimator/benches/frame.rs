@@ -44,10 +44,7 @@ fn main() {
             (log.into_inner(), uavcast_geometry::Rig::from_yaml(&out.rig_yaml).expect("rig"), out.camchain_yaml)
         }
     };
-    let camera = uavcast_geometry::RigCamera {
-        camera: uavcast_geometry::camchain::parse(&camchain).expect("camchain").camera,
-        rig_from_camera: rig.camera.rig_from_camera,
-    };
+    let camera = uavcast_geometry::RigCamera::on_rig(uavcast_geometry::camchain::parse(&camchain).expect("camchain").camera, &rig);
     let frames: Vec<Frame> =
         CameraStream::new(log.as_slice(), &rig.camera.topic, None, None).map(|f| f.expect("frame")).collect();
     let (onnx, manifest, trained) = match std::env::var_os("UAVCAST_BENCH_MODEL") {

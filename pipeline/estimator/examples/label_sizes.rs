@@ -28,9 +28,10 @@ fn main() {
     let sim = common::SimDir::load(&dir);
     let out = label_log(Cursor::new(&sim.log), &sim.rig, &sim.camera, &LabelConfig::default(), &mut |_| {}).expect("label");
     let cfg = DatasetConfig::default();
-    let (mut proj, mut sigma, mut side, mut true_size, mut ratio) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut proj, mut sigma, mut side, mut true_size, mut ratio, mut extent) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     for l in &out.rows {
         proj.push(l.projected_size_px);
+        extent.push(l.extent_m);
         sigma.push(l.pixel_sigma_px);
         side.push(box_side_px(l, &cfg));
         if let Some(t) = sim.frames.get(&l.timestamp_ns) {
@@ -40,6 +41,7 @@ fn main() {
         }
     }
     println!("{}: {} labels", dir.display(), out.rows.len());
+    println!("  LiDAR extent m:            {}", q(extent));
     println!("  projected LiDAR extent px: {}", q(proj));
     println!("  label σ px:                {}", q(sigma));
     println!("  data-set box side px:      {}", q(side));

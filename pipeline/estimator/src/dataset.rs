@@ -63,6 +63,15 @@ pub struct DatasetConfig {
     pub box_sigma_multiple: f64,
     /// Labels with a lower score are skipped.
     pub min_label_score: f64,
+    /// Airframe size classes, label-free: a log's drone is class k when the
+    /// median LiDAR extent of its labels (`extent_m`) reaches k of these
+    /// bounds, m (capped at the model's last class). The detector learns the
+    /// class from appearance, and f3 reads its probabilities, so the range
+    /// from apparent size can tell a 0.35 m quadcopter from a 0.9 m one.
+    /// Measured label extents: 0.4–0.5 m for the simulator's mavic2 /
+    /// mavic3 / phantom4 flights, 1.2–1.3 m for m300 (`examples/label_sizes`).
+    #[serde(default = "default_size_class_bounds_m")]
+    pub size_class_bounds_m: Vec<f64>,
     #[serde(skip)]
     pub cues: CueConfig,
 }
@@ -81,9 +90,27 @@ impl Default for DatasetConfig {
             min_box_px: 2.0,
             box_sigma_multiple: 2.0,
             min_label_score: 0.0,
+            size_class_bounds_m: default_size_class_bounds_m(),
             cues: CueConfig::default(),
         }
     }
+}
+
+fn default_size_class_bounds_m() -> Vec<f64> {
+    vec![0.8]
+}
+
+/// The size class of a log's drone: how many of `bounds_m` the median
+/// finite, positive `extent_m` of `labels` reaches, capped at
+/// `num_classes - 1` (0 without any extent).
+pub fn size_class(labels: &[LabelRow], bounds_m: &[f64], num_classes: usize) -> usize {
+    let mut extents: Vec<f64> = labels.iter().map(|l| l.extent_m).filter(|e| e.is_finite() && *e > 0.0).collect();
+    if extents.is_empty() {
+        return 0;
+    }
+    extents.sort_by(f64::total_cmp);
+    let median = extents[extents.len() / 2];
+    bounds_m.iter().filter(|&&b| median >= b).count().min(num_classes.saturating_sub(1))
 }
 
 /// One labelled frame, for stages 2, 3 and the motion head.
@@ -97,6 +124,8 @@ pub struct LabelledFrame {
     pub probe_origin_px: [f32; 2],
     /// The box side the positives use, px.
     pub box_size_px: f32,
+    /// The drone's size class ([`size_class`]).
+    pub class: usize,
 }
 
 /// Counts of what the builder did.
@@ -154,7 +183,7 @@ pub fn box_side_px(label: &LabelRow, cfg: &DatasetConfig) -> f64 {
 
 /// The box of a target at `pixel` with side `size` inside `rect`, clipped to
 /// the crop; `None` when the centre falls outside.
-pub fn box_in_crop(rect: Rect, pixel: [f64; 2], size: f64) -> Option<BoxTarget> {
+pub fn box_in_crop(rect: Rect, pixel: [f64; 2], size: f64, class: usize) -> Option<BoxTarget> {
     let s = rect.width as f64;
     let (cx, cy) = ((pixel[0] - rect.x as f64) / s, (pixel[1] - rect.y as f64) / s);
     if !(0.0..1.0).contains(&cx) || !(0.0..1.0).contains(&cy) {
@@ -163,7 +192,7 @@ pub fn box_in_crop(rect: Rect, pixel: [f64; 2], size: f64) -> Option<BoxTarget> 
     let half = size / s / 2.0;
     let (x0, x1, y0, y1) = ((cx - half).max(0.0), (cx + half).min(1.0), (cy - half).max(0.0), (cy + half).min(1.0));
     let c = [(x0 + x1) / 2.0, (y0 + y1) / 2.0, x1 - x0, y1 - y0].map(|v| v as f32);
-    Some(BoxTarget { cxcywh: c, class: 0 })
+    Some(BoxTarget { cxcywh: c, class })
 }
 
 /// Builds the samples of one log from its labels (sorted by stamp or not).
@@ -182,6 +211,7 @@ pub fn build_log_dataset<R: Read>(
     if !(cfg.box_sigma_multiple.is_finite() && cfg.box_sigma_multiple >= 0.0 && cfg.min_box_px.is_finite() && cfg.min_box_px > 0.0) {
         return Err(EstimatorError::config("box_sigma_multiple/min_box_px", "need a finite σ multiple ≥ 0 and a positive smallest box"));
     }
+    let class = size_class(labels, &cfg.size_class_bounds_m, model.num_classes);
     let mut by_stamp: Vec<&LabelRow> = labels.iter().filter(|l| l.score >= cfg.min_label_score).collect();
     by_stamp.sort_by_key(|l| l.timestamp_ns);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -227,7 +257,7 @@ pub fn build_log_dataset<R: Read>(
         let offset_crop = |rng: &mut ChaCha8Rng| -> Option<(Rect, BoxTarget)> {
             let (dx, dy) = (rng.gen_range(-max_off..=max_off), rng.gen_range(-max_off..=max_off));
             let rect = window(label.pixel[0] + dx, label.pixel[1] + dy, s, view.width, view.height)?;
-            box_in_crop(rect, label.pixel, size).map(|b| (rect, b))
+            box_in_crop(rect, label.pixel, size, class).map(|b| (rect, b))
         };
         for _ in 0..cfg.positives_per_frame {
             if let Some((rect, b)) = offset_crop(&mut rng) {
@@ -241,7 +271,7 @@ pub fn build_log_dataset<R: Read>(
         for (blobs, limit, foreground) in cue_blobs {
             for blob in blobs.iter().filter(|b| far(b.centroid.map(f64::from))).take(limit) {
                 if let Some(rect) = window(f64::from(blob.centroid[0]), f64::from(blob.centroid[1]), s, view.width, view.height)
-                    && box_in_crop(rect, label.pixel, size).is_none()
+                    && box_in_crop(rect, label.pixel, size, class).is_none()
                 {
                     out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
                     *if foreground { &mut out.stats.foreground_negatives } else { &mut out.stats.event_negatives } += 1;
@@ -252,7 +282,7 @@ pub fn build_log_dataset<R: Read>(
             for _attempt in 0..8 {
                 let c = [rng.gen_range(0.0..view.width as f64), rng.gen_range(0.0..view.height as f64)];
                 let Some(rect) = window(c[0], c[1], s, view.width, view.height) else { break };
-                if far(c) && box_in_crop(rect, label.pixel, size).is_none() {
+                if far(c) && box_in_crop(rect, label.pixel, size, class).is_none() {
                     out.detection.push(crop_sample(model, &view, &counts, rect, Vec::new())?);
                     out.stats.random_negatives += 1;
                     break;
@@ -266,6 +296,7 @@ pub fn build_log_dataset<R: Read>(
                 probe: crop_sample(model, &view, &counts, rect, vec![b])?,
                 probe_origin_px: [rect.x as f32, rect.y as f32],
                 box_size_px: size as f32,
+                class,
             });
         }
     }
@@ -279,10 +310,41 @@ mod tests {
     #[test]
     fn boxes_are_clipped_to_the_crop_and_need_the_centre_inside() {
         let r = Rect::new(100, 50, 64, 64);
-        let b = box_in_crop(r, [132.0, 82.0], 8.0).unwrap();
+        let b = box_in_crop(r, [132.0, 82.0], 8.0, 0).unwrap();
         assert!((b.cxcywh[0] - 0.5).abs() < 1e-6 && (b.cxcywh[2] - 0.125).abs() < 1e-6);
-        let edge = box_in_crop(r, [101.0, 60.0], 8.0).unwrap();
+        let edge = box_in_crop(r, [101.0, 60.0], 8.0, 0).unwrap();
         assert!(edge.cxcywh[0] - edge.cxcywh[2] / 2.0 >= 0.0 && edge.cxcywh[2] < 0.125);
-        assert!(box_in_crop(r, [99.0, 60.0], 8.0).is_none());
+        assert!(box_in_crop(r, [99.0, 60.0], 8.0, 0).is_none());
+        assert_eq!(box_in_crop(r, [132.0, 82.0], 8.0, 1).unwrap().class, 1);
+    }
+
+    fn with_extent(extent_m: f64) -> LabelRow {
+        LabelRow {
+            timestamp_ns: 0,
+            pixel: [0.0; 2],
+            position_in_rig_m: [0.0; 3],
+            velocity_in_rig_mps: [0.0; 3],
+            acceleration_in_rig_mps2: [0.0; 3],
+            score: 1.0,
+            pixel_velocity_px_per_s: [0.0; 2],
+            pixel_sigma_px: 1.0,
+            position_sigma_m: 0.1,
+            range_m: 20.0,
+            extent_m,
+            projected_size_px: 4.0,
+            evidence: None,
+        }
+    }
+
+    #[test]
+    fn the_size_class_follows_the_median_lidar_extent() {
+        let bounds = [0.8];
+        let small: Vec<LabelRow> = [0.4, 0.45, 1.3, 0.5, f64::NAN].map(with_extent).into();
+        let large: Vec<LabelRow> = [1.2, 1.3, 0.4, 1.25].map(with_extent).into();
+        assert_eq!(size_class(&small, &bounds, 2), 0, "one outlier does not move the median");
+        assert_eq!(size_class(&large, &bounds, 2), 1);
+        assert_eq!(size_class(&large, &bounds, 1), 0, "capped at the model's last class");
+        assert_eq!(size_class(&[with_extent(f64::NAN)], &bounds, 2), 0, "no extent: class 0");
+        assert_eq!(size_class(&[], &bounds, 2), 0);
     }
 }

@@ -21,8 +21,11 @@
 //! 4. the motion head on f3's X3 (the trained f3) → label positions 1–5 s
 //!    later, where a label exists within `future_tolerance_s` of that time;
 //! 5. σ calibration ([`crate::calibrate`]): the online estimator with the
-//!    trained model over the training logs, forecasts against later labels,
-//!    one σ factor per horizon.
+//!    trained model over the **calibration logs**, forecasts against later
+//!    labels, one σ factor per horizon. With `calibration_holdout_every = k`
+//!    every k-th labelled log is kept out of stages 1–4 and only calibrates,
+//!    so σ is fitted to errors on flights the model did not learn; with 0 (or
+//!    fewer than two labelled logs) the training logs calibrate themselves.
 
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
@@ -61,7 +64,7 @@ pub struct TrainLog<R> {
 impl<R> TrainLog<R> {
     /// The log's camera on its rig (as the rig file gives it).
     pub fn rig_camera(&self) -> RigCamera {
-        RigCamera { camera: self.camera.clone(), rig_from_camera: self.rig.camera.rig_from_camera }
+        RigCamera::on_rig(self.camera.clone(), &self.rig)
     }
 }
 
@@ -88,8 +91,12 @@ pub struct TrainOptions {
     /// Free-form provenance written into the manifest.
     pub description: String,
     /// Fit the per-horizon σ calibration afterwards ([`crate::calibrate`]),
-    /// running `estimator` over the training logs.
+    /// running `estimator` over the calibration logs.
     pub calibrate_sigma: bool,
+    /// Every k-th log with labels (the k-th, 2k-th, … in order) is held out
+    /// of training and only calibrates σ (see the module docs); 0: the
+    /// training logs calibrate σ in-sample.
+    pub calibration_holdout_every: usize,
     /// The online estimator's settings the calibration runs with (the
     /// serving defaults).
     pub estimator: EstimatorConfig,
@@ -127,6 +134,7 @@ impl Default for TrainOptions {
             precomputed_labels: Vec::new(),
             stop: None,
             calibrate_sigma: true,
+            calibration_holdout_every: 0,
             estimator: EstimatorConfig::default(),
         }
     }
@@ -158,6 +166,8 @@ pub struct TrainedModel {
 }
 
 struct LogData {
+    /// Index into the `logs` given to [`train`].
+    log: usize,
     labels: Vec<LabelRow>,
     frames: Vec<LabelledFrame>,
     camera: RigCamera,
@@ -177,8 +187,15 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         trainer.set_stop_flag(Arc::clone(flag));
     }
     let cfg = trainer.config().clone();
+    let holdout_every = options.calibration_holdout_every;
+    if holdout_every == 1 {
+        return Err(EstimatorError::config("calibration_holdout_every", "1 would hold every log out of training (0: calibrate in-sample; k ≥ 2: every k-th labelled log)"));
+    }
     let mut detection = Vec::new();
+    // Training logs, and the logs held out to calibrate σ only.
     let mut data = Vec::new();
+    let mut calibration = Vec::new();
+    let mut labelled_logs = 0usize;
     let mut stats = DatasetStats::default();
     let mut summaries = Vec::new();
     for (li, log) in logs.iter_mut().enumerate() {
@@ -210,12 +227,19 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
                 (out, set)
             }
         };
-        stats.add(&set.stats);
-        detection.extend(set.detection);
         summaries.push(labels.summary);
         let mut rows = labels.rows;
         rows.sort_by_key(|l| l.timestamp_ns);
-        data.push(LogData { labels: rows, frames: set.frames, camera: log.rig_camera() });
+        labelled_logs += usize::from(!rows.is_empty());
+        let held_out = !rows.is_empty() && holdout_every >= 2 && labelled_logs % holdout_every == 0;
+        let d = LogData { log: li, labels: rows, frames: set.frames, camera: log.rig_camera() };
+        if held_out {
+            calibration.push(d);
+        } else {
+            stats.add(&set.stats);
+            detection.extend(set.detection);
+            data.push(d);
+        }
     }
     if stats.positives == 0 {
         return Err(EstimatorError::NotEnoughData(format!(
@@ -251,7 +275,7 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
                     let n = Normal::new(0.0, l.pixel_sigma_px.max(0.5)).map_err(|e| EstimatorError::config("pixel_sigma_px", e.to_string()))?;
                     let c = [l.pixel[0] + n.sample(&mut rng), l.pixel[1] + n.sample(&mut rng)];
                     let mut p = vec![0.0; cfg.num_classes + 1];
-                    p[0] = options.detector_threshold;
+                    p[f.class.min(cfg.num_classes.saturating_sub(1))] = options.detector_threshold;
                     p[cfg.num_classes] = 1.0 - options.detector_threshold;
                     (c, [f.box_size_px; 2], p)
                 }
@@ -326,7 +350,9 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         report.stages.push(trainer.train_motion(&motion)?);
     }
     let sigma_calibration = if options.calibrate_sigma && !motion.is_empty() {
-        let c = calibrate_sigma(&mut trainer, logs, &data, options, progress)?;
+        // Held-out logs when there are any, else the training logs in-sample.
+        let on = if calibration.is_empty() { &data } else { &calibration };
+        let c = calibrate_sigma(&mut trainer, logs, on, options, progress)?;
         trainer.set_sigma_scale(&c.scale)?;
         Some(c)
     } else {
@@ -334,7 +360,12 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
     };
     let calibration_text = sigma_calibration.as_ref().map_or(String::new(), |c| {
         format!(
-            "; σ calibration on the training logs (online estimator vs pseudo-labels): scale {:?}, pairs {:?}, coverage {:?} → {:?}",
+            "; σ calibration on {} (online estimator vs pseudo-labels): scale {:?}, pairs {:?}, coverage {:?} → {:?}",
+            if calibration.is_empty() {
+                "the training logs".to_string()
+            } else {
+                format!("held-out logs {:?}", calibration.iter().map(|d| d.log).collect::<Vec<_>>())
+            },
             c.scale,
             c.pairs,
             c.coverage_before.iter().map(|v| (v * 1000.0).round() / 1000.0).collect::<Vec<_>>(),
@@ -382,7 +413,13 @@ fn calibrate_sigma<R: Read + Seek>(
 ) -> Result<SigmaCalibration> {
     let horizons = trainer.config().horizons_s.clone();
     let mut pairs = vec![Vec::new(); horizons.len()];
-    for (li, (log, d)) in logs.iter_mut().zip(data).enumerate() {
+    for d in data {
+        // Pairs need labels: a log the labelling found nothing in adds none.
+        if d.labels.is_empty() {
+            continue;
+        }
+        let li = d.log;
+        let log = logs.get_mut(li).ok_or_else(|| EstimatorError::config("calibration", format!("no log {li}")))?;
         seek0(&mut log.reader)?;
         let mut state = StreamState::new(options.estimator.clone(), log.rig_camera())?;
         let mut frames = 0;

@@ -12,7 +12,7 @@ use uavcast_estimator::dataset::{DatasetConfig, build_log_dataset};
 use uavcast_estimator::evaluate::{EvalLog, EvalOptions, Variant, evaluate};
 use uavcast_estimator::frame::CameraStream;
 use uavcast_estimator::{
-    CropModel, ESTIMATES_HEADER, EstimatorConfig, OnlineEstimator, TrainLog, TrainOptions, TrainedModel, load_ort, train,
+    CropModel, ESTIMATES_HEADER, EstimatorConfig, OnlineEstimator, PrecomputedLabels, TrainLog, TrainOptions, TrainedModel, load_ort, train,
     write_estimates_csv,
 };
 use uavcast_geometry::{MeiCamera, Rig};
@@ -35,7 +35,7 @@ struct Sim {
 /// 20 s: the labeller needs a few seconds of track before it labels.
 impl Sim {
     fn rig_camera(&self) -> uavcast_geometry::RigCamera {
-        uavcast_geometry::RigCamera { camera: self.camera.clone(), rig_from_camera: self.rig.camera.rig_from_camera }
+        uavcast_geometry::RigCamera::on_rig(self.camera.clone(), &self.rig)
     }
 }
 
@@ -242,4 +242,33 @@ fn a_frame_of_another_size_than_the_calibration_is_refused() {
     let frame = CameraStream::new(s.log.as_slice(), &s.rig.camera.topic, None, None).next().unwrap().unwrap();
     let e = est.step(frame.as_ref().unwrap(), None).unwrap_err();
     assert!(e.to_string().contains("calibrated at 640×720"), "{e}");
+}
+
+/// `calibration_holdout_every = 2` keeps the second labelled log out of
+/// training: only the first log's frames make samples, and σ is fitted on
+/// the held-out log (the manifest says which); 1 would hold every log out.
+#[test]
+fn a_held_out_log_calibrates_sigma_and_does_not_train() {
+    let s = sim();
+    let log = |name: &str| TrainLog { name: name.into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone() };
+    let mut options = tiny_options();
+    options.train.detector = stage(4, 8, 3e-3);
+    options.train.stage2 = stage(4, 32, 3e-3);
+    options.train.stage3 = stage(4, 32, 3e-3);
+    options.train.motion = stage(4, 32, 3e-3);
+    options.calibration_holdout_every = 2;
+    // The shared labels, not two more labelling runs.
+    let labels = PrecomputedLabels { rows: s.labels.rows.clone(), summary: s.labels.summary.clone() };
+    options.precomputed_labels = vec![Some(labels.clone()), Some(labels)];
+    let mut logs = [log("first"), log("second")];
+    let m = train(&mut logs, &options, &mut |_| {}).unwrap();
+    assert_eq!(m.dataset.frames_labelled, s.labels.rows.len(), "only the first log trains");
+    assert_eq!(m.label_summaries.len(), 2);
+    let data = &m.manifest.training.data;
+    assert!(data.contains("σ calibration on held-out logs [1]"), "{data}");
+    assert!(m.sigma_calibration.is_some());
+
+    options.calibration_holdout_every = 1;
+    let err = train(&mut [log("only")], &options, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("calibration_holdout_every"), "{err}");
 }

@@ -5,7 +5,7 @@
 
 use nalgebra::{Isometry3, Vector2, Vector3};
 
-use crate::MeiCamera;
+use crate::{MeiCamera, Rig};
 
 /// A calibrated camera placed on the rig.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +33,11 @@ pub struct PixelRay {
 const STEP_PX: f64 = 0.5;
 
 impl RigCamera {
+    /// `camera` (the intrinsics of `rig`'s camchain) where `rig` mounts it.
+    pub fn on_rig(camera: MeiCamera, rig: &Rig) -> Self {
+        Self { camera, rig_from_camera: rig.camera.rig_from_camera }
+    }
+
     /// The ray through `pixel`, with its derivatives by central differences
     /// of [`MeiCamera::lift`]; `None` where no projectable ray passes
     /// through the pixel or its ±½ px neighbours.

@@ -55,7 +55,8 @@ pub struct ModelConfig {
     pub decoder_layers: usize,
     /// DETR object queries M.
     pub num_queries: usize,
-    /// Object classes C (the class head has C + 1 logits; the last is "no object").
+    /// Object classes C (the class head has C + 1 logits; the last is "no
+    /// object"): the drone's size classes (see the estimator's data set).
     pub num_classes: usize,
     /// Stage-2 MLP f2 hidden widths (paper: L6 → R → L128 → R → L6).
     pub f2_hidden: Vec<usize>,
@@ -106,7 +107,9 @@ impl Default for ModelConfig {
             mlp_ratio: 2,
             decoder_layers: 2,
             num_queries: 2,
-            num_classes: 1,
+            // Two airframe size classes (the data set's label-free
+            // `size_class_bounds_m`): small quadcopters and large ones.
+            num_classes: 2,
             f2_hidden: vec![6, 128],
             f3_hidden: vec![128, 64],
             motion_hidden: vec![128, 128],
