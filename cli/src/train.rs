@@ -60,7 +60,7 @@ pub struct TrainArgs {
     train_config: Option<String>,
     /// Beyond the contract: every K-th log with labels is kept out of
     /// training and only calibrates the forecast σ (0: calibrate on the
-    /// training logs themselves).
+    /// training logs themselves; default 8).
     #[arg(long, value_name = "K")]
     calibration_holdout_every: Option<usize>,
 }

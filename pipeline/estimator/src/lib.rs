@@ -11,11 +11,13 @@
 //!   (measurement noise long along the viewing ray, thin across it);
 //! * [`backend`] — [`CropModel`] over ONNX Runtime, the inference thread, or candle;
 //! * [`online`] — [`OnlineEstimator`] — windows, one batched model call, best query, forecasts;
-//! * [`dataset`] — detector crops and per-frame records from pseudo-labels;
+//! * [`dataset`] — detector crops and per-frame records from pseudo-labels,
+//!   with the label-free airframe size class (the log's LiDAR extent);
 //! * [`logcut`] — `--until-ns`;
 //! * [`train`] — [`train()`] — label, build, four stages, export;
 //! * [`evaluate`] — [`evaluate()`] — the only reader of ground truth;
-//! * [`calibrate`] — σ calibration of the motion head on the training logs;
+//! * [`calibrate`] — σ calibration of the motion head (on held-out training
+//!   logs with `calibration_holdout_every`, else in-sample);
 //! * [`csv`] — `estimates.csv`.
 //!
 //! ```text

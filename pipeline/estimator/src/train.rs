@@ -95,7 +95,9 @@ pub struct TrainOptions {
     pub calibrate_sigma: bool,
     /// Every k-th log with labels (the k-th, 2k-th, … in order) is held out
     /// of training and only calibrates σ (see the module docs); 0: the
-    /// training logs calibrate σ in-sample.
+    /// training logs calibrate σ in-sample. Default 8: measured on ten
+    /// unseen flights, in-sample calibration gave 29–33 % of errors within
+    /// 1σ and held-out calibration 51–60 % (pipeline/estimator/RESULTS.md).
     pub calibration_holdout_every: usize,
     /// The online estimator's settings the calibration runs with (the
     /// serving defaults).
@@ -134,7 +136,7 @@ impl Default for TrainOptions {
             precomputed_labels: Vec::new(),
             stop: None,
             calibrate_sigma: true,
-            calibration_holdout_every: 0,
+            calibration_holdout_every: 8,
             estimator: EstimatorConfig::default(),
         }
     }
