@@ -28,8 +28,8 @@
 //!    fewer than two labelled logs) the training logs calibrate themselves.
 
 use std::io::{Read, Seek, SeekFrom};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -46,7 +46,7 @@ use uavcast_model::train::{TrainReport, Trainer};
 use uavcast_model::{ModelConfig, TrainConfig};
 
 use crate::calibrate::{self, SigmaCalibration};
-use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame, build_log_dataset};
+use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame, LogDataset, build_log_dataset};
 use crate::frame::CameraStream;
 use crate::online::{EstimatorConfig, StreamState};
 use crate::error::{EstimatorError, Result};
@@ -99,6 +99,10 @@ pub struct TrainOptions {
     /// unseen flights, in-sample calibration gave 29–33 % of errors within
     /// 1σ and held-out calibration 51–60 % (pipeline/estimator/RESULTS.md).
     pub calibration_holdout_every: usize,
+    /// Threads that label logs and build their data sets side by side (0:
+    /// one per core). Each log's labels and samples are the same whatever
+    /// the count.
+    pub prepare_threads: usize,
     /// The online estimator's settings the calibration runs with (the
     /// serving defaults).
     pub estimator: EstimatorConfig,
@@ -137,6 +141,7 @@ impl Default for TrainOptions {
             stop: None,
             calibrate_sigma: true,
             calibration_holdout_every: 8,
+            prepare_threads: 0,
             estimator: EstimatorConfig::default(),
         }
     }
@@ -180,7 +185,7 @@ fn seek0<R: Seek>(r: &mut R) -> Result<()> {
 }
 
 /// Trains a model on the logs (see the module docs).
-pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, progress: &mut dyn FnMut(TrainProgress)) -> Result<TrainedModel> {
+pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOptions, progress: &mut dyn FnMut(TrainProgress)) -> Result<TrainedModel> {
     let mut trainer = match &options.init_checkpoint {
         Some(bytes) => Trainer::from_checkpoint(bytes, options.train.clone())?,
         None => Trainer::new(options.model.clone(), options.train.clone())?,
@@ -200,35 +205,13 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
     let mut labelled_logs = 0usize;
     let mut stats = DatasetStats::default();
     let mut summaries = Vec::new();
-    for (li, log) in logs.iter_mut().enumerate() {
-        seek0(&mut log.reader)?;
-        let mut report = |p: uavcast_label::Progress| {
-            progress(TrainProgress::Labelling { log: li, stage: format!("{:?}", p.stage), done: p.done, total: p.total })
-        };
-        let dcfg = DatasetConfig { seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15), ..options.dataset.clone() };
-        let topic = log.rig.camera.topic.clone();
-        let (labels, set) = match options.until_ns {
-            Some(t) => {
-                let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
-                let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
-                let out = label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?;
-                let set = build_log_dataset(bytes.as_slice(), &topic, &out.rows, &cfg, &dcfg, Some(t), &mut |n| {
-                    progress(TrainProgress::Frames { log: li, frames: n })
-                })?;
-                (out, set)
-            }
-            None => {
-                let out = match options.precomputed_labels.get(li).cloned().flatten() {
-                    Some(p) => uavcast_label::LabelOutput { rows: p.rows, summary: p.summary, diagnostics: None },
-                    None => label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)?,
-                };
-                seek0(&mut log.reader)?;
-                let set = build_log_dataset(&mut log.reader, &topic, &out.rows, &cfg, &dcfg, None, &mut |n| {
-                    progress(TrainProgress::Frames { log: li, frames: n })
-                })?;
-                (out, set)
-            }
-        };
+    let threads = match options.prepare_threads {
+        0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
+        t => t,
+    };
+    let prepared = prepare_logs(logs, options, &cfg, threads, progress);
+    for (li, (log, prepared)) in logs.iter().zip(prepared).enumerate() {
+        let (labels, set) = prepared?;
         summaries.push(labels.summary);
         let mut rows = labels.rows;
         rows.sort_by_key(|l| l.timestamp_ns);
@@ -402,6 +385,101 @@ pub fn train<R: Read + Seek>(logs: &mut [TrainLog<R>], options: &TrainOptions, p
         motion_samples: motion.len(),
         sigma_calibration,
     })
+}
+
+/// Labels log `li` (or takes its precomputed labels) and builds its data
+/// set: the per-log work, independent of every other log.
+fn prepare_log<R: Read + Seek>(
+    li: usize,
+    log: &mut TrainLog<R>,
+    options: &TrainOptions,
+    cfg: &ModelConfig,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<(uavcast_label::LabelOutput, LogDataset)> {
+    seek0(&mut log.reader)?;
+    let mut report = |p: uavcast_label::Progress| {
+        progress(TrainProgress::Labelling { log: li, stage: format!("{:?}", p.stage), done: p.done, total: p.total })
+    };
+    let dcfg = DatasetConfig { seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15), ..options.dataset.clone() };
+    let topic = log.rig.camera.topic.clone();
+    match options.until_ns {
+        Some(t) => {
+            let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
+            let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
+            let mut out = label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?;
+            out.diagnostics = None;
+            let set = build_log_dataset(bytes.as_slice(), &topic, &out.rows, cfg, &dcfg, Some(t), &mut |n| {
+                progress(TrainProgress::Frames { log: li, frames: n })
+            })?;
+            Ok((out, set))
+        }
+        None => {
+            let out = match options.precomputed_labels.get(li).cloned().flatten() {
+                Some(p) => uavcast_label::LabelOutput { rows: p.rows, summary: p.summary, diagnostics: None },
+                // Training needs the rows and summary only, not the diagnostics.
+                None => uavcast_label::LabelOutput { diagnostics: None, ..label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)? },
+            };
+            seek0(&mut log.reader)?;
+            let set = build_log_dataset(&mut log.reader, &topic, &out.rows, cfg, &dcfg, None, &mut |n| {
+                progress(TrainProgress::Frames { log: li, frames: n })
+            })?;
+            Ok((out, set))
+        }
+    }
+}
+
+/// [`prepare_log`] of every log on up to `threads` threads (logs handed out
+/// in order; progress forwarded from the calling thread), results in log
+/// order. Labelling is one thread per log, so this is where a multi-log
+/// training run spends its first minutes.
+fn prepare_logs<R: Read + Seek + Send>(
+    logs: &mut [TrainLog<R>],
+    options: &TrainOptions,
+    cfg: &ModelConfig,
+    threads: usize,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Vec<Result<(uavcast_label::LabelOutput, LogDataset)>> {
+    let n = logs.len();
+    let threads = threads.clamp(1, n.max(1));
+    if threads == 1 {
+        return logs.iter_mut().enumerate().map(|(li, log)| prepare_log(li, log, options, cfg, progress)).collect();
+    }
+    let slots: Vec<Mutex<(&mut TrainLog<R>, Option<Result<(uavcast_label::LabelOutput, LogDataset)>>)>> =
+        logs.iter_mut().map(|l| Mutex::new((l, None))).collect();
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        let (tx, rx) = mpsc::channel::<TrainProgress>();
+        for _ in 0..threads {
+            let tx = tx.clone();
+            let (slots, next) = (&slots, &next);
+            scope.spawn(move || {
+                loop {
+                    let li = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(slot) = slots.get(li) else { break };
+                    let mut slot = slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    let r = prepare_log(li, slot.0, options, cfg, &mut |p| {
+                        // The receiver lives until every sender is gone.
+                        let _ = tx.send(p);
+                    });
+                    slot.1 = Some(r);
+                }
+            });
+        }
+        drop(tx);
+        for p in rx {
+            progress(p);
+        }
+    });
+    slots
+        .into_iter()
+        .enumerate()
+        .map(|(li, m)| {
+            m.into_inner()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .1
+                .unwrap_or_else(|| Err(EstimatorError::config("training", format!("log {li} was not prepared (a preparing thread panicked)"))))
+        })
+        .collect()
 }
 
 /// Runs the online estimator with the trained model over every training

@@ -272,3 +272,27 @@ fn a_held_out_log_calibrates_sigma_and_does_not_train() {
     let err = train(&mut [log("only")], &options, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("calibration_holdout_every"), "{err}");
 }
+
+/// Logs prepared on two threads give the same samples and the same model
+/// bytes as one thread.
+#[test]
+fn logs_prepared_side_by_side_train_the_same_model() {
+    let s = sim();
+    let log = |name: &str| TrainLog { name: name.into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone() };
+    let mut options = tiny_options();
+    for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion] {
+        *st = stage(3, 8, 3e-3);
+    }
+    options.calibrate_sigma = false;
+    options.calibration_holdout_every = 0;
+    let labels = PrecomputedLabels { rows: s.labels.rows.clone(), summary: s.labels.summary.clone() };
+    options.precomputed_labels = vec![Some(labels.clone()), Some(labels)];
+    let run = |threads: usize| {
+        let options = TrainOptions { prepare_threads: threads, ..options.clone() };
+        train(&mut [log("a"), log("b")], &options, &mut |_| {}).unwrap()
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.dataset, two.dataset);
+    assert_eq!(one.motion_samples, two.motion_samples);
+    assert!(one.onnx == two.onnx, "the model bytes differ");
+}
