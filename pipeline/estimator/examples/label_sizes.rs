@@ -13,14 +13,8 @@ use std::path::PathBuf;
 use uavcast_estimator::dataset::{DatasetConfig, box_side_px};
 use uavcast_label::{LabelConfig, label_log};
 
-fn q(mut v: Vec<f64>) -> String {
-    v.retain(|x| x.is_finite());
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return "—".into();
-    }
-    let at = |p: f64| v[((v.len() - 1) as f64 * p) as usize];
-    format!("p10 {:.1} p50 {:.1} p90 {:.1}", at(0.1), at(0.5), at(0.9))
+fn q(v: Vec<f64>) -> String {
+    common::quantiles(v, 1)
 }
 
 fn main() {

@@ -13,15 +13,6 @@ use std::path::PathBuf;
 use uavcast_estimator::cues::{CueConfig, CueTracker};
 use uavcast_estimator::frame::CameraStream;
 
-fn q(v: &mut [f64]) -> String {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return "—".into();
-    }
-    let at = |p: f64| v[((v.len() - 1) as f64 * p) as usize];
-    format!("p10 {:.2} p50 {:.2} p90 {:.2}", at(0.1), at(0.5), at(0.9))
-}
-
 fn main() {
     const BINS: [f64; 6] = [0.0, 4.0, 6.0, 9.0, 14.0, 1e9];
     for dir in std::env::args().skip(1).map(PathBuf::from) {
@@ -52,7 +43,7 @@ fn main() {
         for k in 0..5 {
             println!(
                 "  true {:>2}-{:<3} px: {:>4}/{:<4} found; bbox side / true {}; √pixels / true {}",
-                BINS[k], BINS[k + 1].min(99.0), found[k], eligible[k], q(&mut side[k]), q(&mut root[k])
+                BINS[k], BINS[k + 1].min(99.0), found[k], eligible[k], common::quantiles(std::mem::take(&mut side[k]), 2), common::quantiles(std::mem::take(&mut root[k]), 2)
             );
         }
     }

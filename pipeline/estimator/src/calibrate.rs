@@ -117,21 +117,7 @@ mod tests {
     #[test]
     fn pairs_use_the_label_at_the_horizon_and_split_off_the_filter_sigma() {
         use crate::online::ForecastOut;
-        let label = |t: i64, x: f64| LabelRow {
-            timestamp_ns: t,
-            pixel: [0.0; 2],
-            position_in_rig_m: [x, 0.0, 0.0],
-            velocity_in_rig_mps: [0.0; 3],
-            acceleration_in_rig_mps2: [0.0; 3],
-            score: 1.0,
-            pixel_velocity_px_per_s: [0.0; 2],
-            pixel_sigma_px: 1.0,
-            position_sigma_m: 0.1,
-            range_m: 20.0,
-            extent_m: 0.3,
-            projected_size_px: 4.0,
-            evidence: None,
-        };
+        let label = |t: i64, x: f64| crate::test_label(t, [x, 0.0, 0.0], 0.3);
         let labels = [label(1_000_000_000, 5.0), label(2_000_000_000, 9.0)];
         let head = 1.0;
         let filter = 0.5;

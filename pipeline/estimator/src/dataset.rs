@@ -124,8 +124,6 @@ pub struct LabelledFrame {
     pub probe_origin_px: [f32; 2],
     /// The box side the positives use, px.
     pub box_size_px: f32,
-    /// The drone's size class ([`size_class`]).
-    pub class: usize,
 }
 
 /// Counts of what the builder did.
@@ -162,6 +160,8 @@ pub struct LogDataset {
     pub detection: Vec<DetectionSample>,
     pub frames: Vec<LabelledFrame>,
     pub stats: DatasetStats,
+    /// The log's drone size class ([`size_class`]), the class of every box.
+    pub class: usize,
 }
 
 /// Crop inputs of `rect` of the frame with the boxes given.
@@ -216,7 +216,7 @@ pub fn build_log_dataset<R: Read>(
     by_stamp.sort_by_key(|l| l.timestamp_ns);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut cues = CueTracker::new(cfg.cues.clone())?;
-    let mut out = LogDataset::default();
+    let mut out = LogDataset { class, ..LogDataset::default() };
     let s = model.crop_px;
     let mut labelled_seen = 0usize;
     let mut previous_labelled = false;
@@ -296,7 +296,6 @@ pub fn build_log_dataset<R: Read>(
                 probe: crop_sample(model, &view, &counts, rect, vec![b])?,
                 probe_origin_px: [rect.x as f32, rect.y as f32],
                 box_size_px: size as f32,
-                class,
             });
         }
     }
@@ -319,21 +318,7 @@ mod tests {
     }
 
     fn with_extent(extent_m: f64) -> LabelRow {
-        LabelRow {
-            timestamp_ns: 0,
-            pixel: [0.0; 2],
-            position_in_rig_m: [0.0; 3],
-            velocity_in_rig_mps: [0.0; 3],
-            acceleration_in_rig_mps2: [0.0; 3],
-            score: 1.0,
-            pixel_velocity_px_per_s: [0.0; 2],
-            pixel_sigma_px: 1.0,
-            position_sigma_m: 0.1,
-            range_m: 20.0,
-            extent_m,
-            projected_size_px: 4.0,
-            evidence: None,
-        }
+        crate::test_label(0, [0.0; 3], extent_m)
     }
 
     #[test]

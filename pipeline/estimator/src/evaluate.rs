@@ -158,7 +158,7 @@ pub fn evaluate<R: Read + Seek>(
         log.reader.seek(SeekFrom::Start(0)).map_err(|e| EstimatorError::Io { what: "log (seek)", source: e })?;
         let truth = read_truth(&mut log.reader, &log.rig, options.truth_max_gap_s)?;
         log.reader.seek(SeekFrom::Start(0)).map_err(|e| EstimatorError::Io { what: "log (seek)", source: e })?;
-        let camera = RigCamera::on_rig(log.camera.clone(), &log.rig);
+        let camera = RigCamera::on_rig(log.camera, &log.rig);
         let mut primary_state = StreamState::new(options.estimator.clone(), camera.clone())?;
         let mut states: Vec<StreamState> =
             variants.iter().map(|v| StreamState::new(v.config.clone(), camera.clone())).collect::<Result<_>>()?;

@@ -48,3 +48,24 @@ pub use evaluate::{EvalLog, EvalOptions, EvalOutput, Variant, evaluate};
 pub use frame::{Frame, FrameRef};
 pub use online::{AcquisitionCue, Estimate, EstimatorConfig, OnlineEstimator, StreamState};
 pub use train::{PrecomputedLabels, TrainLog, TrainOptions, TrainProgress, TrainedModel, train};
+
+/// A label row for unit tests: the drone at `position_in_rig_m`, still,
+/// 20 m away, with a LiDAR extent of `extent_m`.
+#[cfg(test)]
+pub(crate) fn test_label(timestamp_ns: i64, position_in_rig_m: [f64; 3], extent_m: f64) -> uavcast_label::LabelRow {
+    uavcast_label::LabelRow {
+        timestamp_ns,
+        pixel: [0.0; 2],
+        position_in_rig_m,
+        velocity_in_rig_mps: [0.0; 3],
+        acceleration_in_rig_mps2: [0.0; 3],
+        score: 1.0,
+        pixel_velocity_px_per_s: [0.0; 2],
+        pixel_sigma_px: 1.0,
+        position_sigma_m: 0.1,
+        range_m: 20.0,
+        extent_m,
+        projected_size_px: 4.0,
+        evidence: None,
+    }
+}

@@ -28,8 +28,8 @@
 //!    fewer than two labelled logs) the training logs calibrate themselves.
 
 use std::io::{Read, Seek, SeekFrom};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, mpsc};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex, PoisonError, mpsc};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -64,7 +64,7 @@ pub struct TrainLog<R> {
 impl<R> TrainLog<R> {
     /// The log's camera on its rig (as the rig file gives it).
     pub fn rig_camera(&self) -> RigCamera {
-        RigCamera::on_rig(self.camera.clone(), &self.rig)
+        RigCamera::on_rig(self.camera, &self.rig)
     }
 }
 
@@ -178,6 +178,8 @@ struct LogData {
     labels: Vec<LabelRow>,
     frames: Vec<LabelledFrame>,
     camera: RigCamera,
+    /// The drone's size class (the class of the log's boxes).
+    class: usize,
 }
 
 fn seek0<R: Seek>(r: &mut R) -> Result<()> {
@@ -216,8 +218,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         let mut rows = labels.rows;
         rows.sort_by_key(|l| l.timestamp_ns);
         labelled_logs += usize::from(!rows.is_empty());
-        let held_out = !rows.is_empty() && holdout_every >= 2 && labelled_logs % holdout_every == 0;
-        let d = LogData { log: li, labels: rows, frames: set.frames, camera: log.rig_camera() };
+        let held_out = !rows.is_empty() && holdout_every >= 2 && labelled_logs.is_multiple_of(holdout_every);
+        let d = LogData { log: li, labels: rows, frames: set.frames, camera: log.rig_camera(), class: set.class };
         if held_out {
             calibration.push(d);
         } else {
@@ -260,7 +262,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
                     let n = Normal::new(0.0, l.pixel_sigma_px.max(0.5)).map_err(|e| EstimatorError::config("pixel_sigma_px", e.to_string()))?;
                     let c = [l.pixel[0] + n.sample(&mut rng), l.pixel[1] + n.sample(&mut rng)];
                     let mut p = vec![0.0; cfg.num_classes + 1];
-                    p[f.class.min(cfg.num_classes.saturating_sub(1))] = options.detector_threshold;
+                    p[d.class] = options.detector_threshold;
                     p[cfg.num_classes] = 1.0 - options.detector_threshold;
                     (c, [f.box_size_px; 2], p)
                 }
@@ -428,6 +430,13 @@ fn prepare_log<R: Read + Seek>(
     }
 }
 
+/// What a preparing thread reports.
+enum Prepared {
+    Progress(TrainProgress),
+    /// Boxed: a log's samples against many small progress messages.
+    Log(usize, Box<Result<(uavcast_label::LabelOutput, LogDataset)>>),
+}
+
 /// [`prepare_log`] of every log on up to `threads` threads (logs handed out
 /// in order; progress forwarded from the calling thread), results in log
 /// order. Labelling is one thread per log, so this is where a multi-log
@@ -440,45 +449,41 @@ fn prepare_logs<R: Read + Seek + Send>(
     progress: &mut dyn FnMut(TrainProgress),
 ) -> Vec<Result<(uavcast_label::LabelOutput, LogDataset)>> {
     let n = logs.len();
-    let threads = threads.clamp(1, n.max(1));
-    if threads == 1 {
+    if threads.clamp(1, n.max(1)) == 1 {
         return logs.iter_mut().enumerate().map(|(li, log)| prepare_log(li, log, options, cfg, progress)).collect();
     }
-    let slots: Vec<Mutex<(&mut TrainLog<R>, Option<Result<(uavcast_label::LabelOutput, LogDataset)>>)>> =
-        logs.iter_mut().map(|l| Mutex::new((l, None))).collect();
-    let next = AtomicUsize::new(0);
+    let work = Mutex::new(logs.iter_mut().enumerate());
+    let mut results: Vec<Option<Result<(uavcast_label::LabelOutput, LogDataset)>>> = (0..n).map(|_| None).collect();
     std::thread::scope(|scope| {
-        let (tx, rx) = mpsc::channel::<TrainProgress>();
-        for _ in 0..threads {
-            let tx = tx.clone();
-            let (slots, next) = (&slots, &next);
+        let (tx, rx) = mpsc::channel();
+        for _ in 0..threads.min(n) {
+            let (tx, work) = (tx.clone(), &work);
             scope.spawn(move || {
                 loop {
-                    let li = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(slot) = slots.get(li) else { break };
-                    let mut slot = slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-                    let r = prepare_log(li, slot.0, options, cfg, &mut |p| {
-                        // The receiver lives until every sender is gone.
-                        let _ = tx.send(p);
+                    // The lock is released at the end of this statement, not held while preparing.
+                    let next = work.lock().unwrap_or_else(PoisonError::into_inner).next();
+                    let Some((li, log)) = next else { break };
+                    // The receiver lives until every sender is gone.
+                    let r = prepare_log(li, log, options, cfg, &mut |p| {
+                        let _ = tx.send(Prepared::Progress(p));
                     });
-                    slot.1 = Some(r);
+                    let _ = tx.send(Prepared::Log(li, Box::new(r)));
                 }
             });
         }
         drop(tx);
-        for p in rx {
-            progress(p);
+        for message in rx {
+            match message {
+                Prepared::Progress(p) => progress(p),
+                Prepared::Log(li, r) => results[li] = Some(*r),
+            }
         }
     });
-    slots
+    // A thread that panicked re-panics when the scope ends, so every log has its result.
+    results
         .into_iter()
         .enumerate()
-        .map(|(li, m)| {
-            m.into_inner()
-                .unwrap_or_else(std::sync::PoisonError::into_inner)
-                .1
-                .unwrap_or_else(|| Err(EstimatorError::config("training", format!("log {li} was not prepared (a preparing thread panicked)"))))
-        })
+        .map(|(li, r)| r.unwrap_or_else(|| Err(EstimatorError::config("training", format!("log {li} was not prepared")))))
         .collect()
 }
 
@@ -499,7 +504,7 @@ fn calibrate_sigma<R: Read + Seek>(
             continue;
         }
         let li = d.log;
-        let log = logs.get_mut(li).ok_or_else(|| EstimatorError::config("calibration", format!("no log {li}")))?;
+        let log = &mut logs[li];
         seek0(&mut log.reader)?;
         let mut state = StreamState::new(options.estimator.clone(), log.rig_camera())?;
         let mut frames = 0;

@@ -35,7 +35,7 @@ struct Sim {
 /// 20 s: the labeller needs a few seconds of track before it labels.
 impl Sim {
     fn rig_camera(&self) -> uavcast_geometry::RigCamera {
-        uavcast_geometry::RigCamera::on_rig(self.camera.clone(), &self.rig)
+        uavcast_geometry::RigCamera::on_rig(self.camera, &self.rig)
     }
 }
 
@@ -250,7 +250,7 @@ fn a_frame_of_another_size_than_the_calibration_is_refused() {
 #[test]
 fn a_held_out_log_calibrates_sigma_and_does_not_train() {
     let s = sim();
-    let log = |name: &str| TrainLog { name: name.into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone() };
+    let log = |name: &str| TrainLog { name: name.into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera };
     let mut options = tiny_options();
     options.train.detector = stage(4, 8, 3e-3);
     options.train.stage2 = stage(4, 32, 3e-3);
@@ -278,7 +278,7 @@ fn a_held_out_log_calibrates_sigma_and_does_not_train() {
 #[test]
 fn logs_prepared_side_by_side_train_the_same_model() {
     let s = sim();
-    let log = |name: &str| TrainLog { name: name.into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera.clone() };
+    let log = |name: &str| TrainLog { name: name.into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera };
     let mut options = tiny_options();
     for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion] {
         *st = stage(3, 8, 3e-3);

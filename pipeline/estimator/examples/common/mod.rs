@@ -40,3 +40,15 @@ impl SimDir {
         t.pixel.map(|p| (t, p))
     }
 }
+
+/// "p10 … p50 … p90 …" of the finite values of `v` with `decimals` digits
+/// ("—" without any).
+pub fn quantiles(mut v: Vec<f64>, decimals: usize) -> String {
+    v.retain(|x| x.is_finite());
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return "—".into();
+    }
+    let at = |p: f64| v[((v.len() - 1) as f64 * p) as usize];
+    format!("p10 {:.*} p50 {:.*} p90 {:.*}", decimals, at(0.1), decimals, at(0.5), decimals, at(0.9))
+}
