@@ -72,6 +72,16 @@ pub struct DatasetConfig {
     /// mavic3 / phantom4 flights, 1.2–1.3 m for m300 (`examples/label_sizes`).
     #[serde(default = "default_size_class_bounds_m")]
     pub size_class_bounds_m: Vec<f64>,
+    /// Light classes, label-free: a log whose median frame mean grey level
+    /// (0–255) is below this is dark, and its class is its size class plus
+    /// the number of size classes — when the model has classes for both
+    /// lights (`num_classes ≥ 2 × (size_class_bounds_m.len() + 1)`). The
+    /// detector boxes a drone smaller at night (its lit parts; measured with
+    /// `examples/range_lab`: box r·α 0.35 m at night against 0.52 m by day
+    /// for phantom4, 0.54 against 0.94–1.0 m for m300), so f3's size law
+    /// needs to know. Simulator frames: mean grey ~15 at night, ~133 by day.
+    #[serde(default = "default_night_below_grey")]
+    pub night_below_grey: Option<f64>,
     #[serde(skip)]
     pub cues: CueConfig,
 }
@@ -91,6 +101,7 @@ impl Default for DatasetConfig {
             box_sigma_multiple: 2.0,
             min_label_score: 0.0,
             size_class_bounds_m: default_size_class_bounds_m(),
+            night_below_grey: default_night_below_grey(),
             cues: CueConfig::default(),
         }
     }
@@ -111,6 +122,25 @@ pub fn size_class(labels: &[LabelRow], bounds_m: &[f64], num_classes: usize) -> 
     extents.sort_by(f64::total_cmp);
     let median = extents[extents.len() / 2];
     bounds_m.iter().filter(|&&b| median >= b).count().min(num_classes.saturating_sub(1))
+}
+
+fn default_night_below_grey() -> Option<f64> {
+    Some(60.0)
+}
+
+/// A log's class from its size class and its median frame grey level
+/// ([`DatasetConfig::night_below_grey`]).
+pub fn log_class(size_class: usize, median_grey: f64, cfg: &DatasetConfig, num_classes: usize) -> usize {
+    let sizes = cfg.size_class_bounds_m.len() + 1;
+    match cfg.night_below_grey {
+        Some(threshold) if num_classes >= 2 * sizes && median_grey < threshold => size_class + sizes,
+        _ => size_class,
+    }
+}
+
+/// The mean grey level of a frame (0–255).
+fn mean_grey(frame: &FrameRef<'_>) -> f64 {
+    frame.gray.iter().map(|&v| u64::from(v)).sum::<u64>() as f64 / frame.gray.len().max(1) as f64
 }
 
 /// One labelled frame, for stages 2, 3 and the motion head.
@@ -160,8 +190,11 @@ pub struct LogDataset {
     pub detection: Vec<DetectionSample>,
     pub frames: Vec<LabelledFrame>,
     pub stats: DatasetStats,
-    /// The log's drone size class ([`size_class`]), the class of every box.
+    /// The log's class ([`log_class`]: size, and light when the model has
+    /// classes for it), the class of every box.
     pub class: usize,
+    /// The median over its frames of each frame's mean grey level (0–255).
+    pub median_grey: f64,
 }
 
 /// Crop inputs of `rect` of the frame with the boxes given.
@@ -211,7 +244,10 @@ pub fn build_log_dataset<R: Read>(
     if !(cfg.box_sigma_multiple.is_finite() && cfg.box_sigma_multiple >= 0.0 && cfg.min_box_px.is_finite() && cfg.min_box_px > 0.0) {
         return Err(EstimatorError::config("box_sigma_multiple/min_box_px", "need a finite σ multiple ≥ 0 and a positive smallest box"));
     }
+    // The size class places the boxes; the light, known after the pass,
+    // may move every box to the dark class of that size (below).
     let class = size_class(labels, &cfg.size_class_bounds_m, model.num_classes);
+    let mut greys = Vec::new();
     let mut by_stamp: Vec<&LabelRow> = labels.iter().filter(|l| l.score >= cfg.min_label_score).collect();
     by_stamp.sort_by_key(|l| l.timestamp_ns);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -233,6 +269,7 @@ pub fn build_log_dataset<R: Read>(
         out.stats.frames_read += 1;
         progress(out.stats.frames_read);
         let view = frame.as_ref()?;
+        greys.push(mean_grey(&view));
         cues.events(&view, None)?;
         let label = by_stamp.binary_search_by_key(&frame.timestamp_ns, |l| l.timestamp_ns).ok().map(|i| by_stamp[i]);
         let Some(label) = label else {
@@ -299,6 +336,15 @@ pub fn build_log_dataset<R: Read>(
             });
         }
     }
+    greys.sort_by(f64::total_cmp);
+    out.median_grey = greys.get(greys.len() / 2).copied().unwrap_or(f64::NAN);
+    out.class = log_class(class, out.median_grey, cfg, model.num_classes);
+    if out.class != class {
+        let probes = out.frames.iter_mut().map(|f| &mut f.probe);
+        for b in out.detection.iter_mut().chain(probes).flat_map(|s| s.boxes.iter_mut()) {
+            b.class = out.class;
+        }
+    }
     Ok(out)
 }
 
@@ -331,5 +377,15 @@ mod tests {
         assert_eq!(size_class(&large, &bounds, 1), 0, "capped at the model's last class");
         assert_eq!(size_class(&[with_extent(f64::NAN)], &bounds, 2), 0, "no extent: class 0");
         assert_eq!(size_class(&[], &bounds, 2), 0);
+    }
+
+    #[test]
+    fn dark_logs_get_the_dark_class_of_their_size_when_the_model_has_one() {
+        let cfg = DatasetConfig::default();
+        assert_eq!((log_class(0, 15.0, &cfg, 4), log_class(1, 15.0, &cfg, 4)), (2, 3));
+        assert_eq!((log_class(0, 133.0, &cfg, 4), log_class(1, 133.0, &cfg, 4)), (0, 1));
+        assert_eq!(log_class(1, 15.0, &cfg, 2), 1, "no room for light classes: size only");
+        assert_eq!(log_class(0, f64::NAN, &cfg, 4), 0, "no frames: day");
+        assert_eq!(log_class(1, 15.0, &DatasetConfig { night_below_grey: None, ..cfg }, 4), 1);
     }
 }

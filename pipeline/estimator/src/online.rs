@@ -31,7 +31,9 @@
 //!    viewing ray of X2's pixel (the stream's camera calibration gives the
 //!    ray; f3 gives the range) — through a constant-velocity Kalman filter
 //!    ([`PositionFilter`]); forecasts are the motion head's displacements
-//!    applied to the filtered position.
+//!    applied to the filtered position, each at most `max_speed_mps · Δt`
+//!    long (no airframe flies faster; a track that slid off the drone onto
+//!    clutter had the head forecasting 230 m away at 5 s, measured on s207).
 //!
 //! σ reported with a forecast is the radius that holds the forecast error
 //! with 68.3 % probability under an isotropic Gaussian (per-axis σ × 1.878),
@@ -84,6 +86,13 @@ pub struct EstimatorConfig {
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
     pub smoothing: bool,
+    /// Longest forecast displacement per second of horizon, m/s: the
+    /// fastest airframe served (DJI's M300 RTK flies at most 23 m/s) with a
+    /// margin. Measured on ten unseen flights (session 6, one model):
+    /// forecast RMSE at 3 / 5 s 20.33 / 30.07 m without the cap, 18.49 /
+    /// 26.76 m with it.
+    #[serde(default = "default_max_speed_mps")]
+    pub max_speed_mps: f64,
     pub pixel_track: PixelTrackConfig,
     pub filter: FilterConfig,
     #[serde(skip)]
@@ -105,11 +114,16 @@ impl Default for EstimatorConfig {
             gate_preference: 0.15,
             sweep_windows: 0,
             smoothing: true,
+            max_speed_mps: default_max_speed_mps(),
             pixel_track: PixelTrackConfig::default(),
             filter: FilterConfig::default(),
             cues: CueConfig::default(),
         }
     }
+}
+
+fn default_max_speed_mps() -> f64 {
+    25.0
 }
 
 /// The blobs cue windows are placed on.
@@ -350,7 +364,7 @@ impl StreamState {
             .iter()
             .map(|f| ForecastOut {
                 horizon_s: f64::from(f.horizon_s),
-                position_m: [0, 1, 2].map(|a| position[a] + f64::from(f.position_m[a]) - graph_position[a]),
+                position_m: capped_forecast(position, graph_position, f.position_m, self.cfg.max_speed_mps * f64::from(f.horizon_s)),
                 sigma_m: f64::from(f.sigma_m).hypot(position_sigma) * RADIUS_68_PER_SIGMA,
                 head_sigma_m: f64::from(f.sigma_m),
             })
@@ -467,4 +481,28 @@ fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows
         input.pixel_ray.push(w.pixel_ray);
     }
     Ok(input)
+}
+
+/// The head's forecast `head_m` of a target it placed at `graph_m`, moved
+/// to start from the filtered `position_m`, its displacement at most
+/// `max_m` long.
+fn capped_forecast(position_m: [f64; 3], graph_m: [f64; 3], head_m: [f32; 3], max_m: f64) -> [f64; 3] {
+    let d = Vector3::from([0, 1, 2].map(|a| f64::from(head_m[a]) - graph_m[a]));
+    let n = d.norm();
+    let d = if n > max_m && n.is_finite() { d * (max_m / n) } else { d };
+    [0, 1, 2].map(|a| position_m[a] + d[a])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::capped_forecast;
+
+    #[test]
+    fn forecasts_start_from_the_filtered_position_and_are_capped_at_the_fastest_airframe() {
+        // The head put the target at (10, 0, 0) and forecasts (13, 4, 0): 5 m.
+        let f = capped_forecast([11.0, 1.0, 0.0], [10.0, 0.0, 0.0], [13.0, 4.0, 0.0], 25.0);
+        assert_eq!(f, [14.0, 5.0, 0.0], "under the cap: the head's displacement, moved");
+        let f = capped_forecast([11.0, 1.0, 0.0], [10.0, 0.0, 0.0], [13.0, 4.0, 0.0], 2.5);
+        assert!((f[0] - 12.5).abs() < 1e-12 && (f[1] - 3.0).abs() < 1e-12 && f[2] == 0.0, "halved to 2.5 m along it: {f:?}");
+    }
 }

@@ -62,6 +62,13 @@ pub struct ModelConfig {
     pub f2_hidden: Vec<usize>,
     /// Stage-3 MLP f3 hidden widths (paper: L128 → R → L64 → R → L9).
     pub f3_hidden: Vec<usize>,
+    /// The size law's hidden widths: `Some` gives f3 a second MLP that
+    /// predicts `ln r + ln α` from the box's angular size α and the class
+    /// probabilities alone (f3's main MLP then predicts only the range
+    /// rates); `None` (manifests written before it) predicts all three from
+    /// every input. See [`crate::arch::heads::f3`].
+    #[serde(default)]
+    pub f3_size_law_hidden: Option<Vec<usize>>,
     /// Motion head hidden widths.
     pub motion_hidden: Vec<usize>,
     /// Forecast horizons baked into the serving graph, seconds.
@@ -108,10 +115,20 @@ impl Default for ModelConfig {
             decoder_layers: 2,
             num_queries: 2,
             // Two airframe size classes (the data set's label-free
-            // `size_class_bounds_m`): small quadcopters and large ones.
-            num_classes: 2,
+            // `size_class_bounds_m`: small quadcopters and large ones), each
+            // by day and at night (`night_below_grey`).
+            num_classes: 4,
             f2_hidden: vec![6, 128],
             f3_hidden: vec![128, 64],
+            // Measured on ten unseen flights (pipeline/estimator/RESULTS.md,
+            // session 6): with every input, f3's ranges of correctly
+            // detected drones were 1.6–2.6× too far at 9–15 m and 0.5–0.8×
+            // at 35–48 m although the detector's boxes were within 0.9–1.13
+            // of the true size — it had learned where in the image the
+            // training flights were near or far. With the size law, range
+            // RMSE there fell on 8 of the 10 logs (s205 4.2 → 0.9 m, s202
+            // 9.4 → 4.7 m).
+            f3_size_law_hidden: Some(vec![32]),
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             event_count_scale: 4.0,
@@ -146,6 +163,7 @@ impl ModelConfig {
             num_classes: 1,
             f2_hidden: vec![16, 16],
             f3_hidden: vec![16, 16],
+            f3_size_law_hidden: Some(vec![8]),
             motion_hidden: vec![16, 16],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             event_count_scale: 4.0,
@@ -232,7 +250,10 @@ impl ModelConfig {
             ("f2_hidden", &self.f2_hidden),
             ("f3_hidden", &self.f3_hidden),
             ("motion_hidden", &self.motion_hidden),
-        ] {
+        ]
+        .into_iter()
+        .chain(self.f3_size_law_hidden.as_ref().map(|h| ("f3_size_law_hidden", h)))
+        {
             if h.is_empty() || h.contains(&0) {
                 return bad(format!("{name} must list positive widths, got {h:?}"));
             }

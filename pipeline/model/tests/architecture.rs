@@ -124,8 +124,9 @@ fn outputs_loss(cfg: &ModelConfig, params: &mut Params, seed: u64, detector_only
 
 #[test]
 fn every_parameter_receives_a_gradient() {
-    for enc in [EncoderKind::Mamba, EncoderKind::TransformerEncoder] {
-        let cfg = ModelConfig { depth: 2, decoder_layers: 2, ..ModelConfig::tiny(enc) };
+    let variants = [(EncoderKind::Mamba, Some(vec![8])), (EncoderKind::TransformerEncoder, Some(vec![8])), (EncoderKind::Mamba, None)];
+    for (enc, f3_size_law_hidden) in variants {
+        let cfg = ModelConfig { depth: 2, decoder_layers: 2, f3_size_law_hidden, ..ModelConfig::tiny(enc) };
         let mut params = Params::new(11);
         let loss = all_outputs_loss(&cfg, &mut params, 2);
         let grads = loss.backward().unwrap();
@@ -209,4 +210,53 @@ fn ssd_gradients_match_finite_differences() {
             assert!((fd - g[i]).abs() <= 0.02 * g[i].abs() + 2e-3, "input {k}[{i}]: analytic {}, fd {fd}", g[i]);
         }
     }
+}
+
+/// f3 with the size law: the range of a box depends on its angular size
+/// and class alone — the same box elsewhere in the image, moving otherwise,
+/// has the same range; without it (older models) it need not.
+#[test]
+fn the_size_law_range_ignores_where_and_how_the_box_moves() {
+    let t = |v: &[f32], s: &[usize]| Tensor::from_slice(v, s, CPU).unwrap();
+    let ray = t(&uavcast_model::serving::NEUTRAL_RAY, &[1, arch::RAY_DIM]);
+    let size = t(&[6.0, 6.0], &[1, 2]);
+    let class = t(&[0.8, 0.1, 0.1], &[1, 3]);
+    let log_range = |cfg: &ModelConfig, params: &mut Params, x2: [f32; 6]| {
+        let mut g = CandleGraph::new(params);
+        let out = arch::heads::f3(&mut g, cfg, &t(&x2, &[1, 6]), &size, &class, &ray).unwrap();
+        out.log_range.flatten_all().unwrap().to_vec1::<f32>().unwrap()[0]
+    };
+    let (here, there) = ([0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [300.0, -200.0, 40.0, 25.0, -9.0, 3.0]);
+    for (size_law, same) in [(Some(vec![8]), true), (None, false)] {
+        let cfg = ModelConfig { num_classes: 2, f3_size_law_hidden: size_law, ..ModelConfig::tiny(EncoderKind::Mamba) };
+        let mut params = Params::new(4);
+        let (a, b) = (log_range(&cfg, &mut params, here), log_range(&cfg, &mut params, there));
+        assert_eq!(a == b, same, "size law {:?}: ln r {a} here, {b} there", cfg.f3_size_law_hidden);
+    }
+}
+
+/// Outside the angular sizes its training boxes spanned (the fitted
+/// `f3.size_law.log_angle_lo/hi`), the size law holds r·α fixed: a box twice
+/// as large is exactly half as far.
+#[test]
+fn beyond_its_span_the_size_law_is_r_proportional_to_one_over_alpha() {
+    let t = |v: &[f32], s: &[usize]| Tensor::from_slice(v, s, CPU).unwrap();
+    let ray = t(&uavcast_model::serving::NEUTRAL_RAY, &[1, arch::RAY_DIM]);
+    let class = t(&[0.8, 0.1, 0.1], &[1, 3]);
+    let x2 = t(&[0.0; 6], &[1, 6]);
+    let cfg = ModelConfig { num_classes: 2, ..ModelConfig::tiny(EncoderKind::Mamba) };
+    let mut params = Params::new(4);
+    let log_range = |params: &mut Params, side_px: f32| {
+        let mut g = CandleGraph::new(params);
+        let out = arch::heads::f3(&mut g, &cfg, &x2, &t(&[side_px, side_px], &[1, 2]), &class, &ray).unwrap();
+        out.log_range.flatten_all().unwrap().to_vec1::<f32>().unwrap()[0]
+    };
+    // NEUTRAL_RAY: 1 mrad per pixel, so ln α = ln(side · 1e-3) ≈ −5.1 and
+    // −4.4 here, inside the default span (±10) and below a fitted one.
+    let inside = log_range(&mut params, 6.0) - log_range(&mut params, 12.0);
+    params.set_buffer("f3.size_law.log_angle_lo", &[-0.5], &[1]).unwrap();
+    params.set_buffer("f3.size_law.log_angle_hi", &[0.5], &[1]).unwrap();
+    let held = log_range(&mut params, 6.0) - log_range(&mut params, 12.0);
+    assert!((held - std::f32::consts::LN_2).abs() < 1e-5, "held: ln r(6 px) − ln r(12 px) = {held}");
+    assert!((inside - std::f32::consts::LN_2).abs() > 1e-3, "inside the span the MLP's correction applies: {inside}");
 }

@@ -106,6 +106,13 @@ pub fn log_angular_size(size_px: [f32; 2], ray: &[f32; RAY_DIM]) -> f32 {
 ///   target of a given physical size has `r·α` constant, so the range
 ///   follows from α wherever in the fisheye image the target is, and the
 ///   network learns the residual;
+/// - with `cfg.f3_size_law_hidden` (the default) `ln r + ln α` — the
+///   target's physical extent as the detector boxes it — comes from a
+///   second MLP `f3.size_law` that sees only α and the class probabilities,
+///   so the range cannot lean on where in the image (or how fast) the
+///   training flights happened to be near, and outside the training boxes'
+///   range of α the correction is held constant (r ∝ 1/α); the main MLP
+///   predicts ṙ and r̈;
 /// - position `o + r·d`; velocity `ṙ·d + r·ḋ` and acceleration
 ///   `r̈·d + 2ṙ·ḋ + r·d̈`, with `ḋ = ∂d/∂u·u̇ + ∂d/∂v·v̇` and `d̈` likewise from
 ///   (ü, v̈) (the ray's second derivatives neglected).
@@ -144,14 +151,29 @@ pub fn f3<G: Graph>(
     let a = standardise(g, "f3.norm_x2", x2, X2_DIM)?;
     let s = standardise(g, "f3.norm_size", box_size_px, 2)?;
     let la = standardise(g, "f3.norm_log_angle", &log_angle, 1)?;
-    let y = mlp_multi(
-        g,
-        "f3.mlp",
-        &[("x2", &a), ("size", &s), ("log_angle", &la), ("class", class_prob), ("ray", &dir)],
-        &cfg.f3_hidden,
-        3,
-        Act::Relu,
-    )?;
+    let inputs = [("x2", &a), ("size", &s), ("log_angle", &la), ("class", class_prob), ("ray", &dir)];
+    let y = match &cfg.f3_size_law_hidden {
+        None => mlp_multi(g, "f3.mlp", &inputs, &cfg.f3_hidden, 3, Act::Relu)?,
+        Some(hidden) => {
+            // The law's correction is learned over its training boxes'
+            // angular sizes only (buffers `f3.size_law.log_angle_lo/hi`, in
+            // standardised units, fitted by stage 3); outside them it is
+            // held at the edge, so r ∝ 1/α there instead of an MLP's
+            // extrapolation (training flights may never come as near as
+            // served ones: measured, 15 m against 9 m).
+            let lo = g.buffer("f3.size_law.log_angle_lo", &[1], -10.0)?;
+            let hi = g.buffer("f3.size_law.log_angle_hi", &[1], 10.0)?;
+            let above_lo = g.sub(&la, &lo)?;
+            let above_lo = g.unary(&above_lo, Unary::Relu)?;
+            let at_least_lo = g.add(&above_lo, &lo)?;
+            let below_hi = g.sub(&hi, &at_least_lo)?;
+            let below_hi = g.unary(&below_hi, Unary::Relu)?;
+            let la_held = g.sub(&hi, &below_hi)?;
+            let size_law = mlp_multi(g, "f3.size_law", &[("log_angle", &la_held), ("class", class_prob)], hidden, 1, Act::Relu)?;
+            let rates = mlp_multi(g, "f3.mlp", &inputs, &cfg.f3_hidden, 2, Act::Relu)?;
+            g.concat(&[&size_law, &rates], last)?
+        }
+    };
     let y = destandardise(g, "f3.norm_out", &y, 3)?;
     let log_range_angle = g.slice(&y, last, 0, 1)?;
     let log_range = g.sub(&log_range_angle, &log_angle)?;
