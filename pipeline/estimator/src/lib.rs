@@ -12,7 +12,8 @@
 //! * [`backend`] — [`CropModel`] over ONNX Runtime, the inference thread, or candle;
 //! * [`online`] — [`OnlineEstimator`] — windows, one batched model call, best query, forecasts;
 //! * [`dataset`] — detector crops and per-frame records from pseudo-labels,
-//!   with the label-free airframe size class (the log's LiDAR extent);
+//!   with the label-free airframe size class (the log's LiDAR extent) and,
+//!   where the model has classes for it, its light (the frames' grey level);
 //! * [`logcut`] — `--until-ns`;
 //! * [`train`] — [`train()`] — label, build, four stages, export;
 //! * [`evaluate`] — [`evaluate()`] — the only reader of ground truth;

@@ -178,7 +178,7 @@ struct LogData {
     labels: Vec<LabelRow>,
     frames: Vec<LabelledFrame>,
     camera: RigCamera,
-    /// The drone's size class (the class of the log's boxes).
+    /// The log's class, size and light (the class of the log's boxes).
     class: usize,
 }
 

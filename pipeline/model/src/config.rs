@@ -56,7 +56,8 @@ pub struct ModelConfig {
     /// DETR object queries M.
     pub num_queries: usize,
     /// Object classes C (the class head has C + 1 logits; the last is "no
-    /// object"): the drone's size classes (see the estimator's data set).
+    /// object"): the drone's size classes, by day and at night when there
+    /// are twice as many (see the estimator's data set).
     pub num_classes: usize,
     /// Stage-2 MLP f2 hidden widths (paper: L6 → R → L128 → R → L6).
     pub f2_hidden: Vec<usize>,

@@ -1,0 +1,76 @@
+//! What the detector's class head says about a drone, by its apparent size:
+//! on every 3rd frame where the drone is visible within 50 m, one window
+//! centred on the true pixel (ground truth places the window — this
+//! measures the class head, not the search), the most confident query, and
+//! its class probabilities (without "no object", renormalised), averaged
+//! per true-size bin. Ground truth measures only.
+//!
+//! Run: `cargo run --release -p uavcast-estimator --example class_lab -- MODEL_DIR SIM_DIR…`
+//! (`ORT_DYLIB_PATH` names libonnxruntime, else the repository's copy).
+
+mod common;
+
+use std::path::PathBuf;
+
+use uavcast_estimator::cues::{CueConfig, CueTracker};
+use uavcast_estimator::frame::{CameraStream, event_crop, window};
+use uavcast_estimator::load_ort;
+use uavcast_model::samples::{events_to_input, rgb_to_input};
+use uavcast_model::serving::ServingInput;
+
+fn main() {
+    const BINS: [f64; 6] = [0.0, 4.0, 6.0, 9.0, 14.0, 1e9];
+    let mut args = std::env::args().skip(1).map(PathBuf::from);
+    let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
+    let library = std::env::var_os("ORT_DYLIB_PATH")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1"));
+    let onnx = std::fs::read(model_dir.join("model.onnx")).expect("model.onnx");
+    let manifest = std::fs::read_to_string(model_dir.join("manifest.json")).expect("manifest.json");
+    for dir in args {
+        let sim = common::SimDir::load(&dir);
+        let (mut model, _) = load_ort(&library, &onnx, &manifest, 1).expect("ort");
+        let cfg = model.config().clone();
+        let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
+        let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
+        let classes = cfg.num_classes;
+        let mut sums = vec![vec![0.0f64; classes]; 5];
+        let mut counts = [0usize; 5];
+        for (i, f) in CameraStream::new(sim.log.as_slice(), &sim.rig.camera.topic, None, None).enumerate() {
+            let f = f.expect("frame");
+            let view = f.as_ref().expect("frame");
+            cues.events(&view, None).expect("events");
+            let Some((t, p)) = sim.eligible(view.timestamp_ns) else { continue };
+            let (Some(size), true) = (t.size_px, i % 3 == 0) else { continue };
+            let Some(rect) = window(p[0], p[1], cfg.crop_px, view.width, view.height) else { continue };
+            let half = cfg.crop_px as f64 / 2.0;
+            let Some(ray) = camera.pixel_ray(nalgebra::Vector2::new(rect.x as f64 + half, rect.y as f64 + half)) else { continue };
+            let input = ServingInput {
+                rgb: rgb_to_input(&cfg, &view.rgb_crop(rect)).expect("rgb"),
+                event: events_to_input(&cfg, &event_crop(cues.event_frame().counts(), view.width, rect)).expect("events"),
+                crop_origin_px: vec![[rect.x as f32, rect.y as f32]],
+                x2_orb: vec![[p[0] as f32, p[1] as f32, 0.0, 0.0, 0.0, 0.0]],
+                track_time_s: vec![0.0],
+                pixel_ray: vec![ray.to_row()],
+            };
+            let out = model.run(&input).expect("model");
+            let best = (0..out.queries).filter_map(|m| out.query(0, m)).max_by(|a, b| a.object_prob.total_cmp(&b.object_prob));
+            let Some(q) = best else { continue };
+            let e: Vec<f64> = q.class_logits[..classes].iter().map(|&l| f64::from(l).exp()).collect();
+            let total: f64 = e.iter().sum();
+            let bin = BINS.windows(2).position(|w| (w[0]..w[1]).contains(&size)).unwrap_or(4);
+            for (s, v) in sums[bin].iter_mut().zip(&e) {
+                *s += v / total;
+            }
+            counts[bin] += 1;
+        }
+        println!("{}", dir.display());
+        for b in 0..5 {
+            if counts[b] == 0 {
+                continue;
+            }
+            let mean: Vec<String> = sums[b].iter().map(|s| format!("{:.2}", s / counts[b] as f64)).collect();
+            println!("  true size {:>2}-{:<3} px: {:>4} windows | mean class probabilities [{}]", BINS[b], BINS[b + 1].min(999.0), counts[b], mean.join(", "));
+        }
+    }
+}
