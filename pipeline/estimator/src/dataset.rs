@@ -82,6 +82,15 @@ pub struct DatasetConfig {
     /// needs to know. Simulator frames: mean grey ~15 at night, ~133 by day.
     #[serde(default = "default_night_below_grey")]
     pub night_below_grey: Option<f64>,
+    /// Extra positives per labelled frame seen at another scale: a window
+    /// of `crop_px / z` around the label resampled to `crop_px` (bilinear
+    /// RGB, nearest events), box scaled by z, z log-uniform in
+    /// `zoom_range` — so apparent size stops telling the airframe classes
+    /// apart (0: none).
+    #[serde(default)]
+    pub zoomed_positives_per_frame: usize,
+    #[serde(default = "default_zoom_range")]
+    pub zoom_range: [f64; 2],
     #[serde(skip)]
     pub cues: CueConfig,
 }
@@ -102,6 +111,8 @@ impl Default for DatasetConfig {
             min_label_score: 0.0,
             size_class_bounds_m: default_size_class_bounds_m(),
             night_below_grey: default_night_below_grey(),
+            zoomed_positives_per_frame: 0,
+            zoom_range: default_zoom_range(),
             cues: CueConfig::default(),
         }
     }
@@ -122,6 +133,10 @@ pub fn size_class(labels: &[LabelRow], bounds_m: &[f64], num_classes: usize) -> 
     extents.sort_by(f64::total_cmp);
     let median = extents[extents.len() / 2];
     bounds_m.iter().filter(|&&b| median >= b).count().min(num_classes.saturating_sub(1))
+}
+
+fn default_zoom_range() -> [f64; 2] {
+    [0.5, 2.5]
 }
 
 fn default_night_below_grey() -> Option<f64> {
@@ -195,6 +210,25 @@ pub struct LogDataset {
     pub class: usize,
     /// The median over its frames of each frame's mean grey level (0–255).
     pub median_grey: f64,
+}
+
+/// Crop inputs of `rect` (any square side) of the frame resampled to the
+/// model's `crop_px`, with the boxes given (in `rect`'s units).
+fn resampled_crop_sample(cfg: &ModelConfig, frame: &FrameRef<'_>, counts: &[i8], rect: Rect, boxes: Vec<BoxTarget>) -> Result<DetectionSample> {
+    let s = cfg.crop_px as u32;
+    let rgb = image::RgbImage::from_raw(rect.width as u32, rect.height as u32, frame.rgb_crop(rect))
+        .ok_or_else(|| EstimatorError::Frame("zoomed crop: RGB size".into()))?;
+    let rgb = image::imageops::resize(&rgb, s, s, image::imageops::FilterType::Triangle).into_raw();
+    let events = event_crop(counts, frame.width, rect);
+    let n = cfg.crop_px;
+    let scale = rect.width as f64 / n as f64;
+    let events: Vec<i8> = (0..n * n)
+        .map(|i| {
+            let (x, y) = (((i % n) as f64 + 0.5) * scale, ((i / n) as f64 + 0.5) * scale);
+            events[(y as usize).min(rect.height - 1) * rect.width + (x as usize).min(rect.width - 1)]
+        })
+        .collect();
+    Ok(DetectionSample { rgb: rgb_to_input(cfg, &rgb)?, event: events_to_input(cfg, &events)?, boxes })
 }
 
 /// Crop inputs of `rect` of the frame with the boxes given.
@@ -302,6 +336,23 @@ pub fn build_log_dataset<R: Read>(
                 out.stats.positives += 1;
             }
         }
+        if cfg.zoomed_positives_per_frame > 0 {
+            let [lo, hi] = cfg.zoom_range;
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
+                return Err(EstimatorError::config("zoom_range", format!("need 0 < min ≤ max, got {:?}", cfg.zoom_range)));
+            }
+            for _ in 0..cfg.zoomed_positives_per_frame {
+                let z = (lo.ln() + rng.gen_range(0.0..=1.0) * (hi.ln() - lo.ln())).exp();
+                let side = ((s as f64 / z).round() as usize).max(4);
+                let off = cfg.max_offset_fraction * side as f64;
+                let (dx, dy) = (rng.gen_range(-off..=off), rng.gen_range(-off..=off));
+                let Some(rect) = window(label.pixel[0] + dx, label.pixel[1] + dy, side, view.width, view.height) else { continue };
+                if let Some(b) = box_in_crop(rect, label.pixel, size, class) {
+                    out.detection.push(resampled_crop_sample(model, &view, &counts, rect, vec![b])?);
+                    out.stats.positives += 1;
+                }
+            }
+        }
         let far = |c: [f64; 2]| (c[0] - label.pixel[0]).hypot(c[1] - label.pixel[1]) >= cfg.negative_exclusion_px;
         // Negatives on the cue blobs the online acquisition would window.
         let cue_blobs = [(cues.candidate_blobs()?, cfg.event_negatives_per_frame, false), (cues.foreground_blobs()?, cfg.foreground_negatives_per_frame, true)];
@@ -377,6 +428,34 @@ mod tests {
         assert_eq!(size_class(&large, &bounds, 1), 0, "capped at the model's last class");
         assert_eq!(size_class(&[with_extent(f64::NAN)], &bounds, 2), 0, "no extent: class 0");
         assert_eq!(size_class(&[], &bounds, 2), 0);
+    }
+
+    #[test]
+    fn a_zoomed_crop_is_resampled_to_the_model_side_with_its_box_scaled() {
+        // A 64 × 64 frame, dark but for a bright 6 × 6 square at (29..35, 29..35)
+        // and one event pixel at (33, 33).
+        let (w, h) = (64, 64);
+        let mut rgb = vec![10u8; 3 * w * h];
+        for y in 29..35 {
+            for x in 29..35 {
+                rgb[3 * (y * w + x)..3 * (y * w + x) + 3].fill(250);
+            }
+        }
+        let gray = vec![10u8; w * h];
+        let mut counts = vec![0i8; w * h];
+        counts[33 * w + 33] = 4;
+        let frame = FrameRef::new(0, w, h, &gray, &rgb).unwrap();
+        let cfg = ModelConfig::tiny(uavcast_model::EncoderKind::Mamba); // 16-px crops
+        // A 32-px window (zoom 0.5) about the square's centre.
+        let rect = window(32.0, 32.0, 32, w, h).unwrap();
+        let b = box_in_crop(rect, [32.0, 32.0], 6.0, 0).unwrap();
+        assert!((b.cxcywh[2] - 6.0 / 32.0).abs() < 1e-6, "box in the window's units: {:?}", b.cxcywh);
+        let sample = resampled_crop_sample(&cfg, &frame, &counts, rect, vec![b]).unwrap();
+        let n = cfg.crop_px;
+        assert_eq!((sample.rgb.len(), sample.event.len()), (3 * n * n, n * n));
+        let red = |x: usize, y: usize| sample.rgb[y * n + x];
+        assert!(red(8, 8) > 0.5 && red(0, 0) < -0.8 && red(15, 15) < -0.8, "the square shrinks to the crop's centre");
+        assert_eq!(sample.event.iter().filter(|&&e| e != 0.0).count(), 1, "nearest-neighbour events keep one pixel");
     }
 
     #[test]
