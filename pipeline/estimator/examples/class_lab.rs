@@ -14,7 +14,6 @@ use std::path::PathBuf;
 
 use uavcast_estimator::cues::{CueConfig, CueTracker};
 use uavcast_estimator::frame::{CameraStream, event_crop, window};
-use uavcast_estimator::load_ort;
 use uavcast_model::samples::{events_to_input, rgb_to_input};
 use uavcast_model::serving::ServingInput;
 
@@ -22,14 +21,10 @@ fn main() {
     const BINS: [f64; 6] = [0.0, 4.0, 6.0, 9.0, 14.0, 1e9];
     let mut args = std::env::args().skip(1).map(PathBuf::from);
     let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
-    let library = std::env::var_os("ORT_DYLIB_PATH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1"));
-    let onnx = std::fs::read(model_dir.join("model.onnx")).expect("model.onnx");
-    let manifest = std::fs::read_to_string(model_dir.join("manifest.json")).expect("manifest.json");
+    let model_files = common::ModelFiles::load(&model_dir);
     for dir in args {
         let sim = common::SimDir::load(&dir);
-        let (mut model, _) = load_ort(&library, &onnx, &manifest, 1).expect("ort");
+        let mut model = model_files.session();
         let cfg = model.config().clone();
         let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
         let mut cues = CueTracker::new(CueConfig::default()).expect("cues");

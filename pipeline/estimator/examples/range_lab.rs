@@ -13,7 +13,7 @@ mod common;
 use std::path::PathBuf;
 
 use uavcast_estimator::frame::CameraStream;
-use uavcast_estimator::{EstimatorConfig, OnlineEstimator, load_ort};
+use uavcast_estimator::{EstimatorConfig, OnlineEstimator};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.retain(|x| x.is_finite());
@@ -31,23 +31,17 @@ fn main() {
     if args.next_if(|a| a == "--range-sigma").is_some() {
         cfg.filter.range_sigma_fraction = args.next().and_then(|v| v.parse().ok()).expect("--range-sigma F");
     }
-    let mut args = args.map(PathBuf::from);
-    let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
-    let library = std::env::var_os("ORT_DYLIB_PATH")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1"));
-    let onnx = std::fs::read(model_dir.join("model.onnx")).expect("model.onnx");
-    let manifest = std::fs::read_to_string(model_dir.join("manifest.json")).expect("manifest.json");
+    let model_dir = PathBuf::from(args.next().expect("MODEL_DIR SIM_DIR…"));
+    let model_files = common::ModelFiles::load(&model_dir);
     for arg in args {
         // `SIM_DIR@K`: also score the size law r = K / α (K in metres: the
         // airframe's physical extent), per frame and smoothed over time.
-        let arg = arg.to_string_lossy().into_owned();
         let (dir, extent_m) = match arg.split_once('@') {
             Some((d, k)) => (PathBuf::from(d), k.parse::<f64>().ok()),
             None => (PathBuf::from(&arg), None),
         };
         let sim = common::SimDir::load(&dir);
-        let (model, _) = load_ort(&library, &onnx, &manifest, 1).expect("ort");
+        let model = model_files.session();
         let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
         let mut est = OnlineEstimator::new(model, cfg.clone(), camera.clone()).expect("estimator");
         // Per bin: box side / true size, estimated / true range.

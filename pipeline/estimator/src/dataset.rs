@@ -278,6 +278,10 @@ pub fn build_log_dataset<R: Read>(
     if !(cfg.box_sigma_multiple.is_finite() && cfg.box_sigma_multiple >= 0.0 && cfg.min_box_px.is_finite() && cfg.min_box_px > 0.0) {
         return Err(EstimatorError::config("box_sigma_multiple/min_box_px", "need a finite σ multiple ≥ 0 and a positive smallest box"));
     }
+    let [lo, hi] = cfg.zoom_range;
+    if cfg.zoomed_positives_per_frame > 0 && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
+        return Err(EstimatorError::config("zoom_range", format!("need 0 < min ≤ max, got {:?}", cfg.zoom_range)));
+    }
     // The size class places the boxes; the light, known after the pass,
     // may move every box to the dark class of that size (below).
     let class = size_class(labels, &cfg.size_class_bounds_m, model.num_classes);
@@ -336,21 +340,16 @@ pub fn build_log_dataset<R: Read>(
                 out.stats.positives += 1;
             }
         }
-        if cfg.zoomed_positives_per_frame > 0 {
-            let [lo, hi] = cfg.zoom_range;
-            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
-                return Err(EstimatorError::config("zoom_range", format!("need 0 < min ≤ max, got {:?}", cfg.zoom_range)));
-            }
-            for _ in 0..cfg.zoomed_positives_per_frame {
-                let z = (lo.ln() + rng.gen_range(0.0..=1.0) * (hi.ln() - lo.ln())).exp();
-                let side = ((s as f64 / z).round() as usize).max(4);
-                let off = cfg.max_offset_fraction * side as f64;
-                let (dx, dy) = (rng.gen_range(-off..=off), rng.gen_range(-off..=off));
-                let Some(rect) = window(label.pixel[0] + dx, label.pixel[1] + dy, side, view.width, view.height) else { continue };
-                if let Some(b) = box_in_crop(rect, label.pixel, size, class) {
-                    out.detection.push(resampled_crop_sample(model, &view, &counts, rect, vec![b])?);
-                    out.stats.positives += 1;
-                }
+        for _ in 0..cfg.zoomed_positives_per_frame {
+            let [lo, hi] = cfg.zoom_range.map(f64::ln);
+            let z = (lo + rng.gen_range(0.0..=1.0) * (hi - lo)).exp();
+            let side = ((s as f64 / z).round() as usize).max(4);
+            let off = cfg.max_offset_fraction * side as f64;
+            let (dx, dy) = (rng.gen_range(-off..=off), rng.gen_range(-off..=off));
+            let Some(rect) = window(label.pixel[0] + dx, label.pixel[1] + dy, side, view.width, view.height) else { continue };
+            if let Some(b) = box_in_crop(rect, label.pixel, size, class) {
+                out.detection.push(resampled_crop_sample(model, &view, &counts, rect, vec![b])?);
+                out.stats.positives += 1;
             }
         }
         let far = |c: [f64; 2]| (c[0] - label.pixel[0]).hypot(c[1] - label.pixel[1]) >= cfg.negative_exclusion_px;

@@ -125,8 +125,8 @@ impl Default for ModelConfig {
             // session 6): with every input, f3's ranges of correctly
             // detected drones were 1.6–2.6× too far at 9–15 m and 0.5–0.8×
             // at 35–48 m although the detector's boxes were within 0.9–1.13
-            // of the true size — it had learned where in the image the
-            // training flights were near or far. With the size law, range
+            // of the true size; its MLP also saw where in the image, and
+            // how fast, the training flights were. With the size law, range
             // RMSE there fell on 8 of the 10 logs (s205 4.2 → 0.9 m, s202
             // 9.4 → 4.7 m).
             f3_size_law_hidden: Some(vec![32]),

@@ -6,9 +6,10 @@
 #![allow(dead_code)]
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_model::ort_runtime::OrtModel;
 use uavcast_sim::{FrameTruth, SimTruth};
 
 /// A simulated log with its rig and per-frame truth.
@@ -51,4 +52,29 @@ pub fn quantiles(mut v: Vec<f64>, decimals: usize) -> String {
     }
     let at = |p: f64| v[((v.len() - 1) as f64 * p) as usize];
     format!("p10 {:.*} p50 {:.*} p90 {:.*}", decimals, at(0.1), decimals, at(0.5), decimals, at(0.9))
+}
+
+/// A trained model directory (model.onnx, manifest.json) and the ONNX
+/// Runtime library (`ORT_DYLIB_PATH`, else the repository's copy).
+pub struct ModelFiles {
+    library: PathBuf,
+    onnx: Vec<u8>,
+    manifest: String,
+}
+
+impl ModelFiles {
+    /// Reads `dir` (panics with the file that is missing).
+    pub fn load(dir: &Path) -> Self {
+        let library = std::env::var_os("ORT_DYLIB_PATH")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../third_party/ort/libonnxruntime.so.1.31.1"));
+        let onnx = std::fs::read(dir.join("model.onnx")).unwrap_or_else(|e| panic!("{}: {e}", dir.join("model.onnx").display()));
+        let manifest = std::fs::read_to_string(dir.join("manifest.json")).unwrap_or_else(|e| panic!("{}: {e}", dir.join("manifest.json").display()));
+        Self { library, onnx, manifest }
+    }
+
+    /// A fresh ONNX Runtime session on one thread.
+    pub fn session(&self) -> OrtModel {
+        uavcast_estimator::load_ort(&self.library, &self.onnx, &self.manifest, 1).expect("ort").0
+    }
 }

@@ -163,12 +163,7 @@ pub fn f3<G: Graph>(
             // served ones: measured, 15 m against 9 m).
             let lo = g.buffer("f3.size_law.log_angle_lo", &[1], -10.0)?;
             let hi = g.buffer("f3.size_law.log_angle_hi", &[1], 10.0)?;
-            let above_lo = g.sub(&la, &lo)?;
-            let above_lo = g.unary(&above_lo, Unary::Relu)?;
-            let at_least_lo = g.add(&above_lo, &lo)?;
-            let below_hi = g.sub(&hi, &at_least_lo)?;
-            let below_hi = g.unary(&below_hi, Unary::Relu)?;
-            let la_held = g.sub(&hi, &below_hi)?;
+            let la_held = clamp(g, &la, &lo, &hi)?;
             let size_law = mlp_multi(g, "f3.size_law", &[("log_angle", &la_held), ("class", class_prob)], hidden, 1, Act::Relu)?;
             let rates = mlp_multi(g, "f3.mlp", &inputs, &cfg.f3_hidden, 2, Act::Relu)?;
             g.concat(&[&size_law, &rates], last)?
@@ -196,6 +191,16 @@ pub fn f3<G: Graph>(
     let acceleration = g.add(&acceleration, &a_across)?;
     let x3 = g.concat(&[&position, &velocity, &acceleration], last)?;
     Ok(F3Out { x3, log_range, range_state: y })
+}
+
+/// `min(max(x, lo), hi)` from ReLUs (the op vocabulary has no min/max).
+fn clamp<G: Graph>(g: &mut G, x: &G::T, lo: &G::T, hi: &G::T) -> Result<G::T> {
+    let above_lo = g.sub(x, lo)?;
+    let above_lo = g.unary(&above_lo, Unary::Relu)?;
+    let at_least_lo = g.add(&above_lo, lo)?;
+    let below_hi = g.sub(hi, &at_least_lo)?;
+    let below_hi = g.unary(&below_hi, Unary::Relu)?;
+    g.sub(hi, &below_hi)
 }
 
 /// `du · x[i] + dv · x[i + 1]` (x's entries along its last axis): the ray's
