@@ -47,7 +47,7 @@
 //! `sky`, `airframes`, `drone`, `planner`, `trajectory`, `world`,
 //! `mounts`, `clocks`, `scan_pattern`, `lidar`, `radar`, `camera_render`,
 //! `drone_render`, `image_pipeline`, `setup`, `simulate`, `writer`,
-//! `truth`; each says what it owns in its header.
+//! `truth`, `preview` (the flight's geometry alone, for choosing seeds); each says what it owns in its header.
 //!
 //! Conventions: rig frame x forward, y left, z up (origin at the mounting
 //! plate, 1.6 m above the ground); camera frame x right, y down, z along
@@ -67,6 +67,7 @@ mod lidar;
 mod materials;
 mod mounts;
 mod planner;
+mod preview;
 mod psf;
 mod radar;
 mod raycast;
@@ -85,5 +86,6 @@ pub use clocks::{LOG_START_NS, SensorClock};
 pub use config::{DroneType, LidarMessageFormat, LogEncoding, SimConfig};
 pub use drone::DroneDimensions;
 pub use error::SimError;
+pub use preview::{FlightPoint, flight_preview};
 pub use simulate::{SimOutputs, SimStats, simulate, simulate_with_progress};
 pub use truth::{CameraTruth, FrameTruth, ScanTruth, SensorTruth, SimTruth};
