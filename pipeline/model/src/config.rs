@@ -348,9 +348,10 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             seed: 0,
-            // ~0.45 s per step of 16 crops with one candle thread on the
-            // shared 2-core machine: ~11 min of the 30-min training budget.
-            detector: StageConfig::new(1500, 16, 1e-3),
+            // The shipped model's setting. Its whole 40-log training run
+            // (labelling, these steps on one candle thread, the other
+            // stages, σ calibration) took 19 min 18 s on the 2-core machine.
+            detector: StageConfig::new(2500, 16, 1e-3),
             stage2: StageConfig::new(2000, 64, 1e-3),
             stage3: StageConfig::new(2000, 64, 1e-3),
             motion: StageConfig::new(2000, 64, 1e-3),
