@@ -25,8 +25,11 @@
 //! 3. one batched model call over all windows;
 //! 4. the best query: queries inside the track's gate need `object_prob ≥
 //!    object_threshold`, others `≥ acquisition_threshold`; the highest
-//!    `object_prob` wins, in-gate queries counting `gate_preference` more; an
-//!    out-of-gate winner (re)starts the track;
+//!    `object_prob` wins, in-gate queries counting `gate_preference` more
+//!    when a cue blob lies within `support_radius_px` of them (a track that
+//!    slid onto something static, with no foreground there, holds no
+//!    preference against the moving drone); an out-of-gate winner
+//!    (re)starts the track;
 //! 5. 3-D position/velocity: f3's X3 of that query — its range along the
 //!    viewing ray of X2's pixel (the stream's camera calibration gives the
 //!    ray; f3 gives the range) — through a constant-velocity Kalman filter
@@ -51,6 +54,7 @@ use uavcast_geometry::RigCamera;
 use uavcast_model::arch::RAY_DIM;
 use uavcast_model::serving::{NEUTRAL_RAY, QueryOutput, ServingInput};
 use uavcast_vision::Rect;
+use uavcast_vision::events::EventBlob;
 
 use crate::backend::CropModel;
 use crate::cues::{CueConfig, CueTracker};
@@ -80,8 +84,23 @@ pub struct EstimatorConfig {
     pub cue_windows_while_tracking: usize,
     /// Bonus of a query inside the track's gate over one outside when
     /// choosing (added to `object_prob`): the track is preferred, but a
-    /// clearly more confident detection elsewhere takes over.
+    /// clearly more confident detection elsewhere takes over. Only a
+    /// cue-supported query (see `support_radius_px`) earns it, so a track
+    /// that slid onto something static does not hold against the moving
+    /// drone.
     pub gate_preference: f32,
+    /// A query is cue-supported when a blob of the acquisition cue lies
+    /// within this many pixels of its centre (every query is, without a
+    /// cue). Measured with `examples/lock_lab` on ten unseen flights
+    /// (session 7): correct detections had a foreground blob within 8 px
+    /// on 86–99 % of frames, detections stuck on clutter on 0–4 %, while
+    /// the drone was the largest foreground blob.
+    #[serde(default = "default_support_radius_px")]
+    pub support_radius_px: f64,
+    /// Bonus of a cue-supported query over one that is not (added to
+    /// `object_prob`, in or out of the gate).
+    #[serde(default)]
+    pub support_preference: f32,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -112,6 +131,8 @@ impl Default for EstimatorConfig {
             // E0s 21.8 m); two let the moving drone take over (E0s 8.2 m).
             cue_windows_while_tracking: 2,
             gate_preference: 0.15,
+            support_radius_px: default_support_radius_px(),
+            support_preference: 0.0,
             sweep_windows: 0,
             smoothing: true,
             max_speed_mps: default_max_speed_mps(),
@@ -124,6 +145,10 @@ impl Default for EstimatorConfig {
 
 fn default_max_speed_mps() -> f64 {
     25.0
+}
+
+fn default_support_radius_px() -> f64 {
+    8.0
 }
 
 /// The blobs cue windows are placed on.
@@ -290,7 +315,8 @@ impl StreamState {
         let predicted = self.track.as_ref().map(|tr| tr.predict(t));
         let orb = self.cues.orb_state(&frame, predicted)?;
         let crop_px = model.config().crop_px;
-        let windows = self.windows(crop_px, &frame, predicted, orb)?;
+        let (blobs, blob_source) = self.cue_blobs()?;
+        let windows = self.windows(crop_px, &frame, predicted, orb, &blobs, blob_source)?;
         if windows.is_empty() {
             return Ok(self.miss(t, 0));
         }
@@ -298,8 +324,8 @@ impl StreamState {
         let out = model.run(&input)?;
         let s = crop_px as f64;
         let gate = self.track.as_ref().map(|tr| tr.gate_px(&self.cfg.pixel_track));
-        // (in gate, prob, window, query)
-        let mut best: Option<(bool, f32, usize, QueryOutput)> = None;
+        // (in gate, prob, rank, window, query)
+        let mut best: Option<(bool, f32, f32, usize, QueryOutput)> = None;
         for (b, w) in windows.iter().enumerate() {
             for m in 0..out.queries {
                 let Some(q) = out.query(b, m) else { continue };
@@ -316,17 +342,14 @@ impl StreamState {
                 if q.object_prob < threshold {
                     continue;
                 }
-                let rank = |g: bool, p: f32| p + if g { self.cfg.gate_preference } else { 0.0 };
-                let better = match &best {
-                    None => true,
-                    Some((g, p, _, _)) => rank(in_gate, q.object_prob) > rank(*g, *p),
-                };
-                if better {
-                    best = Some((in_gate, q.object_prob, b, q));
+                let supported = self.cfg.acquisition_cue.is_none() || cue_supported(&blobs, c, self.cfg.support_radius_px);
+                let r = query_rank(&self.cfg, q.object_prob, in_gate, supported);
+                if best.as_ref().is_none_or(|(_, _, best_rank, _, _)| r > *best_rank) {
+                    best = Some((in_gate, q.object_prob, r, b, q));
                 }
             }
         }
-        let Some((in_gate, prob, b, q)) = best else {
+        let Some((in_gate, prob, _, b, q)) = best else {
             return Ok(self.miss(t, windows.len()));
         };
         let w = &windows[b];
@@ -402,7 +425,24 @@ impl StreamState {
         Estimate::not_detected(t, windows)
     }
 
-    fn windows(&mut self, s: usize, frame: &FrameRef<'_>, predicted: Option<[f64; 2]>, orb: Option<[f32; 6]>) -> Result<Vec<Window>> {
+    /// This frame's blobs of the acquisition cue, largest first (none without a cue).
+    fn cue_blobs(&self) -> Result<(Vec<EventBlob>, WindowSource)> {
+        Ok(match self.cfg.acquisition_cue {
+            None => (Vec::new(), WindowSource::Event),
+            Some(AcquisitionCue::Foreground) => (self.cues.foreground_blobs()?, WindowSource::Foreground),
+            Some(AcquisitionCue::Events) => (self.cues.candidate_blobs()?, WindowSource::Event),
+        })
+    }
+
+    fn windows(
+        &mut self,
+        s: usize,
+        frame: &FrameRef<'_>,
+        predicted: Option<[f64; 2]>,
+        orb: Option<[f32; 6]>,
+        blobs: &[EventBlob],
+        source: WindowSource,
+    ) -> Result<Vec<Window>> {
         let (fw, fh) = (frame.width, frame.height);
         let t = frame.timestamp_ns;
         let mut out = Vec::new();
@@ -420,14 +460,9 @@ impl StreamState {
                 x >= w.rect.x + margin && x + margin < w.rect.right() && y >= w.rect.y + margin && y + margin < w.rect.bottom()
             })
         };
-        if let Some(cue) = self.cfg.acquisition_cue {
+        if self.cfg.acquisition_cue.is_some() {
             let locked = self.track.as_ref().is_some_and(|tr| tr.misses == 0) && !out.is_empty();
             let limit = if locked { self.cfg.cue_windows_while_tracking } else { self.cfg.max_cue_windows };
-            let (blobs, source) = match (limit, cue) {
-                (0, _) => (Vec::new(), WindowSource::Event),
-                (_, AcquisitionCue::Foreground) => (self.cues.foreground_blobs()?, WindowSource::Foreground),
-                (_, AcquisitionCue::Events) => (self.cues.candidate_blobs()?, WindowSource::Event),
-            };
             let mut added = 0;
             for blob in blobs {
                 if added >= limit {
@@ -483,6 +518,20 @@ fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows
     Ok(input)
 }
 
+/// Whether a blob's centroid lies within `radius_px` of `centre`.
+fn cue_supported(blobs: &[EventBlob], centre: [f64; 2], radius_px: f64) -> bool {
+    blobs.iter().any(|b| (f64::from(b.centroid[0]) - centre[0]).hypot(f64::from(b.centroid[1]) - centre[1]) <= radius_px)
+}
+
+/// What a query scores when the frame's queries compete (highest wins):
+/// its `object_prob`, plus `gate_preference` in the track's gate when
+/// cue-supported, plus `support_preference` when cue-supported.
+fn query_rank(cfg: &EstimatorConfig, object_prob: f32, in_gate: bool, supported: bool) -> f32 {
+    object_prob
+        + if in_gate && supported { cfg.gate_preference } else { 0.0 }
+        + if supported { cfg.support_preference } else { 0.0 }
+}
+
 /// The head's forecast `head_m` of a target it placed at `graph_m`, moved
 /// to start from the filtered `position_m`, its displacement at most
 /// `max_m` long.
@@ -495,7 +544,46 @@ fn capped_forecast(position_m: [f64; 3], graph_m: [f64; 3], head_m: [f32; 3], ma
 
 #[cfg(test)]
 mod tests {
-    use super::capped_forecast;
+    use super::{EstimatorConfig, capped_forecast, cue_supported, query_rank};
+    use uavcast_vision::Rect;
+    use uavcast_vision::events::EventBlob;
+
+    #[test]
+    fn a_track_holds_by_its_gate_only_where_the_cue_supports_it() {
+        let cfg = EstimatorConfig::default();
+        let rank = |p, g, s| query_rank(&cfg, p, g, s);
+        // The s207 case: the track sits on a static light (0.96, no
+        // foreground there); on a frame where the moving drone, the largest
+        // foreground blob, scores 0.97 it takes over (with the gate bonus
+        // the light's 1.11 held it off for the whole log).
+        assert!(rank(0.97, false, true) > rank(0.96, true, false), "the drone takes over");
+        assert!(0.97 < 0.96 + cfg.gate_preference);
+        // A track on the drone (supported) keeps it against a slightly surer detection elsewhere.
+        assert!(rank(0.85, true, true) > rank(0.95, false, true));
+        // Otherwise the more confident query wins.
+        assert!(rank(0.96, true, false) > rank(0.95, false, false));
+        let both = EstimatorConfig { support_preference: 0.2, ..cfg.clone() };
+        assert!(query_rank(&both, 0.6, false, true) > query_rank(&both, 0.75, false, false));
+    }
+
+    #[test]
+    fn support_is_a_blob_centroid_within_the_radius() {
+        let blob = |x: f32, y: f32| EventBlob {
+            centroid: [x, y],
+            bbox: Rect { x: x as usize, y: y as usize, width: 3, height: 3 },
+            pixels: 9,
+            events: 9,
+            positive_events: 5,
+            negative_events: 4,
+            positive_centroid: None,
+            negative_centroid: None,
+        };
+        let blobs = [blob(100.0, 50.0), blob(300.0, 200.0)];
+        assert!(cue_supported(&blobs, [106.0, 50.0], 8.0));
+        assert!(cue_supported(&blobs, [300.0, 207.5], 8.0));
+        assert!(!cue_supported(&blobs, [109.0, 50.0], 8.0));
+        assert!(!cue_supported(&[], [100.0, 50.0], 8.0));
+    }
 
     #[test]
     fn forecasts_start_from_the_filtered_position_and_are_capped_at_the_fastest_airframe() {

@@ -1,0 +1,109 @@
+//! Why a track stays on something that is not the drone: the online
+//! estimator runs over a simulated log; on every frame it reports a
+//! detection more than 10 px from the true pixel (drone visible within
+//! 50 m), a window centred on the true pixel measures what the model would
+//! have said about the drone (its best `object_prob`), and a second cue
+//! tracker says whether a foreground blob lay within 8 px of the tracked
+//! pixel and of the true pixel (and the true one's rank by size), and how
+//! often correct detections have such a blob. Ground
+//! truth places the extra window and scores; it measures only.
+//!
+//! Run: `cargo run --release -p uavcast-estimator --example lock_lab -- MODEL_DIR SIM_DIR…`
+//! (`ORT_DYLIB_PATH` names libonnxruntime, else the repository's copy).
+
+mod common;
+
+use std::path::PathBuf;
+
+use uavcast_estimator::cues::{CueConfig, CueTracker};
+use uavcast_estimator::frame::{CameraStream, event_crop, window};
+use uavcast_estimator::{EstimatorConfig, StreamState};
+use uavcast_model::samples::{events_to_input, rgb_to_input};
+use uavcast_model::serving::ServingInput;
+
+fn main() {
+    let mut args = std::env::args().skip(1).map(PathBuf::from);
+    let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
+    let model_files = common::ModelFiles::load(&model_dir);
+    for dir in args {
+        let sim = common::SimDir::load(&dir);
+        let mut model = model_files.session();
+        let cfg = model.config().clone();
+        let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
+        let est_cfg = EstimatorConfig::default();
+        let mut state = StreamState::new(est_cfg.clone(), camera.clone()).expect("state");
+        let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
+        let (mut eligible, mut wrong, mut correct, mut fg_at_correct) = (0usize, 0usize, 0usize, 0usize);
+        let (mut tracked_score, mut true_prob) = (Vec::new(), Vec::new());
+        let (mut fg_at_track, mut fg_at_true, mut true_would_win, mut true_would_win_with_bonus) = (0usize, 0usize, 0usize, 0usize);
+        let mut true_rank = Vec::new();
+        for f in CameraStream::new(sim.log.as_slice(), &sim.rig.camera.topic, None, None) {
+            let f = f.expect("frame");
+            let view = f.as_ref().expect("frame");
+            let e = state.step(&mut model, view, None).expect("step");
+            cues.events(&view, None).expect("events");
+            let Some((_, p)) = sim.eligible(view.timestamp_ns) else { continue };
+            eligible += 1;
+            let Some(b) = e.pixel_box.filter(|_| e.detected) else { continue };
+            let blobs = cues.foreground_blobs().expect("blobs");
+            let near = |q: [f64; 2]| blobs.iter().position(|bl| (f64::from(bl.centroid[0]) - q[0]).hypot(f64::from(bl.centroid[1]) - q[1]) <= 8.0);
+            if (b.cx - p[0]).hypot(b.cy - p[1]) <= 10.0 {
+                correct += 1;
+                fg_at_correct += usize::from(near([b.cx, b.cy]).is_some());
+                continue;
+            }
+            wrong += 1;
+            tracked_score.push(b.score);
+            fg_at_track += usize::from(near([b.cx, b.cy]).is_some());
+            if let Some(r) = near(p) {
+                fg_at_true += 1;
+                true_rank.push(r as f64 + 1.0);
+            }
+            let Some(rect) = window(p[0], p[1], cfg.crop_px, view.width, view.height) else { continue };
+            let half = cfg.crop_px as f64 / 2.0;
+            let Some(ray) = camera.pixel_ray(nalgebra::Vector2::new(rect.x as f64 + half, rect.y as f64 + half)) else { continue };
+            let input = ServingInput {
+                rgb: rgb_to_input(&cfg, &view.rgb_crop(rect)).expect("rgb"),
+                event: events_to_input(&cfg, &event_crop(cues.event_frame().counts(), view.width, rect)).expect("events"),
+                crop_origin_px: vec![[rect.x as f32, rect.y as f32]],
+                x2_orb: vec![[p[0] as f32, p[1] as f32, 0.0, 0.0, 0.0, 0.0]],
+                track_time_s: vec![0.0],
+                pixel_ray: vec![ray.to_row()],
+            };
+            let out = model.run(&input).expect("model");
+            let s = cfg.crop_px as f64;
+            let on_drone = (0..out.queries)
+                .filter_map(|m| out.query(0, m))
+                .filter(|q| {
+                    let c = [rect.x as f64 + f64::from(q.box_cxcywh[0]) * s, rect.y as f64 + f64::from(q.box_cxcywh[1]) * s];
+                    (c[0] - p[0]).hypot(c[1] - p[1]) <= 10.0
+                })
+                .map(|q| f64::from(q.object_prob))
+                .fold(0.0, f64::max);
+            true_prob.push(on_drone);
+            let acq = f64::from(est_cfg.acquisition_threshold);
+            true_would_win += usize::from(on_drone >= acq && on_drone > b.score);
+            true_would_win_with_bonus += usize::from(on_drone >= acq && on_drone > b.score + f64::from(est_cfg.gate_preference));
+        }
+        println!(
+            "{}: eligible {eligible}, correct detections {correct} (a foreground blob within 8 px on {:.0} %), wrong {wrong}",
+            dir.display(),
+            100.0 * fg_at_correct as f64 / correct.max(1) as f64
+        );
+        if wrong > 0 {
+            println!("  tracked score {}", common::quantiles(tracked_score, 2));
+            println!("  best object_prob on the drone (window at the true pixel) {}", common::quantiles(true_prob, 2));
+            println!(
+                "  foreground blob at the tracked pixel {:.0} %, at the drone {:.0} % (rank {})",
+                100.0 * fg_at_track as f64 / wrong as f64,
+                100.0 * fg_at_true as f64 / wrong as f64,
+                common::quantiles(true_rank, 0)
+            );
+            println!(
+                "  the drone's window would win: without the gate bonus {:.0} %, with it {:.0} %",
+                100.0 * true_would_win as f64 / wrong as f64,
+                100.0 * true_would_win_with_bonus as f64 / wrong as f64
+            );
+        }
+    }
+}
