@@ -13,9 +13,7 @@ mod common;
 use std::path::PathBuf;
 
 use uavcast_estimator::cues::{CueConfig, CueTracker};
-use uavcast_estimator::frame::{CameraStream, event_crop, window};
-use uavcast_model::samples::{events_to_input, rgb_to_input};
-use uavcast_model::serving::ServingInput;
+use uavcast_estimator::frame::CameraStream;
 
 fn main() {
     const BINS: [f64; 6] = [0.0, 4.0, 6.0, 9.0, 14.0, 1e9];
@@ -37,17 +35,7 @@ fn main() {
             cues.events(&view, None).expect("events");
             let Some((t, p)) = sim.eligible(view.timestamp_ns) else { continue };
             let (Some(size), true) = (t.size_px, i % 3 == 0) else { continue };
-            let Some(rect) = window(p[0], p[1], cfg.crop_px, view.width, view.height) else { continue };
-            let half = cfg.crop_px as f64 / 2.0;
-            let Some(ray) = camera.pixel_ray(nalgebra::Vector2::new(rect.x as f64 + half, rect.y as f64 + half)) else { continue };
-            let input = ServingInput {
-                rgb: rgb_to_input(&cfg, &view.rgb_crop(rect)).expect("rgb"),
-                event: events_to_input(&cfg, &event_crop(cues.event_frame().counts(), view.width, rect)).expect("events"),
-                crop_origin_px: vec![[rect.x as f32, rect.y as f32]],
-                x2_orb: vec![[p[0] as f32, p[1] as f32, 0.0, 0.0, 0.0, 0.0]],
-                track_time_s: vec![0.0],
-                pixel_ray: vec![ray.to_row()],
-            };
+            let Some((_, input)) = common::window_at(&cfg, &view, &cues, &camera, p) else { continue };
             let out = model.run(&input).expect("model");
             let best = (0..out.queries).filter_map(|m| out.query(0, m)).max_by(|a, b| a.object_prob.total_cmp(&b.object_prob));
             let Some(q) = best else { continue };

@@ -16,10 +16,8 @@ mod common;
 use std::path::PathBuf;
 
 use uavcast_estimator::cues::{CueConfig, CueTracker};
-use uavcast_estimator::frame::{CameraStream, event_crop, window};
+use uavcast_estimator::frame::CameraStream;
 use uavcast_estimator::{EstimatorConfig, StreamState};
-use uavcast_model::samples::{events_to_input, rgb_to_input};
-use uavcast_model::serving::ServingInput;
 
 fn main() {
     let mut args = std::env::args().skip(1).map(PathBuf::from);
@@ -59,17 +57,7 @@ fn main() {
                 fg_at_true += 1;
                 true_rank.push(r as f64 + 1.0);
             }
-            let Some(rect) = window(p[0], p[1], cfg.crop_px, view.width, view.height) else { continue };
-            let half = cfg.crop_px as f64 / 2.0;
-            let Some(ray) = camera.pixel_ray(nalgebra::Vector2::new(rect.x as f64 + half, rect.y as f64 + half)) else { continue };
-            let input = ServingInput {
-                rgb: rgb_to_input(&cfg, &view.rgb_crop(rect)).expect("rgb"),
-                event: events_to_input(&cfg, &event_crop(cues.event_frame().counts(), view.width, rect)).expect("events"),
-                crop_origin_px: vec![[rect.x as f32, rect.y as f32]],
-                x2_orb: vec![[p[0] as f32, p[1] as f32, 0.0, 0.0, 0.0, 0.0]],
-                track_time_s: vec![0.0],
-                pixel_ray: vec![ray.to_row()],
-            };
+            let Some((rect, input)) = common::window_at(&cfg, &view, &cues, &camera, p) else { continue };
             let out = model.run(&input).expect("model");
             let s = cfg.crop_px as f64;
             let on_drone = (0..out.queries)

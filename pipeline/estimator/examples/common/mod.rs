@@ -8,7 +8,13 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use uavcast_geometry::{MeiCamera, Rig};
+use uavcast_estimator::cues::CueTracker;
+use uavcast_estimator::frame::{FrameRef, event_crop, window};
+use uavcast_geometry::{MeiCamera, Rig, RigCamera};
+use uavcast_model::ModelConfig;
+use uavcast_model::samples::{events_to_input, rgb_to_input};
+use uavcast_model::serving::ServingInput;
+use uavcast_vision::Rect;
 use uavcast_model::ort_runtime::OrtModel;
 use uavcast_sim::{FrameTruth, SimTruth};
 
@@ -77,4 +83,22 @@ impl ModelFiles {
     pub fn session(&self) -> OrtModel {
         uavcast_estimator::load_ort(&self.library, &self.onnx, &self.manifest, 1).expect("ort").0
     }
+}
+
+/// One model window centred on pixel `p` of `view` (its events from
+/// `cues`, its viewing ray from `camera`), as the online estimator builds
+/// them; `None` where the window leaves the image or has no ray.
+pub fn window_at(cfg: &ModelConfig, view: &FrameRef<'_>, cues: &CueTracker, camera: &RigCamera, p: [f64; 2]) -> Option<(Rect, ServingInput)> {
+    let rect = window(p[0], p[1], cfg.crop_px, view.width, view.height)?;
+    let half = cfg.crop_px as f64 / 2.0;
+    let ray = camera.pixel_ray(nalgebra::Vector2::new(rect.x as f64 + half, rect.y as f64 + half))?;
+    let input = ServingInput {
+        rgb: rgb_to_input(cfg, &view.rgb_crop(rect)).expect("rgb"),
+        event: events_to_input(cfg, &event_crop(cues.event_frame().counts(), view.width, rect)).expect("events"),
+        crop_origin_px: vec![[rect.x as f32, rect.y as f32]],
+        x2_orb: vec![[p[0] as f32, p[1] as f32, 0.0, 0.0, 0.0, 0.0]],
+        track_time_s: vec![0.0],
+        pixel_ray: vec![ray.to_row()],
+    };
+    Some((rect, input))
 }
