@@ -62,7 +62,7 @@ mod tests {
             position_m: Some([1.0, 2.0, 3.0]),
             velocity_mps: Some([0.0, -1.0, 0.5]),
             forecasts: (1..=5)
-                .map(|k| ForecastOut { horizon_s: k as f64, position_m: [k as f64, 0.0, 0.0], sigma_m: 0.25 * k as f64, head_sigma_m: 0.1 })
+                .map(|k| ForecastOut { horizon_s: k as f64, position_m: [k as f64, 0.0, 0.0], sigma_m: 0.25 * k as f64, head_sigma_m: 0.1, ..Default::default() })
                 .collect(),
             source: Some(WindowSource::Track),
             windows: 1,

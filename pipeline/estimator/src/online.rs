@@ -33,8 +33,10 @@
 //! 5. 3-D position/velocity: f3's X3 of that query — its range along the
 //!    viewing ray of X2's pixel (the stream's camera calibration gives the
 //!    ray; f3 gives the range) — through a constant-velocity Kalman filter
-//!    ([`PositionFilter`]); forecasts are the motion head's displacements
-//!    applied to the filtered position, each at most `max_speed_mps · Δt`
+//!    ([`PositionFilter`]); forecasts are the motion head's displacements,
+//!    weighed against the filter's constant-velocity ones by the model's
+//!    `forecast_head_weight` (fitted by the σ calibration), applied to the
+//!    filtered position, each at most `max_speed_mps · Δt`
 //!    long (no airframe flies faster; a track that slid off the drone onto
 //!    clutter had the head forecasting 230 m away at 5 s, measured on s207).
 //!
@@ -173,7 +175,7 @@ pub struct DetectedBox {
 }
 
 /// One forecast horizon.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ForecastOut {
     pub horizon_s: f64,
     pub position_m: [f64; 3],
@@ -183,6 +185,16 @@ pub struct ForecastOut {
     /// position σ is combined in, m (what σ calibration rescales).
     #[serde(skip)]
     pub head_sigma_m: f64,
+    /// The motion head's displacement and the filter's constant-velocity
+    /// one (v · h), m, before they are weighed and capped (what the
+    /// calibration fits the weight on).
+    #[serde(skip)]
+    pub head_displacement_m: [f64; 3],
+    #[serde(skip)]
+    pub cv_displacement_m: [f64; 3],
+    /// The longest displacement allowed (`max_speed_mps · h`), m.
+    #[serde(skip)]
+    pub cap_m: f64,
 }
 
 /// Where a window came from.
@@ -382,14 +394,27 @@ impl StreamState {
         // The forecast starts from the filtered position, so its error holds
         // that position's error too: per-axis σ² = σ²(motion head) + σ²(filter).
         let position_sigma = if self.cfg.smoothing { self.filter.as_ref().map_or(0.0, PositionFilter::position_sigma_m) } else { 0.0 };
+        let head_weight = model.config().forecast_head_weight.as_deref();
         let forecasts = q
             .forecasts
             .iter()
-            .map(|f| ForecastOut {
-                horizon_s: f64::from(f.horizon_s),
-                position_m: capped_forecast(position, graph_position, f.position_m, self.cfg.max_speed_mps * f64::from(f.horizon_s)),
-                sigma_m: f64::from(f.sigma_m).hypot(position_sigma) * RADIUS_68_PER_SIGMA,
-                head_sigma_m: f64::from(f.sigma_m),
+            .enumerate()
+            .map(|(k, f)| {
+                let h = f64::from(f.horizon_s);
+                let head = [0, 1, 2].map(|a| f64::from(f.position_m[a]) - graph_position[a]);
+                let cv = velocity.map(|v| v * h);
+                let w = head_weight.and_then(|w| w.get(k)).map_or(1.0, |&w| f64::from(w));
+                let cap_m = self.cfg.max_speed_mps * h;
+                let d = blended_displacement(head, cv, w, cap_m);
+                ForecastOut {
+                    horizon_s: h,
+                    position_m: [0, 1, 2].map(|a| position[a] + d[a]),
+                    sigma_m: f64::from(f.sigma_m).hypot(position_sigma) * RADIUS_68_PER_SIGMA,
+                    head_sigma_m: f64::from(f.sigma_m),
+                    head_displacement_m: head,
+                    cv_displacement_m: cv,
+                    cap_m,
+                }
             })
             .collect();
         Ok(Estimate {
@@ -532,19 +557,20 @@ fn query_rank(cfg: &EstimatorConfig, object_prob: f32, in_gate: bool, supported:
         + if supported { cfg.support_preference } else { 0.0 }
 }
 
-/// The head's forecast `head_m` of a target it placed at `graph_m`, moved
-/// to start from the filtered `position_m`, its displacement at most
-/// `max_m` long.
-fn capped_forecast(position_m: [f64; 3], graph_m: [f64; 3], head_m: [f32; 3], max_m: f64) -> [f64; 3] {
-    let d = Vector3::from([0, 1, 2].map(|a| f64::from(head_m[a]) - graph_m[a]));
+/// A forecast's displacement from the filtered position: the motion
+/// head's displacement `head_m` (from where it placed the target) weighed
+/// `w` against the filter's constant-velocity one `cv_m`, at most `max_m`
+/// long.
+pub(crate) fn blended_displacement(head_m: [f64; 3], cv_m: [f64; 3], w: f64, max_m: f64) -> [f64; 3] {
+    let d = Vector3::from([0, 1, 2].map(|a| w * head_m[a] + (1.0 - w) * cv_m[a]));
     let n = d.norm();
     let d = if n > max_m && n.is_finite() { d * (max_m / n) } else { d };
-    [0, 1, 2].map(|a| position_m[a] + d[a])
+    d.into()
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{EstimatorConfig, capped_forecast, cue_supported, query_rank};
+    use super::{EstimatorConfig, blended_displacement, cue_supported, query_rank};
     use uavcast_vision::Rect;
     use uavcast_vision::events::EventBlob;
 
@@ -586,11 +612,13 @@ mod tests {
     }
 
     #[test]
-    fn forecasts_start_from_the_filtered_position_and_are_capped_at_the_fastest_airframe() {
-        // The head put the target at (10, 0, 0) and forecasts (13, 4, 0): 5 m.
-        let f = capped_forecast([11.0, 1.0, 0.0], [10.0, 0.0, 0.0], [13.0, 4.0, 0.0], 25.0);
-        assert_eq!(f, [14.0, 5.0, 0.0], "under the cap: the head's displacement, moved");
-        let f = capped_forecast([11.0, 1.0, 0.0], [10.0, 0.0, 0.0], [13.0, 4.0, 0.0], 2.5);
-        assert!((f[0] - 12.5).abs() < 1e-12 && (f[1] - 3.0).abs() < 1e-12 && f[2] == 0.0, "halved to 2.5 m along it: {f:?}");
+    fn forecasts_weigh_the_head_against_constant_velocity_and_are_capped_at_the_fastest_airframe() {
+        // The head moves the target (3, 4, 0): 5 m; constant velocity (1, 0, 0).
+        let (head, cv) = ([3.0, 4.0, 0.0], [1.0, 0.0, 0.0]);
+        assert_eq!(blended_displacement(head, cv, 1.0, 25.0), head, "the head alone");
+        assert_eq!(blended_displacement(head, cv, 0.0, 25.0), cv, "constant velocity alone");
+        assert_eq!(blended_displacement(head, cv, 0.5, 25.0), [2.0, 2.0, 0.0]);
+        let d = blended_displacement(head, cv, 1.0, 2.5);
+        assert!((d[0] - 1.5).abs() < 1e-12 && (d[1] - 2.0).abs() < 1e-12 && d[2] == 0.0, "halved to 2.5 m along it: {d:?}");
     }
 }

@@ -340,6 +340,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         // Held-out logs when there are any, else the training logs in-sample.
         let on = if calibration.is_empty() { &data } else { &calibration };
         let c = calibrate_sigma(&mut trainer, logs, on, options, progress)?;
+        trainer.set_forecast_head_weight(Some(c.head_weight.clone()))?;
         trainer.set_sigma_scale(&c.scale)?;
         Some(c)
     } else {
@@ -347,12 +348,13 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     };
     let calibration_text = sigma_calibration.as_ref().map_or(String::new(), |c| {
         format!(
-            "; σ calibration on {} (online estimator vs pseudo-labels): scale {:?}, pairs {:?}, coverage {:?} → {:?}",
+            "; σ calibration on {} (online estimator vs pseudo-labels): head weight {:?}, scale {:?}, pairs {:?}, coverage {:?} → {:?}",
             if calibration.is_empty() {
                 "the training logs".to_string()
             } else {
                 format!("held-out logs {:?}", calibration.iter().map(|d| d.log).collect::<Vec<_>>())
             },
+            c.head_weight,
             c.scale,
             c.pairs,
             c.coverage_before.iter().map(|v| (v * 1000.0).round() / 1000.0).collect::<Vec<_>>(),

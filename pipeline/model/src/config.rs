@@ -23,7 +23,9 @@ pub enum EncoderKind {
     TransformerEncoder,
 }
 
-/// Architecture sizes. One value of this type fully determines the graph.
+/// Architecture sizes. One value of this type fully determines the graph
+/// (all but `forecast_head_weight`, which the σ calibration fits for the
+/// online estimator).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
@@ -74,6 +76,14 @@ pub struct ModelConfig {
     pub motion_hidden: Vec<usize>,
     /// Forecast horizons baked into the serving graph, seconds.
     pub horizons_s: Vec<f32>,
+    /// Not part of the graph: per horizon, the weight `w` the online
+    /// estimator gives the motion head's displacement against the position
+    /// filter's constant-velocity one (`w · d_head + (1 − w) · v · h`),
+    /// fitted by least squares with the σ calibration on held-out logs
+    /// against later pseudo-labels; `None` (manifests written before it,
+    /// or no calibration) is the head alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forecast_head_weight: Option<Vec<f32>>,
     /// Event count that maps to ±1 at the event-branch input.
     pub event_count_scale: f32,
     /// Feed event cues to the event branch; `false` (the `no-events`
@@ -132,6 +142,7 @@ impl Default for ModelConfig {
             f3_size_law_hidden: Some(vec![32]),
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            forecast_head_weight: None,
             event_count_scale: 4.0,
             use_events: true,
             norm_eps: 1e-5,
@@ -167,6 +178,7 @@ impl ModelConfig {
             f3_size_law_hidden: Some(vec![8]),
             motion_hidden: vec![16, 16],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            forecast_head_weight: None,
             event_count_scale: 4.0,
             use_events: true,
             norm_eps: 1e-5,
@@ -261,6 +273,11 @@ impl ModelConfig {
         }
         if self.horizons_s.is_empty() || self.horizons_s.iter().any(|h| !(h.is_finite() && *h > 0.0)) {
             return bad(format!("horizons_s must be positive seconds, got {:?}", self.horizons_s));
+        }
+        if let Some(w) = &self.forecast_head_weight
+            && (w.len() != self.horizons_s.len() || w.iter().any(|v| !(0.0..=1.0).contains(v)))
+        {
+            return bad(format!("forecast_head_weight needs one weight in [0, 1] per horizon ({}), got {w:?}", self.horizons_s.len()));
         }
         if !(self.event_count_scale.is_finite() && self.event_count_scale > 0.0) {
             return bad(format!("event_count_scale must be positive, got {}", self.event_count_scale));

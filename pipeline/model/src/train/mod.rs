@@ -222,6 +222,15 @@ impl Trainer {
         self.params.set_buffer("motion.sigma_scale", scale, &[k])
     }
 
+    /// Sets how the online estimator weighs the motion head against the
+    /// constant-velocity forecast ([`ModelConfig::forecast_head_weight`]).
+    pub fn set_forecast_head_weight(&mut self, weight: Option<Vec<f32>>) -> Result<()> {
+        let cfg = ModelConfig { forecast_head_weight: weight, ..self.cfg.clone() };
+        cfg.validate()?;
+        self.cfg = cfg;
+        Ok(())
+    }
+
     /// The per-horizon σ calibration (ones before [`Trainer::set_sigma_scale`]).
     pub fn sigma_scale(&self) -> Vec<f32> {
         self.params
