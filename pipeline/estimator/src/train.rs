@@ -335,6 +335,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     if !motion.is_empty() {
         progress(TrainProgress::Stage { stage: "motion", samples: motion.len() });
         report.stages.push(trainer.train_motion(&motion)?);
+        // A weight fitted for an earlier head (`--init`) does not hold for this one.
+        trainer.set_forecast_head_weight(None)?;
     }
     let sigma_calibration = if options.calibrate_sigma && !motion.is_empty() {
         // Held-out logs when there are any, else the training logs in-sample.
