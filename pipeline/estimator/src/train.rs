@@ -379,7 +379,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         train_config: Some(trainer.train_config().clone()),
         report: Some(report),
     };
-    let exported = export(&cfg, trainer.params(), description)?;
+    // The config as calibrated (it carries the fitted head weight).
+    let exported = export(trainer.config(), trainer.params(), description)?;
     Ok(TrainedModel {
         onnx: exported.onnx,
         manifest: exported.manifest,

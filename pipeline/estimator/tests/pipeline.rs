@@ -266,7 +266,11 @@ fn a_held_out_log_calibrates_sigma_and_does_not_train() {
     assert_eq!(m.label_summaries.len(), 2);
     let data = &m.manifest.training.data;
     assert!(data.contains("σ calibration on held-out logs [1]"), "{data}");
-    assert!(m.sigma_calibration.is_some());
+    let c = m.sigma_calibration.as_ref().unwrap();
+    // The served config carries the head weight the calibration fitted.
+    let served = uavcast_model::export::Manifest::from_json(&m.manifest.to_json().unwrap()).unwrap().config;
+    assert_eq!(served.forecast_head_weight.as_deref(), Some(c.head_weight.as_slice()));
+    assert_eq!(c.head_weight.len(), served.horizons_s.len());
 
     options.calibration_holdout_every = 1;
     let err = train(&mut [log("only")], &options, &mut |_| {}).unwrap_err().to_string();
