@@ -1,17 +1,13 @@
 //! A run's flight geometry without rendering or sensing: where the drone is
 //! relative to the camera at given reference times, from the same seeded
-//! streams [`crate::simulate()`] uses (mounts, scene, flight), so the
+//! geometry [`crate::simulate()`] builds (mounts, scene, flight), so the
 //! positions are the truth file's. Cheap (microseconds per flight), for
 //! choosing seeds by their geometry, e.g. training flights that pass near
 //! the rig, before spending the seconds a rendered log takes.
 
 use nalgebra::Vector3;
 
-use crate::drone::DroneModel;
-use crate::mounts::Mounts;
-use crate::rng::{Stream, mix64, stream_rng};
-use crate::scene::Scene;
-use crate::trajectory::Flight;
+use crate::setup::geometry;
 use crate::{SimConfig, SimError};
 
 /// The drone at one reference time, as the truth file would give it
@@ -32,16 +28,7 @@ pub struct FlightPoint {
 /// start) for the run `config` describes.
 pub fn flight_preview(config: &SimConfig, times_s: &[f64]) -> Result<Vec<FlightPoint>, SimError> {
     config.validate()?;
-    let seed = config.seed;
-    let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics))?;
-    let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), mix64(seed ^ 0x5CE1E));
-    let drone = DroneModel::new(config.drone);
-    let flight = Flight::plan(
-        &drone,
-        &scene,
-        config.duration_s,
-        &mut stream_rng(seed, Stream::Flight),
-    )?;
+    let (mounts, _, _, flight) = geometry(config)?;
     let origin: Vector3<f64> = mounts.rig_from_camera.translation.vector;
     Ok(times_s
         .iter()

@@ -54,18 +54,28 @@ pub(crate) struct Setup {
     pub camera_key: u64,
 }
 
+/// The run's geometry from its seed: where the sensors sit, the scene, the
+/// airframe and its flight (what [`crate::flight_preview`] needs too).
+pub(crate) fn geometry(
+    config: &SimConfig,
+) -> Result<(Mounts, Scene, DroneModel, Flight), SimError> {
+    let seed = config.seed;
+    let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics))?;
+    let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), mix64(seed ^ 0x5CE1E));
+    let drone = DroneModel::new(config.drone);
+    let flight = Flight::plan(
+        &drone,
+        &scene,
+        config.duration_s,
+        &mut stream_rng(seed, Stream::Flight),
+    )?;
+    Ok((mounts, scene, drone, flight))
+}
+
 impl Setup {
     pub fn new(config: &SimConfig) -> Result<Self, SimError> {
         let seed = config.seed;
-        let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics))?;
-        let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), mix64(seed ^ 0x5CE1E));
-        let drone = DroneModel::new(config.drone);
-        let flight = Flight::plan(
-            &drone,
-            &scene,
-            config.duration_s,
-            &mut stream_rng(seed, Stream::Flight),
-        )?;
+        let (mounts, scene, drone, flight) = geometry(config)?;
         let lighting = Lighting::random(&mut stream_rng(seed, Stream::Sun), config.night);
         let world = World {
             scene,
