@@ -18,7 +18,8 @@
 //!
 //! (`ṽ`, `w` the projected and observed flow vectors; the scales `s` make
 //! pixels, px/s and px/s² commensurate — the paper's `‖X2 − X2_ORB‖²` with a
-//! diagonal metric). Each frame costs `ρ(L) = c·L/(c + L)` (Geman–McClure
+//! diagonal metric; the position scale grows with the drone's projected
+//! size, since a keypoint sits somewhere on its silhouette). Each frame costs `ρ(L) = c·L/(c + L)` (Geman–McClure
 //! style, bounded by `c`), so a frame whose drone was not seen costs about
 //! the same at every θ while near-misses count smoothly — a hard cap lets
 //! a wrong θ win by scraping a few more frames under it.
@@ -73,6 +74,12 @@ pub struct AlignParams {
     pub min_frames: usize,
     /// Flow shorter than this has no direction for the cosine term, px.
     pub min_motion_px: f64,
+    /// A cue sits somewhere on the drone's silhouette, not at its centre:
+    /// its position scale is at least `1 + size_fraction · size` px (size:
+    /// the cue's own extent, else the frame's expected projected size, see
+    /// [`AlignProblem::with_drone_sizes`]) — the labels' snapping σ. 0: the
+    /// fixed `scale[0]` alone.
+    pub size_fraction: f64,
 }
 
 /// The estimate.
@@ -125,6 +132,10 @@ struct FrameData<'a> {
     previous_s: Option<f64>,
     times_s: [f64; 3],
     cues: &'a [ImageMotion],
+    /// The drone's expected projected size, px (NaN: unknown).
+    size_px: f64,
+    /// The camera frame's index.
+    index: usize,
 }
 
 /// The problem: everything fixed while θ varies.
@@ -168,9 +179,21 @@ impl<'a> AlignProblem<'a> {
                 previous_s: k.checked_sub(1).map(|j| times_s[j]),
                 times_s: [times_s[k], times_s[k + 1], times_s[k + 2]],
                 cues: &cues[k],
+                size_px: f64::NAN,
+                index: k,
             })
             .collect();
         Self { camera, camera_from_rig, frames, track, params }
+    }
+
+    /// The drone's expected projected size per camera frame (px, NaN where
+    /// unknown; indexed like `times_s`), which widens the position scale of
+    /// cues on a large drone ([`AlignParams::size_fraction`]).
+    pub fn with_drone_sizes(mut self, sizes_px: &[f64]) -> Self {
+        for f in &mut self.frames {
+            f.size_px = sizes_px.get(f.index).copied().unwrap_or(f64::NAN);
+        }
+        self
     }
 
     fn project(&self, frame: &FrameData<'_>, omega: &Vector3<f64>, delta: f64) -> Option<Projected> {
@@ -215,13 +238,13 @@ impl<'a> AlignProblem<'a> {
 
     /// `L` of one cue against a projection, with the position and velocity
     /// scales multiplied by `anneal`.
-    fn loss(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> f64 {
-        self.residuals(p, cue, dt1, anneal).map_or(f64::INFINITY, |r| r.iter().map(|x| x * x).sum())
+    fn loss(&self, p: &Projected, cue: &ImageMotion, frame_size_px: f64, dt1: f64, anneal: f64) -> f64 {
+        self.residuals(p, cue, frame_size_px, dt1, anneal).map_or(f64::INFINITY, |r| r.iter().map(|x| x * x).sum())
     }
 
     /// The residual vector whose squared norm is `L` (8 entries, unused
     /// ones 0); `None` when the cue's stencil has no projection.
-    fn residuals(&self, p: &Projected, cue: &ImageMotion, dt1: f64, anneal: f64) -> Option<[f64; 8]> {
+    fn residuals(&self, p: &Projected, cue: &ImageMotion, frame_size_px: f64, dt1: f64, anneal: f64) -> Option<[f64; 8]> {
         let s = self.params.scale;
         let l = self.params.lambda.sqrt();
         let (pixel, velocity, flow, observed_flow, da) = match cue.source {
@@ -236,7 +259,9 @@ impl<'a> AlignProblem<'a> {
                 (pixel, velocity, flow, cue.velocity_px_per_s * span, Vector2::zeros())
             }
         };
-        let du = (pixel - cue.position_px) * (l / (s[0] * anneal));
+        let size = if cue.size_px > 0.0 { cue.size_px } else { frame_size_px };
+        let s_u = if size.is_finite() { s[0].max(1.0 + self.params.size_fraction * size) } else { s[0] };
+        let du = (pixel - cue.position_px) * (l / (s_u * anneal));
         let dv = (velocity - cue.velocity_px_per_s) * (l / (s[1] * anneal));
         let min = self.params.min_motion_px;
         let dn = if flow.norm() >= min && observed_flow.norm() >= min {
@@ -267,7 +292,7 @@ impl<'a> AlignProblem<'a> {
                 .cues
                 .iter()
                 .enumerate()
-                .map(|(j, c)| (j, self.loss(&p, c, dt1, anneal)))
+                .map(|(j, c)| (j, self.loss(&p, c, frame.size_px, dt1, anneal)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             match best {
                 Some((j, l)) if l.is_finite() => {
@@ -348,7 +373,7 @@ impl<'a> AlignProblem<'a> {
             let p = self.project(frame, &omega, x[3])?;
             let dt1 = frame.times_s[1] - frame.times_s[0];
             let w = pair.weight.sqrt();
-            out.extend(self.residuals(&p, &frame.cues[pair.cue], dt1, 1.0)?.iter().map(|r| r * w));
+            out.extend(self.residuals(&p, &frame.cues[pair.cue], frame.size_px, dt1, 1.0)?.iter().map(|r| r * w));
         }
         Some(out)
     }
@@ -440,7 +465,7 @@ impl<'a> AlignProblem<'a> {
                     CueSource::Event => pr.mid_pixel?,
                     CueSource::Orb | CueSource::Blob => pr.pixel,
                 };
-                Some((frame.times_s[0], cue.source, self.loss(&pr, cue, dt1, 1.0), predicted - cue.position_px))
+                Some((frame.times_s[0], cue.source, self.loss(&pr, cue, frame.size_px, dt1, 1.0), predicted - cue.position_px))
             })
             .collect()
     }
@@ -607,6 +632,7 @@ mod tests {
             loss_cap: 4.0,
             profile_delta_loss: 1.0,
             min_frames: 20,
+            size_fraction: 0.0,
             min_motion_px: 0.3,
         };
         let problem = AlignProblem::new(&cam, camera_from_rig_reported, &times, &cues, &track, params);
@@ -616,5 +642,67 @@ mod tests {
         assert!((a.camera_offset_s - offset).abs() < 0.002, "{a:?}");
         assert!(a.frames_matched > 200, "{a:?}");
         assert!(a.loss_final < a.loss_initial, "{a:?}");
+    }
+
+    /// A large drone (28 px) whose image cues are keypoints on its
+    /// silhouette, 7 px from the centre the track projects to (two lights,
+    /// alternately): with the fixed 3-px position scale the fit bends the
+    /// clock and rotation to reach them; scaled by the drone's size every
+    /// frame matches and the clock and rotation come out right.
+    #[test]
+    fn cues_on_a_large_drone_match_within_its_size() {
+        let cam = camera();
+        let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+        let rig_from_camera = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.1, 0.0, 0.2),
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+        );
+        let camera_from_rig = rig_from_camera.inverse();
+        let path = |t: f64| Vector3::new(20.0 + 2.0 * (0.5 * t).sin(), -6.0 + 1.5 * t, 6.0 + 1.0 * (0.8 * t).cos());
+        let offset = -0.12;
+        let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
+        let px = |t_cam: f64| cam.project(&(camera_from_rig * nalgebra::Point3::from(path(t_cam + offset))).coords).unwrap();
+        let mut cues = vec![Vec::new(); times.len()];
+        for k in 0..times.len() - 2 {
+            let light = if (k / 10) % 2 == 0 { Vector2::new(5.0, -5.0) } else { Vector2::new(-5.0, 5.0) };
+            let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+            let (u0, u1, u2) = (px(t0), px(t1), px(t2));
+            let v1 = (u1 - u0) / (t1 - t0);
+            let v2 = (u2 - u1) / (t2 - t1);
+            cues[k].push(ImageMotion {
+                source: CueSource::Orb,
+                position_px: u0 + light,
+                velocity_px_per_s: v1,
+                acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
+                size_px: 0.0,
+            });
+        }
+        let sizes = vec![28.0; times.len()];
+        let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
+        let params = |size_fraction: f64| AlignParams {
+            max_offset_s: 0.3,
+            grid_step_s: 0.01,
+            max_rotation_rad: 2f64.to_radians(),
+            prior_rotation_rad: Vector3::zeros(),
+            prior_rotation_sigma_rad: 0.1f64.to_radians(),
+            grid_at_prior_rotation: true,
+            lambda: 1.0,
+            scale: [3.0, 20.0, 2000.0],
+            loss_cap: 4.0,
+            profile_delta_loss: 1.0,
+            min_frames: 20,
+            size_fraction,
+            min_motion_px: 0.3,
+        };
+        let fixed = AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params(0.0)).with_drone_sizes(&sizes);
+        // Measured: the fixed scale trades the light offsets for a clock
+        // 117 ms off and a 0.7° rotation, matching half the frames.
+        let f = align(&fixed).expect("fixed scale");
+        assert!((f.camera_offset_s - offset).abs() > 0.05 && f.frames_matched < 180, "{f:?}");
+        let sized = AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params(0.25)).with_drone_sizes(&sizes);
+        let a = align(&sized).expect("matched within the drone's size");
+        assert!(a.frames_matched > 200, "{a:?}");
+        assert!((a.camera_offset_s - offset).abs() < 0.01, "{a:?}");
+        assert!(a.rotation_correction.angle().to_degrees() < 0.05, "{a:?}");
     }
 }

@@ -186,7 +186,9 @@ pub struct LabelConfig {
     /// observation that still snaps the label, px.
     pub snap_max_px: f64,
     /// Keypoint-to-centre σ of an image observation, as a fraction of the
-    /// drone's projected size (plus 1 px).
+    /// drone's projected size (plus 1 px). The alignment uses the same σ as
+    /// its position scale's floor (`AlignParams::size_fraction`): a cue on a
+    /// large drone's light or arm is not at its centre.
     pub snap_size_fraction: f64,
     /// A label without image evidence needs its projection this precise, px.
     pub max_pixel_sigma_px: f64,

@@ -400,8 +400,11 @@ pub fn label_log<R: Read + Seek>(
             profile_delta_loss: config.align_profile_delta_loss,
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
+            size_fraction: config.snap_size_fraction,
         };
-        let problem = AlignProblem::new(camera, camera_from_rig, &times_s, &cues.frames, &sampled_precise, params);
+        let sizes_px: Vec<f64> = rois.iter().map(|r| r.map_or(f64::NAN, |c| c.size_px)).collect();
+        let problem =
+            AlignProblem::new(camera, camera_from_rig, &times_s, &cues.frames, &sampled_precise, params).with_drone_sizes(&sizes_px);
         summary.align_frames_considered = problem.frames_considered();
         if config.diagnostics {
             diagnostics = Some(Diagnostics {

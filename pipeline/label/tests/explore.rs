@@ -74,6 +74,7 @@ fn explore() {
             profile_delta_loss: c.align_profile_delta_loss,
             min_frames: c.align_min_frames,
             min_motion_px: c.min_image_motion_px,
+            size_fraction: 0.0,
         };
         let camera_from_rig = log.rig.camera.rig_from_camera.inverse();
         let problem = AlignProblem::new(&log.camera, camera_from_rig, &d.camera_times_s, &d.cues, &d.track, params);
