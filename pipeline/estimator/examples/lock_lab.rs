@@ -5,7 +5,9 @@
 //! have said about the drone (its best `object_prob`), and a second cue
 //! tracker says whether a foreground blob lay within 8 px of the tracked
 //! pixel and of the true pixel (and the true one's rank by size), and how
-//! often correct detections have such a blob. Ground
+//! often correct detections have such a blob. On frames where the drone is
+//! in the image within 50 m but wholly hidden, what was reported instead
+//! (score, window source, foreground support). Ground
 //! truth places the extra window and scores; it measures only.
 //!
 //! Run: `cargo run --release -p uavcast-estimator --example lock_lab -- MODEL_DIR SIM_DIR…`
@@ -35,11 +37,54 @@ fn main() {
         let (mut tracked_score, mut true_prob) = (Vec::new(), Vec::new());
         let (mut fg_at_track, mut fg_at_true, mut true_would_win, mut true_would_win_with_bonus) = (0usize, 0usize, 0usize, 0usize);
         let mut true_rank = Vec::new();
+        let (mut hidden, mut hidden_reported, mut hidden_fg, mut hidden_score) = (0usize, 0usize, 0usize, Vec::new());
+        let mut hidden_sources = std::collections::BTreeMap::new();
+        // Runs of consecutive reports without a foreground blob within 8 px:
+        // (on the drone, not on it) — frames that a "K unsupported frames
+        // in a row end the track" rule would turn to "not detected".
+        let (mut run, mut cut_correct, mut cut_other) = (0usize, [0usize; 4], [0usize; 4]);
+        // The same with the support radius grown to half the box diagonal.
+        let (mut run_sized, mut cut_correct_sized, mut cut_other_sized) = (0usize, [0usize; 4], [0usize; 4]);
+        const KS: [usize; 4] = [5, 10, 15, 30];
         for f in CameraStream::new(sim.log.as_slice(), &sim.rig.camera.topic, None, None) {
             let f = f.expect("frame");
             let view = f.as_ref().expect("frame");
             let e = state.step(&mut model, view, None).expect("step");
             cues.events(&view, None).expect("events");
+            if let Some(b) = e.pixel_box.filter(|_| e.detected) {
+                let blobs = cues.foreground_blobs().expect("blobs");
+                let supported = blobs.iter().any(|bl| (f64::from(bl.centroid[0]) - b.cx).hypot(f64::from(bl.centroid[1]) - b.cy) <= 8.0);
+                let radius = 8f64.max(0.5 * b.w.hypot(b.h));
+                let supported_sized =
+                    blobs.iter().any(|bl| (f64::from(bl.centroid[0]) - b.cx).hypot(f64::from(bl.centroid[1]) - b.cy) <= radius);
+                run = if supported { 0 } else { run + 1 };
+                run_sized = if supported_sized { 0 } else { run_sized + 1 };
+                let on_drone = sim.eligible(view.timestamp_ns).is_some_and(|(_, p)| (b.cx - p[0]).hypot(b.cy - p[1]) <= 10.0);
+                for (i, k) in KS.iter().enumerate() {
+                    if run > *k {
+                        if on_drone { cut_correct[i] += 1 } else { cut_other[i] += 1 }
+                    }
+                    if run_sized > *k {
+                        if on_drone { cut_correct_sized[i] += 1 } else { cut_other_sized[i] += 1 }
+                    }
+                }
+            } else {
+                run = 0;
+                run_sized = 0;
+            }
+            if sim.hidden(view.timestamp_ns) {
+                hidden += 1;
+                if let Some(b) = e.pixel_box.filter(|_| e.detected) {
+                    hidden_reported += 1;
+                    hidden_score.push(b.score);
+                    *hidden_sources.entry(format!("{:?}", e.source)).or_insert(0usize) += 1;
+                    let blobs = cues.foreground_blobs().expect("blobs");
+                    hidden_fg += usize::from(
+                        blobs.iter().any(|bl| (f64::from(bl.centroid[0]) - b.cx).hypot(f64::from(bl.centroid[1]) - b.cy) <= 8.0),
+                    );
+                }
+                continue;
+            }
             let Some((_, p)) = sim.eligible(view.timestamp_ns) else { continue };
             eligible += 1;
             let Some(b) = e.pixel_box.filter(|_| e.detected) else { continue };
@@ -78,6 +123,18 @@ fn main() {
             dir.display(),
             100.0 * fg_at_correct as f64 / correct.max(1) as f64
         );
+        println!(
+            "  reports after more than K unsupported frames in a row (K {KS:?}): on the drone {cut_correct:?}, elsewhere (wrong, hidden or not eligible) {cut_other:?}"
+        );
+        println!(
+            "  the same, support within half the box diagonal (at least 8 px): on the drone {cut_correct_sized:?}, elsewhere {cut_other_sized:?}"
+        );
+        if hidden > 0 {
+            println!(
+                "  hidden in the image within 50 m: {hidden} frames, something reported on {hidden_reported} (sources {hidden_sources:?}; a foreground blob within 8 px on {hidden_fg}); score {}",
+                common::quantiles(hidden_score, 2)
+            );
+        }
         if wrong > 0 {
             println!("  tracked score {}", common::quantiles(tracked_score, 2));
             println!("  best object_prob on the drone (window at the true pixel) {}", common::quantiles(true_prob, 2));

@@ -103,6 +103,18 @@ pub struct EstimatorConfig {
     /// `object_prob`, in or out of the gate).
     #[serde(default)]
     pub support_preference: f32,
+    /// After this many accepted detections in a row without cue support
+    /// (see `support_radius_px`), frames are reported "not detected" until
+    /// a supported one comes (the track itself goes on); 0 (default):
+    /// never. A drone wholly hidden behind a tree left the track on clutter
+    /// the detector scores 0.94 (s218: 302 of 304 hidden frames reported,
+    /// RMSE 39 m). Measured with model I (session 8, RESULTS): 15 takes
+    /// E0s on s211–s220 from 11.85 to 8.99 m, but drones that are no
+    /// foreground for a while (hovering since the stream began, say) lose
+    /// 1.7–3.4 % of the frames with a correct detection (s201–s210 by day:
+    /// 86.0 → 82.6 % within 10 px) — so it is off by default.
+    #[serde(default)]
+    pub max_unsupported_frames: usize,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -135,6 +147,7 @@ impl Default for EstimatorConfig {
             gate_preference: 0.15,
             support_radius_px: default_support_radius_px(),
             support_preference: 0.0,
+            max_unsupported_frames: 0,
             sweep_windows: 0,
             smoothing: true,
             max_speed_mps: default_max_speed_mps(),
@@ -259,6 +272,27 @@ pub struct StreamState {
     filter: Option<PositionFilter>,
     sweep_next: usize,
     last: Option<(i64, usize, usize)>,
+    unsupported: UnsupportedRun,
+}
+
+/// Accepted detections in a row without cue support, and whether the
+/// current one may be reported ([`EstimatorConfig::max_unsupported_frames`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct UnsupportedRun {
+    run: usize,
+}
+
+impl UnsupportedRun {
+    /// An accepted detection, cue-supported or not: whether to report it.
+    fn detection(&mut self, supported: bool, max_unsupported_frames: usize) -> bool {
+        self.run = if supported { 0 } else { self.run + 1 };
+        max_unsupported_frames == 0 || self.run <= max_unsupported_frames
+    }
+
+    /// A frame without an accepted detection.
+    fn miss(&mut self) {
+        self.run = 0;
+    }
 }
 
 /// The per-stream estimator over a model `M`.
@@ -297,7 +331,7 @@ impl StreamState {
             return Err(EstimatorError::config("object_threshold", "thresholds must lie in [0, 1]"));
         }
         let cues = CueTracker::new(cfg.cues.clone())?;
-        Ok(Self { cfg, camera, cues, track: None, filter: None, sweep_next: 0, last: None })
+        Ok(Self { cfg, camera, cues, track: None, filter: None, sweep_next: 0, last: None, unsupported: UnsupportedRun::default() })
     }
 
     /// Estimates the drone in `frame`; `real_events` (one count per pixel)
@@ -330,14 +364,15 @@ impl StreamState {
         let (blobs, blob_source) = self.cue_blobs()?;
         let windows = self.windows(crop_px, &frame, predicted, orb, &blobs, blob_source)?;
         if windows.is_empty() {
+            self.unsupported.miss();
             return Ok(self.miss(t, 0));
         }
         let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows)?;
         let out = model.run(&input)?;
         let s = crop_px as f64;
         let gate = self.track.as_ref().map(|tr| tr.gate_px(&self.cfg.pixel_track));
-        // (in gate, prob, rank, window, query)
-        let mut best: Option<(bool, f32, f32, usize, QueryOutput)> = None;
+        // (in gate, prob, rank, window, query, cue-supported)
+        let mut best: Option<(bool, f32, f32, usize, QueryOutput, bool)> = None;
         for (b, w) in windows.iter().enumerate() {
             for m in 0..out.queries {
                 let Some(q) = out.query(b, m) else { continue };
@@ -356,14 +391,16 @@ impl StreamState {
                 }
                 let supported = self.cfg.acquisition_cue.is_none() || cue_supported(&blobs, c, self.cfg.support_radius_px);
                 let r = query_rank(&self.cfg, q.object_prob, in_gate, supported);
-                if best.as_ref().is_none_or(|(_, _, best_rank, _, _)| r > *best_rank) {
-                    best = Some((in_gate, q.object_prob, r, b, q));
+                if best.as_ref().is_none_or(|(_, _, best_rank, _, _, _)| r > *best_rank) {
+                    best = Some((in_gate, q.object_prob, r, b, q, supported));
                 }
             }
         }
-        let Some((in_gate, prob, _, b, q)) = best else {
+        let Some((in_gate, prob, _, b, q, supported)) = best else {
+            self.unsupported.miss();
             return Ok(self.miss(t, windows.len()));
         };
+        let report = self.unsupported.detection(supported, self.cfg.max_unsupported_frames);
         let w = &windows[b];
         let [cx, cy, bw, bh] = q.box_cxcywh.map(f64::from);
         let centre = [w.rect.x as f64 + cx * s, w.rect.y as f64 + cy * s];
@@ -417,6 +454,11 @@ impl StreamState {
                 }
             })
             .collect();
+        // The track goes on, but a detection nothing in the image has
+        // moved at for this long is not reported as the drone.
+        if !report {
+            return Ok(Estimate::not_detected(t, windows.len()));
+        }
         Ok(Estimate {
             timestamp_ns: t,
             detected: true,
@@ -570,7 +612,7 @@ pub(crate) fn blended_displacement(head_m: [f64; 3], cv_m: [f64; 3], w: f64, max
 
 #[cfg(test)]
 mod tests {
-    use super::{EstimatorConfig, blended_displacement, cue_supported, query_rank};
+    use super::{EstimatorConfig, UnsupportedRun, blended_displacement, cue_supported, query_rank};
     use uavcast_vision::Rect;
     use uavcast_vision::events::EventBlob;
 
@@ -590,6 +632,26 @@ mod tests {
         assert!(rank(0.96, true, false) > rank(0.95, false, false));
         let both = EstimatorConfig { support_preference: 0.2, ..cfg.clone() };
         assert!(query_rank(&both, 0.6, false, true) > query_rank(&both, 0.75, false, false));
+    }
+
+    #[test]
+    fn a_detection_unsupported_for_too_long_is_not_reported_until_support_returns() {
+        let mut r = UnsupportedRun::default();
+        // Off (0): everything is reported.
+        assert!((0..100).all(|_| r.detection(false, 0)));
+        let mut r = UnsupportedRun::default();
+        assert!(r.detection(true, 3));
+        assert!((0..3).all(|_| r.detection(false, 3)), "three unsupported in a row are still reported");
+        assert!(!r.detection(false, 3) && !r.detection(false, 3), "the fourth and later are not");
+        assert!(r.detection(true, 3), "a supported detection is reported again");
+        assert!(r.detection(false, 3));
+        // A miss ends the run.
+        let mut r = UnsupportedRun::default();
+        for _ in 0..5 {
+            r.detection(false, 3);
+        }
+        r.miss();
+        assert!(r.detection(false, 3));
     }
 
     #[test]

@@ -46,6 +46,14 @@ impl SimDir {
         (t.visible && t.range_m <= 50.0).then_some(())?;
         t.pixel.map(|p| (t, p))
     }
+
+    /// Whether the drone at `stamp_ns` is in the image within 50 m but
+    /// hidden (wholly occluded): `uavcast eval` scores such frames (it sees
+    /// only the ground-truth position), and the honest answer there is
+    /// "not detected".
+    pub fn hidden(&self, stamp_ns: i64) -> bool {
+        self.frames.get(&stamp_ns).is_some_and(|t| t.in_image && !t.visible && t.range_m <= 50.0)
+    }
 }
 
 /// "p10 … p50 … p90 …" of the finite values of `v` with `decimals` digits
