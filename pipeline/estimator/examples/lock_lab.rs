@@ -51,12 +51,12 @@ fn main() {
             let view = f.as_ref().expect("frame");
             let e = state.step(&mut model, view, None).expect("step");
             cues.events(&view, None).expect("events");
+            let blobs = cues.foreground_blobs().expect("blobs");
+            // The largest-first index of a blob whose centroid lies within `r` px of `q`.
+            let near = |q: [f64; 2], r: f64| blobs.iter().position(|bl| (f64::from(bl.centroid[0]) - q[0]).hypot(f64::from(bl.centroid[1]) - q[1]) <= r);
             if let Some(b) = e.pixel_box.filter(|_| e.detected) {
-                let blobs = cues.foreground_blobs().expect("blobs");
-                let supported = blobs.iter().any(|bl| (f64::from(bl.centroid[0]) - b.cx).hypot(f64::from(bl.centroid[1]) - b.cy) <= 8.0);
-                let radius = 8f64.max(0.5 * b.w.hypot(b.h));
-                let supported_sized =
-                    blobs.iter().any(|bl| (f64::from(bl.centroid[0]) - b.cx).hypot(f64::from(bl.centroid[1]) - b.cy) <= radius);
+                let supported = near([b.cx, b.cy], 8.0).is_some();
+                let supported_sized = near([b.cx, b.cy], 8f64.max(0.5 * b.w.hypot(b.h))).is_some();
                 run = if supported { 0 } else { run + 1 };
                 run_sized = if supported_sized { 0 } else { run_sized + 1 };
                 let on_drone = sim.eligible(view.timestamp_ns).is_some_and(|(_, p)| (b.cx - p[0]).hypot(b.cy - p[1]) <= 10.0);
@@ -78,27 +78,22 @@ fn main() {
                     hidden_reported += 1;
                     hidden_score.push(b.score);
                     *hidden_sources.entry(format!("{:?}", e.source)).or_insert(0usize) += 1;
-                    let blobs = cues.foreground_blobs().expect("blobs");
-                    hidden_fg += usize::from(
-                        blobs.iter().any(|bl| (f64::from(bl.centroid[0]) - b.cx).hypot(f64::from(bl.centroid[1]) - b.cy) <= 8.0),
-                    );
+                    hidden_fg += usize::from(near([b.cx, b.cy], 8.0).is_some());
                 }
                 continue;
             }
             let Some((_, p)) = sim.eligible(view.timestamp_ns) else { continue };
             eligible += 1;
             let Some(b) = e.pixel_box.filter(|_| e.detected) else { continue };
-            let blobs = cues.foreground_blobs().expect("blobs");
-            let near = |q: [f64; 2]| blobs.iter().position(|bl| (f64::from(bl.centroid[0]) - q[0]).hypot(f64::from(bl.centroid[1]) - q[1]) <= 8.0);
             if (b.cx - p[0]).hypot(b.cy - p[1]) <= 10.0 {
                 correct += 1;
-                fg_at_correct += usize::from(near([b.cx, b.cy]).is_some());
+                fg_at_correct += usize::from(near([b.cx, b.cy], 8.0).is_some());
                 continue;
             }
             wrong += 1;
             tracked_score.push(b.score);
-            fg_at_track += usize::from(near([b.cx, b.cy]).is_some());
-            if let Some(r) = near(p) {
+            fg_at_track += usize::from(near([b.cx, b.cy], 8.0).is_some());
+            if let Some(r) = near(p, 8.0) {
                 fg_at_true += 1;
                 true_rank.push(r as f64 + 1.0);
             }

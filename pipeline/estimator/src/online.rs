@@ -364,7 +364,6 @@ impl StreamState {
         let (blobs, blob_source) = self.cue_blobs()?;
         let windows = self.windows(crop_px, &frame, predicted, orb, &blobs, blob_source)?;
         if windows.is_empty() {
-            self.unsupported.miss();
             return Ok(self.miss(t, 0));
         }
         let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows)?;
@@ -397,7 +396,6 @@ impl StreamState {
             }
         }
         let Some((in_gate, prob, _, b, q, supported)) = best else {
-            self.unsupported.miss();
             return Ok(self.miss(t, windows.len()));
         };
         let report = self.unsupported.detection(supported, self.cfg.max_unsupported_frames);
@@ -428,6 +426,11 @@ impl StreamState {
         } else {
             (raw, [q.x3[3], q.x3[4], q.x3[5]].map(f64::from))
         };
+        // The track goes on, but a detection nothing in the image has
+        // moved at for this long is not reported as the drone.
+        if !report {
+            return Ok(Estimate::not_detected(t, windows.len()));
+        }
         // The forecast starts from the filtered position, so its error holds
         // that position's error too: per-axis σ² = σ²(motion head) + σ²(filter).
         let position_sigma = if self.cfg.smoothing { self.filter.as_ref().map_or(0.0, PositionFilter::position_sigma_m) } else { 0.0 };
@@ -454,11 +457,6 @@ impl StreamState {
                 }
             })
             .collect();
-        // The track goes on, but a detection nothing in the image has
-        // moved at for this long is not reported as the drone.
-        if !report {
-            return Ok(Estimate::not_detected(t, windows.len()));
-        }
         Ok(Estimate {
             timestamp_ns: t,
             detected: true,
@@ -483,6 +481,7 @@ impl StreamState {
     }
 
     fn miss(&mut self, t: i64, windows: usize) -> Estimate {
+        self.unsupported.miss();
         if let Some(tr) = &mut self.track
             && !tr.miss(&self.cfg.pixel_track)
         {
