@@ -1,0 +1,147 @@
+//! Algorithm 2 on synthetic logs whose camera error, clock offset and cues are known.
+
+use super::*;
+
+fn camera() -> MeiCamera {
+    MeiCamera::new(1.2, [700.0, 700.0, 640.0, 360.0], [-0.05, 0.01, 0.0, 0.0], [1280, 720]).unwrap()
+}
+
+/// A synthetic log: a drone on a curved path, a camera whose rig.yaml
+/// rotation is 1.5° off and whose clock is 83 ms behind; cues are the
+/// true projections (with 0.5 px noise) plus static and random clutter.
+#[test]
+fn recovers_rotation_and_clock_offset() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let cam = camera();
+    // Camera looking along rig +x: camera z = rig x, camera x = −rig y, camera y = −rig z.
+    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+    let rig_from_camera = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.1, 0.0, 0.2),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+    );
+    let error = UnitQuaternion::from_scaled_axis(Vector3::new(0.6, -0.5, 0.62).normalize() * 1.5f64.to_radians());
+    // rig.yaml reports rig_from_camera · error; the truth is camera_from_rig(true) = error · camera_from_rig(yaml).
+    let reported = Isometry3::from_parts(rig_from_camera.translation, rig_from_camera.rotation * error);
+    let camera_from_rig_reported = reported.inverse();
+    let camera_from_rig_true = rig_from_camera.inverse();
+    let path = |t: f64| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -12.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos());
+    let offset = 0.083; // t_ref = t_cam + offset
+    let times: Vec<f64> = (0..300).map(|k| f64::from(k) / 30.0).collect();
+    let truth_px = |t_cam: f64| {
+        let p = camera_from_rig_true * nalgebra::Point3::from(path(t_cam + offset));
+        cam.project(&p.coords).unwrap()
+    };
+    let mut cues = vec![Vec::new(); times.len()];
+    for k in 0..times.len() - 2 {
+        if k % 5 == 2 {
+            continue; // missed detections
+        }
+        let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+        let mut noise = || Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5);
+        let (u0, u1, u2) = (truth_px(t0) + noise(), truth_px(t1) + noise(), truth_px(t2) + noise());
+        let v1 = (u1 - u0) / (t1 - t0);
+        let v2 = (u2 - u1) / (t2 - t1);
+        cues[k].push(ImageMotion {
+            source: CueSource::Orb,
+            position_px: u0,
+            velocity_px_per_s: v1,
+            acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
+            size_px: 0.0,
+        });
+        // Clutter: a random mover near the drone.
+        let c = u0 + Vector2::new(rng.r#gen::<f64>() * 80.0 - 40.0, rng.r#gen::<f64>() * 80.0 - 40.0);
+        cues[k].push(ImageMotion {
+            source: CueSource::Orb,
+            position_px: c,
+            velocity_px_per_s: Vector2::new(rng.r#gen::<f64>() * 200.0 - 100.0, rng.r#gen::<f64>() * 200.0 - 100.0),
+            acceleration_px_per_s2: Some(Vector2::zeros()),
+            size_px: 0.0,
+        });
+    }
+    let track = |t: f64| (-1.0..12.0).contains(&t).then(|| path(t));
+    let params = AlignParams {
+        max_offset_s: 0.3,
+        grid_step_s: 0.01,
+        max_rotation_rad: 4f64.to_radians(),
+        prior_rotation_rad: Vector3::zeros(),
+        prior_rotation_sigma_rad: 2f64.to_radians(),
+        grid_at_prior_rotation: false,
+        lambda: 1.0,
+        scale: [3.0, 60.0, 2000.0],
+        loss_cap: 4.0,
+        profile_delta_loss: 1.0,
+        min_frames: 20,
+        size_fraction: 0.0,
+        min_motion_px: 0.3,
+    };
+    let problem = AlignProblem::new(&cam, camera_from_rig_reported, &times, &cues, &track, params);
+    let a = align(&problem).unwrap();
+    let residual = (a.rotation_correction * error.inverse()).angle().to_degrees();
+    assert!(residual < 0.05, "rotation off by {residual}° ({a:?})");
+    assert!((a.camera_offset_s - offset).abs() < 0.002, "{a:?}");
+    assert!(a.frames_matched > 200, "{a:?}");
+    assert!(a.loss_final < a.loss_initial, "{a:?}");
+}
+
+/// A large drone (28 px) whose image cues are keypoints on its
+/// silhouette, 7 px from the centre the track projects to (two lights,
+/// alternately): with the fixed 3-px position scale the fit bends the
+/// clock and rotation to reach them; scaled by the drone's size every
+/// frame matches and the clock and rotation come out right.
+#[test]
+fn cues_on_a_large_drone_match_within_its_size() {
+    let cam = camera();
+    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+    let rig_from_camera = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.1, 0.0, 0.2),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+    );
+    let camera_from_rig = rig_from_camera.inverse();
+    let path = |t: f64| Vector3::new(20.0 + 2.0 * (0.5 * t).sin(), -6.0 + 1.5 * t, 6.0 + 1.0 * (0.8 * t).cos());
+    let offset = -0.12;
+    let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
+    let px = |t_cam: f64| cam.project(&(camera_from_rig * nalgebra::Point3::from(path(t_cam + offset))).coords).unwrap();
+    let mut cues = vec![Vec::new(); times.len()];
+    for k in 0..times.len() - 2 {
+        let light = if (k / 10) % 2 == 0 { Vector2::new(5.0, -5.0) } else { Vector2::new(-5.0, 5.0) };
+        let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+        let (u0, u1, u2) = (px(t0), px(t1), px(t2));
+        let v1 = (u1 - u0) / (t1 - t0);
+        let v2 = (u2 - u1) / (t2 - t1);
+        cues[k].push(ImageMotion {
+            source: CueSource::Orb,
+            position_px: u0 + light,
+            velocity_px_per_s: v1,
+            acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
+            size_px: 0.0,
+        });
+    }
+    let sizes = vec![28.0; times.len()];
+    let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
+    let params = |size_fraction: f64| AlignParams {
+        max_offset_s: 0.3,
+        grid_step_s: 0.01,
+        max_rotation_rad: 2f64.to_radians(),
+        prior_rotation_rad: Vector3::zeros(),
+        prior_rotation_sigma_rad: 0.1f64.to_radians(),
+        grid_at_prior_rotation: true,
+        lambda: 1.0,
+        scale: [3.0, 20.0, 2000.0],
+        loss_cap: 4.0,
+        profile_delta_loss: 1.0,
+        min_frames: 20,
+        size_fraction,
+        min_motion_px: 0.3,
+    };
+    let fixed = AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params(0.0)).with_drone_sizes(&sizes);
+    // Measured: the fixed scale trades the light offsets for a clock
+    // 117 ms off and a 0.7° rotation, matching half the frames.
+    let f = align(&fixed).expect("fixed scale");
+    assert!((f.camera_offset_s - offset).abs() > 0.05 && f.frames_matched < 180, "{f:?}");
+    let sized = AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params(0.25)).with_drone_sizes(&sizes);
+    let a = align(&sized).expect("matched within the drone's size");
+    assert!(a.frames_matched > 200, "{a:?}");
+    assert!((a.camera_offset_s - offset).abs() < 0.01, "{a:?}");
+    assert!(a.rotation_correction.angle().to_degrees() < 0.05, "{a:?}");
+}
