@@ -40,6 +40,7 @@ fn serving_input(cfg: &ModelConfig) -> ServingInput {
         x2_orb: vec![[630.0, 330.0, 4.0, -2.0, 0.0, 0.0]],
         track_time_s: vec![3.0],
         pixel_ray: vec![uavcast_model::serving::NEUTRAL_RAY],
+        ..Default::default()
     }
 }
 

@@ -72,6 +72,13 @@ pub struct ModelConfig {
     /// every input. See [`crate::arch::heads::f3`].
     #[serde(default)]
     pub f3_size_law_hidden: Option<Vec<usize>>,
+    /// The shape head: `Some` adds a classifier of the drone's airframe
+    /// size class from a size-normalised grey crop, whose evidence the
+    /// online estimator accumulates along a track and feeds back as the
+    /// size class f3's size law reads ([`crate::arch::shape`]); `None`
+    /// (manifests written before it) leaves f3 the detector's class.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape_head: Option<ShapeHeadConfig>,
     /// Motion head hidden widths.
     pub motion_hidden: Vec<usize>,
     /// Forecast horizons baked into the serving graph, seconds.
@@ -92,6 +99,22 @@ pub struct ModelConfig {
     pub use_events: bool,
     /// LayerNorm epsilon.
     pub norm_eps: f32,
+}
+
+/// The shape head's sizes ([`crate::arch::shape`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeHeadConfig {
+    /// Side of the size-normalised grey crop, pixels
+    /// ([`crate::samples::shape_crop`]).
+    pub crop_px: usize,
+    /// The crop's window is this many box sides across, about the box centre.
+    pub context: f32,
+    /// Hidden widths of its MLP.
+    pub hidden: Vec<usize>,
+    /// Airframe size classes S: the detector's classes are S sizes × L
+    /// lights, class `size + S · light` (`num_classes` a multiple of S).
+    pub size_classes: usize,
 }
 
 impl Default for ModelConfig {
@@ -140,6 +163,13 @@ impl Default for ModelConfig {
             // RMSE there fell on 8 of the 10 logs (s205 4.2 → 0.9 m, s202
             // 9.4 → 4.7 m).
             f3_size_law_hidden: Some(vec![32]),
+            // Measured with `examples/shape_crops` (ground-truth crops, 52
+            // training / 20 unseen flights, pipeline/estimator/RESULTS.md
+            // session 9): a 256 → 64 → 2 MLP on these crops, trained with
+            // size-balanced weights, gave a day m300 at 9–14 px P(large)
+            // 0.78 against 0.25 for the small airframes, where the size
+            // alone gives 0.46 / 0.47.
+            shape_head: Some(ShapeHeadConfig { crop_px: 16, context: 3.0, hidden: vec![64], size_classes: 2 }),
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             forecast_head_weight: None,
@@ -176,6 +206,7 @@ impl ModelConfig {
             f2_hidden: vec![16, 16],
             f3_hidden: vec![16, 16],
             f3_size_law_hidden: Some(vec![8]),
+            shape_head: None,
             motion_hidden: vec![16, 16],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             forecast_head_weight: None,
@@ -271,6 +302,17 @@ impl ModelConfig {
                 return bad(format!("{name} must list positive widths, got {h:?}"));
             }
         }
+        if let Some(h) = &self.shape_head {
+            if h.crop_px < 4 || h.size_classes == 0 || !self.num_classes.is_multiple_of(h.size_classes) {
+                return bad(format!(
+                    "shape_head needs crop_px ≥ 4 and size_classes dividing num_classes ({}), got crop_px {} size_classes {}",
+                    self.num_classes, h.crop_px, h.size_classes
+                ));
+            }
+            if !(h.context.is_finite() && h.context >= 1.0) || h.hidden.is_empty() || h.hidden.contains(&0) {
+                return bad(format!("shape_head needs context ≥ 1 and positive hidden widths, got {} / {:?}", h.context, h.hidden));
+            }
+        }
         if self.horizons_s.is_empty() || self.horizons_s.iter().any(|h| !(h.is_finite() && *h > 0.0)) {
             return bad(format!("horizons_s must be positive seconds, got {:?}", self.horizons_s));
         }
@@ -327,6 +369,10 @@ pub struct TrainConfig {
     pub stage3: StageConfig,
     /// Motion head (Gaussian NLL on future positions).
     pub motion: StageConfig,
+    /// The shape head (size-balanced cross-entropy; absent in manifests
+    /// written before it existed: the default).
+    #[serde(default = "default_shape_stage")]
+    pub shape: StageConfig,
     /// DETR λ1: weight of the L1 box loss (loss and matching cost).
     pub lambda_l1: f32,
     /// DETR λ2: weight of the GIoU loss (loss and matching cost).
@@ -372,6 +418,7 @@ impl Default for TrainConfig {
             stage2: StageConfig::new(2000, 64, 1e-3),
             stage3: StageConfig::new(2000, 64, 1e-3),
             motion: StageConfig::new(2000, 64, 1e-3),
+            shape: default_shape_stage(),
             lambda_l1: 5.0,
             lambda_giou: 2.0,
             match_class_weight: 1.0,
@@ -383,6 +430,10 @@ impl Default for TrainConfig {
     }
 }
 
+fn default_shape_stage() -> StageConfig {
+    StageConfig::new(1500, 128, 1e-3)
+}
+
 impl TrainConfig {
     /// Checks every stage.
     pub fn validate(&self) -> Result<()> {
@@ -391,6 +442,7 @@ impl TrainConfig {
             ("stage2", &self.stage2),
             ("stage3", &self.stage3),
             ("motion", &self.motion),
+            ("shape", &self.shape),
         ] {
             if s.batch_size == 0 {
                 return Err(ModelError::InvalidConfig(format!("{name}.batch_size must be positive")));

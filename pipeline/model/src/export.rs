@@ -12,7 +12,7 @@ use prost::Message;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::arch::{self, RAY_DIM, SERVING_INPUTS, SERVING_OUTPUTS};
+use crate::arch::{self, RAY_DIM, SERVING_INPUTS, SERVING_OUTPUTS, SHAPE_INPUTS, SHAPE_OUTPUT};
 use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{ModelError, Result};
 use crate::graph::{OnnxGraph, Params, WeightMode, onnx::OPSET};
@@ -104,11 +104,21 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn io_shapes(cfg: &ModelConfig) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
+/// The serving graph's input and output names with their shapes (batch 1).
+fn io_shapes(cfg: &ModelConfig) -> (Vec<(&'static str, Vec<usize>)>, Vec<(&'static str, Vec<usize>)>) {
     let (s, m, k, c1) = (cfg.crop_px, cfg.num_queries, cfg.horizons_s.len(), cfg.num_classes + 1);
-    let inputs = vec![vec![1, 3, s, s], vec![1, 1, s, s], vec![1, 2], vec![1, 6], vec![1, 1], vec![1, RAY_DIM]];
-    let outputs =
-        vec![vec![1, m, c1], vec![1, m, 4], vec![1, m], vec![1, m, 6], vec![1, m, 9], vec![1, m, k, 3], vec![1, m, k]];
+    let mut inputs: Vec<_> = SERVING_INPUTS
+        .into_iter()
+        .zip([vec![1, 3, s, s], vec![1, 1, s, s], vec![1, 2], vec![1, 6], vec![1, 1], vec![1, RAY_DIM]])
+        .collect();
+    let mut outputs: Vec<_> = SERVING_OUTPUTS
+        .into_iter()
+        .zip([vec![1, m, c1], vec![1, m, 4], vec![1, m], vec![1, m, 6], vec![1, m, 9], vec![1, m, k, 3], vec![1, m, k]])
+        .collect();
+    if let Some(h) = &cfg.shape_head {
+        inputs.extend(SHAPE_INPUTS.into_iter().zip([vec![1, h.crop_px * h.crop_px], vec![1, h.size_classes], vec![1, 1]]));
+        outputs.push((SHAPE_OUTPUT, vec![1, h.size_classes]));
+    }
     (inputs, outputs)
 }
 
@@ -124,9 +134,10 @@ pub fn serving_model_proto(cfg: &ModelConfig, params: &Params) -> Result<candle_
     cfg.validate()?;
     let (in_shapes, _) = io_shapes(cfg);
     let mut g = OnnxGraph::new(params, WeightMode::Initializers);
-    let v: Vec<_> = SERVING_INPUTS.iter().zip(&in_shapes).map(|(n, s)| g.input(n, s)).collect();
-    let o = arch::serving(&mut g, cfg, &v[0], &v[1], &v[2], &v[3], &v[4], &v[5])?;
-    let outs = [
+    let v: Vec<_> = in_shapes.iter().map(|(n, s)| g.input(n, s)).collect();
+    let shape_in = (v.len() == 9).then(|| arch::ShapeInputs { crop: &v[6], size_prior: &v[7], weight: &v[8] });
+    let o = arch::serving(&mut g, cfg, &v[0], &v[1], &v[2], &v[3], &v[4], &v[5], shape_in)?;
+    let mut outs = vec![
         &o.class_logits,
         &o.boxes,
         &o.object_prob,
@@ -135,7 +146,8 @@ pub fn serving_model_proto(cfg: &ModelConfig, params: &Params) -> Result<candle_
         &o.future_position_m,
         &o.future_sigma_m,
     ];
-    for (name, val) in SERVING_OUTPUTS.iter().zip(outs) {
+    outs.extend(o.shape_logits.as_ref());
+    for (name, val) in SERVING_OUTPUTS.into_iter().chain(cfg.shape_head.as_ref().map(|_| SHAPE_OUTPUT)).zip(outs) {
         g.output(name, val);
     }
     let doc = "uavcast dual-branch Vision-Mamba detector + f2/f3 + motion head";
@@ -168,14 +180,21 @@ pub fn export(cfg: &ModelConfig, params: &Params, training: TrainingDescription)
         ),
         ("boxes", "(cx, cy, w, h) normalised to the crop"),
     ];
+    let shape_conventions = [
+        ("shape_crop", "[B,P²] grey window of context × box side about the track's last detection, area-resampled to P × P, minus its border median, over (its std + 2)"),
+        ("size_prior", "[B,S] the track's airframe size-class probabilities (softmax of its summed shape_logits evidence)"),
+        ("size_prior_weight", "[B,1] 0..1: how far f3 takes the size class from size_prior instead of the detector"),
+        ("shape_logits", "[B,S] the shape head's size-class logits of shape_crop"),
+    ];
+    let conventions: Vec<_> = conventions.into_iter().chain(shape_conventions.into_iter().filter(|_| cfg.shape_head.is_some())).collect();
     let manifest = Manifest {
         format_version: MANIFEST_VERSION,
         architecture_hash,
         model_sha256: hex(&Sha256::digest(&onnx)),
         opset: OPSET,
         parameters: params.num_parameters(""),
-        inputs: SERVING_INPUTS.iter().zip(&ins).map(|(n, s)| spec(n, s)).collect(),
-        outputs: SERVING_OUTPUTS.iter().zip(&outs).map(|(n, s)| spec(n, s)).collect(),
+        inputs: ins.iter().map(|(n, s)| spec(n, s)).collect(),
+        outputs: outs.iter().map(|(n, s)| spec(n, s)).collect(),
         config: cfg.clone(),
         input_conventions: conventions.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
         training,

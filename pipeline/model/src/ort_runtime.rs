@@ -19,7 +19,7 @@ use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::value::Tensor;
 
-use crate::arch::{LEGACY_SERVING_INPUTS, RAY_DIM, SERVING_INPUTS, SERVING_OUTPUTS};
+use crate::arch::{LEGACY_SERVING_INPUTS, RAY_DIM, SERVING_INPUTS, SERVING_OUTPUTS, SHAPE_INPUTS, SHAPE_OUTPUT};
 use crate::config::ModelConfig;
 use crate::error::{ModelError, Result};
 use crate::export::Manifest;
@@ -93,8 +93,12 @@ impl OrtModel {
         let session = builder.commit_from_memory(onnx)?;
         let names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
         let legacy_inputs = names == LEGACY_SERVING_INPUTS;
-        if names != SERVING_INPUTS && !legacy_inputs {
-            return Err(ModelError::Ort(format!("model inputs {names:?}, expected {SERVING_INPUTS:?}")));
+        let expected: Vec<&str> = match manifest.config.shape_head {
+            Some(_) => SERVING_INPUTS.iter().chain(&SHAPE_INPUTS).copied().collect(),
+            None => SERVING_INPUTS.to_vec(),
+        };
+        if names != expected && !(legacy_inputs && manifest.config.shape_head.is_none()) {
+            return Err(ModelError::Ort(format!("model inputs {names:?}, expected {expected:?} (as its manifest's config says)")));
         }
         Ok(Self { session, cfg: manifest.config.clone(), legacy_inputs })
     }
@@ -113,11 +117,20 @@ impl OrtModel {
         let origin = Tensor::from_array((vec![b, 2], input.crop_origin_flat()))?;
         let orb = Tensor::from_array((vec![b, 6], input.x2_orb_flat()))?;
         let time = Tensor::from_array((vec![b, 1], input.track_time_s.clone()))?;
+        let shape = input.shape_inputs(&self.cfg);
         let outputs = if self.legacy_inputs {
             self.session.run(ort::inputs![rgb, event, origin, orb, time])?
         } else {
             let ray = Tensor::from_array((vec![b, RAY_DIM as i64], input.pixel_ray_flat()))?;
-            self.session.run(ort::inputs![rgb, event, origin, orb, time, ray])?
+            match (&self.cfg.shape_head, shape) {
+                (Some(h), Some((crop, prior, weight))) => {
+                    let crop = Tensor::from_array((vec![b, (h.crop_px * h.crop_px) as i64], crop))?;
+                    let prior = Tensor::from_array((vec![b, h.size_classes as i64], prior))?;
+                    let weight = Tensor::from_array((vec![b, 1], weight))?;
+                    self.session.run(ort::inputs![rgb, event, origin, orb, time, ray, crop, prior, weight])?
+                }
+                _ => self.session.run(ort::inputs![rgb, event, origin, orb, time, ray])?,
+            }
         };
         let mut out = ServingOutput {
             batch: input.batch(),
@@ -125,7 +138,8 @@ impl OrtModel {
             horizons_s: self.cfg.horizons_s.clone(),
             ..Default::default()
         };
-        for name in SERVING_OUTPUTS {
+        let shape_output = self.cfg.shape_head.as_ref().map(|_| SHAPE_OUTPUT);
+        for name in SERVING_OUTPUTS.into_iter().chain(shape_output) {
             let value = outputs.get(name).ok_or_else(|| ModelError::Ort(format!("output `{name}` missing")))?;
             let (_, data) = value.try_extract_tensor::<f32>()?;
             if let Some(slot) = out.field_mut(name) {

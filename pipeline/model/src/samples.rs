@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::ModelConfig;
+use crate::config::{ModelConfig, ShapeHeadConfig};
 use crate::error::{ModelError, Result};
 
 /// One annotated object in a detector crop.
@@ -83,6 +83,20 @@ pub struct MotionSample {
     pub futures: Vec<FutureTarget>,
 }
 
+/// The shape head: a size-normalised crop ([`shape_crop`]) and its log's
+/// label-free size class.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShapeSample {
+    /// `crop_px²` values from [`shape_crop`].
+    pub crop: Vec<f32>,
+    /// Airframe size class, `0..size_classes`.
+    pub size_class: usize,
+    /// The box side the crop was cut for, px (its apparent size).
+    pub box_side_px: f32,
+    /// Loss weight (the trainer balances the classes within apparent-size bins).
+    pub weight: f32,
+}
+
 /// All samples of one training run; stages with no samples are skipped.
 #[derive(Debug, Clone, Default)]
 pub struct TrainingSet {
@@ -94,6 +108,8 @@ pub struct TrainingSet {
     pub stage3: Vec<Stage3Sample>,
     /// Motion head.
     pub motion: Vec<MotionSample>,
+    /// The shape head.
+    pub shape: Vec<ShapeSample>,
 }
 
 /// Interleaved 8-bit RGB (`crop_px² × 3`, row-major) → channel-first model
@@ -126,6 +142,59 @@ pub fn events_to_input(cfg: &ModelConfig, counts: &[i8]) -> Result<Vec<f32>> {
     Ok(counts.iter().map(|&c| (f32::from(c) / cfg.event_count_scale).clamp(-1.0, 1.0)).collect())
 }
 
+/// The shape head's input ([`crate::arch::shape`]): the grey window of side
+/// `context · box_side_px` centred on `centre_px` of an interleaved 8-bit RGB
+/// image, area-resampled (4 × 4 bilinear sub-samples per cell) to
+/// `crop_px × crop_px` (pixels outside the image repeat its edge), minus the
+/// median of the crop's border cells, divided by (its standard deviation +
+/// 2 grey levels). `None` for an image of the wrong length, an empty image
+/// or a non-finite or non-positive box.
+pub fn shape_crop(head: &ShapeHeadConfig, rgb_hwc: &[u8], width: usize, height: usize, centre_px: [f64; 2], box_side_px: f64) -> Option<Vec<f32>> {
+    const SUB: usize = 4;
+    if width == 0 || height == 0 || rgb_hwc.len() != 3 * width * height {
+        return None;
+    }
+    if !(box_side_px.is_finite() && box_side_px > 0.0 && centre_px.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    let p = head.crop_px;
+    let side = f64::from(head.context) * box_side_px.max(1.0);
+    let (x0, y0) = (centre_px[0] - side / 2.0, centre_px[1] - side / 2.0);
+    let grey_at = |x: usize, y: usize| {
+        let i = (y * width + x) * 3;
+        0.299 * f64::from(rgb_hwc[i]) + 0.587 * f64::from(rgb_hwc[i + 1]) + 0.114 * f64::from(rgb_hwc[i + 2])
+    };
+    let grey = |x: f64, y: f64| {
+        let x = x.clamp(0.0, (width - 1) as f64);
+        let y = y.clamp(0.0, (height - 1) as f64);
+        let (xi, yi) = (x.floor() as usize, y.floor() as usize);
+        let (xj, yj) = ((xi + 1).min(width - 1), (yi + 1).min(height - 1));
+        let (fx, fy) = (x - xi as f64, y - yi as f64);
+        grey_at(xi, yi) * (1.0 - fx) * (1.0 - fy) + grey_at(xj, yi) * fx * (1.0 - fy) + grey_at(xi, yj) * (1.0 - fx) * fy + grey_at(xj, yj) * fx * fy
+    };
+    let cell = side / p as f64;
+    let mut out = vec![0.0f64; p * p];
+    for oy in 0..p {
+        for ox in 0..p {
+            let mut acc = 0.0;
+            for sy in 0..SUB {
+                for sx in 0..SUB {
+                    let x = x0 + (ox as f64 + (sx as f64 + 0.5) / SUB as f64) * cell;
+                    let y = y0 + (oy as f64 + (sy as f64 + 0.5) / SUB as f64) * cell;
+                    acc += grey(x, y);
+                }
+            }
+            out[oy * p + ox] = acc / (SUB * SUB) as f64;
+        }
+    }
+    let mut border: Vec<f64> = (0..p * p).filter(|i| i / p == 0 || i / p == p - 1 || i % p == 0 || i % p == p - 1).map(|i| out[i]).collect();
+    border.sort_by(f64::total_cmp);
+    let median = border[border.len() / 2];
+    let mean = out.iter().sum::<f64>() / out.len() as f64;
+    let std = (out.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / out.len() as f64).sqrt();
+    Some(out.iter().map(|v| ((v - median) / (std + 2.0)) as f32).collect())
+}
+
 impl DetectionSample {
     /// Checks sizes and box ranges against `cfg`.
     pub fn validate(&self, cfg: &ModelConfig) -> Result<()> {
@@ -152,5 +221,57 @@ impl DetectionSample {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn head() -> ShapeHeadConfig {
+        ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![4], size_classes: 2 }
+    }
+
+    /// A grey image with a dark square of side `side` px centred at `c`.
+    fn image(w: usize, h: usize, c: [f64; 2], side: f64) -> Vec<u8> {
+        let mut rgb = vec![200u8; 3 * w * h];
+        for y in 0..h {
+            for x in 0..w {
+                if (x as f64 + 0.5 - c[0]).abs() < side / 2.0 && (y as f64 + 0.5 - c[1]).abs() < side / 2.0 {
+                    rgb[(y * w + x) * 3..(y * w + x) * 3 + 3].fill(20);
+                }
+            }
+        }
+        rgb
+    }
+
+    #[test]
+    fn the_shape_crop_scales_with_the_box_so_apparent_size_drops_out() {
+        let (w, h) = (120, 80);
+        // The same square at two apparent sizes, each cropped for its own box.
+        let small = shape_crop(&head(), &image(w, h, [40.0, 40.0], 6.0), w, h, [40.0, 40.0], 6.0).unwrap();
+        let large = shape_crop(&head(), &image(w, h, [60.0, 40.0], 18.0), w, h, [60.0, 40.0], 18.0).unwrap();
+        assert_eq!(small.len(), 64);
+        let cos = |a: &[f32], b: &[f32]| {
+            let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+            dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt() * b.iter().map(|x| x * x).sum::<f32>().sqrt())
+        };
+        // Dark centre, background at 0 after the border median.
+        assert!(small[3 * 8 + 3] < -1.0 && small[0].abs() < 1e-6, "{small:?}");
+        // Cropped for a box three times too large, the square shrinks in the crop.
+        let wrong = shape_crop(&head(), &image(w, h, [40.0, 40.0], 6.0), w, h, [40.0, 40.0], 18.0).unwrap();
+        let (same, other) = (cos(&small, &large), cos(&small, &wrong));
+        assert!(same > 0.95 && other < 0.9, "cosine similarity: same shape {same}, wrong box {other}");
+    }
+
+    #[test]
+    fn the_shape_crop_refuses_bad_input_and_repeats_the_edge_outside_the_image() {
+        let (w, h) = (32, 24);
+        let img = image(w, h, [2.0, 2.0], 4.0);
+        assert!(shape_crop(&head(), &img[1..], w, h, [2.0, 2.0], 4.0).is_none());
+        assert!(shape_crop(&head(), &img, w, h, [2.0, 2.0], f64::NAN).is_none());
+        assert!(shape_crop(&head(), &img, w, h, [2.0, 2.0], 0.0).is_none());
+        let c = shape_crop(&head(), &img, w, h, [2.0, 2.0], 4.0).unwrap();
+        assert!(c.iter().all(|v| v.is_finite()));
     }
 }

@@ -28,6 +28,16 @@ pub struct ServingInput {
     /// The viewing ray at each crop's centre (see [`crate::arch::heads::f3`]
     /// and `uavcast_geometry::PixelRay::to_row`).
     pub pixel_ray: Vec<[f32; RAY_DIM]>,
+    /// Models with a shape head ([`crate::arch::shape`]): `batch ×
+    /// crop_px²` size-normalised crops from [`crate::samples::shape_crop`]
+    /// (empty: none for any crop, all zeros).
+    pub shape_crop: Vec<f32>,
+    /// `batch × size_classes` size-class probabilities of each crop's track
+    /// (empty: uniform).
+    pub size_prior: Vec<f32>,
+    /// Per crop, how far f3 takes its size class from `size_prior` rather
+    /// than the detector, 0..1 (empty: 0, the detector's).
+    pub size_prior_weight: Vec<f32>,
 }
 
 impl ServingInput {
@@ -54,7 +64,36 @@ impl ServingInput {
                 return Err(ModelError::InputSize { what: what.into(), expected, actual });
             }
         }
+        if let Some(h) = &cfg.shape_head {
+            let shape_checks = [
+                ("shape_crop", h.crop_px * h.crop_px * b, self.shape_crop.len()),
+                ("size_prior", h.size_classes * b, self.size_prior.len()),
+                ("size_prior_weight", b, self.size_prior_weight.len()),
+            ];
+            for (what, expected, actual) in shape_checks {
+                if actual != 0 && expected != actual {
+                    return Err(ModelError::InputSize { what: what.into(), expected, actual });
+                }
+            }
+            if self.size_prior_weight.iter().any(|w| !(0.0..=1.0).contains(w)) || self.size_prior.iter().any(|p| !p.is_finite()) {
+                return Err(ModelError::InvalidConfig("size_prior_weight must lie in [0, 1] and size_prior be finite".into()));
+            }
+        }
         Ok(())
+    }
+
+    /// The shape head's three inputs, flattened, with the defaults for
+    /// empty fields (zero crops, uniform prior, weight 0); `None` for a
+    /// model without a shape head.
+    pub fn shape_inputs(&self, cfg: &ModelConfig) -> Option<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+        let h = cfg.shape_head.as_ref()?;
+        let b = self.batch();
+        let or = |v: &Vec<f32>, n: usize, fill: f32| if v.is_empty() { vec![fill; n] } else { v.clone() };
+        Some((
+            or(&self.shape_crop, b * h.crop_px * h.crop_px, 0.0),
+            or(&self.size_prior, b * h.size_classes, 1.0 / h.size_classes as f32),
+            or(&self.size_prior_weight, b, 0.0),
+        ))
     }
 
     /// `x2_orb` flattened row-major.
@@ -126,6 +165,9 @@ pub struct ServingOutput {
     pub future_position_m: Vec<f32>,
     /// `[B, M, K]`.
     pub future_sigma_m: Vec<f32>,
+    /// `[B, S]` the shape head's logits of each crop's `shape_crop` (empty
+    /// for models without one).
+    pub shape_logits: Vec<f32>,
 }
 
 fn arr<const N: usize>(s: &[f32]) -> [f32; N] {
@@ -135,9 +177,10 @@ fn arr<const N: usize>(s: &[f32]) -> [f32; N] {
 }
 
 impl ServingOutput {
-    /// Every output as `(name, values)`, in [`crate::arch::SERVING_OUTPUTS`] order.
-    pub fn fields(&self) -> [(&'static str, &[f32]); 7] {
-        [
+    /// Every output as `(name, values)`, in [`crate::arch::SERVING_OUTPUTS`]
+    /// order, then `shape_logits` (empty without a shape head).
+    pub fn fields(&self) -> Vec<(&'static str, &[f32])> {
+        vec![
             ("class_logits", &self.class_logits),
             ("boxes", &self.boxes),
             ("object_prob", &self.object_prob),
@@ -145,6 +188,7 @@ impl ServingOutput {
             ("x3", &self.x3),
             ("future_position_m", &self.future_position_m),
             ("future_sigma_m", &self.future_sigma_m),
+            ("shape_logits", &self.shape_logits),
         ]
     }
 
@@ -158,6 +202,7 @@ impl ServingOutput {
             "x3" => &mut self.x3,
             "future_position_m" => &mut self.future_position_m,
             "future_sigma_m" => &mut self.future_sigma_m,
+            "shape_logits" => &mut self.shape_logits,
             _ => return None,
         })
     }
@@ -186,6 +231,12 @@ impl ServingOutput {
             x3: arr(&self.x3[i * X3_DIM..]),
             forecasts,
         })
+    }
+
+    /// The shape head's size-class logits of crop `b` (`None` without a shape head).
+    pub fn shape_logits_of(&self, b: usize) -> Option<&[f32]> {
+        let s = self.shape_logits.len() / self.batch.max(1);
+        (s > 0 && b < self.batch).then(|| &self.shape_logits[b * s..(b + 1) * s])
     }
 
     /// The most confident query of crop `b`.

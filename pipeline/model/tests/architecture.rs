@@ -111,7 +111,7 @@ fn all_outputs_loss(cfg: &ModelConfig, params: &mut Params, seed: u64) -> Tensor
 fn outputs_loss(cfg: &ModelConfig, params: &mut Params, seed: u64, detector_only: bool) -> Tensor {
     let [rgb, evt, origin, orb, time, ray] = random_inputs(cfg, 2, seed);
     let mut g = CandleGraph::new(params);
-    let o = arch::serving(&mut g, cfg, &rgb, &evt, &origin, &orb, &time, &ray).unwrap();
+    let o = arch::serving(&mut g, cfg, &rgb, &evt, &origin, &orb, &time, &ray, None).unwrap();
     let mut loss = Tensor::new(0f32, CPU).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed + 1000);
     let all = [&o.class_logits, &o.boxes, &o.x2, &o.x3, &o.future_position_m, &o.future_sigma_m];

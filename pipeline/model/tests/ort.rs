@@ -13,6 +13,7 @@ use uavcast_model::ort_runtime::{InferenceHandle, OrtModel, OrtOptions};
 use uavcast_model::samples::TrainingSet;
 use uavcast_model::serving::{ServingInput, ServingOutput};
 use uavcast_model::train::Trainer;
+use uavcast_model::config::ShapeHeadConfig;
 use uavcast_model::{EncoderKind, ModelConfig, ModelError, TrainConfig};
 
 fn input(cfg: &ModelConfig, batch: usize, seed: u64) -> ServingInput {
@@ -26,8 +27,23 @@ fn input(cfg: &ModelConfig, batch: usize, seed: u64) -> ServingInput {
         inp.x2_orb.push(std::array::from_fn(|_| rng.gen_range(-30.0..30.0)));
         inp.track_time_s.push(rng.gen_range(0.0..30.0));
         inp.pixel_ray.push(common::pinhole_ray(rng.gen_range(0.0..1280.0), rng.gen_range(0.0..720.0)));
+        if let Some(h) = &cfg.shape_head {
+            inp.shape_crop.extend((0..h.crop_px * h.crop_px).map(|_| rng.gen_range(-2.0f32..2.0)));
+            let p: f32 = rng.gen_range(0.0..1.0);
+            inp.size_prior.extend([p, 1.0 - p]);
+            inp.size_prior_weight.push(rng.gen_range(0.0..1.0));
+        }
     }
     inp
+}
+
+/// The tiny configuration with two classes and a shape head.
+fn tiny_with_shape() -> ModelConfig {
+    ModelConfig {
+        num_classes: 2,
+        shape_head: Some(ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2 }),
+        ..ModelConfig::tiny(EncoderKind::Mamba)
+    }
 }
 
 fn max_rel_err(a: &ServingOutput, b: &ServingOutput) -> (f32, &'static str) {
@@ -46,17 +62,21 @@ fn max_rel_err(a: &ServingOutput, b: &ServingOutput) -> (f32, &'static str) {
 
 /// A briefly trained tiny model (so the buffers are fitted, not defaults).
 fn trained(enc: EncoderKind) -> Trainer {
-    let cfg = ModelConfig::tiny(enc);
+    trained_config(ModelConfig::tiny(enc))
+}
+
+fn trained_config(cfg: ModelConfig) -> Trainer {
     let mut tc = TrainConfig::default();
-    for s in [&mut tc.detector, &mut tc.stage2, &mut tc.stage3, &mut tc.motion] {
+    for s in [&mut tc.detector, &mut tc.stage2, &mut tc.stage3, &mut tc.motion, &mut tc.shape] {
         s.steps = 3;
         s.batch_size = 8;
     }
     let set = TrainingSet {
         detection: common::detection_set(&cfg, 8, 1),
         stage2: common::stage2_set(32, 2),
-        stage3: common::stage3_set(32, 3),
+        stage3: common::stage3_set_for(&cfg, 32, 3),
         motion: common::motion_set(16, 4, 0.5),
+        shape: if cfg.shape_head.is_some() { common::shape_set(&cfg, 16, 5) } else { Vec::new() },
     };
     let mut t = Trainer::new(cfg, tc).unwrap();
     t.train_all(&set).unwrap();
@@ -66,8 +86,13 @@ fn trained(enc: EncoderKind) -> Trainer {
 #[test]
 fn ort_matches_the_training_forward() {
     let lib = common::ort_library();
-    for enc in [EncoderKind::Mamba, EncoderKind::TransformerEncoder] {
-        let mut t = trained(enc);
+    for (enc, cfg) in [
+        (EncoderKind::Mamba, ModelConfig::tiny(EncoderKind::Mamba)),
+        (EncoderKind::TransformerEncoder, ModelConfig::tiny(EncoderKind::TransformerEncoder)),
+        (EncoderKind::Mamba, tiny_with_shape()),
+    ] {
+        let shape = cfg.shape_head.is_some();
+        let mut t = trained_config(cfg);
         let exported = export(t.config(), t.params(), TrainingDescription::default()).unwrap();
         let mut model = OrtModel::load(&lib, &exported.onnx, &exported.manifest, OrtOptions::default()).unwrap();
         // Batch 1 and 3: the exported batch dimension is symbolic.
@@ -79,8 +104,31 @@ fn ort_matches_the_training_forward() {
             eprintln!("{enc:?} batch {batch}: max relative difference {err:.2e} ({field})");
             assert!(err < 1e-4, "{enc:?} batch {batch}: `{field}` differs by {err} (relative)");
             assert!(got.best_query(batch - 1).is_some());
+            assert_eq!(got.shape_logits_of(batch - 1).map(<[f32]>::len), shape.then_some(2), "{enc:?} shape head {shape}");
         }
     }
+}
+
+#[test]
+fn with_a_shape_head_f3_reads_the_size_the_prior_gives_as_far_as_its_weight_says() {
+    let lib = common::ort_library();
+    let t = trained_config(tiny_with_shape());
+    let exported = export(t.config(), t.params(), TrainingDescription::default()).unwrap();
+    assert_eq!(exported.manifest.inputs.len(), 9);
+    assert_eq!(exported.manifest.outputs.last().map(|o| o.name.as_str()), Some("shape_logits"));
+    let mut model = OrtModel::load(&lib, &exported.onnx, &exported.manifest, OrtOptions::default()).unwrap();
+    let range = |model: &mut OrtModel, prior: [f32; 2], weight: f32| {
+        let mut inp = input(t.config(), 1, 77);
+        inp.size_prior = prior.to_vec();
+        inp.size_prior_weight = vec![weight];
+        let out = model.run(&inp).unwrap();
+        out.x3[..3].iter().map(|v| v * v).sum::<f32>().sqrt()
+    };
+    // Weight 0: the prior does not matter; weight 1: it does.
+    let (a, b) = (range(&mut model, [1.0, 0.0], 0.0), range(&mut model, [0.0, 1.0], 0.0));
+    assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+    let (a, b) = (range(&mut model, [1.0, 0.0], 1.0), range(&mut model, [0.0, 1.0], 1.0));
+    assert!((a - b).abs() > 1e-4, "{a} vs {b}");
 }
 
 #[test]
@@ -109,7 +157,7 @@ fn a_model_exported_before_the_pixel_ray_input_still_serves() {
     let inp = input(&manifest.config, 2, 21);
     let out = model.run(&inp).unwrap();
     for (name, values) in out.fields() {
-        assert!(!values.is_empty() && values.iter().all(|v| v.is_finite()), "{name}");
+        assert!((!values.is_empty() || name == "shape_logits") && values.iter().all(|v| v.is_finite()), "{name}");
     }
     assert!(out.best_query(1).is_some());
 }

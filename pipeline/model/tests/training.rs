@@ -79,6 +79,7 @@ fn training_is_reproducible_and_checkpoints_round_trip() {
         x2_orb: vec![[310.0, 210.0, 5.0, -3.0, 0.1, 0.2]],
         track_time_s: vec![2.5],
         pixel_ray: vec![common::pinhole_ray(310.0, 210.0)],
+        ..Default::default()
     };
     let bytes = a.checkpoint().unwrap();
     let mut restored = Trainer::from_checkpoint(&bytes, tc).unwrap();
@@ -171,4 +172,41 @@ fn bad_inputs_are_errors_not_panics() {
     assert!(matches!(t.train_detector(&[]), Err(ModelError::NoSamples(_))));
     let bad = ModelConfig { crop_px: 18, ..cfg };
     assert!(matches!(Trainer::new(bad, quick_train()), Err(ModelError::InvalidConfig(_))));
+}
+
+#[test]
+fn the_shape_head_learns_a_cross_from_a_blob_and_every_weight_of_it_moves() {
+    let cfg = ModelConfig {
+        num_classes: 2,
+        shape_head: Some(uavcast_model::config::ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![16], size_classes: 2 }),
+        ..ModelConfig::tiny(EncoderKind::Mamba)
+    };
+    let mut tc = TrainConfig::default();
+    tc.shape.steps = 80;
+    tc.shape.batch_size = 16;
+    let mut t = Trainer::new(cfg.clone(), tc).unwrap();
+    let before: Vec<(String, Vec<f32>)> = t
+        .params()
+        .vars_with_prefix("shape.")
+        .into_iter()
+        .map(|(n, v)| (n, v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()))
+        .collect();
+    assert!(!before.is_empty());
+    let report = t.train_shape(&common::shape_set(&cfg, 64, 9)).unwrap();
+    let (first, last) = (report.loss[..5].iter().sum::<f32>() / 5.0, report.loss[report.loss.len() - 5..].iter().sum::<f32>() / 5.0);
+    assert!(last < 0.5 * first, "shape CE {first} → {last}");
+    for (name, old) in before {
+        let v = t.params().vars_with_prefix(&name).into_iter().next().unwrap().1;
+        let new = v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!(old.iter().zip(&new).any(|(a, b)| a != b), "`{name}` did not move");
+    }
+    let held_out = common::shape_set(&cfg, 40, 10);
+    let correct = held_out
+        .iter()
+        .filter(|s| {
+            let l = t.predict_shape(&s.crop).unwrap();
+            usize::from(l[1] > l[0]) == s.size_class
+        })
+        .count();
+    assert!(correct >= 36, "{correct} / 40 held-out crops classified");
 }

@@ -17,6 +17,7 @@ pub mod fusion;
 pub mod heads;
 pub mod layers;
 pub mod mamba;
+pub mod shape;
 pub mod ssd;
 pub mod transformer;
 
@@ -43,6 +44,12 @@ pub const SERVING_INPUTS: [&str; 6] = ["rgb", "event", "crop_origin_px", "x2_orb
 /// The inputs of models exported before stage 3 took the pixel's ray (they
 /// still serve: [`crate::ort_runtime`] feeds what a model declares).
 pub const LEGACY_SERVING_INPUTS: [&str; 5] = ["rgb", "event", "crop_origin_px", "x2_orb", "track_time_s"];
+/// The inputs a model with a shape head takes after [`SERVING_INPUTS`]:
+/// the size-normalised crop of the track's last detection, the track's
+/// size-class probabilities and how far to use them (see [`shape`]).
+pub const SHAPE_INPUTS: [&str; 3] = ["shape_crop", "size_prior", "size_prior_weight"];
+/// The output a model with a shape head adds after [`SERVING_OUTPUTS`].
+pub const SHAPE_OUTPUT: &str = "shape_logits";
 /// Names of the serving graph's outputs, in order.
 pub const SERVING_OUTPUTS: [&str; 7] =
     ["class_logits", "boxes", "object_prob", "x2", "x3", "future_position_m", "future_sigma_m"];
@@ -64,12 +71,24 @@ pub struct ServingOut<T> {
     /// `[B, M, K]` per-axis σ of those forecasts, metres (times the
     /// per-horizon calibration buffer `motion.sigma_scale`).
     pub future_sigma_m: T,
+    /// `[B, S]` the shape head's size-class logits of `shape_crop` (models with one).
+    pub shape_logits: Option<T>,
+}
+
+/// The shape head's inputs: `crop [B, P²]`, `size_prior [B, S]`, `weight [B, 1]`.
+pub struct ShapeInputs<'a, T> {
+    pub crop: &'a T,
+    pub size_prior: &'a T,
+    pub weight: &'a T,
 }
 
 /// Every stage for every query. Inputs: the two crops, `crop_origin_px [B, 2]`
 /// (full-image pixel of the crop's top-left corner), `x2_orb [B, 6]`,
 /// `track_time_s [B, 1]`, `pixel_ray [B, RAY_DIM]` (the viewing ray at the
-/// crop's centre, see [`heads::f3`]).
+/// crop's centre, see [`heads::f3`]); with a shape head, its inputs (f3
+/// then reads the detector's class with the size the track's evidence
+/// gives, [`shape::size_blend`]).
+#[allow(clippy::too_many_arguments)]
 pub fn serving<G: Graph>(
     g: &mut G,
     cfg: &ModelConfig,
@@ -79,6 +98,7 @@ pub fn serving<G: Graph>(
     x2_orb: &G::T,
     track_time_s: &G::T,
     pixel_ray: &G::T,
+    shape_in: Option<ShapeInputs<'_, G::T>>,
 ) -> Result<ServingOut<G::T>> {
     let det = detector(g, cfg, rgb, event)?;
     let b = g.shape(rgb)[0];
@@ -99,7 +119,17 @@ pub fn serving<G: Graph>(
 
     let x2 = heads::f2(g, cfg, &centre_px, &orb)?;
     let ray = g.reshape(pixel_ray, &[b, 1, RAY_DIM])?;
-    let x3 = heads::f3(g, cfg, &x2, &size_px, &probs, &ray)?.x3;
+    let (f3_probs, shape_logits) = match (&cfg.shape_head, shape_in) {
+        (None, _) => (probs.clone(), None),
+        (Some(head), Some(si)) => {
+            let logits = shape::shape_logits(g, head, si.crop)?;
+            (shape::size_blend(g, cfg, &probs, si.size_prior, si.weight)?, Some(logits))
+        }
+        (Some(_), None) => {
+            return Err(crate::error::ModelError::InvalidConfig("a model with a shape head needs its shape inputs".into()));
+        }
+    };
+    let x3 = heads::f3(g, cfg, &x2, &size_px, &f3_probs, &ray)?.x3;
 
     let x3k = g.reshape(&x3, &[b, m, 1, X3_DIM])?;
     let x2k = g.reshape(&x2, &[b, m, 1, X2_DIM])?;
@@ -120,5 +150,6 @@ pub fn serving<G: Graph>(
         x3,
         future_position_m: mo.position_m,
         future_sigma_m: sigma,
+        shape_logits,
     })
 }

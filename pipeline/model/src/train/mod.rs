@@ -23,7 +23,7 @@ use crate::checkpoint;
 use crate::config::{ModelConfig, StageConfig, TrainConfig};
 use crate::error::{ModelError, Result};
 use crate::graph::{CandleGraph, Params};
-use crate::samples::{DetectionSample, MotionSample, Stage2Sample, Stage3Sample, TrainingSet};
+use crate::samples::{DetectionSample, MotionSample, ShapeSample, Stage2Sample, Stage3Sample, TrainingSet};
 use crate::serving::{Forecast, ServingInput, ServingOutput};
 
 /// The training stages, each owning the parameters under its prefix.
@@ -38,6 +38,8 @@ pub enum Stage {
     Stage3,
     /// Motion head: `motion.*`.
     Motion,
+    /// The shape head: `shape.*`.
+    Shape,
 }
 
 impl Stage {
@@ -48,6 +50,7 @@ impl Stage {
             Stage::Stage2 => "f2.",
             Stage::Stage3 => "f3.",
             Stage::Motion => "motion.",
+            Stage::Shape => "shape.",
         }
     }
 
@@ -57,6 +60,7 @@ impl Stage {
             Stage::Stage2 => "stage2",
             Stage::Stage3 => "stage3",
             Stage::Motion => "motion",
+            Stage::Shape => "shape",
         }
     }
 }
@@ -154,6 +158,7 @@ impl Trainer {
             x2_orb: vec![[0.0; 6]],
             track_time_s: vec![0.0],
             pixel_ray: vec![crate::serving::NEUTRAL_RAY],
+            ..Default::default()
         };
         self.forward(&input).map(|_| ())
     }
@@ -169,8 +174,17 @@ impl Trainer {
         let orb = Tensor::from_slice(&input.x2_orb_flat(), (b, 6), cpu)?;
         let time = Tensor::from_slice(&input.track_time_s, (b, 1), cpu)?;
         let ray = Tensor::from_slice(&input.pixel_ray_flat(), (b, RAY_DIM), cpu)?;
+        let shape = match (&self.cfg.shape_head, input.shape_inputs(&self.cfg)) {
+            (Some(h), Some((crop, prior, weight))) => Some((
+                Tensor::from_vec(crop, (b, h.crop_px * h.crop_px), cpu)?,
+                Tensor::from_vec(prior, (b, h.size_classes), cpu)?,
+                Tensor::from_vec(weight, (b, 1), cpu)?,
+            )),
+            _ => None,
+        };
+        let shape_in = shape.as_ref().map(|(crop, size_prior, weight)| arch::ShapeInputs { crop, size_prior, weight });
         let mut g = CandleGraph::new(&mut self.params);
-        let o = arch::serving(&mut g, &self.cfg, &rgb, &event, &origin, &orb, &time, &ray)?;
+        let o = arch::serving(&mut g, &self.cfg, &rgb, &event, &origin, &orb, &time, &ray, shape_in)?;
         let flat = |t: &Tensor| -> Result<Vec<f32>> { Ok(t.flatten_all()?.to_vec1::<f32>()?) };
         Ok(ServingOutput {
             batch: b,
@@ -183,6 +197,7 @@ impl Trainer {
             x3: flat(&o.x3)?,
             future_position_m: flat(&o.future_position_m)?,
             future_sigma_m: flat(&o.future_sigma_m)?,
+            shape_logits: o.shape_logits.as_ref().map(flat).transpose()?.unwrap_or_default(),
         })
     }
 
@@ -273,6 +288,9 @@ impl Trainer {
         if !set.motion.is_empty() {
             r.stages.push(self.train_motion(&set.motion)?);
         }
+        if !set.shape.is_empty() && self.cfg.shape_head.is_some() {
+            r.stages.push(self.train_shape(&set.shape)?);
+        }
         Ok(r)
     }
 
@@ -313,6 +331,38 @@ impl Trainer {
         let cfg = self.cfg.clone();
         let sc = self.train.motion.clone();
         self.run(Stage::Motion, &sc, rows.len(), |params, idx| stages::motion_loss(params, &cfg, &rows, idx))
+    }
+
+    /// The shape head: weighted cross-entropy of the size class (samples of
+    /// weight 0 are left out).
+    pub fn train_shape(&mut self, samples: &[ShapeSample]) -> Result<StageReport> {
+        let head = self.cfg.shape_head.clone().ok_or_else(|| ModelError::InvalidConfig("this model has no shape head".into()))?;
+        let p2 = head.crop_px * head.crop_px;
+        if let Some(s) = samples.iter().find(|s| s.crop.len() != p2 || s.size_class >= head.size_classes || !(s.weight.is_finite() && s.weight >= 0.0)) {
+            return Err(ModelError::InvalidConfig(format!(
+                "shape sample with {} crop values (expected {p2}), class {} (of {}), weight {}",
+                s.crop.len(),
+                s.size_class,
+                head.size_classes,
+                s.weight
+            )));
+        }
+        let kept: Vec<ShapeSample> = samples.iter().filter(|s| s.weight > 0.0).cloned().collect();
+        let (cfg, tc) = (self.cfg.clone(), self.train.clone());
+        let sc = tc.shape.clone();
+        self.run(Stage::Shape, &sc, kept.len(), |params, idx| stages::shape_loss(params, &cfg, &kept, idx))
+    }
+
+    /// The shape head alone: size-class logits of one [`crate::samples::shape_crop`].
+    pub fn predict_shape(&mut self, crop: &[f32]) -> Result<Vec<f32>> {
+        let head = self.cfg.shape_head.clone().ok_or_else(|| ModelError::InvalidConfig("this model has no shape head".into()))?;
+        let p2 = head.crop_px * head.crop_px;
+        if crop.len() != p2 {
+            return Err(ModelError::InputSize { what: "shape crop".into(), expected: p2, actual: crop.len() });
+        }
+        let c = Tensor::from_slice(crop, (1, p2), &Device::Cpu)?;
+        let mut g = CandleGraph::new(&mut self.params);
+        Ok(arch::shape::shape_logits(&mut g, &head, &c)?.flatten_all()?.to_vec1::<f32>()?)
     }
 
     /// The optimisation loop shared by all stages.

@@ -10,7 +10,7 @@ use crate::error::{ModelError, Result};
 use crate::graph::{CandleGraph, Params};
 use crate::hungarian::{MatchWeights, match_queries};
 use crate::losses::{gaussian_nll, giou_loss, mse, weighted_cross_entropy};
-use crate::samples::{BoxTarget, DetectionSample, MotionSample, Stage2Sample, Stage3Sample};
+use crate::samples::{BoxTarget, DetectionSample, MotionSample, ShapeSample, Stage2Sample, Stage3Sample};
 
 const CPU: &Device = &Device::Cpu;
 
@@ -362,4 +362,32 @@ pub(crate) fn motion_loss(params: &mut Params, cfg: &ModelConfig, rows: &[Motion
     let nll = gaussian_nll(&residual, &mo.log_sigma_norm)?;
     let rmse = (&mo.position_m - &target)?.sqr()?.mean_all()?.sqrt()?.to_scalar::<f32>()?;
     Ok(BatchLoss { components: vec![("nll", nll.to_scalar::<f32>()?), ("rmse_m", rmse)], total: nll })
+}
+
+/// The shape head's loss: cross-entropy of its size-class logits, each
+/// sample weighted by its `weight` (the builder balances the classes within
+/// apparent-size bins), normalised by the batch's total weight.
+pub(crate) fn shape_loss(params: &mut Params, cfg: &ModelConfig, samples: &[ShapeSample], idx: &[usize]) -> Result<BatchLoss> {
+    let head = cfg.shape_head.as_ref().ok_or_else(|| ModelError::InvalidConfig("shape loss without a shape head".into()))?;
+    let (p2, s) = (head.crop_px * head.crop_px, head.size_classes);
+    let crop = rows_tensor(&idx.iter().map(|&i| &samples[i].crop[..]).collect::<Vec<_>>(), p2)?;
+    let mut onehot = vec![0.0f32; idx.len() * s];
+    for (r, &i) in idx.iter().enumerate() {
+        onehot[r * s + samples[i].size_class] = 1.0;
+    }
+    let onehot = Tensor::from_vec(onehot, (idx.len(), s), CPU)?;
+    let weights: Vec<f32> = idx.iter().map(|&i| samples[i].weight).collect();
+    let weights = Tensor::from_vec(weights, idx.len(), CPU)?;
+    let mut g = CandleGraph::new(params);
+    let logits = arch::shape::shape_logits(&mut g, head, &crop)?;
+    let ce = weighted_cross_entropy(&logits, &onehot, &weights)?;
+    let accuracy = {
+        let l = logits.to_vec2::<f32>()?;
+        let hits = idx.iter().zip(&l).filter(|(i, row)| {
+            let best = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(k, _)| k);
+            best == samples[**i].size_class
+        });
+        hits.count() as f32 / idx.len().max(1) as f32
+    };
+    Ok(BatchLoss { components: vec![("ce", ce.to_scalar::<f32>()?), ("accuracy", accuracy)], total: ce })
 }

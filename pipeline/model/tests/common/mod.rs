@@ -160,6 +160,40 @@ pub fn stage2_set(n: usize, seed: u64) -> Vec<Stage2Sample> {
 }
 
 /// Stage-3 samples: box size ∝ 1 / depth for a 0.35 m drone.
+/// `stage3_set` with `num_classes` classes (class 0 likely, the rest of the
+/// mass on "no object").
+pub fn stage3_set_for(cfg: &ModelConfig, n: usize, seed: u64) -> Vec<Stage3Sample> {
+    let mut set = stage3_set(n, seed);
+    for s in &mut set {
+        s.class_prob = vec![0.0; cfg.num_classes + 1];
+        s.class_prob[0] = 0.9;
+        s.class_prob[cfg.num_classes] = 0.1;
+    }
+    set
+}
+
+/// Shape-head samples: class 1 a thin cross, class 0 a compact blob, in
+/// crops of the model's shape head (noise added; weights 1).
+pub fn shape_set(cfg: &ModelConfig, n: usize, seed: u64) -> Vec<uavcast_model::samples::ShapeSample> {
+    let head = cfg.shape_head.as_ref().expect("a shape head");
+    let p = head.crop_px;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|i| {
+            let class = i % 2;
+            let c = (p / 2) as i64;
+            let crop = (0..p * p)
+                .map(|j| {
+                    let (x, y) = ((j % p) as i64 - c, (j / p) as i64 - c);
+                    let on = if class == 1 { x == 0 || y == 0 } else { x.abs() <= 1 && y.abs() <= 1 };
+                    (if on { -2.0 } else { 0.0 }) + rng.gen_range(-0.3..0.3)
+                })
+                .collect();
+            uavcast_model::samples::ShapeSample { crop, size_class: class, box_side_px: 8.0, weight: 1.0 }
+        })
+        .collect()
+}
+
 pub fn stage3_set(n: usize, seed: u64) -> Vec<Stage3Sample> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
