@@ -113,6 +113,7 @@ fn score(trainer: &mut Trainer, cfg: &ModelConfig, dir: &Path) {
             track_time_s: vec![0.0; batch.len()],
             // Only the detector's outputs are read.
             pixel_ray: vec![uavcast_model::serving::NEUTRAL_RAY; batch.len()],
+            ..Default::default()
         };
         let out = trainer.forward(&input).expect("forward");
         for (i, (kind, p, o, _, _)) in batch.iter().enumerate() {

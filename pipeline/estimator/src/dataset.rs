@@ -35,7 +35,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use uavcast_label::LabelRow;
 use uavcast_model::ModelConfig;
-use uavcast_model::samples::{BoxTarget, DetectionSample, events_to_input, rgb_to_input};
+use uavcast_model::samples::{BoxTarget, DetectionSample, ShapeSample, events_to_input, rgb_to_input, shape_crop};
 use uavcast_vision::Rect;
 
 use crate::cues::{CueConfig, CueTracker};
@@ -91,6 +91,13 @@ pub struct DatasetConfig {
     pub zoomed_positives_per_frame: usize,
     #[serde(default = "default_zoom_range")]
     pub zoom_range: [f64; 2],
+    /// Shape-head samples per labelled frame (models with a shape head):
+    /// crops of the label's box ([`uavcast_model::samples::shape_crop`]),
+    /// each with its centre moved by up to ±`SHAPE_CENTRE_JITTER` box sides
+    /// and its side scaled by up to e^±`SHAPE_SCALE_JITTER` — the online
+    /// estimator cuts them about a detection, which is neither exact.
+    #[serde(default = "default_shape_samples_per_frame")]
+    pub shape_samples_per_frame: usize,
     #[serde(skip)]
     pub cues: CueConfig,
 }
@@ -113,6 +120,7 @@ impl Default for DatasetConfig {
             night_below_grey: default_night_below_grey(),
             zoomed_positives_per_frame: 0,
             zoom_range: default_zoom_range(),
+            shape_samples_per_frame: default_shape_samples_per_frame(),
             cues: CueConfig::default(),
         }
     }
@@ -134,6 +142,15 @@ pub fn size_class(labels: &[LabelRow], bounds_m: &[f64], num_classes: usize) -> 
     let median = extents[extents.len() / 2];
     bounds_m.iter().filter(|&&b| median >= b).count().min(num_classes.saturating_sub(1))
 }
+
+fn default_shape_samples_per_frame() -> usize {
+    2
+}
+
+/// A shape crop's centre moves by up to this many box sides per axis.
+pub const SHAPE_CENTRE_JITTER: f64 = 0.15;
+/// A shape crop's box side is scaled by up to e^± this.
+pub const SHAPE_SCALE_JITTER: f64 = 0.25;
 
 fn default_zoom_range() -> [f64; 2] {
     [0.5, 2.5]
@@ -204,6 +221,8 @@ impl DatasetStats {
 pub struct LogDataset {
     pub detection: Vec<DetectionSample>,
     pub frames: Vec<LabelledFrame>,
+    /// Shape-head samples (weight 1; the trainer balances them).
+    pub shape: Vec<ShapeSample>,
     pub stats: DatasetStats,
     /// The log's class ([`log_class`]: size, and light when the model has
     /// classes for it), the class of every box.
@@ -350,6 +369,16 @@ pub fn build_log_dataset<R: Read>(
             if let Some(b) = box_in_crop(rect, label.pixel, size, class) {
                 out.detection.push(resampled_crop_sample(model, &view, &counts, rect, vec![b])?);
                 out.stats.positives += 1;
+            }
+        }
+        if let Some(head) = &model.shape_head {
+            for _ in 0..cfg.shape_samples_per_frame {
+                let j = SHAPE_CENTRE_JITTER * size;
+                let centre = [label.pixel[0] + rng.gen_range(-j..=j), label.pixel[1] + rng.gen_range(-j..=j)];
+                let side = size * rng.gen_range(-SHAPE_SCALE_JITTER..=SHAPE_SCALE_JITTER).exp();
+                if let Some(crop) = shape_crop(head, view.rgb, view.width, view.height, centre, side) {
+                    out.shape.push(ShapeSample { crop, size_class: class.min(head.size_classes - 1), box_side_px: side as f32, weight: 1.0 });
+                }
             }
         }
         let far = |c: [f64; 2]| (c[0] - label.pixel[0]).hypot(c[1] - label.pixel[1]) >= cfg.negative_exclusion_px;

@@ -50,7 +50,7 @@
 
 use serde::{Deserialize, Serialize};
 use uavcast_model::ModelConfig;
-use uavcast_model::samples::{events_to_input, rgb_to_input};
+use uavcast_model::samples::{events_to_input, rgb_to_input, shape_crop};
 use nalgebra::{Vector2, Vector3};
 use uavcast_geometry::RigCamera;
 use uavcast_model::arch::RAY_DIM;
@@ -62,6 +62,7 @@ use crate::backend::CropModel;
 use crate::cues::{CueConfig, CueTracker};
 use crate::error::{EstimatorError, Result};
 use crate::frame::{FrameRef, event_crop, window};
+use crate::shape_evidence::ShapeEvidence;
 use crate::track::{FilterConfig, PixelTrack, PixelTrackConfig, PositionFilter};
 
 /// `sqrt(χ²₃⁻¹(0.6827))`: the 68.3 % radius of a 3-D isotropic Gaussian in units of its per-axis σ.
@@ -273,6 +274,7 @@ pub struct StreamState {
     sweep_next: usize,
     last: Option<(i64, usize, usize)>,
     unsupported: UnsupportedRun,
+    shape: ShapeEvidence,
 }
 
 /// Accepted detections in a row without cue support, and whether the
@@ -331,7 +333,17 @@ impl StreamState {
             return Err(EstimatorError::config("object_threshold", "thresholds must lie in [0, 1]"));
         }
         let cues = CueTracker::new(cfg.cues.clone())?;
-        Ok(Self { cfg, camera, cues, track: None, filter: None, sweep_next: 0, last: None, unsupported: UnsupportedRun::default() })
+        Ok(Self {
+            cfg,
+            camera,
+            cues,
+            track: None,
+            filter: None,
+            sweep_next: 0,
+            last: None,
+            unsupported: UnsupportedRun::default(),
+            shape: ShapeEvidence::default(),
+        })
     }
 
     /// Estimates the drone in `frame`; `real_events` (one count per pixel)
@@ -366,8 +378,16 @@ impl StreamState {
         if windows.is_empty() {
             return Ok(self.miss(t, 0));
         }
-        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows)?;
+        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows, &self.shape)?;
         let out = model.run(&input)?;
+        // The track's window classified the last detection's crop.
+        if self.shape.pending.is_some()
+            && let Some(b) = windows.iter().position(|w| w.source == WindowSource::Track)
+            && let Some(logits) = out.shape_logits_of(b)
+        {
+            self.shape.add(logits);
+        }
+        self.shape.pending = None;
         let s = crop_px as f64;
         let gate = self.track.as_ref().map(|tr| tr.gate_px(&self.cfg.pixel_track));
         // (in gate, prob, rank, window, query, cue-supported)
@@ -407,7 +427,11 @@ impl StreamState {
             _ => {
                 self.track = Some(PixelTrack::start(t, centre));
                 self.filter = None;
+                self.shape = ShapeEvidence::default();
             }
+        }
+        if let Some(head) = &model.config().shape_head {
+            self.shape.pending = shape_crop(head, frame.rgb, frame.width, frame.height, centre, 0.5 * (bw + bh) * s);
         }
         // f3 placed the drone on the ray of X2's pixel linearised about the
         // window centre; the exact ray of that pixel, at f3's range:
@@ -487,6 +511,7 @@ impl StreamState {
         {
             self.track = None;
             self.filter = None;
+            self.shape = ShapeEvidence::default();
         }
         Estimate::not_detected(t, windows)
     }
@@ -570,9 +595,30 @@ impl StreamState {
 
 }
 
-/// The batched model input of `windows`.
-fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window]) -> Result<ServingInput> {
+/// The batched model input of `windows`; with a shape head, the track's
+/// window carries the last detection's crop and the track's size evidence.
+fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window], shape: &ShapeEvidence) -> Result<ServingInput> {
     let mut input = ServingInput::default();
+    if let Some(h) = &cfg.shape_head {
+        let (p2, s) = (h.crop_px * h.crop_px, h.size_classes);
+        for w in windows {
+            let track = w.source == WindowSource::Track;
+            match shape.pending.as_ref().filter(|c| track && c.len() == p2) {
+                Some(c) => input.shape_crop.extend_from_slice(c),
+                None => input.shape_crop.extend(std::iter::repeat_n(0.0, p2)),
+            }
+            match shape.prior().filter(|p| track && p.len() == s) {
+                Some(p) => {
+                    input.size_prior.extend(p);
+                    input.size_prior_weight.push(1.0);
+                }
+                None => {
+                    input.size_prior.extend(std::iter::repeat_n(1.0 / s as f32, s));
+                    input.size_prior_weight.push(0.0);
+                }
+            }
+        }
+    }
     for w in windows {
         input.rgb.extend(rgb_to_input(cfg, &frame.rgb_crop(w.rect))?);
         input.event.extend(events_to_input(cfg, &event_crop(counts, frame.width, w.rect))?);

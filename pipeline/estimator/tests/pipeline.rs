@@ -59,6 +59,10 @@ fn stage(steps: usize, batch_size: usize, lr: f64) -> StageConfig {
 fn tiny_options() -> TrainOptions {
     let mut model = ModelConfig::tiny(EncoderKind::Mamba);
     model.crop_px = 32;
+    // A shape head, so training, export, ort and the online estimator's
+    // shape evidence all run here (one log: one size class).
+    model.num_classes = 2;
+    model.shape_head = Some(uavcast_model::config::ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2 });
     TrainOptions {
         model,
         train: TrainConfig {
@@ -67,6 +71,7 @@ fn tiny_options() -> TrainOptions {
             stage2: stage(80, 32, 3e-3),
             stage3: stage(80, 32, 3e-3),
             motion: stage(80, 32, 3e-3),
+            shape: stage(40, 32, 3e-3),
             ..TrainConfig::default()
         },
         description: "test".into(),
@@ -131,7 +136,7 @@ fn a_tiny_model_trains_exports_and_ort_reproduces_it() {
     let m = trained();
     let report = m.manifest.training.report.as_ref().unwrap();
     let names: Vec<_> = report.stages.iter().map(|s| format!("{:?}", s.stage)).collect();
-    assert_eq!(names, ["Detector", "Stage2", "Stage3", "Motion"]);
+    assert_eq!(names, ["Detector", "Shape", "Stage2", "Stage3", "Motion"]);
     for s in &report.stages {
         let k = (s.loss.len() / 5).max(1);
         let first: f32 = s.loss[..k].iter().sum::<f32>() / k as f32;
@@ -151,6 +156,7 @@ fn a_tiny_model_trains_exports_and_ort_reproduces_it() {
         pixel_ray: [[420.0, 220.0], [30.0, 620.0]]
             .map(|p| s.rig_camera().pixel_ray(nalgebra::Vector2::from(p)).unwrap().to_row())
             .to_vec(),
+        ..Default::default()
     };
     let a = candle.forward(&input).unwrap();
     let b = ort_model().run(&input).unwrap();

@@ -58,7 +58,7 @@ pub fn training_configs(t: &TrainingParams) -> Result<(ModelConfig, TrainConfig)
     if let Some(seed) = t.seed {
         train.seed = seed;
     }
-    for stage in [&mut train.detector, &mut train.stage2, &mut train.stage3, &mut train.motion] {
+    for stage in [&mut train.detector, &mut train.stage2, &mut train.stage3, &mut train.motion, &mut train.shape] {
         if let Some(steps) = t.steps {
             stage.steps = steps as usize;
             stage.warmup_steps = stage.steps / 20;
@@ -77,6 +77,7 @@ fn stage_name(s: Stage) -> &'static str {
         Stage::Stage2 => "stage2",
         Stage::Stage3 => "stage3",
         Stage::Motion => "motion",
+        Stage::Shape => "shape",
     }
 }
 
@@ -84,6 +85,7 @@ fn stage_name(s: Stage) -> &'static str {
 fn stage_start(stage: &str) -> f64 {
     match stage {
         "detector" => 0.40,
+        "shape" => 0.72,
         "stage2" => 0.75,
         "stage3" => 0.85,
         _ => 0.92,

@@ -107,6 +107,7 @@ pub fn window_at(cfg: &ModelConfig, view: &FrameRef<'_>, cues: &CueTracker, came
         x2_orb: vec![[p[0] as f32, p[1] as f32, 0.0, 0.0, 0.0, 0.0]],
         track_time_s: vec![0.0],
         pixel_ray: vec![ray.to_row()],
+        ..Default::default()
     };
     Some((rect, input))
 }
