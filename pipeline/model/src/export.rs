@@ -104,8 +104,11 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The serving graph's input and output names with their shapes (batch 1).
-fn io_shapes(cfg: &ModelConfig) -> (Vec<(&'static str, Vec<usize>)>, Vec<(&'static str, Vec<usize>)>) {
+/// Tensor names with their shapes (batch 1).
+type NamedShapes = Vec<(&'static str, Vec<usize>)>;
+
+/// The serving graph's inputs and outputs.
+fn io_shapes(cfg: &ModelConfig) -> (NamedShapes, NamedShapes) {
     let (s, m, k, c1) = (cfg.crop_px, cfg.num_queries, cfg.horizons_s.len(), cfg.num_classes + 1);
     let mut inputs: Vec<_> = SERVING_INPUTS
         .into_iter()

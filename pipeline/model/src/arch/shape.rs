@@ -67,9 +67,9 @@ pub fn size_blend_values(cfg: &ModelConfig, probs: &[f32], size_prior: &[f32], w
     let mut out = probs.to_vec();
     for l in 0..c / s {
         let light: f32 = probs[l * s..(l + 1) * s].iter().sum();
-        for k in 0..s {
+        for (k, prior) in size_prior.iter().enumerate() {
             let i = l * s + k;
-            out[i] = (1.0 - weight) * probs[i] + weight * light * size_prior[k];
+            out[i] = (1.0 - weight) * probs[i] + weight * light * prior;
         }
     }
     Ok(out)
