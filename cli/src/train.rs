@@ -52,6 +52,11 @@ pub struct TrainArgs {
     /// branch sees zeros in training and serving); only with --from-scratch.
     #[arg(long, requires = "from_scratch")]
     no_events: bool,
+    /// Experiment (beyond the contract, off by default as measured): a fresh
+    /// model with a shape head, whose size class the online estimator
+    /// gathers along each track for f3's size law; only with --from-scratch.
+    #[arg(long, requires = "from_scratch")]
+    shape_head: bool,
     /// Beyond the contract: training hyper-parameters to change, as JSON
     /// merged onto the defaults (`TrainConfig`), e.g.
     /// '{"detector":{"steps":0}}' keeps an --init model's detector and
@@ -179,6 +184,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         Some(other) => anyhow::bail!("--encoder {other:?}: expected mamba or transformer-encoder"),
     }
     model.use_events = !args.no_events;
+    if args.shape_head {
+        model.shape_head = Some(uavcast_estimator::ShapeHeadConfig::standard());
+    }
     let label = uavcast_label::LabelConfig { align: !args.no_align, ..uavcast_label::LabelConfig::default() };
     let train = train_config(args.train_config.as_deref())?;
     let options = TrainOptions {
@@ -199,10 +207,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             },
             args.note.as_ref().map(|n| format!("; note: {n}")).unwrap_or_default()
         ) + &format!(
-            "; encoder {}; label alignment {}; event cues {}{}",
+            "; encoder {}; label alignment {}; event cues {}{}{}",
             args.encoder.as_deref().unwrap_or("mamba"),
             if args.no_align { "off (--no-align)" } else { "on" },
             if args.no_events { "off (--no-events)" } else { "on" },
+            if args.shape_head { "; shape head on (--shape-head)" } else { "" },
             args.train_config.as_ref().map(|t| format!("; --train-config {t}")).unwrap_or_default()
         ),
         calibration_holdout_every: args.calibration_holdout_every.unwrap_or(TrainOptions::default().calibration_holdout_every),

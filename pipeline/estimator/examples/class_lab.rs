@@ -3,7 +3,10 @@
 //! centred on the true pixel (ground truth places the window — this
 //! measures the class head, not the search), the most confident query, and
 //! its class probabilities (without "no object", renormalised), averaged
-//! per true-size bin. Ground truth measures only.
+//! per true-size bin. With a shape head, also its mean size-class
+//! probabilities for a crop cut about the true pixel at the true apparent
+//! size ("true crop") and one cut about the best query's box ("box crop",
+//! as the online estimator cuts it). Ground truth measures only.
 //!
 //! Run: `cargo run --release -p uavcast-estimator --example class_lab -- MODEL_DIR SIM_DIR…`
 //! (`ORT_DYLIB_PATH` names libonnxruntime, else the repository's copy).
@@ -29,19 +32,41 @@ fn main() {
         let classes = cfg.num_classes;
         let mut sums = vec![vec![0.0f64; classes]; 5];
         let mut counts = [0usize; 5];
+        let size_classes = cfg.shape_head.as_ref().map_or(0, |h| h.size_classes);
+        let mut shape_true = vec![vec![0.0f64; size_classes]; 5];
+        let mut shape_box = vec![vec![0.0f64; size_classes]; 5];
         for (i, f) in CameraStream::new(sim.log.as_slice(), &sim.rig.camera.topic, None, None).enumerate() {
             let f = f.expect("frame");
             let view = f.as_ref().expect("frame");
             cues.events(&view, None).expect("events");
             let Some((t, p)) = sim.eligible(view.timestamp_ns) else { continue };
             let (Some(size), true) = (t.size_px, i % 3 == 0) else { continue };
-            let Some((_, input)) = common::window_at(&cfg, &view, &cues, &camera, p) else { continue };
+            let Some((rect, mut input)) = common::window_at(&cfg, &view, &cues, &camera, p) else { continue };
+            if let Some(h) = &cfg.shape_head {
+                input.shape_crop = uavcast_model::samples::shape_crop(h, view.rgb, view.width, view.height, p, size).expect("crop");
+            }
             let out = model.run(&input).expect("model");
             let best = (0..out.queries).filter_map(|m| out.query(0, m)).max_by(|a, b| a.object_prob.total_cmp(&b.object_prob));
             let Some(q) = best else { continue };
+            let bin = BINS.windows(2).position(|w| (w[0]..w[1]).contains(&size)).unwrap_or(4);
+            let softmax = |l: &[f32]| {
+                let e: Vec<f64> = l.iter().map(|&v| f64::from(v).exp()).collect();
+                let z: f64 = e.iter().sum();
+                e.into_iter().map(move |v| v / z)
+            };
+            if let (Some(h), Some(l)) = (&cfg.shape_head, out.shape_logits_of(0)) {
+                shape_true[bin].iter_mut().zip(softmax(l)).for_each(|(s, v)| *s += v);
+                let s = cfg.crop_px as f64;
+                let [cx, cy, bw, bh] = q.box_cxcywh.map(f64::from);
+                let centre = [rect.x as f64 + cx * s, rect.y as f64 + cy * s];
+                input.shape_crop = uavcast_model::samples::shape_crop(h, view.rgb, view.width, view.height, centre, 0.5 * (bw + bh) * s).expect("crop");
+                let out = model.run(&input).expect("model");
+                if let Some(l) = out.shape_logits_of(0) {
+                    shape_box[bin].iter_mut().zip(softmax(l)).for_each(|(s, v)| *s += v);
+                }
+            }
             let e: Vec<f64> = q.class_logits[..classes].iter().map(|&l| f64::from(l).exp()).collect();
             let total: f64 = e.iter().sum();
-            let bin = BINS.windows(2).position(|w| (w[0]..w[1]).contains(&size)).unwrap_or(4);
             for (s, v) in sums[bin].iter_mut().zip(&e) {
                 *s += v / total;
             }
@@ -53,7 +78,13 @@ fn main() {
                 continue;
             }
             let mean: Vec<String> = sums[b].iter().map(|s| format!("{:.2}", s / counts[b] as f64)).collect();
-            println!("  true size {:>2}-{:<3} px: {:>4} windows | mean class probabilities [{}]", BINS[b], BINS[b + 1].min(999.0), counts[b], mean.join(", "));
+            let shape = |v: &[f64]| v.iter().map(|s| format!("{:.2}", s / counts[b] as f64)).collect::<Vec<_>>().join(", ");
+            let shape_text = if size_classes > 0 {
+                format!(" | shape head, true crop [{}], box crop [{}]", shape(&shape_true[b]), shape(&shape_box[b]))
+            } else {
+                String::new()
+            };
+            println!("  true size {:>2}-{:<3} px: {:>4} windows | mean class probabilities [{}]{shape_text}", BINS[b], BINS[b + 1].min(999.0), counts[b], mean.join(", "));
         }
     }
 }

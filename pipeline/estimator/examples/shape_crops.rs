@@ -6,6 +6,10 @@
 //! Ground truth places the crops: this measures the information in the
 //! pixels, not the detector.
 //!
+//! With `SHAPE_JITTER=k` each crop's centre moves by up to ±0.15·k of the
+//! size and its size is scaled by up to e^±0.25·k (seeded); k = 1 is how
+//! `uavcast train` cut its first shape samples about a label.
+//!
 //! Run: `cargo run --release -p uavcast-estimator --example shape_crops -- SIM_DIR… > crops.csv`
 
 mod common;
@@ -20,7 +24,10 @@ const OUT_SIDE: usize = 16;
 const SUB: usize = 4;
 
 fn main() {
+    use rand::{Rng, SeedableRng};
     let dirs: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
+    let jitter: f64 = std::env::var("SHAPE_JITTER").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for dir in &dirs {
@@ -36,6 +43,12 @@ fn main() {
             }
             let Some((t, p)) = sim.eligible(view.timestamp_ns) else { continue };
             let Some(size) = t.size_px.filter(|s| *s >= 2.0) else { continue };
+            let (p, size) = if jitter > 0.0 {
+                let (j, z) = (0.15 * jitter * size, 0.25 * jitter);
+                ([p[0] + rng.gen_range(-j..=j), p[1] + rng.gen_range(-j..=j)], size * rng.gen_range(-z..=z).exp())
+            } else {
+                (p, size)
+            };
             let side = 3.0 * size;
             let (x0, y0) = (p[0] - side / 2.0, p[1] - side / 2.0);
             if x0 < 0.0 || y0 < 0.0 || x0 + side >= view.width as f64 - 1.0 || y0 + side >= view.height as f64 - 1.0 {

@@ -43,6 +43,7 @@ pub mod train;
 
 pub use backend::{CropModel, SharedModel, load_ort};
 pub use uavcast_model::ort_runtime::OrtModel;
+pub use uavcast_model::config::ShapeHeadConfig;
 pub use uavcast_model::{EncoderKind, ModelConfig, RangeLoss, TrainConfig};
 pub use csv::{ESTIMATES_HEADER, write_estimates_csv};
 pub use error::{EstimatorError, Result};

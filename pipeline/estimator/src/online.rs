@@ -116,6 +116,12 @@ pub struct EstimatorConfig {
     /// 86.0 → 82.6 % within 10 px) — so it is off by default.
     #[serde(default)]
     pub max_unsupported_frames: usize,
+    /// Models with a shape head: the track's size evidence counts as at
+    /// most this many crops' worth (the summed log-probabilities scaled by
+    /// `min(1, n / crops)`), so a track whose crops mostly say the wrong
+    /// class is not certain of it; 0: every crop counts (the plain sum).
+    #[serde(default)]
+    pub shape_evidence_crops: usize,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -149,6 +155,7 @@ impl Default for EstimatorConfig {
             support_radius_px: default_support_radius_px(),
             support_preference: 0.0,
             max_unsupported_frames: 0,
+            shape_evidence_crops: 0,
             sweep_windows: 0,
             smoothing: true,
             max_speed_mps: default_max_speed_mps(),
@@ -378,7 +385,7 @@ impl StreamState {
         if windows.is_empty() {
             return Ok(self.miss(t, 0));
         }
-        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows, &self.shape)?;
+        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows, &self.shape, self.cfg.shape_evidence_crops)?;
         let out = model.run(&input)?;
         // The track's window classified the last detection's crop.
         if self.shape.pending.is_some()
@@ -597,7 +604,7 @@ impl StreamState {
 
 /// The batched model input of `windows`; with a shape head, the track's
 /// window carries the last detection's crop and the track's size evidence.
-fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window], shape: &ShapeEvidence) -> Result<ServingInput> {
+fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window], shape: &ShapeEvidence, evidence_crops: usize) -> Result<ServingInput> {
     let mut input = ServingInput::default();
     if let Some(h) = &cfg.shape_head {
         let (p2, s) = (h.crop_px * h.crop_px, h.size_classes);
@@ -607,7 +614,7 @@ fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows
                 Some(c) => input.shape_crop.extend_from_slice(c),
                 None => input.shape_crop.extend(std::iter::repeat_n(0.0, p2)),
             }
-            match shape.prior().filter(|p| track && p.len() == s) {
+            match shape.prior(evidence_crops).filter(|p| track && p.len() == s) {
                 Some(p) => {
                     input.size_prior.extend(p);
                     input.size_prior_weight.push(1.0);

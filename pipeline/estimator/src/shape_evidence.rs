@@ -37,11 +37,14 @@ impl ShapeEvidence {
         self.crops += 1;
     }
 
-    /// The size-class probabilities (`None` before any crop was classified).
-    pub(crate) fn prior(&self) -> Option<Vec<f32>> {
+    /// The size-class probabilities (`None` before any crop was
+    /// classified), the evidence counting as at most `max_crops` crops'
+    /// worth (0: all of it).
+    pub(crate) fn prior(&self, max_crops: usize) -> Option<Vec<f32>> {
         (self.crops > 0).then(|| {
-            let z: f32 = self.log_evidence.iter().map(|e| e.exp()).sum();
-            self.log_evidence.iter().map(|e| e.exp() / z).collect()
+            let scale = if max_crops == 0 { 1.0 } else { (max_crops as f32 / self.crops as f32).min(1.0) };
+            let z: f32 = self.log_evidence.iter().map(|e| (e * scale).exp()).sum();
+            self.log_evidence.iter().map(|e| (e * scale).exp() / z).collect()
         })
     }
 }
@@ -53,15 +56,15 @@ mod tests {
     #[test]
     fn shape_evidence_sums_log_probabilities_and_can_turn_round() {
         let mut e = ShapeEvidence::default();
-        assert_eq!(e.prior(), None);
+        assert_eq!(e.prior(0), None);
         e.add(&[1.0, 0.0]);
-        let p = e.prior().unwrap();
+        let p = e.prior(0).unwrap();
         assert!((p[0] - 1.0 / (1.0 + (-1.0f32).exp())).abs() < 1e-6, "{p:?}");
         for _ in 0..9 {
             e.add(&[1.0, 0.0]);
         }
         // Ten crops of e:1 odds: e^10 : 1.
-        let p = e.prior().unwrap();
+        let p = e.prior(0).unwrap();
         assert!((p[1] / p[0] - (-10.0f32).exp()).abs() < 1e-6, "{p:?}");
         // Evidence is floored, so contrary crops win back within a bounded count.
         for _ in 0..100 {
@@ -71,8 +74,21 @@ mod tests {
         for _ in 0..5 {
             e.add(&[0.0, 5.0]);
         }
-        assert!(e.prior().unwrap()[1] > 0.99, "{:?}", e.prior());
+        assert!(e.prior(0).unwrap()[1] > 0.99, "{:?}", e.prior(0));
         e.add(&[f32::NAN, 0.0]);
         assert_eq!(e.crops, 115, "a NaN crop adds nothing");
+    }
+
+    #[test]
+    fn capped_evidence_is_no_surer_than_that_many_crops() {
+        let mut e = ShapeEvidence::default();
+        for _ in 0..4 {
+            e.add(&[1.0, 0.0]);
+        }
+        let p1 = |k: f32| (-k).exp() / (1.0 + (-k).exp());
+        for (cap, k) in [(0, 4.0), (1, 1.0), (2, 2.0), (4, 4.0), (9, 4.0)] {
+            let p = e.prior(cap).unwrap();
+            assert!((p[1] - p1(k)).abs() < 1e-6, "cap {cap}: {p:?}");
+        }
     }
 }

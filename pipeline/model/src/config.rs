@@ -117,6 +117,14 @@ pub struct ShapeHeadConfig {
     pub size_classes: usize,
 }
 
+impl ShapeHeadConfig {
+    /// The measured experiment's sizes: a 16 × 16 crop of a window three
+    /// box sides across, one hidden layer of 64, two size classes.
+    pub fn standard() -> Self {
+        Self { crop_px: 16, context: 3.0, hidden: vec![64], size_classes: 2 }
+    }
+}
+
 impl Default for ModelConfig {
     /// The serving default, sized by the measurements of
     /// `UAVCAST_BENCH_SIZING=1 cargo bench -p uavcast-model` on the 2-core
@@ -163,13 +171,13 @@ impl Default for ModelConfig {
             // RMSE there fell on 8 of the 10 logs (s205 4.2 → 0.9 m, s202
             // 9.4 → 4.7 m).
             f3_size_law_hidden: Some(vec![32]),
-            // Measured with `examples/shape_crops` (ground-truth crops, 52
-            // training / 20 unseen flights, pipeline/estimator/RESULTS.md
-            // session 9): a 256 → 64 → 2 MLP on these crops, trained with
-            // size-balanced weights, gave a day m300 at 9–14 px P(large)
-            // 0.78 against 0.25 for the small airframes, where the size
-            // alone gives 0.46 / 0.47.
-            shape_head: Some(ShapeHeadConfig { crop_px: 16, context: 3.0, hidden: vec![64], size_classes: 2 }),
+            // Off: measured (pipeline/estimator/RESULTS.md, session 9),
+            // the shape cue at 9–14 px is too fragile for a detector's
+            // boxes. Model J (this recipe with `ShapeHeadConfig::standard`)
+            // fixed the far m300s (s214 15.3 → 2.2 m, s218 17.0 → 4.8 m on
+            // correct detections) but misclassed others (s208 9.9 → 13.9,
+            // s209 5.4 → 12.4 m): E0s 9.30 → 11.62 m on s201–s210.
+            shape_head: None,
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             forecast_head_weight: None,
