@@ -1,8 +1,9 @@
 //! Size-normalised crops of the drone, for measuring whether its shape (not
 //! its apparent size) tells the airframes apart: for every 2nd frame of each
-//! SIM_DIR where the drone is visible within 50 m, a window of side
-//! `3 × true apparent size` about its true pixel, area-resampled to 16×16
-//! grey, printed as one CSV row `dir,drone,night,size_px,range_m,g0…g255`.
+//! SIM_DIR where the drone is visible within 50 m, the model's own
+//! `shape_crop` (16 × 16, a window 3 × the true apparent size about the
+//! true pixel, normalised; `SHAPE_REFRAME=1` reframes it on the target's
+//! contrast), printed as one CSV row `dir,drone,night,size_px,range_m,v0…v255`.
 //! Ground truth places the crops: this measures the information in the
 //! pixels, not the detector.
 //!
@@ -20,14 +21,13 @@ use std::path::PathBuf;
 use uavcast_estimator::frame::CameraStream;
 
 const OUT_SIDE: usize = 16;
-/// Sub-samples per output pixel side (area resampling).
-const SUB: usize = 4;
 
 fn main() {
     use rand::{Rng, SeedableRng};
     let dirs: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
     let jitter: f64 = std::env::var("SHAPE_JITTER").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let reframe = std::env::var("SHAPE_REFRAME").is_ok_and(|v| v == "1");
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for dir in &dirs {
@@ -49,34 +49,11 @@ fn main() {
             } else {
                 (p, size)
             };
-            let side = 3.0 * size;
-            let (x0, y0) = (p[0] - side / 2.0, p[1] - side / 2.0);
-            if x0 < 0.0 || y0 < 0.0 || x0 + side >= view.width as f64 - 1.0 || y0 + side >= view.height as f64 - 1.0 {
-                continue;
-            }
-            let grey = |x: f64, y: f64| -> f64 {
-                let (xi, yi) = (x.floor() as usize, y.floor() as usize);
-                let (fx, fy) = (x - xi as f64, y - yi as f64);
-                let at = |xx: usize, yy: usize| {
-                    let i = (yy * view.width + xx) * 3;
-                    0.299 * f64::from(view.rgb[i]) + 0.587 * f64::from(view.rgb[i + 1]) + 0.114 * f64::from(view.rgb[i + 2])
-                };
-                at(xi, yi) * (1.0 - fx) * (1.0 - fy) + at(xi + 1, yi) * fx * (1.0 - fy) + at(xi, yi + 1) * (1.0 - fx) * fy + at(xi + 1, yi + 1) * fx * fy
-            };
+            let head = uavcast_model::config::ShapeHeadConfig { crop_px: OUT_SIDE, reframe, ..uavcast_model::config::ShapeHeadConfig::standard() };
+            let Some(crop) = uavcast_model::samples::shape_crop(&head, view.rgb, view.width, view.height, p, size) else { continue };
             write!(out, "{},{drone},{},{size:.2},{:.2}", dir.display(), u8::from(night), t.range_m).expect("write");
-            let cell = side / OUT_SIDE as f64;
-            for oy in 0..OUT_SIDE {
-                for ox in 0..OUT_SIDE {
-                    let mut acc = 0.0;
-                    for sy in 0..SUB {
-                        for sx in 0..SUB {
-                            let x = x0 + (ox as f64 + (sx as f64 + 0.5) / SUB as f64) * cell;
-                            let y = y0 + (oy as f64 + (sy as f64 + 0.5) / SUB as f64) * cell;
-                            acc += grey(x, y);
-                        }
-                    }
-                    write!(out, ",{:.0}", acc / (SUB * SUB) as f64).expect("write");
-                }
+            for v in crop {
+                write!(out, ",{v:.3}").expect("write");
             }
             writeln!(out).expect("write");
         }

@@ -62,7 +62,7 @@ fn tiny_options() -> TrainOptions {
     // A shape head, so training, export, ort and the online estimator's
     // shape evidence all run here (one log: one size class).
     model.num_classes = 2;
-    model.shape_head = Some(uavcast_model::config::ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2 });
+    model.shape_head = Some(uavcast_model::config::ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2, reframe: true });
     TrainOptions {
         model,
         train: TrainConfig {

@@ -115,13 +115,17 @@ pub struct ShapeHeadConfig {
     /// Airframe size classes S: the detector's classes are S sizes × L
     /// lights, class `size + S · light` (`num_classes` a multiple of S).
     pub size_classes: usize,
+    /// Cut the crop again about the target's own contrast (see
+    /// [`crate::samples::shape_crop`]; absent in manifests before it: no).
+    #[serde(default)]
+    pub reframe: bool,
 }
 
 impl ShapeHeadConfig {
     /// The measured experiment's sizes: a 16 × 16 crop of a window three
     /// box sides across, one hidden layer of 64, two size classes.
     pub fn standard() -> Self {
-        Self { crop_px: 16, context: 3.0, hidden: vec![64], size_classes: 2 }
+        Self { crop_px: 16, context: 3.0, hidden: vec![64], size_classes: 2, reframe: true }
     }
 }
 

@@ -147,18 +147,58 @@ pub fn events_to_input(cfg: &ModelConfig, counts: &[i8]) -> Result<Vec<f32>> {
 /// image, area-resampled (4 × 4 bilinear sub-samples per cell) to
 /// `crop_px × crop_px` (pixels outside the image repeat its edge), minus the
 /// median of the crop's border cells, divided by (its standard deviation +
-/// 2 grey levels). `None` for an image of the wrong length, an empty image
-/// or a non-finite or non-positive box.
+/// 2 grey levels). With `head.reframe` that window only finds the target:
+/// the crop is cut again about the centroid of its contrast (|grey − border
+/// median| above three border deviations), `REFRAME_SIDE_PER_RMS` times its
+/// RMS radius across (within ½–2× the first window), so the framing comes
+/// from the pixels, not from the box and centre a detector gave. `None` for
+/// an image of the wrong length, an empty image or a non-finite or
+/// non-positive box.
 pub fn shape_crop(head: &ShapeHeadConfig, rgb_hwc: &[u8], width: usize, height: usize, centre_px: [f64; 2], box_side_px: f64) -> Option<Vec<f32>> {
-    const SUB: usize = 4;
     if width == 0 || height == 0 || rgb_hwc.len() != 3 * width * height {
         return None;
     }
     if !(box_side_px.is_finite() && box_side_px > 0.0 && centre_px.iter().all(|v| v.is_finite())) {
         return None;
     }
-    let p = head.crop_px;
     let side = f64::from(head.context) * box_side_px.max(1.0);
+    let first = resample_grey(rgb_hwc, width, height, centre_px, side, head.crop_px);
+    if !head.reframe {
+        return Some(normalise(&first, head.crop_px));
+    }
+    let p = head.crop_px;
+    let (median, deviation) = border_median_and_deviation(&first, p);
+    let threshold = 3.0 * deviation + 1.0;
+    let cell = side / p as f64;
+    let (x0, y0) = (centre_px[0] - side / 2.0, centre_px[1] - side / 2.0);
+    let (mut w_sum, mut x_sum, mut y_sum) = (0.0, 0.0, 0.0);
+    let mut points = Vec::new();
+    for (i, v) in first.iter().enumerate() {
+        let w = ((v - median).abs() - threshold).max(0.0);
+        if w > 0.0 {
+            let (x, y) = (x0 + ((i % p) as f64 + 0.5) * cell, y0 + ((i / p) as f64 + 0.5) * cell);
+            w_sum += w;
+            x_sum += w * x;
+            y_sum += w * y;
+            points.push((w, x, y));
+        }
+    }
+    if w_sum <= 0.0 {
+        return Some(normalise(&first, p));
+    }
+    let (cx, cy) = (x_sum / w_sum, y_sum / w_sum);
+    let rms = (points.iter().map(|(w, x, y)| w * ((x - cx).powi(2) + (y - cy).powi(2))).sum::<f64>() / w_sum).sqrt();
+    let side2 = (REFRAME_SIDE_PER_RMS * rms).clamp(0.5 * side, 2.0 * side);
+    Some(normalise(&resample_grey(rgb_hwc, width, height, [cx, cy], side2, p), p))
+}
+
+/// A reframed shape crop is this many RMS radii of the target's contrast
+/// across: about three sides of a compact blob (RMS radius ≈ 0.35 of its side).
+pub const REFRAME_SIDE_PER_RMS: f64 = 8.5;
+
+/// Grey levels of the `side`-px window about `centre_px`, area-resampled to `p × p`.
+fn resample_grey(rgb_hwc: &[u8], width: usize, height: usize, centre_px: [f64; 2], side: f64, p: usize) -> Vec<f64> {
+    const SUB: usize = 4;
     let (x0, y0) = (centre_px[0] - side / 2.0, centre_px[1] - side / 2.0);
     let grey_at = |x: usize, y: usize| {
         let i = (y * width + x) * 3;
@@ -187,12 +227,25 @@ pub fn shape_crop(head: &ShapeHeadConfig, rgb_hwc: &[u8], width: usize, height: 
             out[oy * p + ox] = acc / (SUB * SUB) as f64;
         }
     }
-    let mut border: Vec<f64> = (0..p * p).filter(|i| i / p == 0 || i / p == p - 1 || i % p == 0 || i % p == p - 1).map(|i| out[i]).collect();
+    out
+}
+
+/// The median of the crop's border cells and their median absolute deviation.
+fn border_median_and_deviation(crop: &[f64], p: usize) -> (f64, f64) {
+    let mut border: Vec<f64> = (0..p * p).filter(|i| i / p == 0 || i / p == p - 1 || i % p == 0 || i % p == p - 1).map(|i| crop[i]).collect();
     border.sort_by(f64::total_cmp);
     let median = border[border.len() / 2];
-    let mean = out.iter().sum::<f64>() / out.len() as f64;
-    let std = (out.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / out.len() as f64).sqrt();
-    Some(out.iter().map(|v| ((v - median) / (std + 2.0)) as f32).collect())
+    let mut dev: Vec<f64> = border.iter().map(|v| (v - median).abs()).collect();
+    dev.sort_by(f64::total_cmp);
+    (median, dev[dev.len() / 2])
+}
+
+/// Minus the border median, over (the standard deviation + 2 grey levels).
+fn normalise(crop: &[f64], p: usize) -> Vec<f32> {
+    let (median, _) = border_median_and_deviation(crop, p);
+    let mean = crop.iter().sum::<f64>() / crop.len() as f64;
+    let std = (crop.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / crop.len() as f64).sqrt();
+    crop.iter().map(|v| ((v - median) / (std + 2.0)) as f32).collect()
 }
 
 impl DetectionSample {
@@ -229,7 +282,7 @@ mod tests {
     use super::*;
 
     fn head() -> ShapeHeadConfig {
-        ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![4], size_classes: 2 }
+        ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![4], size_classes: 2, reframe: false }
     }
 
     /// A grey image with a dark square of side `side` px centred at `c`.
@@ -262,6 +315,28 @@ mod tests {
         let wrong = shape_crop(&head(), &image(w, h, [40.0, 40.0], 6.0), w, h, [40.0, 40.0], 18.0).unwrap();
         let (same, other) = (cos(&small, &large), cos(&small, &wrong));
         assert!(same > 0.95 && other < 0.9, "cosine similarity: same shape {same}, wrong box {other}");
+    }
+
+    #[test]
+    fn a_reframed_crop_takes_its_framing_from_the_pixels_not_the_box() {
+        let (w, h) = (160, 100);
+        let head = ShapeHeadConfig { crop_px: 16, reframe: true, ..head() };
+        let img = image(w, h, [70.0, 50.0], 8.0);
+        let cos = |a: &[f32], b: &[f32]| {
+            let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+            dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt() * b.iter().map(|x| x * x).sum::<f32>().sqrt())
+        };
+        let exact = shape_crop(&head, &img, w, h, [70.0, 50.0], 8.0).unwrap();
+        // A detector's box 2 px off and 25 % too large: reframed, the crop
+        // hardly changes; without reframing it does.
+        let off = shape_crop(&head, &img, w, h, [72.0, 49.0], 10.0).unwrap();
+        let plain = ShapeHeadConfig { reframe: false, ..head.clone() };
+        let (a, b) = (shape_crop(&plain, &img, w, h, [70.0, 50.0], 8.0).unwrap(), shape_crop(&plain, &img, w, h, [72.0, 49.0], 10.0).unwrap());
+        let (reframed, not) = (cos(&exact, &off), cos(&a, &b));
+        assert!(reframed > 0.97 && reframed > not + 0.05, "reframed {reframed}, plain {not}");
+        // A blank image has no contrast to frame: the first window stands.
+        let blank = vec![90u8; 3 * w * h];
+        assert!(shape_crop(&head, &blank, w, h, [70.0, 50.0], 8.0).unwrap().iter().all(|v| *v == 0.0));
     }
 
     #[test]

@@ -41,7 +41,7 @@ fn input(cfg: &ModelConfig, batch: usize, seed: u64) -> ServingInput {
 fn tiny_with_shape() -> ModelConfig {
     ModelConfig {
         num_classes: 2,
-        shape_head: Some(ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2 }),
+        shape_head: Some(ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2, reframe: false }),
         ..ModelConfig::tiny(EncoderKind::Mamba)
     }
 }

@@ -178,7 +178,7 @@ fn bad_inputs_are_errors_not_panics() {
 fn the_shape_head_learns_a_cross_from_a_blob_and_every_weight_of_it_moves() {
     let cfg = ModelConfig {
         num_classes: 2,
-        shape_head: Some(uavcast_model::config::ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![16], size_classes: 2 }),
+        shape_head: Some(uavcast_model::config::ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![16], size_classes: 2, reframe: false }),
         ..ModelConfig::tiny(EncoderKind::Mamba)
     };
     let mut tc = TrainConfig::default();

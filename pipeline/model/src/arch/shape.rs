@@ -85,7 +85,7 @@ mod tests {
     fn cfg() -> ModelConfig {
         ModelConfig {
             num_classes: 4,
-            shape_head: Some(ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2 }),
+            shape_head: Some(ShapeHeadConfig { crop_px: 8, context: 3.0, hidden: vec![8], size_classes: 2, reframe: false }),
             ..ModelConfig::tiny(EncoderKind::Mamba)
         }
     }
