@@ -122,6 +122,10 @@ pub struct EstimatorConfig {
     /// class is not certain of it; 0: every crop counts (the plain sum).
     #[serde(default)]
     pub shape_evidence_crops: usize,
+    /// Models with a shape head: feed the track's shape evidence to f3
+    /// (default); `false` leaves f3 the detector's class (the ablation).
+    #[serde(default = "yes")]
+    pub use_shape_evidence: bool,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -156,6 +160,7 @@ impl Default for EstimatorConfig {
             support_preference: 0.0,
             max_unsupported_frames: 0,
             shape_evidence_crops: 0,
+            use_shape_evidence: true,
             sweep_windows: 0,
             smoothing: true,
             max_speed_mps: default_max_speed_mps(),
@@ -164,6 +169,10 @@ impl Default for EstimatorConfig {
             cues: CueConfig::default(),
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_max_speed_mps() -> f64 {
@@ -385,7 +394,7 @@ impl StreamState {
         if windows.is_empty() {
             return Ok(self.miss(t, 0));
         }
-        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows, &self.shape, self.cfg.shape_evidence_crops)?;
+        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows, &self.shape, self.cfg.shape_evidence_crops, self.cfg.use_shape_evidence)?;
         let out = model.run(&input)?;
         // The track's window classified the last detection's crop.
         if self.shape.pending.is_some()
@@ -604,7 +613,7 @@ impl StreamState {
 
 /// The batched model input of `windows`; with a shape head, the track's
 /// window carries the last detection's crop and the track's size evidence.
-fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window], shape: &ShapeEvidence, evidence_crops: usize) -> Result<ServingInput> {
+fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window], shape: &ShapeEvidence, evidence_crops: usize, use_evidence: bool) -> Result<ServingInput> {
     let mut input = ServingInput::default();
     if let Some(h) = &cfg.shape_head {
         let (p2, s) = (h.crop_px * h.crop_px, h.size_classes);
@@ -614,7 +623,7 @@ fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows
                 Some(c) => input.shape_crop.extend_from_slice(c),
                 None => input.shape_crop.extend(std::iter::repeat_n(0.0, p2)),
             }
-            match shape.prior(evidence_crops).filter(|p| track && p.len() == s) {
+            match shape.prior(evidence_crops).filter(|p| track && use_evidence && p.len() == s) {
                 Some(p) => {
                     input.size_prior.extend(p);
                     input.size_prior_weight.push(1.0);
