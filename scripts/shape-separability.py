@@ -8,9 +8,9 @@ airframe size classes apart (the measurement behind the model's shape head).
 
 Needs numpy and scikit-learn (`pip install numpy scikit-learn`; not a test
 dependency). The crops are ground-truth placed (this measures the pixels,
-not the detector): 16 × 16 grey, a window 3 × the true apparent size about
-the true pixel. Each crop is normalised as the model's `shape_crop` does
-(minus the border median, over std + 2). Classes: m300 (large) against the
+not the detector) and cut, resampled and normalised by the model's own
+`shape_crop` (16 × 16, a window 3 × the true apparent size about the true
+pixel, minus its border median, over std + 2). Classes: m300 (large) against the
 rest; by day and at night apart. Training weights balance the classes
 within each apparent-size bin (a bin without both gets weight 0), as
 `uavcast train` does. Printed per model: accuracy on the test crops, the
@@ -32,14 +32,6 @@ def load(path):
         meta.append((f[0], f[1], int(f[2]), float(f[3]), float(f[4])))
         rows.append([float(v) for v in f[5:]])
     return meta, np.array(rows)
-
-
-def normalise(x):
-    x = x.reshape(-1, 16, 16)
-    border = np.concatenate([x[:, 0, :], x[:, -1, :], x[:, :, 0], x[:, :, -1]], axis=1)
-    mu = np.median(border, axis=1)[:, None, None]
-    sd = x.reshape(len(x), -1).std(axis=1)[:, None, None] + 2.0
-    return ((x - mu) / sd).reshape(len(x), -1)
 
 
 def balanced_weights(size, large):
@@ -68,7 +60,7 @@ def main(train_csv, test_csv):
         se = np.array([me[i][3] for i in ie])
         print(f"== {'night' if night else 'day'}: train {len(it)} crops (m300 {yt.mean():.2f}), test {len(ie)} (m300 {ye.mean():.2f})")
         w = balanced_weights(st, yt)
-        a, b = normalise(xt[it]), normalise(xe[ie])
+        a, b = xt[it], xe[ie]
         models = {
             "size only": (LogisticRegression(max_iter=2000), np.log(st)[:, None], np.log(se)[:, None]),
             "shape, logistic": (LogisticRegression(max_iter=3000, C=0.05), a, b),

@@ -7,9 +7,10 @@
 //! Ground truth places the crops: this measures the information in the
 //! pixels, not the detector.
 //!
-//! With `SHAPE_JITTER=k` each crop's centre moves by up to ±0.15·k of the
-//! size and its size is scaled by up to e^±0.25·k (seeded); k = 1 is how
-//! `uavcast train` cut its first shape samples about a label.
+//! With `SHAPE_JITTER=k` each crop's centre moves by up to ±k ·
+//! `SHAPE_CENTRE_JITTER` of the size and its size is scaled by up to
+//! e^±k·`SHAPE_SCALE_JITTER` (seeded); k = 1 is how `uavcast train` cuts its
+//! shape samples about a label.
 //!
 //! Run: `cargo run --release -p uavcast-estimator --example shape_crops -- SIM_DIR… > crops.csv`
 
@@ -44,7 +45,8 @@ fn main() {
             let Some((t, p)) = sim.eligible(view.timestamp_ns) else { continue };
             let Some(size) = t.size_px.filter(|s| *s >= 2.0) else { continue };
             let (p, size) = if jitter > 0.0 {
-                let (j, z) = (0.15 * jitter * size, 0.25 * jitter);
+                use uavcast_estimator::dataset::{SHAPE_CENTRE_JITTER, SHAPE_SCALE_JITTER};
+                let (j, z) = (SHAPE_CENTRE_JITTER * jitter * size, SHAPE_SCALE_JITTER * jitter);
                 ([p[0] + rng.gen_range(-j..=j), p[1] + rng.gen_range(-j..=j)], size * rng.gen_range(-z..=z).exp())
             } else {
                 (p, size)

@@ -188,6 +188,39 @@ pub struct LabelledFrame {
     pub box_size_px: f32,
 }
 
+/// Apparent-size bins (box side, px) within which the shape head's classes
+/// are balanced.
+const SHAPE_SIZE_BINS_PX: [f32; 4] = [6.0, 9.0, 14.0, 20.0];
+
+/// Weights the shape samples so that within each apparent-size bin every
+/// size class weighs the same and apparent size tells the head nothing:
+/// `1 / count(bin, class)`, scaled to mean 1. A bin without every class
+/// present gets weight 0 (size alone would decide it) — unless the set
+/// holds a single class, when every sample weighs 1.
+pub(crate) fn balance_shape_weights(samples: &mut [ShapeSample]) {
+    let bin = |s: &ShapeSample| SHAPE_SIZE_BINS_PX.iter().filter(|&&b| s.box_side_px >= b).count();
+    let classes = samples.iter().map(|s| s.size_class).max().map_or(0, |m| m + 1);
+    let mut counts = vec![vec![0usize; classes]; SHAPE_SIZE_BINS_PX.len() + 1];
+    for s in samples.iter() {
+        counts[bin(s)][s.size_class] += 1;
+    }
+    let present: Vec<bool> = (0..classes).map(|c| counts.iter().any(|b| b[c] > 0)).collect();
+    if present.iter().filter(|&&p| p).count() < 2 {
+        samples.iter_mut().for_each(|s| s.weight = 1.0);
+        return;
+    }
+    for s in samples.iter_mut() {
+        let b = &counts[bin(s)];
+        let complete = (0..classes).all(|c| !present[c] || b[c] > 0);
+        s.weight = if complete { 1.0 / b[s.size_class] as f32 } else { 0.0 };
+    }
+    let total: f32 = samples.iter().map(|s| s.weight).sum();
+    let kept = samples.iter().filter(|s| s.weight > 0.0).count();
+    if total > 0.0 {
+        samples.iter_mut().for_each(|s| s.weight *= kept as f32 / total);
+    }
+}
+
 /// Counts of what the builder did.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DatasetStats {
@@ -494,5 +527,30 @@ mod tests {
         assert_eq!(log_class(1, 15.0, &cfg, 2), 1, "no room for light classes: size only");
         assert_eq!(log_class(0, f64::NAN, &cfg, 4), 0, "no frames: day");
         assert_eq!(log_class(1, 15.0, &DatasetConfig { night_below_grey: None, ..cfg }, 4), 1);
+    }
+}
+
+#[cfg(test)]
+mod shape_weight_tests {
+    use super::{ShapeSample, balance_shape_weights};
+
+    fn sample(size_class: usize, box_side_px: f32) -> ShapeSample {
+        ShapeSample { crop: Vec::new(), size_class, box_side_px, weight: 1.0 }
+    }
+
+    #[test]
+    fn within_each_size_bin_the_classes_weigh_the_same_and_a_one_class_bin_nothing() {
+        let mut s: Vec<ShapeSample> = (0..10).map(|_| sample(0, 10.0)).chain((0..30).map(|_| sample(1, 12.0))).collect();
+        s.extend((0..5).map(|_| sample(0, 3.0)));
+        balance_shape_weights(&mut s);
+        let total = |c: usize, lo: f32, hi: f32| s.iter().filter(|x| x.size_class == c && (lo..hi).contains(&x.box_side_px)).map(|x| x.weight).sum::<f32>();
+        assert!((total(0, 9.0, 14.0) - total(1, 9.0, 14.0)).abs() < 1e-4);
+        assert_eq!(total(0, 0.0, 6.0), 0.0);
+        let kept: Vec<f32> = s.iter().map(|x| x.weight).filter(|w| *w > 0.0).collect();
+        assert!((kept.iter().sum::<f32>() / kept.len() as f32 - 1.0).abs() < 1e-5);
+        let mut one: Vec<ShapeSample> = (0..4).map(|i| sample(0, 3.0 + 5.0 * i as f32)).collect();
+        one[0].weight = 0.3;
+        balance_shape_weights(&mut one);
+        assert!(one.iter().all(|x| x.weight == 1.0));
     }
 }

@@ -243,7 +243,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     drop(detection);
     let shape_samples = shape.len();
     if cfg.shape_head.is_some() && !shape.is_empty() {
-        balance_shape_weights(&mut shape);
+        crate::dataset::balance_shape_weights(&mut shape);
         progress(TrainProgress::Stage { stage: "shape", samples: shape.len() });
         report.stages.push(trainer.train_shape(&shape)?);
     }
@@ -313,7 +313,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         let class_prob = match &cfg.shape_head {
             Some(h) => {
                 let mut prior = vec![0.0; h.size_classes];
-                prior[(d.class % h.size_classes).min(h.size_classes - 1)] = 1.0;
+                prior[d.class % h.size_classes] = 1.0;
                 uavcast_model::arch::shape::size_blend_values(&cfg, class_prob, &prior, 1.0)?
             }
             None => class_prob.clone(),
@@ -418,39 +418,6 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         motion_samples: motion.len(),
         sigma_calibration,
     })
-}
-
-/// Apparent-size bins (box side, px) within which the shape head's classes
-/// are balanced.
-const SHAPE_SIZE_BINS_PX: [f32; 4] = [6.0, 9.0, 14.0, 20.0];
-
-/// Weights the shape samples so that within each apparent-size bin every
-/// size class weighs the same and apparent size tells the head nothing:
-/// `1 / count(bin, class)`, scaled to mean 1. A bin without every class
-/// present gets weight 0 (size alone would decide it) — unless the set
-/// holds a single class, when every sample weighs 1.
-pub(crate) fn balance_shape_weights(samples: &mut [uavcast_model::samples::ShapeSample]) {
-    let bin = |s: &uavcast_model::samples::ShapeSample| SHAPE_SIZE_BINS_PX.iter().filter(|&&b| s.box_side_px >= b).count();
-    let classes = samples.iter().map(|s| s.size_class).max().map_or(0, |m| m + 1);
-    let mut counts = vec![vec![0usize; classes]; SHAPE_SIZE_BINS_PX.len() + 1];
-    for s in samples.iter() {
-        counts[bin(s)][s.size_class] += 1;
-    }
-    let present: Vec<bool> = (0..classes).map(|c| counts.iter().any(|b| b[c] > 0)).collect();
-    if present.iter().filter(|&&p| p).count() < 2 {
-        samples.iter_mut().for_each(|s| s.weight = 1.0);
-        return;
-    }
-    for s in samples.iter_mut() {
-        let b = &counts[bin(s)];
-        let complete = (0..classes).all(|c| !present[c] || b[c] > 0);
-        s.weight = if complete { 1.0 / b[s.size_class] as f32 } else { 0.0 };
-    }
-    let total: f32 = samples.iter().map(|s| s.weight).sum();
-    let kept = samples.iter().filter(|s| s.weight > 0.0).count();
-    if total > 0.0 {
-        samples.iter_mut().for_each(|s| s.weight *= kept as f32 / total);
-    }
 }
 
 /// Labels log `li` (or takes its precomputed labels) and builds its data
@@ -673,30 +640,4 @@ pub(crate) fn label_near(labels: &[LabelRow], t_ns: i64, tol_s: f64) -> Option<&
         .filter_map(|j| labels.get(j))
         .filter(|x| ((x.timestamp_ns - t_ns).abs() as f64) * 1e-9 <= tol_s)
         .min_by_key(|x| (x.timestamp_ns - t_ns).abs())
-}
-
-#[cfg(test)]
-mod shape_weight_tests {
-    use super::balance_shape_weights;
-    use uavcast_model::samples::ShapeSample;
-
-    fn sample(size_class: usize, box_side_px: f32) -> ShapeSample {
-        ShapeSample { crop: Vec::new(), size_class, box_side_px, weight: 1.0 }
-    }
-
-    #[test]
-    fn within_each_size_bin_the_classes_weigh_the_same_and_a_one_class_bin_nothing() {
-        let mut s: Vec<ShapeSample> = (0..10).map(|_| sample(0, 10.0)).chain((0..30).map(|_| sample(1, 12.0))).collect();
-        s.extend((0..5).map(|_| sample(0, 3.0)));
-        balance_shape_weights(&mut s);
-        let total = |c: usize, lo: f32, hi: f32| s.iter().filter(|x| x.size_class == c && (lo..hi).contains(&x.box_side_px)).map(|x| x.weight).sum::<f32>();
-        assert!((total(0, 9.0, 14.0) - total(1, 9.0, 14.0)).abs() < 1e-4);
-        assert_eq!(total(0, 0.0, 6.0), 0.0);
-        let kept: Vec<f32> = s.iter().map(|x| x.weight).filter(|w| *w > 0.0).collect();
-        assert!((kept.iter().sum::<f32>() / kept.len() as f32 - 1.0).abs() < 1e-5);
-        let mut one: Vec<ShapeSample> = (0..4).map(|i| sample(0, 3.0 + 5.0 * i as f32)).collect();
-        one[0].weight = 0.3;
-        balance_shape_weights(&mut one);
-        assert!(one.iter().all(|x| x.weight == 1.0));
-    }
 }

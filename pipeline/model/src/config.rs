@@ -175,12 +175,12 @@ impl Default for ModelConfig {
             // RMSE there fell on 8 of the 10 logs (s205 4.2 → 0.9 m, s202
             // 9.4 → 4.7 m).
             f3_size_law_hidden: Some(vec![32]),
-            // Off: measured (pipeline/estimator/RESULTS.md, session 9),
-            // the shape cue at 9–14 px is too fragile for a detector's
-            // boxes. Model J (this recipe with `ShapeHeadConfig::standard`)
+            // Off: measured (pipeline/estimator/RESULTS.md, session 9).
+            // Model J (this recipe with a shape head, crop not reframed)
             // fixed the far m300s (s214 15.3 → 2.2 m, s218 17.0 → 4.8 m on
             // correct detections) but misclassed others (s208 9.9 → 13.9,
-            // s209 5.4 → 12.4 m): E0s 9.30 → 11.62 m on s201–s210.
+            // s209 5.4 → 12.4 m): E0s 9.30 → 11.62 m on s201–s210; model K
+            // (`ShapeHeadConfig::standard`, reframed) 12.34 m there.
             shape_head: None,
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],

@@ -347,10 +347,13 @@ impl Trainer {
                 s.weight
             )));
         }
-        let kept: Vec<ShapeSample> = samples.iter().filter(|s| s.weight > 0.0).cloned().collect();
+        let kept: Vec<usize> = (0..samples.len()).filter(|&i| samples[i].weight > 0.0).collect();
         let (cfg, tc) = (self.cfg.clone(), self.train.clone());
         let sc = tc.shape.clone();
-        self.run(Stage::Shape, &sc, kept.len(), |params, idx| stages::shape_loss(params, &cfg, &kept, idx))
+        self.run(Stage::Shape, &sc, kept.len(), |params, idx| {
+            let idx: Vec<usize> = idx.iter().map(|&i| kept[i]).collect();
+            stages::shape_loss(params, &cfg, samples, &idx)
+        })
     }
 
     /// The shape head alone: size-class logits of one [`crate::samples::shape_crop`].
