@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -13,7 +13,9 @@
 //! those some range sensor also returned from within ±0.3 s); labels on
 //! frames where the drone is not visible; the camera rotation error (angle
 //! of estimated · true⁻¹) and the camera clock error; the `--no-align`
-//! median. The truth (`SimTruth`) is used here for scoring only.
+//! median. `--no-bearings` labels without the image bearings in the tracks
+//! (`LabelConfig::bearings`), the ablation of that step. The truth
+//! (`SimTruth`) is used here for scoring only.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -55,6 +57,7 @@ fn parse_case(s: &str) -> Result<Case, String> {
 fn main() {
     let mut seconds = 14.0;
     let mut no_tknn = false;
+    let mut config = LabelConfig::default();
     let mut cases = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -67,6 +70,7 @@ fn main() {
                 }
             },
             "--no-tknn" => no_tknn = true,
+            "--no-bearings" => config.bearings = false,
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
                 Err(e) => {
@@ -90,7 +94,8 @@ fn main() {
         ];
         cases = default.iter().map(|s| parse_case(s).expect("default case")).collect();
     }
-    println!("{seconds} s logs, `cargo run --release -p uavcast-label --example accuracy -- --seconds {seconds} CASES`");
+    let flag = if config.bearings { "" } else { " --no-bearings" };
+    println!("{seconds} s logs, `cargo run --release -p uavcast-label --example accuracy -- --seconds {seconds}{flag} CASES`");
     println!();
     println!(
         "| seed | drone | light | ros | labels | median px | p90 px | 3-D median m | vel median m/s | coverage % (observable %) | not-visible labels | rotation err ° | camera clock err ms | no-align median px | label s |"
@@ -99,11 +104,11 @@ fn main() {
     for case in &cases {
         let log = common::sim(case.seed, seconds, case.drone, case.night, case.ros1);
         let t = std::time::Instant::now();
-        let out = common::label(&log, &LabelConfig::default());
+        let out = common::label(&log, &config);
         let wall = t.elapsed().as_secs_f64();
         let f = common::figures(&log, &out);
         let edge_error_deg = out.summary.edge_candidate.as_ref().map(|r| common::rotation_error_deg(&log, r));
-        let naive = common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..LabelConfig::default() }));
+        let naive = common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..config.clone() }));
         eprintln!(
             "seed {} {} full: {} | spread {:.0}° | edge {:?} (candidate err {:?}°, points {}, gain {:.2}, sharpness {:.3}) | align matched {}/{} loss {:.2}→{:.2} | rejected {:?}",
             case.seed,
@@ -123,7 +128,7 @@ fn main() {
         );
         eprintln!("seed {} {} no-align: {}", case.seed, case.drone.name(), naive.line());
         if no_tknn {
-            let plain = common::figures(&log, &common::label(&log, &LabelConfig { temporal_knn: false, ..LabelConfig::default() }));
+            let plain = common::figures(&log, &common::label(&log, &LabelConfig { temporal_knn: false, ..config.clone() }));
             eprintln!("seed {} {} no-tknn: {}", case.seed, case.drone.name(), plain.line());
         }
         println!(

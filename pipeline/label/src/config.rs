@@ -5,6 +5,7 @@
 //! degree, clock offsets of up to a few hundred milliseconds.
 
 use crate::LabelError;
+use crate::bearings::BearingParams;
 use crate::clock::OffsetParams;
 use crate::cluster::ClusterParams;
 use crate::kinematics::KinematicModel;
@@ -198,6 +199,23 @@ pub struct LabelConfig {
     /// through the observed pixel, and must reach `max_position_sigma_m`.
     pub image_fusion: bool,
     pub image_fusion_max_sigma_m: f64,
+    /// After the alignment, refit the tracks with the camera's cues as
+    /// bearing measurements where the range sensors alone are coarser than
+    /// `bearing_min_sigma_m` (see `bearings`): the camera fixes the
+    /// direction of a radar-only stretch, the radar its range.
+    pub bearings: bool,
+    pub bearing_min_sigma_m: f64,
+    /// A frame is associated only where the track predicts the drone's
+    /// pixel this precisely, px: a distractor more than ~5× this away is
+    /// never taken for the drone.
+    pub bearing_max_pixel_sigma_px: f64,
+    /// χ² gates (2 degrees of freedom) of a cue against the prediction:
+    /// inside the first to be taken, and no other observation inside the
+    /// second.
+    pub bearing_gate_chi2: f64,
+    pub bearing_ambiguity_chi2: f64,
+    /// Association and refit rounds at most.
+    pub bearing_rounds: usize,
     /// Keep this many pixels inside the image border for a label, px.
     pub image_margin_px: f64,
     /// The drone is occluded when the camera's ray to it crosses at least
@@ -280,6 +298,12 @@ impl Default for LabelConfig {
             max_pixel_sigma_px: 4.0,
             image_fusion: true,
             image_fusion_max_sigma_m: 2.0,
+            bearings: true,
+            bearing_min_sigma_m: 0.1,
+            bearing_max_pixel_sigma_px: 2.5,
+            bearing_gate_chi2: 9.21,
+            bearing_ambiguity_chi2: 18.4,
+            bearing_rounds: 24,
             image_margin_px: 2.0,
             occlusion_min_voxels: 3,
             diagnostics: false,
@@ -335,6 +359,9 @@ impl LabelConfig {
             ("snap_max_px", self.snap_max_px),
             ("max_pixel_sigma_px", self.max_pixel_sigma_px),
             ("snap_size_fraction", self.snap_size_fraction),
+            ("bearing_min_sigma_m", self.bearing_min_sigma_m),
+            ("bearing_max_pixel_sigma_px", self.bearing_max_pixel_sigma_px),
+            ("bearing_gate_chi2", self.bearing_gate_chi2),
         ];
         for (field, v) in positives {
             positive(field, v)?;
@@ -362,6 +389,9 @@ impl LabelConfig {
         }
         if self.crop_half_px < 24 || self.max_crop_half_px < self.crop_half_px {
             return Err(LabelError::config("crop_half_px", "must be ≥ 24 px (ORB's border) and ≤ max_crop_half_px"));
+        }
+        if !(self.bearing_ambiguity_chi2 >= self.bearing_gate_chi2) {
+            return Err(LabelError::config("bearing_ambiguity_chi2", "must be at least bearing_gate_chi2"));
         }
         if !(self.image_margin_px >= 0.0) {
             return Err(LabelError::config("image_margin_px", "must be ≥ 0"));
@@ -417,6 +447,16 @@ impl LabelConfig {
             min_mean_speed_mps: self.min_mean_speed_mps,
             max_speed_mps: self.max_speed_mps,
             max_accel_mps2: self.max_accel_mps2,
+        }
+    }
+
+    pub(crate) fn bearing_params(&self) -> BearingParams {
+        BearingParams {
+            min_sigma_m: self.bearing_min_sigma_m,
+            max_pixel_sigma_px: self.bearing_max_pixel_sigma_px,
+            gate_chi2: self.bearing_gate_chi2,
+            ambiguity_chi2: self.bearing_ambiguity_chi2,
+            rounds: self.bearing_rounds,
         }
     }
 

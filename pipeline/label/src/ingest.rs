@@ -90,7 +90,7 @@ fn moving_into_clusters(scan: MovingScan, data: &mut RangeData, config: &LabelCo
 }
 
 /// Runs the first pass over `log` (see the module docs).
-pub(crate) fn read_range_data<R: Read>(
+pub fn read_range_data<R: Read>(
     log: R,
     total_bytes: u64,
     rig: &Rig,

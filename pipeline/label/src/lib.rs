@@ -21,6 +21,8 @@
 //! * [`align`]: the cross-modal alignment loss `1 − cos + λ‖X2 − X2_ORB‖²`
 //!   (Algorithm 2) minimised over the camera's rotation error and clock
 //!   offset;
+//! * `bearings`: the aligned camera's cues as bearing measurements in the
+//!   tracks where the range sensors alone are coarse (a radar-only stretch);
 //! * [`labels`], [`csv`]: labels and `labels.csv`.
 //!
 //! The library opens no files: [`label_log`] takes any `Read + Seek` (a
@@ -37,6 +39,7 @@
 //! ```
 
 pub mod align;
+mod bearings;
 pub mod blob;
 pub mod clock;
 pub mod cluster;

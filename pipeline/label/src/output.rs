@@ -158,6 +158,9 @@ pub struct LabelSummary {
     pub track_list: Vec<TrackInfo>,
     pub tracks: usize,
     pub track_seconds: f64,
+    /// Image bearings the tracks were refitted with (`bearings`).
+    #[serde(default)]
+    pub bearings: usize,
     /// Alignment frames with cues, matched, and mean loss before and after.
     pub align_frames_considered: usize,
     pub align_frames_matched: usize,
@@ -202,6 +205,8 @@ pub struct StageSeconds {
     pub temporal_knn: f64,
     pub read_camera: f64,
     pub align: f64,
+    #[serde(default)]
+    pub bearings: f64,
     pub labels: f64,
 }
 

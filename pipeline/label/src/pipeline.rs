@@ -13,7 +13,9 @@
 //!    ([`crate::cues`]).
 //! 6. Alignment: camera rotation correction and camera clock offset
 //!    ([`crate::align`]).
-//! 7. One label per camera frame where the track is certain and the drone
+//! 7. Bearings: the tracks refitted with the aligned camera's cues where the
+//!    range sensors alone are coarse ([`crate::bearings`]).
+//! 8. One label per camera frame where the track is certain and the drone
 //!    projects into the image.
 
 use std::io::{Read, Seek, SeekFrom};
@@ -23,6 +25,7 @@ use uavcast_geometry::{MeiCamera, Rig};
 use uavcast_vision::Rect;
 
 use crate::align::{AlignParams, AlignProblem, PositionSource, align, offset_profile};
+use crate::bearings::{BearingCamera, fuse_bearings};
 use crate::clock::{ClockModel, estimate_offset};
 use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
@@ -337,7 +340,7 @@ pub fn label_log<R: Read + Seek>(
     } else {
         config.max_position_sigma_m
     };
-    let drone = DroneTrajectory { tracks, max_position_sigma_m: label_sigma_m, max_extrapolation_s: config.grow_s };
+    let mut drone = DroneTrajectory { tracks, max_position_sigma_m: label_sigma_m, max_extrapolation_s: config.grow_s };
     let sampled = drone.sampled(0.002, label_sigma_m);
     let sampled_precise = drone.sampled(0.002, config.align_max_position_sigma_m);
     let camera_from_rig = rig.camera.rig_from_camera.inverse();
@@ -456,18 +459,37 @@ pub fn label_log<R: Read + Seek>(
         }
     }
 
-    // Labels.
     let camera_from_rig_aligned = Isometry3::from_parts(
         nalgebra::Translation3::from(correction * camera_from_rig.translation.vector),
         correction * camera_from_rig.rotation,
     );
+    let rotation_sigma_rad = summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians());
+    // Image bearings where the range sensors alone are coarse, only on an
+    // aligned camera (its rotation and clock known).
+    if config.align && config.bearings && summary.aligned {
+        let camera = BearingCamera {
+            camera,
+            camera_from_rig: camera_from_rig_aligned,
+            camera_offset_s,
+            offset_sigma_s: summary.camera_offset_sigma_ns * 1e-9,
+            rotation_sigma_rad,
+            extent_m,
+            size_fraction: config.snap_size_fraction,
+        };
+        let params = config.bearing_params();
+        summary.bearings =
+            fuse_bearings(&mut drone.tracks, &clusters, &noise, &config.track_params(), &times_s, &cues.frames, &camera, &params);
+        summary.seconds.bearings = lap(&mut since);
+    }
+
+    // Labels.
     let labeller = Labeller {
         camera,
         camera_from_rig: camera_from_rig_aligned,
         drone: &drone,
         config,
         extent_m,
-        rotation_sigma_rad: summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians()),
+        rotation_sigma_rad,
         offset_sigma_s: summary.camera_offset_sigma_ns * 1e-9,
         structure: &data.structure,
         camera_in_rig: rig.camera.rig_from_camera.translation.vector,

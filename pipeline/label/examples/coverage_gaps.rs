@@ -1,0 +1,205 @@
+//! Where a log's labels are missing, and why: a timeline in 0.5-s bins of
+//! the frames where the drone is visible within 50 m, the frames labelled,
+//! the drone returns per range sensor (from the simulator's truth), the
+//! labeller's reject reasons, the clusters each sensor formed within 1.5 m
+//! of the drone (after static removal: what the tracker could use) and the
+//! drone's true speed, then the labeller's tracks and sensor clocks.
+//!
+//! ```text
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] CASE...
+//! ```
+//!
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
+//! The truth is used here for the report only.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+use uavcast_label::LabelConfig;
+use uavcast_sim::DroneType;
+
+fn main() {
+    let mut seconds = 14.0;
+    let mut per_frame = false;
+    let mut cases = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        if a == "--seconds" {
+            seconds = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+                eprintln!("--seconds needs a number");
+                std::process::exit(2)
+            });
+            continue;
+        }
+        if a == "--frames" {
+            per_frame = true;
+            continue;
+        }
+        let p: Vec<&str> = a.split(':').collect();
+        let (Some(seed), Some(drone), Some(light), Some(ros)) = (
+            p.first().and_then(|s| s.parse::<u64>().ok()),
+            p.get(1).and_then(|d| DroneType::ALL.iter().copied().find(|x| x.name() == *d)),
+            p.get(2),
+            p.get(3),
+        ) else {
+            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2");
+            std::process::exit(2)
+        };
+        cases.push((seed, drone, *light == "night", *ros == "ros1"));
+    }
+    for (seed, drone, night, ros1) in cases {
+        let log = common::sim(seed, seconds, drone, night, ros1);
+        let out = common::label(&log, &LabelConfig { diagnostics: true, ..LabelConfig::default() });
+        let f = common::figures(&log, &out);
+        println!("## seed {seed} {} {} {}", drone.name(), if night { "night" } else { "day" }, if ros1 { "ros1" } else { "ros2" });
+        println!("{}", f.line());
+        let t0 = log.truth.frames.first().map_or(0, |f| f.timestamp_ns);
+        let bin = |t: i64| ((t - t0) as f64 * 1e-9 / 0.5).floor() as i64;
+        let labelled: HashSet<i64> = out.rows.iter().map(|r| r.timestamp_ns).collect();
+        let rejects: HashMap<i64, &str> = out.diagnostics.as_ref().map_or_else(HashMap::new, |d| {
+            d.rejects.iter().map(|(t, r)| (*t, r.as_str())).collect()
+        });
+        let mut sensors: Vec<String> = Vec::new();
+        for s in &log.truth.scans {
+            if !sensors.contains(&s.sensor) {
+                sensors.push(s.sensor.clone());
+            }
+        }
+        #[derive(Default)]
+        struct Bin {
+            visible: usize,
+            labelled: usize,
+            range_m: f64,
+            returns: BTreeMap<String, usize>,
+            reasons: BTreeMap<String, usize>,
+            clusters: BTreeMap<String, usize>,
+            speed_mps: f64,
+        }
+        let mut bins: BTreeMap<i64, Bin> = BTreeMap::new();
+        for fr in &log.truth.frames {
+            let b = bins.entry(bin(fr.timestamp_ns)).or_default();
+            b.range_m = fr.range_m;
+            b.speed_mps = nalgebra::Vector3::from(fr.velocity_mps).norm();
+            if fr.visible && fr.range_m <= 50.0 {
+                b.visible += 1;
+                if labelled.contains(&fr.timestamp_ns) {
+                    b.labelled += 1;
+                } else {
+                    *b.reasons.entry(rejects.get(&fr.timestamp_ns).copied().unwrap_or("NoTrack").to_string()).or_default() += 1;
+                }
+            }
+        }
+        for s in &log.truth.scans {
+            *bins.entry(bin(s.reference_start_ns)).or_default().returns.entry(s.sensor.clone()).or_default() += s.drone_returns;
+        }
+        // Clusters within 1.5 m of the true position at the cluster's true time.
+        let data = uavcast_label::ingest::read_range_data(
+            std::io::Cursor::new(&log.bytes[..]),
+            log.bytes.len() as u64,
+            &log.rig,
+            &LabelConfig::default(),
+            &mut |_| {},
+        )
+        .expect("the simulated log reads");
+        let names: Vec<String> = log.rig.range_sensors().map(|s| s.name.clone()).collect();
+        let truth_at = |t_ns: i64| {
+            let i = log.truth.frames.partition_point(|f| f.timestamp_ns < t_ns).min(log.truth.frames.len() - 1);
+            nalgebra::Vector3::from(log.truth.frames[i].position_m)
+        };
+        for c in &data.clusters {
+            let Some(clock) = log.truth.sensors.iter().find(|s| s.name == names[c.sensor_index]).map(|s| s.clock) else { continue };
+            let t_cam_ns = data.epoch_ns + (c.sensor_time_s * 1e9) as i64 - clock.offset_ns;
+            if (truth_at(t_cam_ns) - c.centroid_in_rig).norm() <= 1.5 {
+                *bins.entry(bin(t_cam_ns)).or_default().clusters.entry(names[c.sensor_index].clone()).or_default() += 1;
+            }
+        }
+        println!(
+            "| t s | range m | speed m/s | visible≤50 | labelled | drone returns ({}) | drone clusters ({}) | unlabelled because |",
+            sensors.join(", "),
+            names.join(", ")
+        );
+        println!("|---|---|---|---|---|---|---|---|");
+        for (k, b) in &bins {
+            let returns: Vec<String> = sensors.iter().map(|s| b.returns.get(s).copied().unwrap_or(0).to_string()).collect();
+            let clusters: Vec<String> = names.iter().map(|s| b.clusters.get(s).copied().unwrap_or(0).to_string()).collect();
+            let reasons: Vec<String> = b.reasons.iter().map(|(r, n)| format!("{r} {n}")).collect();
+            println!(
+                "| {:.1} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
+                *k as f64 * 0.5,
+                b.range_m,
+                b.speed_mps,
+                b.visible,
+                b.labelled,
+                returns.join(" / "),
+                clusters.join(" / "),
+                reasons.join(", ")
+            );
+        }
+        if per_frame {
+            print_uncertain_frames(&log, &out);
+        }
+        let s = &out.summary;
+        for t in &s.track_list {
+            println!(
+                "track {:.2}–{:.2} s: {} clusters {:?}, mean range {:.1} m, speed {:.1} m/s",
+                (t.start_ns - t0) as f64 * 1e-9,
+                (t.end_ns - t0) as f64 * 1e-9,
+                t.clusters,
+                t.clusters_per_sensor,
+                t.mean_range_m,
+                t.mean_speed_mps
+            );
+        }
+        for c in &s.sensor_clocks {
+            let truth = log.truth.sensors.iter().find(|t| t.topic == c.topic);
+            println!(
+                "clock {}: estimated {} reference {} inliers {} rms {:.3} m, offset error {}",
+                c.name,
+                c.estimated,
+                c.reference,
+                c.inliers,
+                c.rms_m,
+                truth.map_or("?".into(), |t| format!("{:.1} ms", (c.offset_to_camera_ns as f64 + t.clock.offset_ns as f64) * 1e-6))
+            );
+        }
+        println!("rejected {:?}, align matched {}/{}, bearings {}", s.rejected, s.align_frames_matched, s.align_frames_considered, s.bearings);
+        println!("seconds {:?}", s.seconds);
+        println!();
+    }
+}
+
+/// Per frame rejected as `Uncertain`: the true pixel and speed in the image,
+/// and the cues the labeller had, nearest the truth first.
+fn print_uncertain_frames(log: &common::SimLog, out: &uavcast_label::LabelOutput) {
+    let Some(d) = out.diagnostics.as_ref() else { return };
+    let t0 = log.truth.frames.first().map_or(0, |f| f.timestamp_ns);
+    let index: HashMap<i64, usize> = log.truth.frames.iter().enumerate().map(|(k, f)| (f.timestamp_ns, k)).collect();
+    for (stamp, reason) in &d.rejects {
+        let (Some(&k), true) = (index.get(stamp), reason == "Uncertain") else { continue };
+        let fr = &log.truth.frames[k];
+        let Some(px) = fr.pixel else { continue };
+        let truth = nalgebra::Vector2::from(px);
+        let next = log.truth.frames.get(k + 1).and_then(|f| f.pixel).map(nalgebra::Vector2::from);
+        let v_true = next.map_or(f64::NAN, |n| (n - truth).norm() * 30.0);
+        let mut cues: Vec<(f64, String)> = d.cues.get(k).map_or_else(Vec::new, |c| {
+            c.iter()
+                .map(|c| {
+                    let e = (c.position_px - truth).norm();
+                    (e, format!("{:?} {:.1}px v{:.0} s{:.1}", c.source, e, c.velocity_px_per_s.norm(), c.size_px))
+                })
+                .collect()
+        });
+        cues.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let shown: Vec<String> = cues.iter().take(4).map(|c| c.1.clone()).collect();
+        println!(
+            "  {:.2} s size {:.1}px v {:.0}px/s cues {}: {}",
+            (stamp - t0) as f64 * 1e-9,
+            fr.size_px.unwrap_or(f64::NAN),
+            v_true,
+            cues.len(),
+            shown.join("; ")
+        );
+    }
+}

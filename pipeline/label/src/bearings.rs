@@ -1,0 +1,258 @@
+//! Image bearings in the drone's tracks: where the range sensors measure the
+//! drone coarsely (a radar-only stretch: good range, a degree or more across
+//! the ray), the aligned camera measures its direction to a pixel. Each
+//! image cue that the track predicts is a bearing measurement, and the
+//! tracks are refitted with them, so the camera fixes the direction and the
+//! radar the range.
+//!
+//! A bearing is linearised as a position measurement on the camera ray
+//! through the cue's pixel, at the point of the ray nearest the current
+//! estimate: its covariance is tight across the ray (the cue's pixel σ, the
+//! rotation and clock σ of the alignment, in metres at that range) and
+//! `ALONG_RAY_SIGMA_M` along it, so it says nothing about the range.
+//!
+//! Association and refit alternate. A frame is associated only where the
+//! current track predicts the drone's pixel to within
+//! `max_pixel_sigma_px`, and a cue is taken only when it is the one
+//! observation inside the χ² gate and a wider ambiguity gate (cues that
+//! all fit on the drone, a large drone's two lights, are one observation at
+//! their mean), so a moving distractor a dozen pixels away (a cloud edge, a
+//! swaying branch) is never confused with the drone.
+//! The first round associates where the range-only track is already
+//! precise enough (next to a LiDAR stretch); each refit makes the
+//! prediction precise a little farther along, and the next round reaches
+//! there, until nothing changes.
+//!
+//! Only frames within a track's span where its range-only fit is coarser
+//! than `bearing_min_sigma_m` take bearings: elsewhere the LiDAR is more
+//! precise than the centre of a keypoint on the airframe, and beyond the
+//! span nothing measures the range.
+
+use nalgebra::{Isometry3, Matrix2, Matrix3, Point3, Vector2, Vector3};
+use uavcast_geometry::MeiCamera;
+
+use crate::cluster::Cluster;
+use crate::cues::{CueSource, ImageMotion};
+use crate::kinematics::{PositionMeasurement, SmoothedState, Trajectory};
+use crate::tracks::{SensorNoise, Track, TrackParams, cluster_measurements};
+
+/// σ of a bearing measurement along its ray, m: no range information.
+const ALONG_RAY_SIGMA_M: f64 = 1.0e3;
+
+/// What a bearing needs to know about the camera and the alignment.
+pub(crate) struct BearingCamera<'a> {
+    pub camera: &'a MeiCamera,
+    /// The aligned extrinsic.
+    pub camera_from_rig: Isometry3<f64>,
+    /// Camera time + this = reference time, s.
+    pub camera_offset_s: f64,
+    pub offset_sigma_s: f64,
+    pub rotation_sigma_rad: f64,
+    /// The drone's size, m (NaN: unknown).
+    pub extent_m: f64,
+    /// A cue's σ is 1 px plus this fraction of the drone's projected size.
+    pub size_fraction: f64,
+}
+
+/// Parameters of [`fuse_bearings`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct BearingParams {
+    /// Frames where the range-only track's position σ exceeds this take bearings, m.
+    pub min_sigma_m: f64,
+    /// Frames whose predicted pixel σ exceeds this are not associated (yet), px.
+    pub max_pixel_sigma_px: f64,
+    /// χ² gate (2 degrees of freedom) of a cue against the predicted pixel.
+    pub gate_chi2: f64,
+    /// A cue inside the gate is taken only when every cue inside this
+    /// wider χ² gate belongs to the same observation.
+    pub ambiguity_chi2: f64,
+    /// Association and refit rounds at most.
+    pub rounds: usize,
+}
+
+/// One association: the camera frame, the cue and its reference time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Bearing {
+    frame: usize,
+    stencil: Stencil,
+    time_s: f64,
+    pixel: Vector2<f64>,
+    size_px: f64,
+}
+
+/// When a cue observes the drone: ORB and appearance blobs at frame k,
+/// events in the middle of the interval before it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Stencil {
+    Frame,
+    MidInterval,
+}
+
+/// Refits each track with the image bearings it predicts (see the module
+/// docs); returns the number of bearings in the refitted tracks. `times_s`
+/// are the camera stamps (camera clock), `cues` each frame's image motion.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fuse_bearings(
+    tracks: &mut [Track],
+    clusters: &[Cluster],
+    noise: &[SensorNoise],
+    track_params: &TrackParams,
+    times_s: &[f64],
+    cues: &[Vec<ImageMotion>],
+    camera: &BearingCamera<'_>,
+    params: &BearingParams,
+) -> usize {
+    let mut used = 0;
+    for track in tracks.iter_mut() {
+        let range: Vec<PositionMeasurement> = track
+            .clusters
+            .iter()
+            .flat_map(|&c| cluster_measurements(&clusters[c], &noise[clusters[c].sensor_index], track_params))
+            .collect();
+        let base = track.trajectory.clone();
+        let (a, b) = base.span_s();
+        let frames: Vec<usize> = (0..times_s.len())
+            .filter(|&k| {
+                let t = times_s[k] + camera.camera_offset_s;
+                t >= a && t <= b && base.state_at(t).position_sigma_m() > params.min_sigma_m
+            })
+            .collect();
+        if frames.is_empty() {
+            continue;
+        }
+        let mut current = base;
+        let mut previous: Vec<Bearing> = Vec::new();
+        for _ in 0..params.rounds {
+            let bearings = associate(&current, &frames, times_s, cues, camera, params);
+            if bearings == previous {
+                break;
+            }
+            let mut measurements = range.clone();
+            measurements.extend(bearings.iter().filter_map(|b| bearing_measurement(&current, b, camera)));
+            let Some(fitted) = Trajectory::fit(&measurements, track_params.model) else { break };
+            current = fitted;
+            previous = bearings;
+        }
+        used += previous.len();
+        track.trajectory = current;
+    }
+    used
+}
+
+/// The cues of `frames` that the trajectory predicts: per frame and stencil,
+/// the cues near the prediction, kept when they are one observation (see
+/// the module docs).
+fn associate(
+    trajectory: &Trajectory,
+    frames: &[usize],
+    times_s: &[f64],
+    cues: &[Vec<ImageMotion>],
+    camera: &BearingCamera<'_>,
+    params: &BearingParams,
+) -> Vec<Bearing> {
+    let mut out = Vec::new();
+    for &k in frames {
+        let t_frame = times_s[k] + camera.camera_offset_s;
+        let t_mid = k.checked_sub(1).map(|j| 0.5 * (times_s[j] + times_s[k]) + camera.camera_offset_s);
+        for stencil in [Stencil::Frame, Stencil::MidInterval] {
+            let t = match stencil {
+                Stencil::Frame => t_frame,
+                Stencil::MidInterval => match t_mid {
+                    Some(t) => t,
+                    None => continue,
+                },
+            };
+            let state = trajectory.state_at(t);
+            let Some(prediction) = predict(camera, &state) else { continue };
+            if prediction.cov_px.symmetric_eigenvalues().max().sqrt() > params.max_pixel_sigma_px {
+                continue;
+            }
+            // Cues within the ambiguity gate are one observation when
+            // they all fit on the drone (a large drone's two lights); their
+            // mean stands for them. Anything else there is ambiguous.
+            let d2 = |c: &ImageMotion| {
+                let obs = prediction.cue_sigma_px(c, camera);
+                let cov = prediction.cov_px + Matrix2::identity() * obs * obs;
+                let d = c.position_px - prediction.pixel;
+                cov.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
+            };
+            let near: Vec<&ImageMotion> =
+                cues[k].iter().filter(|c| stencil_of(c.source) == stencil && d2(c) <= params.ambiguity_chi2).collect();
+            if !near.iter().any(|c| d2(c) <= params.gate_chi2) {
+                continue;
+            }
+            let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
+            let span = near.iter().map(|c| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c, camera))).fold(0.0, f64::max);
+            let one = near.iter().all(|a| near.iter().all(|b| (a.position_px - b.position_px).norm() <= span));
+            if one {
+                let pixel = near.iter().map(|c| c.position_px).sum::<Vector2<f64>>() / near.len() as f64;
+                let size_px = near.iter().map(|c| c.size_px).fold(0.0, f64::max);
+                out.push(Bearing { frame: k, stencil, time_s: t, pixel, size_px });
+            }
+        }
+    }
+    out
+}
+
+fn stencil_of(source: CueSource) -> Stencil {
+    match source {
+        CueSource::Orb | CueSource::Blob => Stencil::Frame,
+        CueSource::Event => Stencil::MidInterval,
+    }
+}
+
+/// A state's projection with its pixel covariance.
+struct Prediction {
+    pixel: Vector2<f64>,
+    cov_px: Matrix2<f64>,
+    px_per_m: f64,
+}
+
+impl Prediction {
+    /// A cue's own pixel σ: 1 px plus a fraction of the drone's size (its
+    /// own extent, else the projected size of the drone).
+    fn cue_sigma_px(&self, c: &ImageMotion, camera: &BearingCamera<'_>) -> f64 {
+        let size = if c.size_px > 0.0 { c.size_px } else { camera.extent_m * self.px_per_m };
+        1.0 + camera.size_fraction * if size.is_finite() { size } else { 0.0 }
+    }
+}
+
+fn predict(camera: &BearingCamera<'_>, state: &SmoothedState) -> Option<Prediction> {
+    let p_cam = (camera.camera_from_rig * Point3::from(state.position())).coords;
+    let (pixel, j) = camera.camera.project_with_jacobian(&p_cam)?;
+    let r = camera.camera_from_rig.rotation.to_rotation_matrix();
+    let cov_cam = r.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r.matrix().transpose();
+    let px_per_m = j.singular_values().max();
+    let px_per_rad = px_per_m * p_cam.norm();
+    let pixel_speed = (j * (r * state.velocity())).norm();
+    let extra = (px_per_rad * camera.rotation_sigma_rad).powi(2) + (pixel_speed * camera.offset_sigma_s).powi(2);
+    Some(Prediction { pixel, cov_px: j * cov_cam * j.transpose() + Matrix2::identity() * extra, px_per_m })
+}
+
+/// The bearing as a position measurement on its ray (see the module docs),
+/// linearised at `trajectory`'s position at the bearing's time.
+fn bearing_measurement(trajectory: &Trajectory, b: &Bearing, camera: &BearingCamera<'_>) -> Option<PositionMeasurement> {
+    let state = trajectory.state_at(b.time_s);
+    let prediction = predict(camera, &state)?;
+    let ray_cam = camera.camera.lift(&b.pixel)?.into_inner();
+    let rig_from_camera = camera.camera_from_rig.inverse();
+    let d: Vector3<f64> = rig_from_camera.rotation * ray_cam;
+    let origin = rig_from_camera.translation.vector;
+    let along = d.dot(&(state.position() - origin));
+    if !(along > 0.5) {
+        return None;
+    }
+    let obs = 1.0 + camera.size_fraction * {
+        let size = if b.size_px > 0.0 { b.size_px } else { camera.extent_m * prediction.px_per_m };
+        if size.is_finite() { size } else { 0.0 }
+    };
+    let across = (obs / prediction.px_per_m).powi(2)
+        + (along * camera.rotation_sigma_rad).powi(2)
+        + (state.velocity().norm() * camera.offset_sigma_s).powi(2);
+    let ddt = d * d.transpose();
+    let covariance = ddt * ALONG_RAY_SIGMA_M.powi(2) + (Matrix3::identity() - ddt) * across;
+    Some(PositionMeasurement { time_s: b.time_s, position_in_rig: origin + d * along, covariance_m2: covariance })
+}
+
+#[cfg(test)]
+mod tests;

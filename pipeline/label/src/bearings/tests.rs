@@ -1,0 +1,185 @@
+//! Bearings on a synthetic flight: 1 s of LiDAR, then 5 s of radar alone at
+//! ~40 m, a camera whose cues are the drone (in most frames) and a moving
+//! distractor 12 px beside it (in every frame).
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::*;
+use crate::LabelConfig;
+use crate::cluster::TimedPoint;
+
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    let (u1, u2): (f64, f64) = (rng.r#gen::<f64>().max(1e-12), rng.r#gen());
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+fn path(t: f64) -> Vector3<f64> {
+    Vector3::new(38.0 + 0.8 * t, -6.0 + 2.5 * t, 6.0 + 0.5 * (0.6 * t).sin())
+}
+
+struct Scene {
+    clusters: Vec<Cluster>,
+    noise: Vec<SensorNoise>,
+    times_s: Vec<f64>,
+    cues: Vec<Vec<ImageMotion>>,
+    camera: MeiCamera,
+    camera_from_rig: Isometry3<f64>,
+}
+
+fn scene(seed: u64) -> Scene {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = vec![
+        SensorNoise::isotropic(Vector3::zeros(), 0.02, 0.002),
+        SensorNoise { elevation_sigma_rad: 0.052, ..SensorNoise::isotropic(Vector3::zeros(), 0.3, 0.021) },
+    ];
+    let mut clusters = Vec::new();
+    for k in 0..60 {
+        let t = f64::from(k) * 0.1;
+        let sensor = usize::from(t >= 1.0);
+        let p = path(t);
+        let l = noise[sensor].covariance(&p, 1.0, 0.0).cholesky().unwrap().l();
+        let q = p + l * Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
+        clusters.push(Cluster {
+            sensor_index: sensor,
+            scan_index: k as usize,
+            centroid_in_rig: q,
+            sensor_time_s: t,
+            time_s: t,
+            extent_m: 0.0,
+            points: vec![TimedPoint { point_in_rig: [q.x as f32, q.y as f32, q.z as f32], sensor_time_s: t }],
+        });
+    }
+    let camera = MeiCamera::new(1.2, [700.0, 700.0, 640.0, 360.0], [-0.05, 0.01, 0.0, 0.0], [1280, 720]).unwrap();
+    // Camera looking along rig +x: camera z = rig x, camera x = −rig y, camera y = −rig z.
+    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+    let rig_from_camera = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.1, 0.0, 0.2),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+    );
+    let camera_from_rig = rig_from_camera.inverse();
+    let times_s: Vec<f64> = (0..180).map(|k| f64::from(k) / 30.0).collect();
+    let cues = times_s
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            let px = camera.project(&(camera_from_rig * nalgebra::Point3::from(path(t))).coords).unwrap();
+            let blob = |position_px: Vector2<f64>| ImageMotion {
+                source: CueSource::Blob,
+                position_px,
+                velocity_px_per_s: Vector2::new(20.0, 0.0),
+                acceleration_px_per_s2: None,
+                size_px: 0.0,
+            };
+            let jitter = Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5) * 0.6;
+            let mut c = vec![blob(px + Vector2::new(8.5, -8.5) + jitter)];
+            if k % 5 != 3 {
+                c.push(blob(px + jitter));
+            }
+            c
+        })
+        .collect();
+    Scene { clusters, noise, times_s, cues, camera, camera_from_rig }
+}
+
+fn params() -> BearingParams {
+    BearingParams { min_sigma_m: 0.1, max_pixel_sigma_px: 2.5, gate_chi2: 9.21, ambiguity_chi2: 18.4, rounds: 24 }
+}
+
+/// Median position error over the radar stretch (1.2–5.8 s), m, and the
+/// largest pixel error of the track's projection there, px.
+fn errors(s: &Scene, track: &Track) -> (f64, f64) {
+    let px = |q: Vector3<f64>| s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(q)).coords).unwrap();
+    let times = (0..47).map(|i| 1.2 + f64::from(i) * 0.1);
+    let mut e: Vec<f64> = times.clone().map(|t| (track.trajectory.state_at(t).position() - path(t)).norm()).collect();
+    e.sort_by(f64::total_cmp);
+    let worst_px = times.map(|t| (px(track.trajectory.state_at(t).position()) - px(path(t))).norm()).fold(0.0, f64::max);
+    (e[e.len() / 2], worst_px)
+}
+
+/// The range-only track of the scene and the one refitted with bearings,
+/// and the number of bearings.
+fn fuse(s: &Scene, extent_m: f64) -> (Track, Track, usize) {
+    let tp = LabelConfig::default().track_params();
+    let meas: Vec<_> = s.clusters.iter().flat_map(|c| cluster_measurements(c, &s.noise[c.sensor_index], &tp)).collect();
+    let track = Track { clusters: (0..s.clusters.len()).collect(), trajectory: Trajectory::fit(&meas, tp.model).unwrap() };
+    let camera = BearingCamera {
+        camera: &s.camera,
+        camera_from_rig: s.camera_from_rig,
+        camera_offset_s: 0.0,
+        offset_sigma_s: 0.002,
+        rotation_sigma_rad: 0.0005,
+        extent_m,
+        size_fraction: 0.25,
+    };
+    let mut tracks = vec![track.clone()];
+    let used = fuse_bearings(&mut tracks, &s.clusters, &s.noise, &tp, &s.times_s, &s.cues, &camera, &params());
+    (track, tracks.remove(0), used)
+}
+
+#[test]
+fn bearings_fix_the_direction_of_a_radar_only_stretch() {
+    for seed in [11, 21, 31, 41, 51] {
+        let s = scene(seed);
+        let (range_only, fused, used) = fuse(&s, 0.4);
+        let (before_m, before_px) = errors(&s, &range_only);
+        let (after_m, after_px) = errors(&s, &fused);
+        assert!(before_px > 5.0, "seed {seed}: the radar alone is coarse: up to {before_px:.1} px off");
+        assert!(after_m < 0.5 * before_m, "seed {seed}: bearings fix the direction: {before_m:.3} → {after_m:.3} m");
+        // The drone's cue is in 4 of 5 frames after the first second (~115), the distractor never.
+        assert!(used >= 100, "seed {seed}: {used} bearings");
+        assert!(after_px < 3.0, "seed {seed}: the track never follows the distractor 12 px away: worst {after_px:.2} px");
+    }
+}
+
+#[test]
+fn radar_from_the_start_is_too_coarse_to_tell_the_distractor() {
+    // Radar alone from the start: the prediction is never within
+    // `max_pixel_sigma_px`, so the cue 12 px beside the drone cannot be
+    // told from it and nothing is associated.
+    let mut s = scene(12);
+    for c in &mut s.clusters {
+        c.sensor_index = 1;
+    }
+    let (range_only, fused, used) = fuse(&s, 0.4);
+    assert_eq!(used, 0);
+    assert_eq!(errors(&s, &range_only), errors(&s, &fused));
+}
+
+#[test]
+fn two_cues_in_the_gate_are_no_bearing() {
+    // Every frame: two cues 6 px either side of the drone and none on it.
+    let mut s = scene(13);
+    for (k, c) in s.cues.iter_mut().enumerate() {
+        let centre = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(path(s.times_s[k]))).coords).unwrap();
+        let mut a = c[0];
+        let mut b = c[0];
+        a.position_px = centre + Vector2::new(6.0, 0.0);
+        b.position_px = centre - Vector2::new(6.0, 0.0);
+        *c = vec![a, b];
+    }
+    let (_, _, used) = fuse(&s, 0.4);
+    assert_eq!(used, 0);
+}
+
+#[test]
+fn two_lights_of_a_large_drone_are_one_bearing_at_their_mean() {
+    // A 0.8-m drone (6 px at 40 m) shows two lights 2.5 px either side of
+    // its centre, and no distractor.
+    let mut s = scene(14);
+    for (k, c) in s.cues.iter_mut().enumerate() {
+        let centre = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(path(s.times_s[k]))).coords).unwrap();
+        let mut a = c[0];
+        let mut b = c[0];
+        a.position_px = centre + Vector2::new(2.5, 0.0);
+        b.position_px = centre - Vector2::new(2.5, 0.0);
+        *c = vec![a, b];
+    }
+    let (range_only, fused, used) = fuse(&s, 0.8);
+    let (before_m, _) = errors(&s, &range_only);
+    let (after_m, after_px) = errors(&s, &fused);
+    assert!(used >= 100, "{used} bearings");
+    assert!(after_m < 0.5 * before_m, "{before_m:.3} → {after_m:.3} m");
+    assert!(after_px < 1.5, "the track follows the centre, not a light: worst {after_px:.2} px");
+}
