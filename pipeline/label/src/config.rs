@@ -266,7 +266,7 @@ impl Default for LabelConfig {
             max_clock_offset_s: 0.3,
             clock_grid_step_s: 0.004,
             clock_inlier_sigma: 3.5,
-            clock_min_inliers: 10,
+            clock_min_inliers: 6,
             drift_min_span_s: 60.0,
             edge_alignment: true,
             edge_bin_deg: 0.2,

@@ -160,31 +160,41 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
     }
     // A sensor that sees the drone only where the reference does not (the
     // drone left one field of view for another) may still overlap the
-    // tracks of all the sensors on known clocks together: retry against
-    // those merged tracks while that finds new clocks.
+    // tracks of the other sensors on known clocks together, and a sensor
+    // whose offset rests on a short overlap with the reference (a few
+    // clusters) is better estimated against them too: retry each such sensor
+    // against the merged tracks of all the others (its own clusters left
+    // out, so a weak clock does not confirm itself), keeping an estimate
+    // with more inliers, while that finds any.
+    let solid = 2 * config.clock_min_inliers;
     for _ in 0..n {
-        let missing: Vec<usize> = (0..n).filter(|&s| models[s].is_none()).collect();
-        if missing.is_empty() || models.iter().filter(|m| m.is_some()).count() < 2 {
-            break;
-        }
-        let known: Vec<Cluster> = data
-            .clusters
-            .iter()
-            .filter_map(|c| {
-                let clock = models[c.sensor_index]?;
-                let mut c = c.clone();
-                c.time_s = clock.to_reference(c.sensor_time_s);
-                Some(c)
-            })
-            .collect();
-        let frames = frames_of(data, &known, &models);
-        let (merged, _, seconds, points) = link_and_track(&known, &frames, noise, config);
-        tknn_seconds += seconds;
-        tknn_points += points;
+        let retry: Vec<usize> =
+            (0..n).filter(|&s| s != reference && fits[s].is_none_or(|f: crate::clock::OffsetEstimate| f.inliers < solid)).collect();
         let mut found = false;
-        for s in missing {
+        for s in retry {
+            let mut others = models.clone();
+            others[s] = None;
+            if others.iter().filter(|m| m.is_some()).count() < 2 && fits[s].is_some() {
+                continue; // only the reference: the estimate already made
+            }
+            let known: Vec<Cluster> = data
+                .clusters
+                .iter()
+                .filter_map(|c| {
+                    let clock = others[c.sensor_index]?;
+                    let mut c = c.clone();
+                    c.time_s = clock.to_reference(c.sensor_time_s);
+                    Some(c)
+                })
+                .collect();
+            let frames = frames_of(data, &known, &others);
+            let (merged, _, seconds, points) = link_and_track(&known, &frames, noise, config);
+            tknn_seconds += seconds;
+            tknn_points += points;
             let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
-            if let Some(e) = estimate_offset(&merged, &own, &noise[s], config.target_sigma_m, &config.offset_params()) {
+            if let Some(e) = estimate_offset(&merged, &own, &noise[s], config.target_sigma_m, &config.offset_params())
+                && fits[s].is_none_or(|f| e.inliers > f.inliers)
+            {
                 models[s] = Some(e.clock);
                 fits[s] = Some(e);
                 found = true;
