@@ -139,6 +139,29 @@ fn main() {
         }
         if per_frame {
             print_uncertain_frames(&log, &out);
+            print_bad_labels(&log, &out);
+            // The clusters near the bad labels: which sensor put the track there.
+            for r in &out.rows {
+                let Some(fr) = log.truth.frames.iter().find(|f| f.timestamp_ns == r.timestamp_ns) else { continue };
+                let p = nalgebra::Vector3::from(r.position_in_rig_m);
+                if (p - nalgebra::Vector3::from(fr.position_m)).norm() < 2.0 {
+                    continue;
+                }
+                for c in &data.clusters {
+                    let Some(clock) = log.truth.sensors.iter().find(|s| s.name == names[c.sensor_index]).map(|s| s.clock) else { continue };
+                    let t_cam_ns = data.epoch_ns + (c.sensor_time_s * 1e9) as i64 - clock.offset_ns;
+                    if (t_cam_ns - r.timestamp_ns).abs() < 50_000_000 && (c.centroid_in_rig - p).norm() < 3.0 {
+                        println!(
+                            "  near bad label {:.2} s: {} cluster of {} points, {:.2} m from the label, extent {:.2} m",
+                            (r.timestamp_ns - t0) as f64 * 1e-9,
+                            names[c.sensor_index],
+                            c.points.len(),
+                            (c.centroid_in_rig - p).norm(),
+                            c.extent_m
+                        );
+                    }
+                }
+            }
         }
         let s = &out.summary;
         for t in &s.track_list {
@@ -200,6 +223,28 @@ fn print_uncertain_frames(log: &common::SimLog, out: &uavcast_label::LabelOutput
             v_true,
             cues.len(),
             shown.join("; ")
+        );
+    }
+}
+
+/// Labels more than 3 px off the true projection: error, σ, evidence.
+fn print_bad_labels(log: &common::SimLog, out: &uavcast_label::LabelOutput) {
+    let t0 = log.truth.frames.first().map_or(0, |f| f.timestamp_ns);
+    let index: HashMap<i64, usize> = log.truth.frames.iter().enumerate().map(|(k, f)| (f.timestamp_ns, k)).collect();
+    for r in &out.rows {
+        let Some(fr) = index.get(&r.timestamp_ns).map(|&k| &log.truth.frames[k]) else { continue };
+        let Some(px) = fr.pixel else { continue };
+        let e = (nalgebra::Vector2::from(r.pixel) - nalgebra::Vector2::from(px)).norm();
+        if e <= 3.0 {
+            continue;
+        }
+        let e3 = (nalgebra::Vector3::from(r.position_in_rig_m) - nalgebra::Vector3::from(fr.position_m)).norm();
+        println!(
+            "  bad {:.2} s: {e:.1} px, {e3:.2} m, σ {:.2} px {:.2} m, evidence {:?}",
+            (r.timestamp_ns - t0) as f64 * 1e-9,
+            r.pixel_sigma_px,
+            r.position_sigma_m,
+            r.evidence.as_ref().map(|v| (v.source, (nalgebra::Vector2::from(v.offset_px).norm() * 10.0).round() / 10.0))
         );
     }
 }

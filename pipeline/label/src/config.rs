@@ -98,6 +98,9 @@ pub struct LabelConfig {
     pub link_gap_s: f64,
     /// Tracks gather gated clusters this far beyond their ends, s.
     pub grow_s: f64,
+    /// ... and only while the track's extrapolated position σ is within
+    /// this, m (beyond, the gate is metres wide and takes clutter).
+    pub grow_max_sigma_m: f64,
     /// Fewest clusters of a track.
     pub min_track_clusters: usize,
     /// Shortest track, s.
@@ -259,6 +262,7 @@ impl Default for LabelConfig {
             min_tracklet_clusters: 4,
             link_gap_s: 1.0,
             grow_s: 1.0,
+            grow_max_sigma_m: 2.5,
             min_track_clusters: 10,
             min_track_duration_s: 1.0,
             min_mean_speed_mps: 0.3,
@@ -359,6 +363,7 @@ impl LabelConfig {
             ("snap_max_px", self.snap_max_px),
             ("max_pixel_sigma_px", self.max_pixel_sigma_px),
             ("snap_size_fraction", self.snap_size_fraction),
+            ("grow_max_sigma_m", self.grow_max_sigma_m),
             ("bearing_min_sigma_m", self.bearing_min_sigma_m),
             ("bearing_max_pixel_sigma_px", self.bearing_max_pixel_sigma_px),
             ("bearing_gate_chi2", self.bearing_gate_chi2),
@@ -442,6 +447,7 @@ impl LabelConfig {
             min_tracklet_clusters: self.min_tracklet_clusters,
             link_gap_s: self.link_gap_s,
             grow_s: self.grow_s,
+            grow_max_sigma_m: self.grow_max_sigma_m,
             min_track_clusters: self.min_track_clusters,
             min_track_duration_s: self.min_track_duration_s,
             min_mean_speed_mps: self.min_mean_speed_mps,

@@ -13,7 +13,8 @@
 //!    or within `link_gap_s` of its ends).
 //! 4. *Growing*: every moving cluster (kept by Temporal-KNN or not, e.g. a
 //!    hover that is too slow to be kept, or a lone radar return) within
-//!    `grow_s` of a track's span that falls inside its gate joins it, the
+//!    `grow_s` of a track's span that falls inside its gate joins it (beyond
+//!    the span only while the extrapolation is within `grow_max_sigma_m`), the
 //!    best one per scan; repeated while the track grows.
 //! 5. *Selection*: tracks too short, too static on average or beyond the
 //!    kinematic limits are dropped; the rest, by support, are taken when
@@ -80,6 +81,9 @@ pub struct TrackParams {
     pub min_tracklet_clusters: usize,
     pub link_gap_s: f64,
     pub grow_s: f64,
+    /// Beyond its span a track grows only where its extrapolated position
+    /// σ is at most this, m.
+    pub grow_max_sigma_m: f64,
     pub min_track_clusters: usize,
     pub min_track_duration_s: f64,
     pub min_mean_speed_mps: f64,
@@ -222,6 +226,10 @@ impl Builder<'_> {
             let mut best: std::collections::HashMap<(usize, usize), (f64, usize)> = Default::default();
             for &c in self.clusters_between(t0 - self.params.grow_s, t1 + self.params.grow_s) {
                 if taken[c] {
+                    continue;
+                }
+                let t = self.clusters[c].time_s;
+                if (t < t0 || t > t1) && track.trajectory.state_at(t).position_sigma_m() > self.params.grow_max_sigma_m {
                     continue;
                 }
                 let nis = self.nis(&track, c);
@@ -440,5 +448,54 @@ mod noise_tests {
         let iso = SensorNoise::isotropic(Vector3::zeros(), 0.1, 0.02);
         let p = Vector3::new(10.0, 5.0, 3.0);
         assert!((iso.covariance(&p, 1.0, 0.1) - ray_covariance(&p, &Vector3::zeros(), 0.1, 0.02, 0.1)).norm() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod grow_tests {
+    use super::*;
+    use crate::LabelConfig;
+    use crate::cluster::TimedPoint;
+
+    fn cluster(t: f64, p: Vector3<f64>, scan: usize) -> Cluster {
+        Cluster {
+            sensor_index: 0,
+            scan_index: scan,
+            centroid_in_rig: p,
+            sensor_time_s: t,
+            time_s: t,
+            extent_m: 0.0,
+            points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t }],
+        }
+    }
+
+    fn builder<'a>(clusters: &'a [Cluster], noise: &'a [SensorNoise], params: &'a TrackParams) -> Builder<'a> {
+        let mut by_time: Vec<usize> = (0..clusters.len()).collect();
+        by_time.sort_by(|&a, &b| clusters[a].time_s.total_cmp(&clusters[b].time_s));
+        Builder { clusters, noise, params, by_time }
+    }
+
+    /// A lone cluster inside the χ² gate of a track's extrapolation joins it
+    /// only while the extrapolated position σ is within `grow_max_sigma_m`:
+    /// beyond, the gate is metres wide and what falls in it is clutter.
+    #[test]
+    fn a_track_grows_beyond_its_span_only_while_its_extrapolation_is_known() {
+        let noise = [SensorNoise::isotropic(Vector3::zeros(), 0.05, 0.004)];
+        let path = |t: f64| Vector3::new(20.0 + 4.0 * t - 0.6 * t * t, 5.0 + 0.5 * t, 3.0);
+        let mut clusters: Vec<Cluster> = (0..20).map(|k| cluster(f64::from(k) * 0.1, path(f64::from(k) * 0.1), k as usize)).collect();
+        let params = TrackParams { grow_max_sigma_m: 0.4, ..LabelConfig::default().track_params() };
+        let track = builder(&clusters, &noise, &params).fit(&(0..20).collect::<Vec<_>>()).unwrap();
+        // Clutter 0.9 s after the end, 3σ off the extrapolation along x.
+        let t = 1.9 + 0.9;
+        let s = track.trajectory.state_at(t);
+        assert!(s.position_sigma_m() > params.grow_max_sigma_m, "σ {:.2} m", s.position_sigma_m());
+        let off = 3.0 * s.covariance[(0, 0)].sqrt();
+        clusters.push(cluster(t, s.position() + Vector3::x() * off, 20));
+        let free = vec![false; clusters.len()];
+        let kept = builder(&clusters, &noise, &params).grow(track.clone(), &free);
+        assert_eq!(kept.clusters.len(), 20, "the clutter {off:.2} m off stays out");
+        let loose = TrackParams { grow_max_sigma_m: f64::INFINITY, ..params };
+        let joined = builder(&clusters, &noise, &loose).grow(track, &free);
+        assert_eq!(joined.clusters.len(), 21, "without the limit the gate takes it");
     }
 }
