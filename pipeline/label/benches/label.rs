@@ -93,7 +93,7 @@ fn main() {
         s.frames_decoded,
         1e3 * s.seconds.read_camera / s.frames_decoded.max(1) as f64
     );
-    println!("alignment {:.3} s, labels {:.3} s", s.seconds.align, s.seconds.labels);
+    println!("alignment {:.3} s, bearings {:.3} s ({} in the tracks), labels {:.3} s", s.seconds.align, s.seconds.bearings, s.bearings, s.seconds.labels);
     println!(
         "real-time factor: {best:.2} s wall for a {seconds} s log = {:.3} (target: < 10 s on 2 cores); on its own CPU time {best_cpu:.2} s = {:.3}",
         best / seconds,
