@@ -108,9 +108,17 @@ fn main() {
             let i = log.truth.frames.partition_point(|f| f.timestamp_ns < t_ns).min(log.truth.frames.len() - 1);
             nalgebra::Vector3::from(log.truth.frames[i].position_m)
         };
-        for c in &data.clusters {
-            let Some(clock) = log.truth.sensors.iter().find(|s| s.name == names[c.sensor_index]).map(|s| s.clock) else { continue };
-            let t_cam_ns = data.epoch_ns + (c.sensor_time_s * 1e9) as i64 - clock.offset_ns;
+        // Each cluster's true time on the camera clock (the truth's sensor clocks).
+        let cluster_times_ns: Vec<Option<i64>> = data
+            .clusters
+            .iter()
+            .map(|c| {
+                let clock = log.truth.sensors.iter().find(|s| s.name == names[c.sensor_index])?.clock;
+                Some(data.epoch_ns + (c.sensor_time_s * 1e9) as i64 - clock.offset_ns)
+            })
+            .collect();
+        for (c, t) in data.clusters.iter().zip(&cluster_times_ns) {
+            let Some(t_cam_ns) = *t else { continue };
             if (truth_at(t_cam_ns) - c.centroid_in_rig).norm() <= 1.5 {
                 *bins.entry(bin(t_cam_ns)).or_default().clusters.entry(names[c.sensor_index].clone()).or_default() += 1;
             }
@@ -139,29 +147,7 @@ fn main() {
         }
         if per_frame {
             print_uncertain_frames(&log, &out);
-            print_bad_labels(&log, &out);
-            // The clusters near the bad labels: which sensor put the track there.
-            for r in &out.rows {
-                let Some(fr) = log.truth.frames.iter().find(|f| f.timestamp_ns == r.timestamp_ns) else { continue };
-                let p = nalgebra::Vector3::from(r.position_in_rig_m);
-                if (p - nalgebra::Vector3::from(fr.position_m)).norm() < 2.0 {
-                    continue;
-                }
-                for c in &data.clusters {
-                    let Some(clock) = log.truth.sensors.iter().find(|s| s.name == names[c.sensor_index]).map(|s| s.clock) else { continue };
-                    let t_cam_ns = data.epoch_ns + (c.sensor_time_s * 1e9) as i64 - clock.offset_ns;
-                    if (t_cam_ns - r.timestamp_ns).abs() < 50_000_000 && (c.centroid_in_rig - p).norm() < 3.0 {
-                        println!(
-                            "  near bad label {:.2} s: {} cluster of {} points, {:.2} m from the label, extent {:.2} m",
-                            (r.timestamp_ns - t0) as f64 * 1e-9,
-                            names[c.sensor_index],
-                            c.points.len(),
-                            (c.centroid_in_rig - p).norm(),
-                            c.extent_m
-                        );
-                    }
-                }
-            }
+            print_bad_labels(&log, &out, &data.clusters, &cluster_times_ns, &names);
         }
         let s = &out.summary;
         for t in &s.track_list {
@@ -227,8 +213,17 @@ fn print_uncertain_frames(log: &common::SimLog, out: &uavcast_label::LabelOutput
     }
 }
 
-/// Labels more than 3 px off the true projection: error, σ, evidence.
-fn print_bad_labels(log: &common::SimLog, out: &uavcast_label::LabelOutput) {
+/// Labels more than 3 px off the true projection: error, σ, evidence; for
+/// those more than 2 m off, the clusters within 3 m and 50 ms of the label
+/// (which sensor put the track there). `cluster_times_ns`: each cluster's
+/// true camera-clock time.
+fn print_bad_labels(
+    log: &common::SimLog,
+    out: &uavcast_label::LabelOutput,
+    clusters: &[uavcast_label::cluster::Cluster],
+    cluster_times_ns: &[Option<i64>],
+    names: &[String],
+) {
     let t0 = log.truth.frames.first().map_or(0, |f| f.timestamp_ns);
     let index: HashMap<i64, usize> = log.truth.frames.iter().enumerate().map(|(k, f)| (f.timestamp_ns, k)).collect();
     for r in &out.rows {
@@ -246,5 +241,22 @@ fn print_bad_labels(log: &common::SimLog, out: &uavcast_label::LabelOutput) {
             r.position_sigma_m,
             r.evidence.as_ref().map(|v| (v.source, (nalgebra::Vector2::from(v.offset_px).norm() * 10.0).round() / 10.0))
         );
+        if e3 < 2.0 {
+            continue;
+        }
+        let p = nalgebra::Vector3::from(r.position_in_rig_m);
+        for (c, t) in clusters.iter().zip(cluster_times_ns) {
+            let Some(t_cam_ns) = *t else { continue };
+            if (t_cam_ns - r.timestamp_ns).abs() < 50_000_000 && (c.centroid_in_rig - p).norm() < 3.0 {
+                println!(
+                    "  near bad label {:.2} s: {} cluster of {} points, {:.2} m from the label, extent {:.2} m",
+                    (r.timestamp_ns - t0) as f64 * 1e-9,
+                    names[c.sensor_index],
+                    c.points.len(),
+                    (c.centroid_in_rig - p).norm(),
+                    c.extent_m
+                );
+            }
+        }
     }
 }

@@ -32,7 +32,7 @@ use nalgebra::{Isometry3, Matrix2, Matrix3, Point3, Vector2, Vector3};
 use uavcast_geometry::MeiCamera;
 
 use crate::cluster::Cluster;
-use crate::cues::{CueSource, ImageMotion};
+use crate::cues::{CueSource, ImageMotion, cue_sigma_px};
 use crate::kinematics::{PositionMeasurement, SmoothedState, Trajectory};
 use crate::tracks::{SensorNoise, Track, TrackParams, cluster_measurements};
 
@@ -70,11 +70,9 @@ pub(crate) struct BearingParams {
     pub rounds: usize,
 }
 
-/// One association: the camera frame, the cue and its reference time.
+/// One association: the observed pixel at its reference time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Bearing {
-    frame: usize,
-    stencil: Stencil,
     time_s: f64,
     pixel: Vector2<f64>,
     size_px: f64,
@@ -154,14 +152,8 @@ fn associate(
     for &k in frames {
         let t_frame = times_s[k] + camera.camera_offset_s;
         let t_mid = k.checked_sub(1).map(|j| 0.5 * (times_s[j] + times_s[k]) + camera.camera_offset_s);
-        for stencil in [Stencil::Frame, Stencil::MidInterval] {
-            let t = match stencil {
-                Stencil::Frame => t_frame,
-                Stencil::MidInterval => match t_mid {
-                    Some(t) => t,
-                    None => continue,
-                },
-            };
+        for (stencil, t) in [(Stencil::Frame, Some(t_frame)), (Stencil::MidInterval, t_mid)] {
+            let Some(t) = t else { continue };
             let state = trajectory.state_at(t);
             let Some(prediction) = predict(camera, &state) else { continue };
             if prediction.cov_px.symmetric_eigenvalues().max().sqrt() > params.max_pixel_sigma_px {
@@ -171,23 +163,30 @@ fn associate(
             // they all fit on the drone (a large drone's two lights); their
             // mean stands for them. Anything else there is ambiguous.
             let d2 = |c: &ImageMotion| {
-                let obs = prediction.cue_sigma_px(c, camera);
+                let obs = prediction.cue_sigma_px(c.size_px, camera);
                 let cov = prediction.cov_px + Matrix2::identity() * obs * obs;
                 let d = c.position_px - prediction.pixel;
                 cov.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
             };
-            let near: Vec<&ImageMotion> =
-                cues[k].iter().filter(|c| stencil_of(c.source) == stencil && d2(c) <= params.ambiguity_chi2).collect();
-            if !near.iter().any(|c| d2(c) <= params.gate_chi2) {
+            let near: Vec<(&ImageMotion, f64)> = cues[k]
+                .iter()
+                .filter(|c| stencil_of(c.source) == stencil)
+                .map(|c| (c, d2(c)))
+                .filter(|(_, d)| *d <= params.ambiguity_chi2)
+                .collect();
+            if !near.iter().any(|(_, d)| *d <= params.gate_chi2) {
                 continue;
             }
             let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
-            let span = near.iter().map(|c| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c, camera))).fold(0.0, f64::max);
-            let one = near.iter().all(|a| near.iter().all(|b| (a.position_px - b.position_px).norm() <= span));
+            let span = near
+                .iter()
+                .map(|(c, _)| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c.size_px, camera)))
+                .fold(0.0, f64::max);
+            let one = near.iter().all(|(a, _)| near.iter().all(|(b, _)| (a.position_px - b.position_px).norm() <= span));
             if one {
-                let pixel = near.iter().map(|c| c.position_px).sum::<Vector2<f64>>() / near.len() as f64;
-                let size_px = near.iter().map(|c| c.size_px).fold(0.0, f64::max);
-                out.push(Bearing { frame: k, stencil, time_s: t, pixel, size_px });
+                let pixel = near.iter().map(|(c, _)| c.position_px).sum::<Vector2<f64>>() / near.len() as f64;
+                let size_px = near.iter().map(|(c, _)| c.size_px).fold(0.0, f64::max);
+                out.push(Bearing { time_s: t, pixel, size_px });
             }
         }
     }
@@ -209,11 +208,9 @@ struct Prediction {
 }
 
 impl Prediction {
-    /// A cue's own pixel σ: 1 px plus a fraction of the drone's size (its
-    /// own extent, else the projected size of the drone).
-    fn cue_sigma_px(&self, c: &ImageMotion, camera: &BearingCamera<'_>) -> f64 {
-        let size = if c.size_px > 0.0 { c.size_px } else { camera.extent_m * self.px_per_m };
-        1.0 + camera.size_fraction * if size.is_finite() { size } else { 0.0 }
+    /// The pixel σ of a cue of `cue_size_px` (0: none) at this prediction.
+    fn cue_sigma_px(&self, cue_size_px: f64, camera: &BearingCamera<'_>) -> f64 {
+        cue_sigma_px(cue_size_px, camera.extent_m * self.px_per_m, camera.size_fraction)
     }
 }
 
@@ -242,10 +239,7 @@ fn bearing_measurement(trajectory: &Trajectory, b: &Bearing, camera: &BearingCam
     if !(along > 0.5) {
         return None;
     }
-    let obs = 1.0 + camera.size_fraction * {
-        let size = if b.size_px > 0.0 { b.size_px } else { camera.extent_m * prediction.px_per_m };
-        if size.is_finite() { size } else { 0.0 }
-    };
+    let obs = prediction.cue_sigma_px(b.size_px, camera);
     let across = (obs / prediction.px_per_m).powi(2)
         + (along * camera.rotation_sigma_rad).powi(2)
         + (state.velocity().norm() * camera.offset_sigma_s).powi(2);

@@ -34,6 +34,22 @@ pub struct Cluster {
     pub points: Vec<TimedPoint>,
 }
 
+#[cfg(test)]
+impl Cluster {
+    /// A one-point cluster of sensor 0 at `p`, time `t` on every clock.
+    pub(crate) fn single_point(p: Vector3<f64>, t: f64, scan_index: usize) -> Self {
+        Self {
+            sensor_index: 0,
+            scan_index,
+            centroid_in_rig: p,
+            sensor_time_s: t,
+            time_s: t,
+            extent_m: 0.0,
+            points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t }],
+        }
+    }
+}
+
 /// Parameters of [`cluster_scan`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ClusterParams {

@@ -73,6 +73,15 @@ pub struct ImageMotion {
     pub size_px: f64,
 }
 
+/// A cue's pixel σ: 1 px plus `size_fraction` of the drone's size there —
+/// the cue's own extent when it has one (an event blob), else the drone's
+/// projected size (NaN or negative: unknown, 0) — since a keypoint, light or
+/// blob sits somewhere on the silhouette, px.
+pub(crate) fn cue_sigma_px(cue_size_px: f64, drone_size_px: f64, size_fraction: f64) -> f64 {
+    let size = if cue_size_px > 0.0 { cue_size_px } else { drone_size_px.max(0.0) };
+    1.0 + size_fraction * if size.is_finite() { size } else { 0.0 }
+}
+
 /// Where to look in one frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Crop {

@@ -25,7 +25,7 @@ use nalgebra::{Isometry3, Matrix2, Point3, Vector3};
 use crate::static_map::{VoxelMap, structure_on_segment};
 use uavcast_geometry::MeiCamera;
 
-use crate::cues::{CueSource, ImageMotion};
+use crate::cues::{CueSource, ImageMotion, cue_sigma_px};
 use crate::drone::DroneTrajectory;
 use crate::output::{ImageEvidence, LabelRow};
 use crate::LabelConfig;
@@ -130,10 +130,7 @@ impl Labeller<'_> {
             CueSource::Event => mid_pixel,
         };
         // Snap to the closest agreeing observation.
-        let obs_sigma = |c: &ImageMotion| {
-            let size = if c.size_px > 0.0 { c.size_px } else { projected_size_px.max(0.0) };
-            1.0 + cfg.snap_size_fraction * if size.is_finite() { size } else { 0.0 }
-        };
+        let obs_sigma = |c: &ImageMotion| cue_sigma_px(c.size_px, projected_size_px, cfg.snap_size_fraction);
         let offset = |c: &ImageMotion| predicted(c).map(|p| c.position_px - p);
         // Within 3σ of the combined uncertainty (at most `snap_max_px`), and
         // moving consistently.

@@ -26,7 +26,7 @@ use uavcast_vision::Rect;
 
 use crate::align::{AlignParams, AlignProblem, PositionSource, align, offset_profile};
 use crate::bearings::{BearingCamera, fuse_bearings};
-use crate::clock::{ClockModel, estimate_offset};
+use crate::clock::{ClockModel, OffsetEstimate, estimate_offset};
 use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
@@ -112,6 +112,20 @@ fn link_and_track(
     (build_tracks(clusters, &vectors, noise, &config.track_params()), stats, tknn_seconds, tknn_points)
 }
 
+/// The clusters of the sensors on a known clock, their times put on the
+/// reference clock.
+fn retimed(data: &RangeData, clocks: &[Option<ClockModel>]) -> Vec<Cluster> {
+    data.clusters
+        .iter()
+        .filter_map(|c| {
+            let clock = clocks[c.sensor_index]?;
+            let mut c = c.clone();
+            c.time_s = clock.to_reference(c.sensor_time_s);
+            Some(c)
+        })
+        .collect()
+}
+
 struct Clocks {
     models: Vec<Option<ClockModel>>,
     estimates: Vec<SensorClockEstimate>,
@@ -169,7 +183,7 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
     let solid = 2 * config.clock_min_inliers;
     for _ in 0..n {
         let retry: Vec<usize> =
-            (0..n).filter(|&s| s != reference && fits[s].is_none_or(|f: crate::clock::OffsetEstimate| f.inliers < solid)).collect();
+            (0..n).filter(|&s| s != reference && fits[s].is_none_or(|f: OffsetEstimate| f.inliers < solid)).collect();
         let mut found = false;
         for s in retry {
             let mut others = models.clone();
@@ -177,16 +191,7 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
             if others.iter().filter(|m| m.is_some()).count() < 2 && fits[s].is_some() {
                 continue; // only the reference: the estimate already made
             }
-            let known: Vec<Cluster> = data
-                .clusters
-                .iter()
-                .filter_map(|c| {
-                    let clock = others[c.sensor_index]?;
-                    let mut c = c.clone();
-                    c.time_s = clock.to_reference(c.sensor_time_s);
-                    Some(c)
-                })
-                .collect();
+            let known = retimed(data, &others);
             let frames = frames_of(data, &known, &others);
             let (merged, _, seconds, points) = link_and_track(&known, &frames, noise, config);
             tknn_seconds += seconds;
@@ -319,16 +324,7 @@ pub fn label_log<R: Read + Seek>(
     // tracks over every cluster it is given, and a cluster on an unknown
     // clock sits at the wrong time (measured: a radar 171 ms off put labels
     // 1–1.4 m off along the flight).
-    let clusters: Vec<Cluster> = data
-        .clusters
-        .iter()
-        .filter_map(|c| {
-            let clock = clocks.models[c.sensor_index]?;
-            let mut c = c.clone();
-            c.time_s = clock.to_reference(c.sensor_time_s);
-            Some(c)
-        })
-        .collect();
+    let clusters = retimed(&data, &clocks.models);
     let frames = frames_of(&data, &clusters, &clocks.models);
     progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
     let (tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);
@@ -474,6 +470,7 @@ pub fn label_log<R: Read + Seek>(
         correction * camera_from_rig.rotation,
     );
     let rotation_sigma_rad = summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians());
+    let offset_sigma_s = summary.camera_offset_sigma_ns * 1e-9;
     // Image bearings where the range sensors alone are coarse, only on an
     // aligned camera (its rotation and clock known).
     if config.align && config.bearings && summary.aligned {
@@ -481,7 +478,7 @@ pub fn label_log<R: Read + Seek>(
             camera,
             camera_from_rig: camera_from_rig_aligned,
             camera_offset_s,
-            offset_sigma_s: summary.camera_offset_sigma_ns * 1e-9,
+            offset_sigma_s,
             rotation_sigma_rad,
             extent_m,
             size_fraction: config.snap_size_fraction,
@@ -500,7 +497,7 @@ pub fn label_log<R: Read + Seek>(
         config,
         extent_m,
         rotation_sigma_rad,
-        offset_sigma_s: summary.camera_offset_sigma_ns * 1e-9,
+        offset_sigma_s,
         structure: &data.structure,
         camera_in_rig: rig.camera.rig_from_camera.translation.vector,
     };

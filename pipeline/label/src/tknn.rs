@@ -218,7 +218,6 @@ fn link_frame(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cluster::TimedPoint;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -249,15 +248,7 @@ mod tests {
     }
 
     fn cluster(p: Vector3<f64>, t: f64, scan: usize) -> Cluster {
-        Cluster {
-            sensor_index: 0,
-            scan_index: scan,
-            centroid_in_rig: p,
-            sensor_time_s: t,
-            time_s: t,
-            extent_m: 0.2,
-            points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t }],
-        }
+        Cluster { extent_m: 0.2, ..Cluster::single_point(p, t, scan) }
     }
 
     /// A drone at 6 m/s with 5 cm centroid noise among 30 flickering clutter

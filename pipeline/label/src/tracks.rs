@@ -455,19 +455,6 @@ mod noise_tests {
 mod grow_tests {
     use super::*;
     use crate::LabelConfig;
-    use crate::cluster::TimedPoint;
-
-    fn cluster(t: f64, p: Vector3<f64>, scan: usize) -> Cluster {
-        Cluster {
-            sensor_index: 0,
-            scan_index: scan,
-            centroid_in_rig: p,
-            sensor_time_s: t,
-            time_s: t,
-            extent_m: 0.0,
-            points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t }],
-        }
-    }
 
     fn builder<'a>(clusters: &'a [Cluster], noise: &'a [SensorNoise], params: &'a TrackParams) -> Builder<'a> {
         let mut by_time: Vec<usize> = (0..clusters.len()).collect();
@@ -482,7 +469,7 @@ mod grow_tests {
     fn a_track_grows_beyond_its_span_only_while_its_extrapolation_is_known() {
         let noise = [SensorNoise::isotropic(Vector3::zeros(), 0.05, 0.004)];
         let path = |t: f64| Vector3::new(20.0 + 4.0 * t - 0.6 * t * t, 5.0 + 0.5 * t, 3.0);
-        let mut clusters: Vec<Cluster> = (0..20).map(|k| cluster(f64::from(k) * 0.1, path(f64::from(k) * 0.1), k as usize)).collect();
+        let mut clusters: Vec<Cluster> = (0..20).map(|k| Cluster::single_point(path(f64::from(k) * 0.1), f64::from(k) * 0.1, k as usize)).collect();
         let params = TrackParams { grow_max_sigma_m: 0.4, ..LabelConfig::default().track_params() };
         let track = builder(&clusters, &noise, &params).fit(&(0..20).collect::<Vec<_>>()).unwrap();
         // Clutter 0.9 s after the end, 3σ off the extrapolation along x.
@@ -490,7 +477,7 @@ mod grow_tests {
         let s = track.trajectory.state_at(t);
         assert!(s.position_sigma_m() > params.grow_max_sigma_m, "σ {:.2} m", s.position_sigma_m());
         let off = 3.0 * s.covariance[(0, 0)].sqrt();
-        clusters.push(cluster(t, s.position() + Vector3::x() * off, 20));
+        clusters.push(Cluster::single_point(s.position() + Vector3::x() * off, t, 20));
         let free = vec![false; clusters.len()];
         let kept = builder(&clusters, &noise, &params).grow(track.clone(), &free);
         assert_eq!(kept.clusters.len(), 20, "the clutter {off:.2} m off stays out");

@@ -8,7 +8,6 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::LabelConfig;
-use crate::cluster::TimedPoint;
 
 fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     let (u1, u2): (f64, f64) = (rng.r#gen::<f64>().max(1e-12), rng.r#gen());
@@ -41,15 +40,7 @@ fn scene(seed: u64) -> Scene {
         let p = path(t);
         let l = noise[sensor].covariance(&p, 1.0, 0.0).cholesky().unwrap().l();
         let q = p + l * Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
-        clusters.push(Cluster {
-            sensor_index: sensor,
-            scan_index: k as usize,
-            centroid_in_rig: q,
-            sensor_time_s: t,
-            time_s: t,
-            extent_m: 0.0,
-            points: vec![TimedPoint { point_in_rig: [q.x as f32, q.y as f32, q.z as f32], sensor_time_s: t }],
-        });
+        clusters.push(Cluster { sensor_index: sensor, ..Cluster::single_point(q, t, k as usize) });
     }
     let camera = MeiCamera::new(1.2, [700.0, 700.0, 640.0, 360.0], [-0.05, 0.01, 0.0, 0.0], [1280, 720]).unwrap();
     // Camera looking along rig +x: camera z = rig x, camera x = −rig y, camera y = −rig z.
@@ -147,18 +138,21 @@ fn radar_from_the_start_is_too_coarse_to_tell_the_distractor() {
     assert_eq!(errors(&s, &range_only), errors(&s, &fused));
 }
 
+/// Replaces every frame's cues by two, `half_px` left and right of the
+/// drone's true pixel.
+fn cues_either_side(s: &mut Scene, half_px: f64) {
+    for (k, c) in s.cues.iter_mut().enumerate() {
+        let centre = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(path(s.times_s[k]))).coords).unwrap();
+        let at = |dx: f64| ImageMotion { position_px: centre + Vector2::new(dx, 0.0), ..c[0] };
+        *c = vec![at(half_px), at(-half_px)];
+    }
+}
+
 #[test]
 fn two_cues_in_the_gate_are_no_bearing() {
     // Every frame: two cues 6 px either side of the drone and none on it.
     let mut s = scene(13);
-    for (k, c) in s.cues.iter_mut().enumerate() {
-        let centre = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(path(s.times_s[k]))).coords).unwrap();
-        let mut a = c[0];
-        let mut b = c[0];
-        a.position_px = centre + Vector2::new(6.0, 0.0);
-        b.position_px = centre - Vector2::new(6.0, 0.0);
-        *c = vec![a, b];
-    }
+    cues_either_side(&mut s, 6.0);
     let (_, _, used) = fuse(&s, 0.4);
     assert_eq!(used, 0);
 }
@@ -168,14 +162,7 @@ fn two_lights_of_a_large_drone_are_one_bearing_at_their_mean() {
     // A 0.8-m drone (6 px at 40 m) shows two lights 2.5 px either side of
     // its centre, and no distractor.
     let mut s = scene(14);
-    for (k, c) in s.cues.iter_mut().enumerate() {
-        let centre = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(path(s.times_s[k]))).coords).unwrap();
-        let mut a = c[0];
-        let mut b = c[0];
-        a.position_px = centre + Vector2::new(2.5, 0.0);
-        b.position_px = centre - Vector2::new(2.5, 0.0);
-        *c = vec![a, b];
-    }
+    cues_either_side(&mut s, 2.5);
     let (range_only, fused, used) = fuse(&s, 0.8);
     let (before_m, _) = errors(&s, &range_only);
     let (after_m, after_px) = errors(&s, &fused);
