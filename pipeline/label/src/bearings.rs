@@ -17,7 +17,14 @@
 //! observation inside the χ² gate and a wider ambiguity gate (cues that
 //! all fit on the drone, a large drone's two lights, are one observation at
 //! their mean), so a moving distractor a dozen pixels away (a cloud edge, a
-//! swaying branch) is never confused with the drone.
+//! swaying branch) is never confused with the drone. The cue must also move
+//! as the track moves (within `velocity_scale_px_per_s` plus 3σ of the
+//! predicted image velocity) and faster than `static_px_per_s`: a drone that
+//! hovers or flies along the ray cannot be told from a static feature of
+//! the scene by its motion
+//! (measured: a radar-only track braking into a hover took a background
+//! blob for the drone, and 2 s of labels were 0.5–0.7 m off while claiming
+//! 0.1 m).
 //! The first round associates where the range-only track is already
 //! precise enough (next to a LiDAR stretch); each refit makes the
 //! prediction precise a little farther along, and the next round reaches
@@ -66,6 +73,12 @@ pub(crate) struct BearingParams {
     /// A cue inside the gate is taken only when every cue inside this
     /// wider χ² gate belongs to the same observation.
     pub ambiguity_chi2: f64,
+    /// A cue must move within this (plus 3σ of the predicted image
+    /// velocity) of the track's image velocity, px/s…
+    pub velocity_scale_px_per_s: f64,
+    /// …and faster than this: slower is what a static feature of the scene
+    /// shows, px/s.
+    pub static_px_per_s: f64,
     /// Association and refit rounds at most.
     pub rounds: usize,
 }
@@ -156,9 +169,17 @@ fn associate(
             let Some(t) = t else { continue };
             let state = trajectory.state_at(t);
             let Some(prediction) = predict(camera, &state) else { continue };
+            // A cue slower than `static_px_per_s` may be a static feature of
+            // the scene; one that moves must move as the track does (within
+            // the velocity scale and 3σ of the predicted image velocity).
             if prediction.cov_px.symmetric_eigenvalues().max().sqrt() > params.max_pixel_sigma_px {
                 continue;
             }
+            let v_sigma = 3.0 * prediction.velocity_sigma_px_per_s;
+            let moves_along = |c: &ImageMotion| {
+                c.velocity_px_per_s.norm() > params.static_px_per_s
+                    && (c.velocity_px_per_s - prediction.velocity_px_per_s).norm() <= params.velocity_scale_px_per_s + v_sigma
+            };
             // Cues within the ambiguity gate are one observation when
             // they all fit on the drone (a large drone's two lights); their
             // mean stands for them. Anything else there is ambiguous.
@@ -174,7 +195,7 @@ fn associate(
                 .map(|c| (c, d2(c)))
                 .filter(|(_, d)| *d <= params.ambiguity_chi2)
                 .collect();
-            if !near.iter().any(|(_, d)| *d <= params.gate_chi2) {
+            if !near.iter().any(|(c, d)| *d <= params.gate_chi2 && moves_along(c)) {
                 continue;
             }
             let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
@@ -205,6 +226,9 @@ struct Prediction {
     pixel: Vector2<f64>,
     cov_px: Matrix2<f64>,
     px_per_m: f64,
+    velocity_px_per_s: Vector2<f64>,
+    /// The largest σ of the image velocity (from the state's velocity σ), px/s.
+    velocity_sigma_px_per_s: f64,
 }
 
 impl Prediction {
@@ -221,9 +245,12 @@ fn predict(camera: &BearingCamera<'_>, state: &SmoothedState) -> Option<Predicti
     let cov_cam = r.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r.matrix().transpose();
     let px_per_m = j.singular_values().max();
     let px_per_rad = px_per_m * p_cam.norm();
-    let pixel_speed = (j * (r * state.velocity())).norm();
-    let extra = (px_per_rad * camera.rotation_sigma_rad).powi(2) + (pixel_speed * camera.offset_sigma_s).powi(2);
-    Some(Prediction { pixel, cov_px: j * cov_cam * j.transpose() + Matrix2::identity() * extra, px_per_m })
+    let velocity_px_per_s = j * (r * state.velocity());
+    let cov_v_cam = r.matrix() * state.covariance.fixed_view::<3, 3>(3, 3) * r.matrix().transpose();
+    let velocity_sigma_px_per_s = (j * cov_v_cam * j.transpose()).symmetric_eigenvalues().max().max(0.0).sqrt();
+    let extra =
+        (px_per_rad * camera.rotation_sigma_rad).powi(2) + (velocity_px_per_s.norm() * camera.offset_sigma_s).powi(2);
+    Some(Prediction { pixel, cov_px: j * cov_cam * j.transpose() + Matrix2::identity() * extra, px_per_m, velocity_px_per_s, velocity_sigma_px_per_s })
 }
 
 /// The bearing as a position measurement on its ray (see the module docs),

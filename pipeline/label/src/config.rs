@@ -47,6 +47,13 @@ pub struct LabelConfig {
     /// …or over this fraction of the time the log offers around the point
     /// (short logs and log ends).
     pub static_min_span_fraction: f64,
+    /// Occupancy that appeared or vanished is not structure (a hovering
+    /// drone): with at least this long empty before or after it, s…
+    pub static_hover_empty_s: f64,
+    /// …lasting at most this long, s…
+    pub static_hover_max_s: f64,
+    /// …and occupying at least this fraction of the slots it spans.
+    pub static_hover_min_density: f64,
 
     // --- clusters ------------------------------------------------------------
     /// Single-linkage radius, m.
@@ -217,6 +224,10 @@ pub struct LabelConfig {
     /// second.
     pub bearing_gate_chi2: f64,
     pub bearing_ambiguity_chi2: f64,
+    /// A cue slower than this may be a static feature of the scene: it
+    /// neither gives a bearing nor fixes the direction of a coarse label,
+    /// px/s.
+    pub static_cue_px_per_s: f64,
     /// Association and refit rounds at most.
     pub bearing_rounds: usize,
     /// Keep this many pixels inside the image border for a label, px.
@@ -241,6 +252,9 @@ impl Default for LabelConfig {
             static_min_slots: 4,
             static_min_span_s: 6.0,
             static_min_span_fraction: 0.6,
+            static_hover_empty_s: 2.0,
+            static_hover_max_s: 8.0,
+            static_hover_min_density: 0.7,
             cluster_radius_m: 0.6,
             max_cluster_extent_m: 2.0,
             tknn_k: 2,
@@ -307,6 +321,7 @@ impl Default for LabelConfig {
             bearing_max_pixel_sigma_px: 2.5,
             bearing_gate_chi2: 9.21,
             bearing_ambiguity_chi2: 18.4,
+            static_cue_px_per_s: 5.0,
             bearing_rounds: 24,
             image_margin_px: 2.0,
             occlusion_min_voxels: 3,
@@ -330,6 +345,8 @@ impl LabelConfig {
             ("static_half_window_s", self.static_half_window_s),
             ("static_min_span_s", self.static_min_span_s),
             ("static_min_span_fraction", self.static_min_span_fraction),
+            ("static_hover_empty_s", self.static_hover_empty_s),
+            ("static_hover_max_s", self.static_hover_max_s),
             ("cluster_radius_m", self.cluster_radius_m),
             ("max_cluster_extent_m", self.max_cluster_extent_m),
             ("tknn_dt_s", self.tknn_dt_s),
@@ -367,6 +384,7 @@ impl LabelConfig {
             ("bearing_min_sigma_m", self.bearing_min_sigma_m),
             ("bearing_max_pixel_sigma_px", self.bearing_max_pixel_sigma_px),
             ("bearing_gate_chi2", self.bearing_gate_chi2),
+            ("static_cue_px_per_s", self.static_cue_px_per_s),
         ];
         for (field, v) in positives {
             positive(field, v)?;
@@ -382,6 +400,9 @@ impl LabelConfig {
         }
         if self.static_min_span_s > 2.0 * self.static_half_window_s {
             return Err(LabelError::config("static_min_span_s", "must fit in the window (2 × static_half_window_s)"));
+        }
+        if !(self.static_hover_min_density > 0.0 && self.static_hover_min_density <= 1.0) {
+            return Err(LabelError::config("static_hover_min_density", "must be in (0, 1]"));
         }
         if self.tknn_k == 0 || self.tknn_k > 64 {
             return Err(LabelError::config("tknn_k", format!("must be 1–64, got {}", self.tknn_k)));
@@ -412,6 +433,9 @@ impl LabelConfig {
             min_slots: self.static_min_slots,
             min_span_s: self.static_min_span_s,
             min_span_fraction: self.static_min_span_fraction,
+            hover_empty_s: self.static_hover_empty_s,
+            hover_max_s: self.static_hover_max_s,
+            hover_min_density: self.static_hover_min_density,
         }
     }
 
@@ -462,6 +486,8 @@ impl LabelConfig {
             max_pixel_sigma_px: self.bearing_max_pixel_sigma_px,
             gate_chi2: self.bearing_gate_chi2,
             ambiguity_chi2: self.bearing_ambiguity_chi2,
+            velocity_scale_px_per_s: self.x2_scale[1],
+            static_px_per_s: self.static_cue_px_per_s,
             rounds: self.bearing_rounds,
         }
     }

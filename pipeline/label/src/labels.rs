@@ -7,7 +7,8 @@
 //! rotation estimate's σ) against the observation's (1 px plus a fraction of
 //! the drone's projected size, since a keypoint or event blob sits somewhere
 //! on the silhouette). Only an observation within 3σ of the two (at most
-//! `snap_max_px`) and with a consistent image velocity is used.
+//! `snap_max_px`), with a consistent image velocity and moving faster than
+//! `static_cue_px_per_s` (slower, it may be a feature of the scene) is used.
 //!
 //! A frame gets no label when the drone projects outside the image (or
 //! behind the camera's valid sheet), when LiDAR structure (a tree crown, a
@@ -133,9 +134,14 @@ impl Labeller<'_> {
         let obs_sigma = |c: &ImageMotion| cue_sigma_px(c.size_px, projected_size_px, cfg.snap_size_fraction);
         let offset = |c: &ImageMotion| predicted(c).map(|p| c.position_px - p);
         // Within 3σ of the combined uncertainty (at most `snap_max_px`), and
-        // moving consistently.
+        // moving consistently — and moving at all: a static cue cannot be
+        // told from a static feature of the scene (measured: a track braking
+        // into a hover snapped to a background blob 7 px from the drone).
         let agree = |c: &ImageMotion| {
             let dv = (c.velocity_px_per_s - pixel_velocity).norm();
+            if c.velocity_px_per_s.norm() <= cfg.static_cue_px_per_s {
+                return false;
+            }
             let gate = (3.0 * sigma_pred.hypot(obs_sigma(c))).min(cfg.snap_max_px);
             offset(c).is_some_and(|d| d.norm() <= gate) && dv <= 3.0 * cfg.x2_scale[1]
         };
@@ -145,7 +151,9 @@ impl Labeller<'_> {
         });
         // A coarse track takes its direction from the image, so the
         // observation must be unambiguous: the only agreeing cue, and moving
-        // as the track moves within one velocity scale.
+        // as the track moves within one velocity scale. (Without the static
+        // test above, a radar-only hover took a background blob 4–11 px off
+        // for the drone and gave 3 s of labels 0.55 m off.)
         let best = if needs_image {
             let agreeing: Vec<&ImageMotion> = cues.iter().filter(|c| agree(c)).collect();
             best.filter(|c| agreeing.len() == 1 && (c.velocity_px_per_s - pixel_velocity).norm() <= cfg.x2_scale[1])

@@ -235,4 +235,8 @@ pub struct Diagnostics {
     pub track: crate::drone::SampledTrajectory,
     /// Why each unlabelled camera frame got no label: (stamp ns, reason).
     pub rejects: Vec<(i64, String)>,
+    /// The clusters of the drone's tracks after the bearings stage (times on
+    /// the reference clock).
+    #[serde(skip)]
+    pub track_members: Vec<crate::cluster::Cluster>,
 }

@@ -430,6 +430,7 @@ pub fn label_log<R: Read + Seek>(
                 cues: cues.frames.clone(),
                 track: sampled_precise.clone(),
                 rejects: Vec::new(),
+                track_members: Vec::new(),
             });
         }
         if let Some(a) = align(&problem) {
@@ -487,6 +488,10 @@ pub fn label_log<R: Read + Seek>(
         summary.bearings =
             fuse_bearings(&mut drone.tracks, &clusters, &noise, &config.track_params(), &times_s, &cues.frames, &camera, &params);
         summary.seconds.bearings = lap(&mut since);
+    }
+
+    if let Some(d) = diagnostics.as_mut() {
+        d.track_members = drone.tracks.iter().flat_map(|t| &t.clusters).map(|&c| clusters[c].clone()).collect();
     }
 
     // Labels.

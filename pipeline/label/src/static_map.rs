@@ -13,7 +13,13 @@
 //! hits a background voxel only in some scans, and requiring a *span*
 //! rather than a fraction keeps a drone that hovers for a few seconds: it
 //! fills its voxels densely but briefly. A target that stays in one voxel
-//! for longer than `min_span_s` becomes structure. Occupancy is pooled over
+//! for longer than `min_span_s` becomes structure — unless its occupancy
+//! *appeared or vanished* within the window: occupied densely (at least
+//! `hover_min_density` of the slots between its first and last) for at most
+//! `hover_max_s`, with at least `hover_empty_s` of the window empty before
+//! or after. Structure has been there as long as the sensor looked; a
+//! hovering drone arrives and leaves (measured: a 5 s hover at 30 m was
+//! removed as structure, and with it 5 s of labels). Occupancy is pooled over
 //! a voxel and its 26 neighbours, so sparsely sampled surfaces (far ground,
 //! a rosette that revisits an area now and then) still count as structure;
 //! a target within about a voxel of structure is lost with it.
@@ -148,6 +154,13 @@ pub struct StaticParams {
     pub min_span_s: f64,
     /// Fraction of the available window that suffices as span.
     pub min_span_fraction: f64,
+    /// Occupancy that appeared or vanished (see the module docs): the empty
+    /// stretch before or after it, s…
+    pub hover_empty_s: f64,
+    /// …its longest duration, s…
+    pub hover_max_s: f64,
+    /// …and its least density (occupied slots over its span).
+    pub hover_min_density: f64,
 }
 
 /// Occupancy history of a voxel: bit `i` is slot `last_slot − i`.
@@ -212,6 +225,8 @@ pub struct StaticFilter {
     inv_voxel: f32,
     half_window_slots: i64,
     min_span_slots: i64,
+    hover_empty_slots: i64,
+    hover_max_slots: i64,
     history: VoxelMap<History>,
     buffer: VecDeque<Buffered>,
     first_stamp_ns: Option<i64>,
@@ -228,6 +243,8 @@ impl StaticFilter {
             inv_voxel: (1.0 / params.voxel_m) as f32,
             half_window_slots,
             min_span_slots: (params.min_span_s / params.slot_s).ceil() as i64,
+            hover_empty_slots: (params.hover_empty_s / params.slot_s).ceil() as i64,
+            hover_max_slots: (params.hover_max_s / params.slot_s).floor() as i64,
             history: VoxelMap::default(),
             buffer: VecDeque::new(),
             first_stamp_ns: None,
@@ -299,8 +316,17 @@ impl StaticFilter {
                 if bits == 0 {
                     return false;
                 }
-                let span = 64 - i64::from(bits.leading_zeros()) - i64::from(bits.trailing_zeros());
-                bits.count_ones() >= self.params.min_slots && span >= min_span
+                let (first, last) = (i64::from(bits.trailing_zeros()), 63 - i64::from(bits.leading_zeros()));
+                let span = last - first + 1;
+                let count = bits.count_ones();
+                if count < self.params.min_slots || span < min_span {
+                    return false;
+                }
+                // Appeared or vanished inside the window: not structure.
+                let (seen_lo, seen_hi) = (lo.max(0) - lo, hi.min(self.newest_slot) - lo);
+                let empty = (first - seen_lo).max(seen_hi - last);
+                let dense = f64::from(count) >= self.params.hover_min_density * span as f64;
+                !(dense && span <= self.hover_max_slots && empty >= self.hover_empty_slots)
             });
             if is_static {
                 self.structure.insert(*k, ());
@@ -321,7 +347,17 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn params() -> StaticParams {
-        StaticParams { voxel_m: 0.5, slot_s: 0.5, half_window_s: 8.0, min_slots: 4, min_span_s: 6.0, min_span_fraction: 0.6 }
+        StaticParams {
+            voxel_m: 0.5,
+            slot_s: 0.5,
+            half_window_s: 8.0,
+            min_slots: 4,
+            min_span_s: 6.0,
+            min_span_fraction: 0.6,
+            hover_empty_s: 2.0,
+            hover_max_s: 8.0,
+            hover_min_density: 0.7,
+        }
     }
 
     /// A wall sampled sparsely (30 % of its voxels per scan, as a
@@ -386,6 +422,32 @@ mod tests {
             } else {
                 assert!(kept < 70, "{kept} of {hover_scans} kept");
             }
+        }
+    }
+
+    /// A target that hovers 7 s — longer than `min_span_s`, so its voxel
+    /// alone would count as structure — arrived and left inside the window,
+    /// and is kept; a post seen over the whole log beside it is removed.
+    #[test]
+    fn a_hover_that_arrives_and_leaves_is_not_structure() {
+        for (appeared, expect_kept) in [(true, 70usize), (false, 0)] {
+            let params = StaticParams { hover_max_s: if appeared { 8.0 } else { 0.1 }, ..params() };
+            let mut filter = StaticFilter::new(params);
+            let mut out = Vec::new();
+            for s in 0..200i64 {
+                let mut scan = RangeScan { sensor_index: 1, stamp_ns: s * 100_000_000, ..Default::default() };
+                if (60..130).contains(&s) {
+                    scan.points_in_rig.push([30.1, 5.1, 8.1]);
+                    scan.point_offset_s.push(0.0);
+                }
+                scan.points_in_rig.push([30.1, 9.1, 1.1]);
+                scan.point_offset_s.push(0.0);
+                out.extend(filter.push(scan));
+            }
+            out.extend(filter.finish());
+            let kept = |y: f32| out.iter().flat_map(|m| &m.points_in_rig).filter(|p| (p[1] - y).abs() < 1e-3).count();
+            assert_eq!(kept(5.1), expect_kept, "hover kept (the rule on: {appeared})");
+            assert_eq!(kept(9.1), 0, "the post is structure");
         }
     }
 

@@ -1,6 +1,6 @@
 //! Bearings on a synthetic flight: 1 s of LiDAR, then 5 s of radar alone at
-//! ~40 m, a camera whose cues are the drone (in most frames) and a moving
-//! distractor 12 px beside it (in every frame).
+//! ~40 m, a camera whose cues are the drone (in most frames) and a
+//! distractor 12 px beside it moving as the drone does (in every frame).
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 use rand::{Rng, SeedableRng};
@@ -55,11 +55,13 @@ fn scene(seed: u64) -> Scene {
         .iter()
         .enumerate()
         .map(|(k, &t)| {
-            let px = camera.project(&(camera_from_rig * nalgebra::Point3::from(path(t))).coords).unwrap();
+            let at = |t: f64| camera.project(&(camera_from_rig * nalgebra::Point3::from(path(t))).coords).unwrap();
+            let px = at(t);
+            let velocity_px_per_s = (at(t + 1.0 / 30.0) - px) * 30.0;
             let blob = |position_px: Vector2<f64>| ImageMotion {
                 source: CueSource::Blob,
                 position_px,
-                velocity_px_per_s: Vector2::new(20.0, 0.0),
+                velocity_px_per_s,
                 acceleration_px_per_s2: None,
                 size_px: 0.0,
             };
@@ -75,7 +77,15 @@ fn scene(seed: u64) -> Scene {
 }
 
 fn params() -> BearingParams {
-    BearingParams { min_sigma_m: 0.1, max_pixel_sigma_px: 2.5, gate_chi2: 9.21, ambiguity_chi2: 18.4, rounds: 24 }
+    BearingParams {
+        min_sigma_m: 0.1,
+        max_pixel_sigma_px: 2.5,
+        gate_chi2: 9.21,
+        ambiguity_chi2: 18.4,
+        velocity_scale_px_per_s: 20.0,
+        static_px_per_s: 5.0,
+        rounds: 24,
+    }
 }
 
 /// Median position error over the radar stretch (1.2–5.8 s), m, and the
@@ -170,3 +180,30 @@ fn two_lights_of_a_large_drone_are_one_bearing_at_their_mean() {
     assert!(after_m < 0.5 * before_m, "{before_m:.3} → {after_m:.3} m");
     assert!(after_px < 1.5, "the track follows the centre, not a light: worst {after_px:.2} px");
 }
+
+#[test]
+fn a_hovering_drone_takes_no_bearing_from_a_static_feature() {
+    // 1 s of LiDAR, then a finer radar alone (precise enough for the
+    // prediction to be within `max_pixel_sigma_px`, coarser than
+    // `min_sigma_m`), the drone hovering at ~35 m; the camera does not see
+    // it, only a static blob 2 px beside it — the one cue in the gate,
+    // which a hover cannot tell from the drone by motion.
+    let mut rng = ChaCha8Rng::seed_from_u64(15);
+    let mut s = scene(15);
+    s.noise[1] = SensorNoise::isotropic(Vector3::zeros(), 0.1, 0.015);
+    let hover = Vector3::new(34.0, 4.0, 8.0);
+    for c in &mut s.clusters {
+        let l = s.noise[c.sensor_index].covariance(&hover, 1.0, 0.0).cholesky().unwrap().l();
+        let q = hover + l * Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
+        *c = Cluster { sensor_index: c.sensor_index, ..Cluster::single_point(q, c.time_s, c.scan_index) };
+    }
+    let px = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(hover)).coords).unwrap();
+    for c in &mut s.cues {
+        *c = vec![ImageMotion { position_px: px + Vector2::new(2.0, 0.0), velocity_px_per_s: Vector2::zeros(), ..c[0] }];
+    }
+    let (range_only, fused, used) = fuse(&s, 0.4);
+    assert_eq!(used, 0);
+    let t = 4.0;
+    assert_eq!(range_only.trajectory.state_at(t).position(), fused.trajectory.state_at(t).position());
+}
+
