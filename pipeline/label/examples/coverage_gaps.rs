@@ -6,10 +6,14 @@
 //! drone's true speed, then the labeller's tracks and sensor clocks.
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] CASE...
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] CASE...
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
+//! `--frames` adds the cues of each frame the labeller found uncertain and
+//! every label more than 3 px off (with the track's member clusters about
+//! it and their mean offset from the truth); `--no-bearings` labels without
+//! the image bearings.
 //! The truth is used here for the report only.
 
 #[path = "../tests/common/mod.rs"]
@@ -23,6 +27,7 @@ use uavcast_sim::DroneType;
 fn main() {
     let mut seconds = 14.0;
     let mut per_frame = false;
+    let mut bearings = true;
     let mut cases = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -31,6 +36,10 @@ fn main() {
                 eprintln!("--seconds needs a number");
                 std::process::exit(2)
             });
+            continue;
+        }
+        if a == "--no-bearings" {
+            bearings = false;
             continue;
         }
         if a == "--frames" {
@@ -51,7 +60,7 @@ fn main() {
     }
     for (seed, drone, night, ros1) in cases {
         let log = common::sim(seed, seconds, drone, night, ros1);
-        let out = common::label(&log, &LabelConfig { diagnostics: true, ..LabelConfig::default() });
+        let out = common::label(&log, &LabelConfig { diagnostics: true, bearings, ..LabelConfig::default() });
         let f = common::figures(&log, &out);
         println!("## seed {seed} {} {} {}", drone.name(), if night { "night" } else { "day" }, if ros1 { "ros1" } else { "ros2" });
         println!("{}", f.line());
@@ -233,10 +242,44 @@ fn print_bad_labels(
         if e <= 3.0 {
             continue;
         }
-        let e3 = (nalgebra::Vector3::from(r.position_in_rig_m) - nalgebra::Vector3::from(fr.position_m)).norm();
+        let d3 = nalgebra::Vector3::from(r.position_in_rig_m) - nalgebra::Vector3::from(fr.position_m);
+        let e3 = d3.norm();
+        // The track's member clusters of each sensor within ±0.25 s: how
+        // many, their mean offset from the truth (rig frame) and how many lie
+        // more than 1.5 m from it.
+        let mut bias = String::new();
+        let members = out.diagnostics.as_ref().map_or(&[][..], |d| &d.track_members[..]);
+        for (s, name) in names.iter().enumerate() {
+            let (mut sum, mut n, mut far) = (nalgebra::Vector3::zeros(), 0usize, 0usize);
+            for m in members.iter().filter(|m| m.sensor_index == s) {
+                let Some(t_cam_ns) = clusters
+                    .iter()
+                    .zip(cluster_times_ns)
+                    .find(|(c, _)| c.sensor_index == s && c.scan_index == m.scan_index && c.centroid_in_rig == m.centroid_in_rig)
+                    .and_then(|(_, t)| *t)
+                else {
+                    continue;
+                };
+                if (t_cam_ns - r.timestamp_ns).abs() > 250_000_000 {
+                    continue;
+                }
+                let k = log.truth.frames.partition_point(|f| f.timestamp_ns < t_cam_ns).min(log.truth.frames.len() - 1);
+                let d = m.centroid_in_rig - nalgebra::Vector3::from(log.truth.frames[k].position_m);
+                sum += d;
+                n += 1;
+                far += usize::from(d.norm() > 1.5);
+            }
+            if n > 0 {
+                let m = sum / n as f64;
+                bias.push_str(&format!(" {name} {n} ({far} far): ({:.2}, {:.2}, {:.2})", m.x, m.y, m.z));
+            }
+        }
         println!(
-            "  bad {:.2} s: {e:.1} px, {e3:.2} m, σ {:.2} px {:.2} m, evidence {:?}",
+            "  bad {:.2} s: {e:.1} px, {e3:.2} m ({:.2}, {:.2}, {:.2}), σ {:.2} px {:.2} m, evidence {:?};{bias}",
             (r.timestamp_ns - t0) as f64 * 1e-9,
+            d3.x,
+            d3.y,
+            d3.z,
             r.pixel_sigma_px,
             r.position_sigma_m,
             r.evidence.as_ref().map(|v| (v.source, (nalgebra::Vector2::from(v.offset_px).norm() * 10.0).round() / 10.0))
