@@ -275,13 +275,16 @@ fn print_bad_labels(
             }
         }
         println!(
-            "  bad {:.2} s: {e:.1} px, {e3:.2} m ({:.2}, {:.2}, {:.2}), σ {:.2} px {:.2} m, evidence {:?};{bias}",
+            "  bad {:.2} s: {e:.1} px, {e3:.2} m ({:.2}, {:.2}, {:.2}; along the ray {:.2}, truth {:.1?}), σ {:.2} px {:.2} m, track {:.1} px/s, evidence {:?};{bias}",
             (r.timestamp_ns - t0) as f64 * 1e-9,
             d3.x,
             d3.y,
             d3.z,
+            d3.dot(&nalgebra::Vector3::from(fr.position_m).normalize()),
+            fr.position_m,
             r.pixel_sigma_px,
             r.position_sigma_m,
+            nalgebra::Vector2::from(r.pixel_velocity_px_per_s).norm(),
             r.evidence.as_ref().map(|v| (v.source, (nalgebra::Vector2::from(v.offset_px).norm() * 10.0).round() / 10.0))
         );
         if e3 < 2.0 {

@@ -19,12 +19,11 @@
 //! their mean), so a moving distractor a dozen pixels away (a cloud edge, a
 //! swaying branch) is never confused with the drone. The cue must also move
 //! as the track moves (within `velocity_scale_px_per_s` plus 3σ of the
-//! predicted image velocity) and faster than `static_px_per_s`: a drone that
-//! hovers or flies along the ray cannot be told from a static feature of
-//! the scene by its motion
-//! (measured: a radar-only track braking into a hover took a background
-//! blob for the drone, and 2 s of labels were 0.5–0.7 m off while claiming
-//! 0.1 m).
+//! predicted image velocity) and faster than `static_px_per_s`: a drone
+//! that hovers or flies along the ray cannot be told from a feature of the
+//! scene by its motion (measured: a radar-only track braking into a hover
+//! took a background blob for the drone, and 2 s of labels were 0.5–0.7 m
+//! off while claiming 0.1 m).
 //! The first round associates where the range-only track is already
 //! precise enough (next to a LiDAR stretch); each refit makes the
 //! prediction precise a little farther along, and the next round reaches
@@ -76,8 +75,8 @@ pub(crate) struct BearingParams {
     /// A cue must move within this (plus 3σ of the predicted image
     /// velocity) of the track's image velocity, px/s…
     pub velocity_scale_px_per_s: f64,
-    /// …and faster than this: slower is what a static feature of the scene
-    /// shows, px/s.
+    /// …and faster than this: slower is what a feature of the scene shows,
+    /// px/s.
     pub static_px_per_s: f64,
     /// Association and refit rounds at most.
     pub rounds: usize,
@@ -169,12 +168,13 @@ fn associate(
             let Some(t) = t else { continue };
             let state = trajectory.state_at(t);
             let Some(prediction) = predict(camera, &state) else { continue };
-            // A cue slower than `static_px_per_s` may be a static feature of
-            // the scene; one that moves must move as the track does (within
-            // the velocity scale and 3σ of the predicted image velocity).
             if prediction.cov_px.symmetric_eigenvalues().max().sqrt() > params.max_pixel_sigma_px {
                 continue;
             }
+            // A cue slower than `static_px_per_s` cannot be told from a
+            // feature of the scene; one that moves must move as the track
+            // does (within the velocity scale and 3σ of the predicted image
+            // velocity).
             let v_sigma = 3.0 * prediction.velocity_sigma_px_per_s;
             let moves_along = |c: &ImageMotion| {
                 c.velocity_px_per_s.norm() > params.static_px_per_s

@@ -224,8 +224,8 @@ pub struct LabelConfig {
     /// second.
     pub bearing_gate_chi2: f64,
     pub bearing_ambiguity_chi2: f64,
-    /// A cue slower than this may be a static feature of the scene: it
-    /// neither gives a bearing nor fixes the direction of a coarse label,
+    /// A cue, or a track, slower than this in the image cannot be told by
+    /// its motion from a feature of the scene: no snapping, no bearing,
     /// px/s.
     pub static_cue_px_per_s: f64,
     /// Association and refit rounds at most.

@@ -7,8 +7,11 @@
 //! rotation estimate's σ) against the observation's (1 px plus a fraction of
 //! the drone's projected size, since a keypoint or event blob sits somewhere
 //! on the silhouette). Only an observation within 3σ of the two (at most
-//! `snap_max_px`), with a consistent image velocity and moving faster than
-//! `static_cue_px_per_s` (slower, it may be a feature of the scene) is used.
+//! `snap_max_px`) and with a consistent image velocity is used. Where that
+//! gate reaches beyond the drone's half-size, only while the observation
+//! moves faster than `static_cue_px_per_s` and the track faster than that
+//! by 3σ of its image velocity (slower, a feature of the scene could pass
+//! for the drone: a radar-only hover's velocity wanders by 6–15 px/s).
 //!
 //! A frame gets no label when the drone projects outside the image (or
 //! behind the camera's valid sheet), when LiDAR structure (a tree crown, a
@@ -105,6 +108,11 @@ impl Labeller<'_> {
         let projected_size_px = if self.extent_m.is_finite() { self.extent_m * px_per_m } else { f64::NAN };
         let velocity_cam = r_cam * state.velocity();
         let pixel_velocity = j * velocity_cam;
+        let cov_v_cam = r_cam.matrix() * state.covariance.fixed_view::<3, 3>(3, 3) * r_cam.matrix().transpose();
+        let pixel_velocity_sigma = (j * cov_v_cam * j.transpose()).symmetric_eigenvalues().max().max(0.0).sqrt();
+        // The track is seen to move in the image: faster than a feature of
+        // the scene by 3σ of its image velocity.
+        let track_moves = pixel_velocity.norm() > cfg.static_cue_px_per_s + 3.0 * pixel_velocity_sigma;
         // Re-timing by an uncertain clock offset moves the state along its velocity.
         let position_sigma = state.position_sigma_m().hypot(state.velocity().norm() * self.offset_sigma_s);
         // Between `max_position_sigma_m` and `image_fusion_max_sigma_m` (a
@@ -134,12 +142,16 @@ impl Labeller<'_> {
         let obs_sigma = |c: &ImageMotion| cue_sigma_px(c.size_px, projected_size_px, cfg.snap_size_fraction);
         let offset = |c: &ImageMotion| predicted(c).map(|p| c.position_px - p);
         // Within 3σ of the combined uncertainty (at most `snap_max_px`), and
-        // moving consistently — and moving at all: a static cue cannot be
-        // told from a static feature of the scene (measured: a track braking
-        // into a hover snapped to a background blob 7 px from the drone).
+        // moving consistently. Within the drone's own half-size about a
+        // precise prediction a cue is the drone's; a wider gate needs the
+        // motion to tell, so cue and track must move: a drone that does not
+        // move in the image cannot be told by its motion from a feature of
+        // the scene (measured: a track braking into a hover snapped to a
+        // background blob 7 px from the drone).
+        let by_motion = needs_image || !(3.0 * sigma_pred <= 0.5 * projected_size_px);
         let agree = |c: &ImageMotion| {
             let dv = (c.velocity_px_per_s - pixel_velocity).norm();
-            if c.velocity_px_per_s.norm() <= cfg.static_cue_px_per_s {
+            if by_motion && (!track_moves || c.velocity_px_per_s.norm() <= cfg.static_cue_px_per_s) {
                 return false;
             }
             let gate = (3.0 * sigma_pred.hypot(obs_sigma(c))).min(cfg.snap_max_px);

@@ -471,6 +471,15 @@ pub fn label_log<R: Read + Seek>(
         correction * camera_from_rig.rotation,
     );
     let rotation_sigma_rad = summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians());
+    // Without Algorithm 2 (too few drone matches: a hover gives no image
+    // motion) the camera clock is unknown within ±max_clock_offset_s: a
+    // uniform σ, so that a moving drone's labels say how uncertain they are
+    // (measured: seed 13's alignment matched nothing, its clock was 143 ms
+    // off, and labels of a drone at 2–3.5 m/s were 0.6–0.95 m off claiming
+    // 0.04–0.07 m).
+    if config.align && !summary.aligned {
+        summary.camera_offset_sigma_ns = config.max_clock_offset_s / 3f64.sqrt() * 1e9;
+    }
     let offset_sigma_s = summary.camera_offset_sigma_ns * 1e-9;
     // Image bearings where the range sensors alone are coarse, only on an
     // aligned camera (its rotation and clock known).
