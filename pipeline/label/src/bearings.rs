@@ -245,9 +245,7 @@ fn predict(camera: &BearingCamera<'_>, state: &SmoothedState) -> Option<Predicti
     let cov_cam = r.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r.matrix().transpose();
     let px_per_m = j.singular_values().max();
     let px_per_rad = px_per_m * p_cam.norm();
-    let velocity_px_per_s = j * (r * state.velocity());
-    let cov_v_cam = r.matrix() * state.covariance.fixed_view::<3, 3>(3, 3) * r.matrix().transpose();
-    let velocity_sigma_px_per_s = (j * cov_v_cam * j.transpose()).symmetric_eigenvalues().max().max(0.0).sqrt();
+    let (velocity_px_per_s, velocity_sigma_px_per_s) = state.image_velocity(&j, &r);
     let extra =
         (px_per_rad * camera.rotation_sigma_rad).powi(2) + (velocity_px_per_s.norm() * camera.offset_sigma_s).powi(2);
     Some(Prediction { pixel, cov_px: j * cov_cam * j.transpose() + Matrix2::identity() * extra, px_per_m, velocity_px_per_s, velocity_sigma_px_per_s })

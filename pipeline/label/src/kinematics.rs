@@ -13,7 +13,7 @@
 //! inserted measurement-free step; its covariance grows with the gap, which is
 //! what decides how far a gap may honestly be bridged.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2x3, Matrix3, Rotation3, SMatrix, SVector, Vector2, Vector3};
 
 /// 9×9 matrix of the CA model.
 pub type Mat9 = SMatrix<f64, 9, 9>;
@@ -98,6 +98,15 @@ impl SmoothedState {
     pub fn velocity_sigma_mps(&self) -> f64 {
         let p: Matrix3<f64> = self.covariance.fixed_view::<3, 3>(3, 3).into_owned();
         p.symmetric_eigenvalues().max().max(0.0).sqrt()
+    }
+    /// The image velocity, px/s, and its largest σ, px/s, through a
+    /// projection Jacobian `j` (px per m, camera frame) and the rotation
+    /// `camera_from_rig`.
+    pub fn image_velocity(&self, j: &Matrix2x3<f64>, camera_from_rig: &Rotation3<f64>) -> (Vector2<f64>, f64) {
+        let r = camera_from_rig.matrix();
+        let v = j * (r * self.velocity());
+        let cov = j * r * self.covariance.fixed_view::<3, 3>(3, 3) * r.transpose() * j.transpose();
+        (v, cov.symmetric_eigenvalues().max().max(0.0).sqrt())
     }
 }
 

@@ -106,10 +106,7 @@ impl Labeller<'_> {
         let px_per_rad = j.singular_values().max() * pc.norm();
         let px_per_m = j.singular_values().max();
         let projected_size_px = if self.extent_m.is_finite() { self.extent_m * px_per_m } else { f64::NAN };
-        let velocity_cam = r_cam * state.velocity();
-        let pixel_velocity = j * velocity_cam;
-        let cov_v_cam = r_cam.matrix() * state.covariance.fixed_view::<3, 3>(3, 3) * r_cam.matrix().transpose();
-        let pixel_velocity_sigma = (j * cov_v_cam * j.transpose()).symmetric_eigenvalues().max().max(0.0).sqrt();
+        let (pixel_velocity, pixel_velocity_sigma) = state.image_velocity(&j, &r_cam);
         // The track is seen to move in the image: faster than a feature of
         // the scene by 3σ of its image velocity.
         let track_moves = pixel_velocity.norm() > cfg.static_cue_px_per_s + 3.0 * pixel_velocity_sigma;
