@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--skip-no-align] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -14,7 +14,10 @@
 //! frames where the drone is not visible; the camera rotation error (angle
 //! of estimated · true⁻¹) and the camera clock error; the `--no-align`
 //! median. `--no-bearings` labels without the image bearings in the tracks
-//! (`LabelConfig::bearings`), the ablation of that step. The truth
+//! (`LabelConfig::bearings`), the ablation of that step. `--skip-no-align`
+//! leaves the `--no-align` run out (its column reads NaN). `--sensors`
+//! keeps only the named range sensors of the rig (e.g. `avia`): a rig with
+//! fewer LiDARs or no radar. The truth
 //! (`SimTruth`) is used here for scoring only.
 
 #[path = "../tests/common/mod.rs"]
@@ -58,6 +61,8 @@ fn main() {
     let mut seconds = 14.0;
     let mut no_tknn = false;
     let mut config = LabelConfig::default();
+    let mut sensors: Option<Vec<String>> = None;
+    let mut skip_no_align = false;
     let mut cases = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -70,6 +75,14 @@ fn main() {
                 }
             },
             "--no-tknn" => no_tknn = true,
+            "--skip-no-align" => skip_no_align = true,
+            "--sensors" => match args.next() {
+                Some(s) => sensors = Some(s.split(',').map(str::to_string).collect()),
+                None => {
+                    eprintln!("--sensors needs a comma-separated list of range sensor names");
+                    std::process::exit(2);
+                }
+            },
             "--no-bearings" => config.bearings = false,
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
@@ -94,7 +107,10 @@ fn main() {
         ];
         cases = default.iter().map(|s| parse_case(s).expect("default case")).collect();
     }
-    let flag = if config.bearings { "" } else { " --no-bearings" };
+    let mut flag = if config.bearings { String::new() } else { " --no-bearings".to_string() };
+    if let Some(keep) = &sensors {
+        flag += &format!(" --sensors {}", keep.join(","));
+    }
     println!("{seconds} s logs, `cargo run --release -p uavcast-label --example accuracy -- --seconds {seconds}{flag} CASES`");
     println!();
     println!(
@@ -102,13 +118,24 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for case in &cases {
-        let log = common::sim(case.seed, seconds, case.drone, case.night, case.ros1);
+        let mut log = common::sim(case.seed, seconds, case.drone, case.night, case.ros1);
+        if let Some(keep) = &sensors {
+            common::keep_range_sensors(&mut log, keep);
+            if log.rig.range_sensors().count() != keep.len() {
+                eprintln!("--sensors {}: the rig's range sensors are {:?}", keep.join(","), log.truth.sensors.iter().map(|s| &s.name).collect::<Vec<_>>());
+                std::process::exit(2);
+            }
+        }
         let t = std::time::Instant::now();
         let out = common::label(&log, &config);
         let wall = t.elapsed().as_secs_f64();
         let f = common::figures(&log, &out);
         let edge_error_deg = out.summary.edge_candidate.as_ref().map(|r| common::rotation_error_deg(&log, r));
-        let naive = common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..config.clone() }));
+        let naive = if skip_no_align {
+            common::Figures { median_px: f64::NAN, ..common::Figures::default() }
+        } else {
+            common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..config.clone() }))
+        };
         eprintln!(
             "seed {} {} full: {} | spread {:.0}° | edge {:?} (candidate err {:?}°, points {}, gain {:.2}, sharpness {:.3}) | align matched {}/{} loss {:.2}→{:.2} | rejected {:?}",
             case.seed,
@@ -126,7 +153,9 @@ fn main() {
             out.summary.align_loss_final,
             out.summary.rejected,
         );
-        eprintln!("seed {} {} no-align: {}", case.seed, case.drone.name(), naive.line());
+        if !skip_no_align {
+            eprintln!("seed {} {} no-align: {}", case.seed, case.drone.name(), naive.line());
+        }
         if no_tknn {
             let plain = common::figures(&log, &common::label(&log, &LabelConfig { temporal_knn: false, ..config.clone() }));
             eprintln!("seed {} {} no-tknn: {}", case.seed, case.drone.name(), plain.line());

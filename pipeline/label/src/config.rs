@@ -149,6 +149,15 @@ pub struct LabelConfig {
     /// …and the optimum's score is at least this many times the score of
     /// the rig.yaml rotation.
     pub edge_min_gain: f64,
+    /// Time over which the drone's frames in Algorithm 2 are not independent,
+    /// s: within it they share the same range returns and the same offset of
+    /// the returns' centroid from the airframe's centre (a few points on one
+    /// side of a large drone), so the sum over frames counts one error about
+    /// `align_frame_correlation_s × frame rate` times. Against a trusted edge
+    /// rotation, the prior's weight is multiplied by that count (its σ
+    /// divided by the square root); the wide prior without one is a bound,
+    /// not a measurement, and stays. 0: frames are independent.
+    pub align_frame_correlation_s: f64,
 
     // --- image cues and alignment (Algorithm 2) ----------------------------
     /// Largest extrinsic rotation error searched, degrees.
@@ -293,6 +302,7 @@ impl Default for LabelConfig {
             edge_prior_sigma_deg: 0.1,
             edge_max_sharpness: 0.99,
             edge_min_gain: 1.3,
+            align_frame_correlation_s: 0.3,
             max_rotation_error_deg: 4.0,
             crop_half_px: 24,
             max_crop_half_px: 160,
@@ -418,6 +428,9 @@ impl LabelConfig {
         }
         if !(self.bearing_ambiguity_chi2 >= self.bearing_gate_chi2) {
             return Err(LabelError::config("bearing_ambiguity_chi2", "must be at least bearing_gate_chi2"));
+        }
+        if !(self.align_frame_correlation_s >= 0.0 && self.align_frame_correlation_s <= 10.0) {
+            return Err(LabelError::config("align_frame_correlation_s", "must be in [0, 10] s"));
         }
         if !(self.image_margin_px >= 0.0) {
             return Err(LabelError::config("image_margin_px", "must be ≥ 0"));

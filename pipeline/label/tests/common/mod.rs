@@ -64,6 +64,15 @@ pub fn sim_cached(dir: &std::path::Path, seed: u64, seconds: f64, drone: DroneTy
     SimLog { bytes: cursor.into_inner(), rig, camera, truth: out.truth, config }
 }
 
+/// Drops the range sensors not named in `keep` from the rig (and their
+/// scans from the truth, so that "observable" counts the kept ones only):
+/// the log as a rig with fewer sensors would record it.
+pub fn keep_range_sensors(log: &mut SimLog, keep: &[String]) {
+    log.rig.lidars.retain(|s| keep.contains(&s.name));
+    log.rig.radars.retain(|s| keep.contains(&s.name));
+    log.truth.scans.retain(|s| keep.contains(&s.sensor));
+}
+
 pub fn label(log: &SimLog, config: &LabelConfig) -> LabelOutput {
     label_log_bytes(&log.bytes, &log.rig, &log.camera, config, &mut |_| {}).expect("label")
 }
