@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--skip-no-align] [--sensors NAME,...] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -15,7 +15,8 @@
 //! of estimated · true⁻¹) and the camera clock error; the `--no-align`
 //! median. `--no-bearings` labels without the image bearings in the tracks
 //! (`LabelConfig::bearings`), the ablation of that step. `--skip-no-align`
-//! leaves the `--no-align` run out (its column reads NaN). `--sensors`
+//! leaves the `--no-align` run out (its column reads NaN); `--no-edges`
+//! aligns without the rotation from static structure (Algorithm 2 alone). `--sensors`
 //! keeps only the named range sensors of the rig (e.g. `avia`): a rig with
 //! fewer LiDARs or no radar. The truth
 //! (`SimTruth`) is used here for scoring only.
@@ -76,6 +77,7 @@ fn main() {
             },
             "--no-tknn" => no_tknn = true,
             "--skip-no-align" => skip_no_align = true,
+            "--no-edges" => config.edge_alignment = false,
             "--sensors" => match args.next() {
                 Some(s) => sensors = Some(s.split(',').map(str::to_string).collect()),
                 None => {
@@ -108,6 +110,9 @@ fn main() {
         cases = default.iter().map(|s| parse_case(s).expect("default case")).collect();
     }
     let mut flag = if config.bearings { String::new() } else { " --no-bearings".to_string() };
+    if !config.edge_alignment {
+        flag += " --no-edges";
+    }
     if let Some(keep) = &sensors {
         flag += &format!(" --sensors {}", keep.join(","));
     }

@@ -7,8 +7,10 @@
 //! * LiDAR side: each LiDAR's static points go into a range image over
 //!   (azimuth, elevation) bins of its own frame, nearest return per bin,
 //!   accumulated over the log (the structure does not move). A bin whose
-//!   neighbour is empty (sky) or much farther (background) holds an
-//!   occluding edge: a silhouette the camera sees as an intensity edge.
+//!   neighbour is empty (sky: above the rig's horizon and inside the part of
+//!   the field of view that returned anything) or much farther (background)
+//!   holds an occluding edge: a silhouette the camera sees as an intensity
+//!   edge.
 //! * Image side: the mean of the decoded frames (the static camera's
 //!   background; a moving drone averages away), its Sobel gradient
 //!   magnitude, normalised and blurred at a few scales.
@@ -29,6 +31,9 @@ pub struct RangeImage {
     sensor_from_rig: nalgebra::UnitQuaternion<f64>,
     bin_rad: f64,
     bins: VoxelMap<([f32; 3], f32)>,
+    /// Bin index bounds (azimuth, elevation) of every return seen, static or
+    /// moving: the part of the sensor's field of view known to be scanned.
+    support: Option<[i64; 4]>,
 }
 
 fn bin_key(az: i64, el: i64) -> u64 {
@@ -42,6 +47,7 @@ impl RangeImage {
             sensor_from_rig: rig_from_sensor.rotation.inverse(),
             bin_rad,
             bins: VoxelMap::default(),
+            support: None,
         }
     }
 
@@ -53,10 +59,30 @@ impl RangeImage {
         ((az / self.bin_rad).floor() as i64, (el / self.bin_rad).floor() as i64, r as f32)
     }
 
+    /// Widens the scanned support by returns that are not structure (the
+    /// drone's, in the sky).
+    pub fn extend_support(&mut self, points: &[[f32; 3]]) {
+        for p in points {
+            let (a, e, _) = self.bin_of(p);
+            self.widen(a, e);
+        }
+    }
+
+    fn widen(&mut self, a: i64, e: i64) {
+        let s = self.support.get_or_insert([a, a, e, e]);
+        *s = [s[0].min(a), s[1].max(a), s[2].min(e), s[3].max(e)];
+    }
+
+    /// Whether bin (a, e) lies inside the scanned support.
+    fn scanned(&self, a: i64, e: i64) -> bool {
+        self.support.is_some_and(|[a0, a1, e0, e1]| a >= a0 && a <= a1 && e >= e0 && e <= e1)
+    }
+
     /// Adds static points (rig frame).
     pub fn add(&mut self, points: &[[f32; 3]]) {
         for p in points {
             let (a, e, r) = self.bin_of(p);
+            self.widen(a, e);
             let entry = self.bins.entry(bin_key(a, e)).or_insert((*p, r));
             if r < entry.1 {
                 *entry = (*p, r);
@@ -66,9 +92,14 @@ impl RangeImage {
 
     /// Occluding-edge points: bins that border, along an axis, either
     /// background at least `jump` times (and 2 m) farther, or — above the
-    /// sensor's horizon only — three empty bins in a row (sky; below the
-    /// horizon emptiness is just ground beyond the sensor's range or sparse
-    /// sampling, which the camera does not see as an edge). The silhouette
+    /// horizon only — three empty bins in a row (sky; below the horizon
+    /// emptiness is just ground beyond the sensor's range or sparse
+    /// sampling, which the camera does not see as an edge). The horizon is
+    /// the rig's (z up, as ROS's REP 103 has it), not the sensor's equator:
+    /// a LiDAR pitched up 30° sees the sky above tree tops below its own
+    /// equator. The empty bins must lie inside the angular bounds of every
+    /// return the sensor gave (structure and drone): beyond its field of
+    /// view a bin is empty too, and that border is no silhouette. The silhouette
     /// lies between the last return and the first miss, so each edge point
     /// is moved onto its bin's boundary on the side it borders (at its own
     /// range), not left inside the object.
@@ -80,11 +111,13 @@ impl RangeImage {
             let d = self.sensor_from_rig * (Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - self.origin_in_rig);
             let range = d.norm();
             let el0 = (d.z / range.max(1e-9)).asin();
+            let above_horizon = f64::from(p[2]) > self.origin_in_rig.z;
             let mut towards = (0.0f64, 0.0f64);
             for (da, de) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
                 let bin = |k: i64| self.bins.get(&bin_key(a + da * k, e + de * k));
                 let background = bin(1).is_some_and(|&(_, rn)| rn > r * jump && rn - r > 2.0);
-                let sky = el0 > 0.0 && (1..=3).all(|k| bin(k).is_none());
+                let sky = above_horizon
+                    && (1..=3).all(|k| bin(k).is_none() && self.scanned(a + da * k, e + de * k));
                 if background || sky {
                     towards.0 += da as f64;
                     towards.1 += de as f64;
@@ -342,5 +375,38 @@ mod tests {
         let residual = (est.correction * error.inverse()).angle().to_degrees();
         assert!(residual < 0.15, "rotation off by {residual}° ({est:?})");
         assert!(est.score > est.score_uncorrected * 1.3, "{est:?}");
+    }
+
+    /// A LiDAR pitched up 30° (as an Avia looking for drones) scans a wall
+    /// 20 m ahead, 6 m tall (its top 16° above the rig's horizon, 14° below
+    /// the sensor's own equator), over a field of view of ±20° azimuth and
+    /// ±25° elevation. The wall's top against the sky is an edge; the
+    /// border of the field of view, where the wall is cut off, is not.
+    #[test]
+    fn sky_is_above_the_rig_horizon_and_inside_the_field_of_view() {
+        let pitch_up = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -30f64.to_radians());
+        let lidar = Isometry3::from_parts(nalgebra::Translation3::identity(), pitch_up);
+        let mut range = RangeImage::new(&lidar, 0.2f64.to_radians());
+        let mut hits = Vec::new();
+        for a in -200..200 {
+            for e in -250..250 {
+                // Mid-bin samples: a grid exactly on the bins' borders would
+                // leave rows of lone bins by rounding.
+                let (az, el) = ((f64::from(a) + 0.5) * 0.1f64.to_radians(), (f64::from(e) + 0.5) * 0.1f64.to_radians());
+                let dir = lidar.rotation * Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+                let s = 20.0 / dir.x;
+                if dir.x > 0.0 && (dir * s).z <= 6.0 {
+                    let p = dir * s;
+                    hits.push([p.x as f32, p.y as f32, p.z as f32]);
+                }
+            }
+        }
+        range.add(&hits);
+        let points = range.edge_points(1.3);
+        let top = points.iter().filter(|p| (p.z - 6.0).abs() < 0.2).count();
+        assert!(top > 100, "{top} of {} edge points on the wall's top", points.len());
+        // Nothing along the field of view's left and right borders below the top.
+        let sides = points.iter().filter(|p| p.z < 5.5).count();
+        assert_eq!(sides, 0, "{} edge points, {sides} on the field of view's border", points.len());
     }
 }

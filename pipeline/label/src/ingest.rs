@@ -78,6 +78,7 @@ fn moving_into_clusters(scan: MovingScan, data: &mut RangeData, config: &LabelCo
     let s = scan.sensor_index;
     if let Some(image) = data.range_images.get_mut(s) {
         image.add(&scan.static_points_in_rig);
+        image.extend_support(&scan.points_in_rig);
     }
     let index = data.scans[s].len();
     let clusters = cluster_scan(&scan, index, data.epoch_ns, &config.cluster_params());
