@@ -6,14 +6,16 @@
 //! drone's true speed, then the labeller's tracks and sensor clocks.
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] CASE...
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
 //! `--frames` adds the cues of each frame the labeller found uncertain and
 //! every label more than 3 px off (with the track's member clusters about
 //! it and their mean offset from the truth); `--no-bearings` labels without
-//! the image bearings.
+//! the image bearings; `--sensors` keeps only the named range sensors (as
+//! in `accuracy`); `--profile` prints Algorithm 2's loss over the camera
+//! clock offset, with the true offset.
 //! The truth is used here for the report only.
 
 #[path = "../tests/common/mod.rs"]
@@ -28,6 +30,8 @@ fn main() {
     let mut seconds = 14.0;
     let mut per_frame = false;
     let mut bearings = true;
+    let mut sensors: Option<Vec<String>> = None;
+    let mut profile = false;
     let mut cases = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -40,6 +44,14 @@ fn main() {
         }
         if a == "--no-bearings" {
             bearings = false;
+            continue;
+        }
+        if a == "--sensors" {
+            sensors = args.next().map(|s| s.split(',').map(str::to_string).collect());
+            continue;
+        }
+        if a == "--profile" {
+            profile = true;
             continue;
         }
         if a == "--frames" {
@@ -59,11 +71,26 @@ fn main() {
         cases.push((seed, drone, *light == "night", *ros == "ros1"));
     }
     for (seed, drone, night, ros1) in cases {
-        let log = common::sim(seed, seconds, drone, night, ros1);
+        let mut log = common::sim(seed, seconds, drone, night, ros1);
+        if let Some(keep) = &sensors {
+            common::keep_range_sensors(&mut log, keep);
+        }
         let out = common::label(&log, &LabelConfig { diagnostics: true, bearings, ..LabelConfig::default() });
         let f = common::figures(&log, &out);
         println!("## seed {seed} {} {} {}", drone.name(), if night { "night" } else { "day" }, if ros1 { "ros1" } else { "ros2" });
         println!("{}", f.line());
+        if profile {
+            let reference = out.summary.sensor_clocks.iter().find(|c| c.reference);
+            let true_offset_ms = reference
+                .and_then(|c| log.truth.sensors.iter().find(|t| t.topic == c.topic))
+                .map(|t| t.clock.offset_ns as f64 * 1e-6);
+            let estimate_ms = out.summary.camera_to_reference_ns as f64 * 1e-6;
+            println!("offset profile (δ ms: loss), estimate {estimate_ms:.1} ms, truth {true_offset_ms:?} ms:");
+            if let Some(d) = &out.diagnostics {
+                let line: Vec<String> = d.offset_profile.iter().map(|(o, l, _)| format!("{:.0}: {l:.2}", o * 1e3)).collect();
+                println!("  {}", line.join(", "));
+            }
+        }
         let t0 = log.truth.frames.first().map_or(0, |f| f.timestamp_ns);
         let bin = |t: i64| ((t - t0) as f64 * 1e-9 / 0.5).floor() as i64;
         let labelled: HashSet<i64> = out.rows.iter().map(|r| r.timestamp_ns).collect();

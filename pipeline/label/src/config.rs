@@ -156,7 +156,9 @@ pub struct LabelConfig {
     /// `align_frame_correlation_s × frame rate` times. Against a trusted edge
     /// rotation, the prior's weight is multiplied by that count (its σ
     /// divided by the square root); the wide prior without one is a bound,
-    /// not a measurement, and stays. 0: frames are independent.
+    /// not a measurement, and stays. The offset profile's confidence region
+    /// (`align_profile_delta_loss`) is widened by the same count. 0: frames
+    /// are independent.
     pub align_frame_correlation_s: f64,
 
     // --- image cues and alignment (Algorithm 2) ----------------------------
@@ -197,8 +199,10 @@ pub struct LabelConfig {
     /// The alignment uses the track only where its position σ is at most
     /// this, m (radar-only stretches are too coarse to calibrate a camera).
     pub align_max_position_sigma_m: f64,
-    /// Offsets within this loss of the best are consistent with the images:
-    /// their spread is the reported clock (and rotation) uncertainty.
+    /// Offsets within this loss of the best (per independent frame: times
+    /// the frames that share one error, see `align_frame_correlation_s`)
+    /// are consistent with the images: their spread is the reported clock
+    /// (and rotation) uncertainty.
     pub align_profile_delta_loss: f64,
     /// Fewest matched frames for an alignment.
     pub align_min_frames: usize,
@@ -319,7 +323,7 @@ impl Default for LabelConfig {
             x2_scale: [3.0, 20.0, 2000.0],
             align_loss_cap: 4.0,
             align_max_position_sigma_m: 0.12,
-            align_profile_delta_loss: 1.0,
+            align_profile_delta_loss: 0.45,
             align_min_frames: 20,
             snap_max_px: 12.0,
             snap_size_fraction: 0.25,

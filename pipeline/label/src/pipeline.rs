@@ -406,7 +406,7 @@ pub fn label_log<R: Read + Seek>(
             lambda: config.align_lambda,
             scale: config.x2_scale,
             loss_cap: config.align_loss_cap,
-            profile_delta_loss: config.align_profile_delta_loss,
+            profile_delta_loss: config.align_profile_delta_loss * correlated_frames(config, frame_dt_s),
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
             size_fraction: config.snap_size_fraction,
@@ -631,8 +631,15 @@ struct EdgeCandidate {
 /// by the square root of the number of camera frames that share one error
 /// (see [`LabelConfig::align_frame_correlation_s`]), rad.
 fn edge_prior_sigma_rad(config: &LabelConfig, frame_dt_s: f64) -> f64 {
-    let correlated_frames = (config.align_frame_correlation_s / frame_dt_s).max(1.0);
-    config.edge_prior_sigma_deg.to_radians() / correlated_frames.sqrt()
+    config.edge_prior_sigma_deg.to_radians() / correlated_frames(config, frame_dt_s).sqrt()
+}
+
+/// How many camera frames share one error in Algorithm 2's loss (at least
+/// 1): the loss summed over frames counts it that many times, so a
+/// difference of loss means that much less (the offset profile's
+/// confidence region widens by it, the edge prior weighs it more).
+fn correlated_frames(config: &LabelConfig, frame_dt_s: f64) -> f64 {
+    (config.align_frame_correlation_s / frame_dt_s).max(1.0)
 }
 
 fn median_interval_s(times_s: &[f64]) -> f64 {
