@@ -99,10 +99,10 @@ impl RangeImage {
     /// a LiDAR pitched up 30° sees the sky above tree tops below its own
     /// equator. The empty bins must lie inside the angular bounds of every
     /// return the sensor gave (structure and drone): beyond its field of
-    /// view a bin is empty too, and that border is no silhouette. The silhouette
-    /// lies between the last return and the first miss, so each edge point
-    /// is moved onto its bin's boundary on the side it borders (at its own
-    /// range), not left inside the object.
+    /// view a bin is empty too, and that border is no silhouette. The
+    /// silhouette lies between the last return and the first miss, so each
+    /// edge point is moved onto its bin's boundary on the side it borders
+    /// (at its own range), not left inside the object.
     pub fn edge_points(&self, jump: f32) -> Vec<Vector3<f64>> {
         let rig_from_sensor = self.sensor_from_rig.inverse();
         let mut out = Vec::new();

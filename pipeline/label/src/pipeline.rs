@@ -626,7 +626,6 @@ struct EdgeCandidate {
     trusted: bool,
 }
 
-/// The median interval between consecutive stamps, s.
 /// σ of a trusted edge rotation as Algorithm 2's prior: its own σ divided
 /// by the square root of the number of camera frames that share one error
 /// (see [`LabelConfig::align_frame_correlation_s`]), rad.
@@ -642,6 +641,7 @@ fn correlated_frames(config: &LabelConfig, frame_dt_s: f64) -> f64 {
     (config.align_frame_correlation_s / frame_dt_s).max(1.0)
 }
 
+/// The median interval between consecutive stamps, s.
 fn median_interval_s(times_s: &[f64]) -> f64 {
     let mut d: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
     if d.is_empty() {
