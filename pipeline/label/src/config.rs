@@ -519,6 +519,21 @@ impl LabelConfig {
             drift_min_span_s: self.drift_min_span_s,
         }
     }
+
+    /// σ of a trusted edge rotation as Algorithm 2's prior: its own σ divided
+    /// by the square root of the number of camera frames that share one error
+    /// (see [`Self::align_frame_correlation_s`]), rad.
+    pub(crate) fn edge_prior_sigma_rad(&self, frame_dt_s: f64) -> f64 {
+        self.edge_prior_sigma_deg.to_radians() / self.correlated_frames(frame_dt_s).sqrt()
+    }
+
+    /// How many camera frames share one error in Algorithm 2's loss (at least
+    /// 1): the loss summed over frames counts it that many times, so a
+    /// difference of loss means that much less (the offset profile's
+    /// confidence region widens by it, the edge prior weighs it more).
+    pub(crate) fn correlated_frames(&self, frame_dt_s: f64) -> f64 {
+        (self.align_frame_correlation_s / frame_dt_s).max(1.0)
+    }
 }
 
 #[cfg(test)]
@@ -534,5 +549,20 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("tknn_k"));
         let bad = LabelConfig { static_half_window_s: 40.0, ..LabelConfig::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("static_half_window_s"));
+    }
+
+    #[test]
+    fn the_edge_prior_narrows_by_the_frames_that_share_one_error() {
+        let config = LabelConfig::default();
+        let own = config.edge_prior_sigma_deg.to_radians();
+        // 0.3 s of 30-Hz frames: 9 frames, σ / 3.
+        assert!((config.edge_prior_sigma_rad(1.0 / 30.0) / own - 1.0 / 3.0).abs() < 1e-9);
+        // 60 Hz: 18 frames.
+        assert!((config.edge_prior_sigma_rad(1.0 / 60.0) / own - 1.0 / 18f64.sqrt()).abs() < 1e-9);
+        // Frames slower than the correlation time are independent.
+        assert_eq!(config.edge_prior_sigma_rad(0.5), own);
+        let independent = LabelConfig { align_frame_correlation_s: 0.0, ..LabelConfig::default() };
+        assert_eq!(independent.edge_prior_sigma_rad(1.0 / 30.0), own);
+        assert!(LabelConfig { align_frame_correlation_s: -0.1, ..LabelConfig::default() }.validate().is_err());
     }
 }

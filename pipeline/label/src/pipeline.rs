@@ -393,7 +393,7 @@ pub fn label_log<R: Read + Seek>(
         }
         let edge = candidate.filter(|c| c.trusted).map(|c| c.rotation);
         let (prior_rotation_rad, prior_sigma, grid_at_prior) = match &edge {
-            Some(e) => (e.correction.scaled_axis(), edge_prior_sigma_rad(config, frame_dt_s), true),
+            Some(e) => (e.correction.scaled_axis(), config.edge_prior_sigma_rad(frame_dt_s), true),
             None => (nalgebra::Vector3::zeros(), rot / 2.0, false),
         };
         let params = AlignParams {
@@ -406,7 +406,7 @@ pub fn label_log<R: Read + Seek>(
             lambda: config.align_lambda,
             scale: config.x2_scale,
             loss_cap: config.align_loss_cap,
-            profile_delta_loss: config.align_profile_delta_loss * correlated_frames(config, frame_dt_s),
+            profile_delta_loss: config.align_profile_delta_loss * config.correlated_frames(frame_dt_s),
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
             size_fraction: config.snap_size_fraction,
@@ -626,21 +626,6 @@ struct EdgeCandidate {
     trusted: bool,
 }
 
-/// σ of a trusted edge rotation as Algorithm 2's prior: its own σ divided
-/// by the square root of the number of camera frames that share one error
-/// (see [`LabelConfig::align_frame_correlation_s`]), rad.
-fn edge_prior_sigma_rad(config: &LabelConfig, frame_dt_s: f64) -> f64 {
-    config.edge_prior_sigma_deg.to_radians() / correlated_frames(config, frame_dt_s).sqrt()
-}
-
-/// How many camera frames share one error in Algorithm 2's loss (at least
-/// 1): the loss summed over frames counts it that many times, so a
-/// difference of loss means that much less (the offset profile's
-/// confidence region widens by it, the edge prior weighs it more).
-fn correlated_frames(config: &LabelConfig, frame_dt_s: f64) -> f64 {
-    (config.align_frame_correlation_s / frame_dt_s).max(1.0)
-}
-
 /// The median interval between consecutive stamps, s.
 fn median_interval_s(times_s: &[f64]) -> f64 {
     let mut d: Vec<f64> = times_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
@@ -680,24 +665,4 @@ fn drone_extent_m(tracks: &[Track], clusters: &[Cluster]) -> f64 {
     }
     e.sort_by(f64::total_cmp);
     e[((e.len() - 1) as f64 * 0.9).round() as usize]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_edge_prior_narrows_by_the_frames_that_share_one_error() {
-        let config = LabelConfig::default();
-        let own = config.edge_prior_sigma_deg.to_radians();
-        // 0.3 s of 30-Hz frames: 9 frames, σ / 3.
-        assert!((edge_prior_sigma_rad(&config, 1.0 / 30.0) / own - 1.0 / 3.0).abs() < 1e-9);
-        // 60 Hz: 18 frames.
-        assert!((edge_prior_sigma_rad(&config, 1.0 / 60.0) / own - 1.0 / 18f64.sqrt()).abs() < 1e-9);
-        // Frames slower than the correlation time are independent.
-        assert_eq!(edge_prior_sigma_rad(&config, 0.5), own);
-        let independent = LabelConfig { align_frame_correlation_s: 0.0, ..LabelConfig::default() };
-        assert_eq!(edge_prior_sigma_rad(&independent, 1.0 / 30.0), own);
-        assert!(LabelConfig { align_frame_correlation_s: -0.1, ..LabelConfig::default() }.validate().is_err());
-    }
 }
