@@ -142,15 +142,18 @@ fn main() {
             common::figures(&log, &common::label(&log, &LabelConfig { align: false, ..config.clone() }))
         };
         eprintln!(
-            "seed {} {} full: {} | clock σ {:.1} ms, rotation σ {:.3}° | spread {:.0}° | edge {:?} (candidate err {:?}°, points {}, gain {:.2}, sharpness {:.3}) | align matched {}/{} loss {:.2}→{:.2} | rejected {:?}",
+            "seed {} {} full: {} | clock σ {:.1} ms (profile depth {:.0}, determined {}), rotation σ {:.3}° | spread {:.0}° | edge {:?} (candidate err {:?}°, jackknife σ {:.3}°, points {}, gain {:.2}, sharpness {:.3}) | align matched {}/{} loss {:.2}→{:.2} | rejected {:?}",
             case.seed,
             case.drone.name(),
             f.line(),
             out.summary.camera_offset_sigma_ns * 1e-6,
+            out.summary.align_profile_depth,
+            out.summary.camera_clock_determined,
             out.summary.rotation_correction.as_ref().map_or(f64::NAN, |r| r.sigma_deg),
             out.summary.align_observed_spread_deg,
             out.summary.edge_rotation.as_ref().map(|r| r.angle_deg),
             edge_error_deg,
+            out.summary.edge_jackknife_sigma_deg,
             out.summary.edge_points,
             out.summary.edge_score_gain,
             out.summary.edge_sharpness,

@@ -204,6 +204,14 @@ pub struct LabelConfig {
     /// are consistent with the images: their spread is the reported clock
     /// (and rotation) uncertainty.
     pub align_profile_delta_loss: f64,
+    /// The offset profile must rise this far above its minimum somewhere in
+    /// ±`max_clock_offset_s` (per independent frame, as
+    /// `align_profile_delta_loss`) for the images to determine the clock;
+    /// flatter, the clock is reported unknown (σ of an offset uniform in
+    /// the range). Measured depths per independent frame: 24–87 on 16
+    /// full-rig logs whose clock came out within 25 ms; 3.7 (seed 13, 143 ms
+    /// off) and 2.3 (an Avia-only rig, 201 ms off) where it did not.
+    pub align_min_profile_depth: f64,
     /// Fewest matched frames for an alignment.
     pub align_min_frames: usize,
     /// Largest distance between the aligned projection and an image
@@ -324,6 +332,7 @@ impl Default for LabelConfig {
             align_loss_cap: 4.0,
             align_max_position_sigma_m: 0.12,
             align_profile_delta_loss: 0.45,
+            align_min_profile_depth: 9.0,
             align_min_frames: 20,
             snap_max_px: 12.0,
             snap_size_fraction: 0.25,
@@ -439,6 +448,11 @@ impl LabelConfig {
         if !(self.image_margin_px >= 0.0) {
             return Err(LabelError::config("image_margin_px", "must be ≥ 0"));
         }
+        for (field, v) in [("align_profile_delta_loss", self.align_profile_delta_loss), ("align_min_profile_depth", self.align_min_profile_depth)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(LabelError::config(field, "must be finite and ≥ 0 (0: off)"));
+            }
+        }
         Ok(())
     }
 
@@ -520,11 +534,20 @@ impl LabelConfig {
         }
     }
 
-    /// σ of a trusted edge rotation as Algorithm 2's prior: its own σ divided
-    /// by the square root of the number of camera frames that share one error
-    /// (see [`Self::align_frame_correlation_s`]), rad.
-    pub(crate) fn edge_prior_sigma_rad(&self, frame_dt_s: f64) -> f64 {
-        self.edge_prior_sigma_deg.to_radians() / self.correlated_frames(frame_dt_s).sqrt()
+    /// σ per axis of an edge rotation, degrees: its spatial jackknife's
+    /// ([`crate::edges::jackknife_sigma_rad`]), at least
+    /// `edge_prior_sigma_deg` (a jackknife of four strips has three degrees
+    /// of freedom and can come out small by chance).
+    pub(crate) fn edge_sigma_deg(&self, jackknife_sigma_deg: f64) -> f64 {
+        if jackknife_sigma_deg.is_finite() { self.edge_prior_sigma_deg.max(jackknife_sigma_deg) } else { self.edge_prior_sigma_deg }
+    }
+
+    /// σ of a trusted edge rotation (its own σ per axis, degrees) as
+    /// Algorithm 2's prior: divided by the square root of the number of
+    /// camera frames that share one error (see
+    /// [`Self::align_frame_correlation_s`]), rad.
+    pub(crate) fn edge_prior_sigma_rad(&self, edge_sigma_deg: f64, frame_dt_s: f64) -> f64 {
+        edge_sigma_deg.to_radians() / self.correlated_frames(frame_dt_s).sqrt()
     }
 
     /// How many camera frames share one error in Algorithm 2's loss (at least
@@ -554,15 +577,20 @@ mod tests {
     #[test]
     fn the_edge_prior_narrows_by_the_frames_that_share_one_error() {
         let config = LabelConfig::default();
-        let own = config.edge_prior_sigma_deg.to_radians();
+        let own_deg = config.edge_prior_sigma_deg;
+        let own = own_deg.to_radians();
         // 0.3 s of 30-Hz frames: 9 frames, σ / 3.
-        assert!((config.edge_prior_sigma_rad(1.0 / 30.0) / own - 1.0 / 3.0).abs() < 1e-9);
+        assert!((config.edge_prior_sigma_rad(own_deg, 1.0 / 30.0) / own - 1.0 / 3.0).abs() < 1e-9);
         // 60 Hz: 18 frames.
-        assert!((config.edge_prior_sigma_rad(1.0 / 60.0) / own - 1.0 / 18f64.sqrt()).abs() < 1e-9);
+        assert!((config.edge_prior_sigma_rad(own_deg, 1.0 / 60.0) / own - 1.0 / 18f64.sqrt()).abs() < 1e-9);
         // Frames slower than the correlation time are independent.
-        assert_eq!(config.edge_prior_sigma_rad(0.5), own);
+        assert_eq!(config.edge_prior_sigma_rad(own_deg, 0.5), own);
         let independent = LabelConfig { align_frame_correlation_s: 0.0, ..LabelConfig::default() };
-        assert_eq!(independent.edge_prior_sigma_rad(1.0 / 30.0), own);
+        assert_eq!(independent.edge_prior_sigma_rad(own_deg, 1.0 / 30.0), own);
         assert!(LabelConfig { align_frame_correlation_s: -0.1, ..LabelConfig::default() }.validate().is_err());
+        // The edge's σ: its jackknife's, never below the configured floor.
+        assert_eq!(config.edge_sigma_deg(0.3), 0.3);
+        assert_eq!(config.edge_sigma_deg(0.01), own_deg);
+        assert_eq!(config.edge_sigma_deg(f64::NAN), own_deg);
     }
 }

@@ -299,6 +299,51 @@ pub fn align_edges(
     Some(EdgeRotation { correction: UnitQuaternion::from_scaled_axis(best), score: s, score_uncorrected: s0, points: n })
 }
 
+/// Spatial jackknife of an edge rotation: the points split into `blocks`
+/// groups by their image column (contiguous strips: whole structures, a
+/// tree, a roof line, fall into one), the search repeated from `estimate`
+/// with each strip left out, and the spread of those solutions scaled as a
+/// jackknife's, `√((B−1)/B · Σ‖θᵢ − θ̄‖² / 3)`: the rotation σ per axis, rad.
+/// It measures what one structure's bias does to the result (an image edge
+/// not where the LiDAR silhouette is), which the score's sharpness does not.
+/// `None` with fewer than two usable strips.
+pub fn jackknife_sigma_rad(
+    points_in_rig: &[Vector3<f64>],
+    camera: &MeiCamera,
+    camera_from_rig: &Isometry3<f64>,
+    estimate: &UnitQuaternion<f64>,
+    maps: &[EdgeMap],
+    levels: &[(f64, i64)],
+    blocks: usize,
+) -> Option<f64> {
+    let corrected = Isometry3::from_parts(nalgebra::Translation3::from(estimate * camera_from_rig.translation.vector), estimate * camera_from_rig.rotation);
+    let mut columns: Vec<(f64, usize)> = points_in_rig
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| camera.project(&(corrected * Point3::from(*p)).coords).map(|px| (px.x, i)))
+        .collect();
+    if blocks < 2 || columns.len() < blocks * 50 {
+        return None;
+    }
+    columns.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let per = columns.len().div_ceil(blocks);
+    let mut thetas: Vec<Vector3<f64>> = Vec::with_capacity(blocks);
+    for b in 0..blocks {
+        let kept: Vec<Vector3<f64>> = columns
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| k / per != b)
+            .map(|(_, &(_, i))| points_in_rig[i])
+            .collect();
+        let r = align_edges(&kept, camera, &corrected, maps, levels)?;
+        thetas.push(r.correction.scaled_axis());
+    }
+    let n = thetas.len() as f64;
+    let mean = thetas.iter().fold(Vector3::zeros(), |a, t| a + t) / n;
+    let ss: f64 = thetas.iter().map(|t| (t - mean).norm_squared()).sum();
+    Some(((n - 1.0) / n * ss / 3.0).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -375,6 +420,38 @@ mod tests {
         let residual = (est.correction * error.inverse()).angle().to_degrees();
         assert!(residual < 0.15, "rotation off by {residual}° ({est:?})");
         assert!(est.score > est.score_uncorrected * 1.3, "{est:?}");
+
+        // The jackknife σ (per axis) covers the error, which a fixed σ of
+        // 0.1° does not once one structure disagrees.
+        let jk = |maps: &[EdgeMap], est: &EdgeRotation| {
+            jackknife_sigma_rad(&points, &camera, &reported, &est.correction, &maps[1..], &levels[1..], 4).unwrap().to_degrees()
+        };
+        let consistent = jk(&maps, &est);
+        // The last three boxes (one side of the image) appear 0.8° from
+        // where the LiDAR has them: image edges that are not the silhouettes
+        // the LiDAR sees.
+        let skew = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.8f64.to_radians());
+        let mut biased = vec![200.0f32; wd * ht];
+        for (v, row) in biased.chunks_mut(wd).enumerate() {
+            for (u, px) in row.iter_mut().enumerate() {
+                let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
+                let dir = rig_from_camera.rotation * ray.into_inner();
+                let near = cast(&origin, &dir, &boxes[..6]);
+                let far = cast(&origin, &(skew * dir), &boxes[6..]).map(|(s, i)| (s, i + 6));
+                if let Some((_, i)) = [near, far].into_iter().flatten().min_by(|a, b| a.0.total_cmp(&b.0)) {
+                    *px = 40.0 + 9.0 * i as f32;
+                }
+            }
+        }
+        let biased_maps: Vec<EdgeMap> = [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&biased, wd, ht, b)).collect();
+        let biased_est = align_edges(&points, &camera, &reported, &biased_maps, &levels).unwrap();
+        let disagreeing = jk(&biased_maps, &biased_est);
+        let biased_residual = (biased_est.correction * error.inverse()).angle().to_degrees();
+        // Measured: consistent 0.175° (error 0.073°), one strip off 0.225°
+        // (error 0.335°, beyond 3 × 0.1°).
+        assert!(residual < 3.0 * consistent, "error {residual}°, jackknife σ {consistent}°");
+        assert!(biased_residual > 0.3 && biased_residual < 3.0 * disagreeing, "error {biased_residual}°, jackknife σ {disagreeing}°");
+        assert!(disagreeing > consistent, "one strip off: {disagreeing}°, consistent {consistent}°");
     }
 
     /// A LiDAR pitched up 30° (as an Avia looking for drones) scans a wall

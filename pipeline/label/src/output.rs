@@ -138,6 +138,10 @@ pub struct LabelSummary {
     /// Largest edge score ±3 prior σ from the optimum over the optimum's
     /// (trusted below `edge_max_sharpness`: a sharp peak).
     pub edge_sharpness: f64,
+    /// The edge rotation's σ per axis from a spatial jackknife (image
+    /// strips left out in turn), degrees.
+    #[serde(default)]
+    pub edge_jackknife_sigma_deg: f64,
     /// `t_reference = t_camera + camera_to_reference_ns` (the reference
     /// range sensor's clock), ns.
     pub camera_to_reference_ns: i64,
@@ -169,6 +173,14 @@ pub struct LabelSummary {
     /// Angular diameter of the directions the drone was matched in, degrees
     /// (below ~10° the rotation about that direction is barely observable).
     pub align_observed_spread_deg: f64,
+    /// Highest loss of Algorithm 2's offset profile above its minimum.
+    #[serde(default)]
+    pub align_profile_depth: f64,
+    /// Whether the images determined the camera clock (a deep enough
+    /// profile); when not, `camera_offset_sigma_ns` is that of an offset
+    /// uniform in ±`max_clock_offset_s`.
+    #[serde(default)]
+    pub camera_clock_determined: bool,
     /// Camera frames decoded in the second pass, ORB crops and their cost.
     pub frames_decoded: usize,
     pub orb_crops: usize,

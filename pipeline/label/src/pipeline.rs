@@ -31,7 +31,7 @@ use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
 use crate::drone::DroneTrajectory;
-use crate::edges::{EdgeMap, EdgeRotation, align_edges};
+use crate::edges::{EdgeMap, EdgeRotation, align_edges, jackknife_sigma_rad};
 use crate::ingest::{RangeData, read_range_data};
 use crate::output::*;
 use crate::tknn::{Frame, TknnStats, temporal_knn};
@@ -381,19 +381,20 @@ pub fn label_log<R: Read + Seek>(
             summary.edge_points = e.points;
             summary.edge_score_gain = e.score / e.score_uncorrected.max(1e-9);
             summary.edge_sharpness = c.sharpness;
+            summary.edge_jackknife_sigma_deg = c.jackknife_sigma_deg;
             let w = e.correction.scaled_axis();
             summary.edge_candidate = Some(RotationCorrection {
                 axis_angle_rad: [w.x, w.y, w.z],
                 angle_deg: w.norm().to_degrees(),
-                sigma_deg: config.edge_prior_sigma_deg,
+                sigma_deg: config.edge_sigma_deg(c.jackknife_sigma_deg),
             });
             if c.trusted {
                 summary.edge_rotation = summary.edge_candidate.clone();
             }
         }
-        let edge = candidate.filter(|c| c.trusted).map(|c| c.rotation);
+        let edge = candidate.filter(|c| c.trusted).map(|c| (c.rotation, config.edge_sigma_deg(c.jackknife_sigma_deg)));
         let (prior_rotation_rad, prior_sigma, grid_at_prior) = match &edge {
-            Some(e) => (e.correction.scaled_axis(), config.edge_prior_sigma_rad(frame_dt_s), true),
+            Some((e, sigma_deg)) => (e.correction.scaled_axis(), config.edge_prior_sigma_rad(*sigma_deg, frame_dt_s), true),
             None => (nalgebra::Vector3::zeros(), rot / 2.0, false),
         };
         let params = AlignParams {
@@ -407,6 +408,7 @@ pub fn label_log<R: Read + Seek>(
             scale: config.x2_scale,
             loss_cap: config.align_loss_cap,
             profile_delta_loss: config.align_profile_delta_loss * config.correlated_frames(frame_dt_s),
+            min_profile_depth: config.align_min_profile_depth * config.correlated_frames(frame_dt_s),
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
             size_fraction: config.snap_size_fraction,
@@ -441,14 +443,21 @@ pub fn label_log<R: Read + Seek>(
             summary.align_loss_initial = a.loss_initial;
             summary.align_loss_final = a.loss_final;
             summary.align_observed_spread_deg = a.observed_spread_deg;
+            summary.align_profile_depth = a.profile_depth;
+            summary.camera_clock_determined = a.clock_determined;
             summary.camera_offset_sigma_ns = a.offset_sigma_s * 1e9;
             let w = a.rotation_correction.scaled_axis();
+            // On a trusted edge prior the drone's frames, which share their
+            // errors, sharpen the rotation little (17 logs: mean error 0.062°
+            // for the edge alone, 0.054° after Algorithm 2, whose local σ
+            // said 0.004–0.010°): the edge's jackknife σ is the floor.
+            let floor_deg = if edge.is_some() && summary.edge_jackknife_sigma_deg.is_finite() { summary.edge_jackknife_sigma_deg } else { 0.0 };
             summary.rotation_correction = Some(RotationCorrection {
                 axis_angle_rad: [w.x, w.y, w.z],
                 angle_deg: w.norm().to_degrees(),
-                sigma_deg: a.rotation_sigma_deg,
+                sigma_deg: a.rotation_sigma_deg.max(floor_deg),
             });
-        } else if let Some(e) = &edge {
+        } else if let Some((e, _)) = &edge {
             // Too few drone matches for Algorithm 2: the structure's rotation
             // alone (the clock offset stays unknown: 0).
             correction = e.correction;
@@ -614,7 +623,9 @@ fn edge_rotation(
         .fold(0.0, f64::max);
     let gain = e.score / e.score_uncorrected.max(1e-9);
     let trusted = sharpness < config.edge_max_sharpness && gain >= config.edge_min_gain && e.points >= 200;
-    Some(EdgeCandidate { rotation: e, sharpness, trusted })
+    let jackknife_sigma_deg =
+        jackknife_sigma_rad(&points, camera, camera_from_rig, &e.correction, &maps[1..], &levels[1..], 4).map_or(f64::NAN, f64::to_degrees);
+    Some(EdgeCandidate { rotation: e, sharpness, trusted, jackknife_sigma_deg })
 }
 
 /// The edge search's result, trusted or not (reported either way).
@@ -624,6 +635,9 @@ struct EdgeCandidate {
     /// (below `edge_max_sharpness` on every axis: a sharp peak).
     sharpness: f64,
     trusted: bool,
+    /// σ per axis from the spatial jackknife ([`jackknife_sigma_rad`]),
+    /// degrees (NaN: too few points).
+    jackknife_sigma_deg: f64,
 }
 
 /// The median interval between consecutive stamps, s.

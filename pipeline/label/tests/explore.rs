@@ -72,6 +72,7 @@ fn explore() {
             scale: c.x2_scale,
             loss_cap: c.align_loss_cap,
             profile_delta_loss: c.align_profile_delta_loss,
+            min_profile_depth: c.align_min_profile_depth,
             min_frames: c.align_min_frames,
             min_motion_px: c.min_image_motion_px,
             size_fraction: 0.0,

@@ -71,6 +71,11 @@ pub struct AlignParams {
     /// Offsets whose loss is within this of the best are consistent with the
     /// images (the profile's confidence region).
     pub profile_delta_loss: f64,
+    /// The profile must rise at least this far above its minimum somewhere
+    /// in ±`max_offset_s` for the images to determine the clock; a flatter
+    /// profile (the rotation absorbing any offset: a straight, steady
+    /// flight seen in one direction) leaves the clock unknown.
+    pub min_profile_depth: f64,
     pub min_frames: usize,
     /// Flow shorter than this has no direction for the cosine term, px.
     pub min_motion_px: f64,
@@ -105,6 +110,13 @@ pub struct Alignment {
     /// drone seen only in one direction leaves the rotation about that
     /// direction to the prior.
     pub observed_spread_deg: f64,
+    /// Highest loss of the offset profile above its minimum (total loss).
+    pub profile_depth: f64,
+    /// Whether the profile is deep enough (`min_profile_depth`) to tell
+    /// the clock; when not, `offset_sigma_s` is that of an offset uniform
+    /// in ±`max_offset_s` and `rotation_sigma_deg` spans the rotations of
+    /// the whole profile.
+    pub clock_determined: bool,
 }
 
 /// The projected states of one frame under one hypothesis, on both cue
@@ -543,8 +555,20 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         profile.iter().filter(|(_, _, l)| *l <= best_loss + p.profile_delta_loss).collect();
     let off_spread = within.iter().map(|(d, _, _)| (d - best_delta).abs()).fold(0.0, f64::max);
     let rot_spread = within.iter().map(|(_, w, _)| (rotation(w) * rotation(&best_omega).inverse()).angle()).fold(0.0, f64::max);
-    let off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
-    let rot_sigma = rot_spread.to_degrees().max(gn_rot_sigma);
+    let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
+    let mut rot_sigma = rot_spread.to_degrees().max(gn_rot_sigma);
+    // A profile that hardly rises anywhere in the search range does not
+    // tell the clock: any offset is as consistent as the minimum, which
+    // then sits where the cues' noise puts it (measured: an Avia-only rig,
+    // profile 385 → 406 over ±300 ms, minimum 201 ms from the truth, the
+    // rotation 1.5° off with it).
+    let profile_depth = profile.iter().map(|x| x.2).fold(best_loss, f64::max) - best_loss;
+    let clock_determined = profile_depth >= p.min_profile_depth;
+    if !clock_determined {
+        off_sigma = off_sigma.max(p.max_offset_s / 3f64.sqrt());
+        let all = profile.iter().map(|(_, w, _)| (rotation(w) * rotation(&best_omega).inverse()).angle()).fold(0.0, f64::max);
+        rot_sigma = rot_sigma.max(all.to_degrees());
+    }
     Some(Alignment {
         rotation_correction: rotation(&omega),
         camera_offset_s: x[3],
@@ -555,6 +579,8 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         rotation_sigma_deg: rot_sigma,
         offset_sigma_s: off_sigma,
         observed_spread_deg: spread,
+        profile_depth,
+        clock_determined,
     })
 }
 

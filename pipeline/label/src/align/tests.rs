@@ -71,6 +71,7 @@ fn recovers_rotation_and_clock_offset() {
         scale: [3.0, 60.0, 2000.0],
         loss_cap: 4.0,
         profile_delta_loss: 1.0,
+        min_profile_depth: 20.0,
         min_frames: 20,
         size_fraction: 0.0,
         min_motion_px: 0.3,
@@ -82,6 +83,7 @@ fn recovers_rotation_and_clock_offset() {
     assert!((a.camera_offset_s - offset).abs() < 0.002, "{a:?}");
     assert!(a.frames_matched > 200, "{a:?}");
     assert!(a.loss_final < a.loss_initial, "{a:?}");
+    assert!(a.clock_determined && a.offset_sigma_s < 0.02, "{a:?}");
 }
 
 /// A large drone (28 px) whose image cues are keypoints on its
@@ -130,6 +132,7 @@ fn cues_on_a_large_drone_match_within_its_size() {
         scale: [3.0, 20.0, 2000.0],
         loss_cap: 4.0,
         profile_delta_loss: 1.0,
+        min_profile_depth: 20.0,
         min_frames: 20,
         size_fraction,
         min_motion_px: 0.3,
@@ -144,4 +147,66 @@ fn cues_on_a_large_drone_match_within_its_size() {
     assert!(a.frames_matched > 200, "{a:?}");
     assert!((a.camera_offset_s - offset).abs() < 0.01, "{a:?}");
     assert!(a.rotation_correction.angle().to_degrees() < 0.05, "{a:?}");
+}
+
+/// A steady, straight flight across the view, far away: a clock offset
+/// moves every projection along the flight as a small rotation does, so
+/// with a free rotation the profile is flat and the clock is reported
+/// unknown (σ of an offset uniform in ±0.3 s), the rotation σ spanning what
+/// the profile's rotations span. The same log flown on a curve tells both.
+#[test]
+fn a_flat_profile_leaves_the_clock_unknown() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let cam = camera();
+    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+    let camera_from_rig = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.1, 0.0, 0.2),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+    )
+    .inverse();
+    let offset = 0.1;
+    let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
+    let run = |path: &dyn Fn(f64) -> Vector3<f64>, rng: &mut rand_chacha::ChaCha8Rng| {
+        let px = |t_cam: f64| cam.project(&(camera_from_rig * nalgebra::Point3::from(path(t_cam + offset))).coords).unwrap();
+        let mut cues = vec![Vec::new(); times.len()];
+        for k in 0..times.len() - 2 {
+            let mut noise = || Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5);
+            let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+            let (u0, u1, u2) = (px(t0) + noise(), px(t1) + noise(), px(t2) + noise());
+            let (v1, v2) = ((u1 - u0) / (t1 - t0), (u2 - u1) / (t2 - t1));
+            cues[k].push(ImageMotion {
+                source: CueSource::Orb,
+                position_px: u0,
+                velocity_px_per_s: v1,
+                acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
+                size_px: 0.0,
+            });
+        }
+        let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
+        let params = AlignParams {
+            max_offset_s: 0.3,
+            grid_step_s: 0.01,
+            max_rotation_rad: 3f64.to_radians(),
+            prior_rotation_rad: Vector3::zeros(),
+            prior_rotation_sigma_rad: 1.5f64.to_radians(),
+            grid_at_prior_rotation: false,
+            lambda: 1.0,
+            scale: [3.0, 60.0, 2000.0],
+            loss_cap: 4.0,
+            profile_delta_loss: 1.0,
+            min_profile_depth: 20.0,
+            min_frames: 20,
+            size_fraction: 0.0,
+            min_motion_px: 0.3,
+        };
+        align(&AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params)).unwrap()
+    };
+    let straight = run(&|t| Vector3::new(40.0, -4.0 + 1.0 * t, 6.0), &mut rng);
+    assert!(!straight.clock_determined && straight.profile_depth < 20.0, "{straight:?}");
+    assert!(straight.offset_sigma_s >= 0.3 / 3f64.sqrt(), "{straight:?}");
+    assert!(straight.rotation_sigma_deg > 0.2, "{straight:?}");
+    let curved = run(&|t| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -10.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos()), &mut rng);
+    assert!(curved.clock_determined && curved.profile_depth > 100.0, "{curved:?}");
+    assert!((curved.camera_offset_s - offset).abs() < 0.01 && curved.offset_sigma_s < 0.02, "{curved:?}");
 }
