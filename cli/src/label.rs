@@ -97,7 +97,18 @@ pub fn run(args: &LabelArgs) -> anyhow::Result<()> {
         Some(r) => eprintln!("label: camera extrinsic correction {r:?}"),
         None => eprintln!("label: no extrinsic correction (alignment {})", if config.align { "failed" } else { "off" }),
     }
-    eprintln!("label: camera→reference clock offset {:.1} ms", s.camera_to_reference_ns as f64 * 1e-6);
+    if s.camera_clock_determined {
+        eprintln!(
+            "label: camera→reference clock offset {:.1} ms (σ {:.1} ms)",
+            s.camera_to_reference_ns as f64 * 1e-6,
+            s.camera_offset_sigma_ns * 1e-6
+        );
+    } else if config.align {
+        eprintln!(
+            "label: camera→reference clock offset unknown: the images do not determine it (σ {:.1} ms; labels of a moving drone carry that uncertainty)",
+            s.camera_offset_sigma_ns * 1e-6
+        );
+    }
     for c in &s.sensor_clocks {
         eprintln!("label: clock {c:?}");
     }

@@ -133,6 +133,9 @@ impl StepRunner for LabelStep {
             "align_loss_final": s.align_loss_final,
             "rotation_correction_deg": s.rotation_correction.as_ref().map(|r| r.angle_deg),
             "camera_to_reference_ns": s.camera_to_reference_ns,
+            "camera_offset_sigma_ns": s.camera_offset_sigma_ns,
+            "camera_clock_determined": s.camera_clock_determined,
+            "rotation_sigma_deg": s.rotation_correction.as_ref().map(|r| r.sigma_deg),
         });
         let series = vec![SeriesPoint { series: "label.labelled".into(), step: 0, value: s.labelled as f64 }];
         let logs = vec![(
