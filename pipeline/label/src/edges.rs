@@ -316,7 +316,7 @@ pub fn jackknife_sigma_rad(
     levels: &[(f64, i64)],
     blocks: usize,
 ) -> Option<f64> {
-    let corrected = Isometry3::from_parts(nalgebra::Translation3::from(estimate * camera_from_rig.translation.vector), estimate * camera_from_rig.rotation);
+    let corrected = Isometry3::from_parts(nalgebra::Translation3::identity(), *estimate) * camera_from_rig;
     let mut columns: Vec<(f64, usize)> = points_in_rig
         .iter()
         .enumerate()
@@ -404,17 +404,30 @@ mod tests {
         // The image: boxes darker with distance... on a bright sky, by the true camera.
         let (wd, ht) = (640usize, 480usize);
         let origin = rig_from_camera.translation.vector;
-        let mut img = vec![200.0f32; wd * ht];
-        for (v, row) in img.chunks_mut(wd).enumerate() {
-            for (u, px) in row.iter_mut().enumerate() {
-                let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
-                let dir = rig_from_camera.rotation * ray.into_inner();
-                if let Some((_, i)) = cast(&origin, &dir, &boxes) {
-                    *px = 40.0 + 9.0 * i as f32;
+        // `skew`: the last three boxes are drawn that much rotated (None: as
+        // they are).
+        let render = |skew: Option<UnitQuaternion<f64>>| -> Vec<EdgeMap> {
+            let mut img = vec![200.0f32; wd * ht];
+            for (v, row) in img.chunks_mut(wd).enumerate() {
+                for (u, px) in row.iter_mut().enumerate() {
+                    let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
+                    let dir = rig_from_camera.rotation * ray.into_inner();
+                    let hit = match skew {
+                        None => cast(&origin, &dir, &boxes),
+                        Some(q) => {
+                            let near = cast(&origin, &dir, &boxes[..6]);
+                            let far = cast(&origin, &(q * dir), &boxes[6..]).map(|(s, i)| (s, i + 6));
+                            [near, far].into_iter().flatten().min_by(|a, b| a.0.total_cmp(&b.0))
+                        }
+                    };
+                    if let Some((_, i)) = hit {
+                        *px = 40.0 + 9.0 * i as f32;
+                    }
                 }
             }
-        }
-        let maps: Vec<EdgeMap> = [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&img, wd, ht, b)).collect();
+            [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&img, wd, ht, b)).collect()
+        };
+        let maps = render(None);
         let levels = [(0.5f64.to_radians(), 6), (0.15f64.to_radians(), 4), (0.05f64.to_radians(), 3)];
         let est = align_edges(&points, &camera, &reported, &maps, &levels).unwrap();
         let residual = (est.correction * error.inverse()).angle().to_degrees();
@@ -430,20 +443,7 @@ mod tests {
         // The last three boxes (one side of the image) appear 0.8° from
         // where the LiDAR has them: image edges that are not the silhouettes
         // the LiDAR sees.
-        let skew = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.8f64.to_radians());
-        let mut biased = vec![200.0f32; wd * ht];
-        for (v, row) in biased.chunks_mut(wd).enumerate() {
-            for (u, px) in row.iter_mut().enumerate() {
-                let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
-                let dir = rig_from_camera.rotation * ray.into_inner();
-                let near = cast(&origin, &dir, &boxes[..6]);
-                let far = cast(&origin, &(skew * dir), &boxes[6..]).map(|(s, i)| (s, i + 6));
-                if let Some((_, i)) = [near, far].into_iter().flatten().min_by(|a, b| a.0.total_cmp(&b.0)) {
-                    *px = 40.0 + 9.0 * i as f32;
-                }
-            }
-        }
-        let biased_maps: Vec<EdgeMap> = [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&biased, wd, ht, b)).collect();
+        let biased_maps = render(Some(UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.8f64.to_radians())));
         let biased_est = align_edges(&points, &camera, &reported, &biased_maps, &levels).unwrap();
         let disagreeing = jk(&biased_maps, &biased_est);
         let biased_residual = (biased_est.correction * error.inverse()).angle().to_degrees();

@@ -392,9 +392,12 @@ pub fn label_log<R: Read + Seek>(
                 summary.edge_rotation = summary.edge_candidate.clone();
             }
         }
-        let edge = candidate.filter(|c| c.trusted).map(|c| (c.rotation, config.edge_sigma_deg(c.jackknife_sigma_deg)));
+        let edge = candidate.filter(|c| c.trusted);
         let (prior_rotation_rad, prior_sigma, grid_at_prior) = match &edge {
-            Some((e, sigma_deg)) => (e.correction.scaled_axis(), config.edge_prior_sigma_rad(*sigma_deg, frame_dt_s), true),
+            Some(c) => {
+                let sigma_deg = config.edge_sigma_deg(c.jackknife_sigma_deg);
+                (c.rotation.correction.scaled_axis(), config.edge_prior_sigma_rad(sigma_deg, frame_dt_s), true)
+            }
             None => (nalgebra::Vector3::zeros(), rot / 2.0, false),
         };
         let params = AlignParams {
@@ -451,16 +454,16 @@ pub fn label_log<R: Read + Seek>(
             // errors, sharpen the rotation little (17 logs: mean error 0.062°
             // for the edge alone, 0.054° after Algorithm 2, whose local σ
             // said 0.004–0.010°): the edge's jackknife σ is the floor.
-            let floor_deg = if edge.is_some() && summary.edge_jackknife_sigma_deg.is_finite() { summary.edge_jackknife_sigma_deg } else { 0.0 };
+            let floor_deg = edge.as_ref().map(|c| c.jackknife_sigma_deg).filter(|s| s.is_finite()).unwrap_or(0.0);
             summary.rotation_correction = Some(RotationCorrection {
                 axis_angle_rad: [w.x, w.y, w.z],
                 angle_deg: w.norm().to_degrees(),
                 sigma_deg: a.rotation_sigma_deg.max(floor_deg),
             });
-        } else if let Some((e, _)) = &edge {
+        } else if let Some(c) = &edge {
             // Too few drone matches for Algorithm 2: the structure's rotation
             // alone (the clock offset stays unknown: 0).
-            correction = e.correction;
+            correction = c.rotation.correction;
             summary.rotation_correction = summary.edge_rotation.clone();
         }
         progress(Progress { stage: Stage::Aligning, done: 1, total: 1 });

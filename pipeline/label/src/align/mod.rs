@@ -553,8 +553,9 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     // a rotation along the motion). Never below the local Gauss–Newton σ.
     let within: Vec<&(f64, Vector3<f64>, f64)> =
         profile.iter().filter(|(_, _, l)| *l <= best_loss + p.profile_delta_loss).collect();
+    let from_best = |w: &Vector3<f64>| (rotation(w) * rotation(&best_omega).inverse()).angle();
     let off_spread = within.iter().map(|(d, _, _)| (d - best_delta).abs()).fold(0.0, f64::max);
-    let rot_spread = within.iter().map(|(_, w, _)| (rotation(w) * rotation(&best_omega).inverse()).angle()).fold(0.0, f64::max);
+    let rot_spread = within.iter().map(|(_, w, _)| from_best(w)).fold(0.0, f64::max);
     let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
     let mut rot_sigma = rot_spread.to_degrees().max(gn_rot_sigma);
     // A profile that hardly rises anywhere in the search range does not
@@ -566,7 +567,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     let clock_determined = profile_depth >= p.min_profile_depth;
     if !clock_determined {
         off_sigma = off_sigma.max(p.max_offset_s / 3f64.sqrt());
-        let all = profile.iter().map(|(_, w, _)| (rotation(w) * rotation(&best_omega).inverse()).angle()).fold(0.0, f64::max);
+        let all = profile.iter().map(|(_, w, _)| from_best(w)).fold(0.0, f64::max);
         rot_sigma = rot_sigma.max(all.to_degrees());
     }
     Some(Alignment {

@@ -6,6 +6,51 @@ fn camera() -> MeiCamera {
     MeiCamera::new(1.2, [700.0, 700.0, 640.0, 360.0], [-0.05, 0.01, 0.0, 0.0], [1280, 720]).unwrap()
 }
 
+/// A camera looking along rig +x: camera z = rig x, camera x = −rig y,
+/// camera y = −rig z.
+fn forward_rig_from_camera() -> Isometry3<f64> {
+    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(0.1, 0.0, 0.2),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
+    )
+}
+
+/// An ORB cue at frame k from the pixels at `t_k`, `t_{k+1}`, `t_{k+2}`:
+/// forward differences for the velocity, their difference for the
+/// acceleration.
+fn orb_cue(times_s: [f64; 3], px: [Vector2<f64>; 3]) -> ImageMotion {
+    let v1 = (px[1] - px[0]) / (times_s[1] - times_s[0]);
+    let v2 = (px[2] - px[1]) / (times_s[2] - times_s[1]);
+    ImageMotion {
+        source: CueSource::Orb,
+        position_px: px[0],
+        velocity_px_per_s: v1,
+        acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (times_s[2] - times_s[0]))),
+        size_px: 0.0,
+    }
+}
+
+/// A free rotation (σ 2°) within ±4°, offsets within ±0.3 s.
+fn params() -> AlignParams {
+    AlignParams {
+        max_offset_s: 0.3,
+        grid_step_s: 0.01,
+        max_rotation_rad: 4f64.to_radians(),
+        prior_rotation_rad: Vector3::zeros(),
+        prior_rotation_sigma_rad: 2f64.to_radians(),
+        grid_at_prior_rotation: false,
+        lambda: 1.0,
+        scale: [3.0, 60.0, 2000.0],
+        loss_cap: 4.0,
+        profile_delta_loss: 1.0,
+        min_profile_depth: 20.0,
+        min_frames: 20,
+        size_fraction: 0.0,
+        min_motion_px: 0.3,
+    }
+}
+
 /// A synthetic log: a drone on a curved path, a camera whose rig.yaml
 /// rotation is 1.5° off and whose clock is 83 ms behind; cues are the
 /// true projections (with 0.5 px noise) plus static and random clutter.
@@ -14,12 +59,7 @@ fn recovers_rotation_and_clock_offset() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let cam = camera();
-    // Camera looking along rig +x: camera z = rig x, camera x = −rig y, camera y = −rig z.
-    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
-    let rig_from_camera = Isometry3::from_parts(
-        nalgebra::Translation3::new(0.1, 0.0, 0.2),
-        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
-    );
+    let rig_from_camera = forward_rig_from_camera();
     let error = UnitQuaternion::from_scaled_axis(Vector3::new(0.6, -0.5, 0.62).normalize() * 1.5f64.to_radians());
     // rig.yaml reports rig_from_camera · error; the truth is camera_from_rig(true) = error · camera_from_rig(yaml).
     let reported = Isometry3::from_parts(rig_from_camera.translation, rig_from_camera.rotation * error);
@@ -40,15 +80,7 @@ fn recovers_rotation_and_clock_offset() {
         let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
         let mut noise = || Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5);
         let (u0, u1, u2) = (truth_px(t0) + noise(), truth_px(t1) + noise(), truth_px(t2) + noise());
-        let v1 = (u1 - u0) / (t1 - t0);
-        let v2 = (u2 - u1) / (t2 - t1);
-        cues[k].push(ImageMotion {
-            source: CueSource::Orb,
-            position_px: u0,
-            velocity_px_per_s: v1,
-            acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
-            size_px: 0.0,
-        });
+        cues[k].push(orb_cue([t0, t1, t2], [u0, u1, u2]));
         // Clutter: a random mover near the drone.
         let c = u0 + Vector2::new(rng.r#gen::<f64>() * 80.0 - 40.0, rng.r#gen::<f64>() * 80.0 - 40.0);
         cues[k].push(ImageMotion {
@@ -60,22 +92,7 @@ fn recovers_rotation_and_clock_offset() {
         });
     }
     let track = |t: f64| (-1.0..12.0).contains(&t).then(|| path(t));
-    let params = AlignParams {
-        max_offset_s: 0.3,
-        grid_step_s: 0.01,
-        max_rotation_rad: 4f64.to_radians(),
-        prior_rotation_rad: Vector3::zeros(),
-        prior_rotation_sigma_rad: 2f64.to_radians(),
-        grid_at_prior_rotation: false,
-        lambda: 1.0,
-        scale: [3.0, 60.0, 2000.0],
-        loss_cap: 4.0,
-        profile_delta_loss: 1.0,
-        min_profile_depth: 20.0,
-        min_frames: 20,
-        size_fraction: 0.0,
-        min_motion_px: 0.3,
-    };
+    let params = params();
     let problem = AlignProblem::new(&cam, camera_from_rig_reported, &times, &cues, &track, params);
     let a = align(&problem).unwrap();
     let residual = (a.rotation_correction * error.inverse()).angle().to_degrees();
@@ -94,12 +111,7 @@ fn recovers_rotation_and_clock_offset() {
 #[test]
 fn cues_on_a_large_drone_match_within_its_size() {
     let cam = camera();
-    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
-    let rig_from_camera = Isometry3::from_parts(
-        nalgebra::Translation3::new(0.1, 0.0, 0.2),
-        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
-    );
-    let camera_from_rig = rig_from_camera.inverse();
+    let camera_from_rig = forward_rig_from_camera().inverse();
     let path = |t: f64| Vector3::new(20.0 + 2.0 * (0.5 * t).sin(), -6.0 + 1.5 * t, 6.0 + 1.0 * (0.8 * t).cos());
     let offset = -0.12;
     let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
@@ -108,34 +120,18 @@ fn cues_on_a_large_drone_match_within_its_size() {
     for k in 0..times.len() - 2 {
         let light = if (k / 10) % 2 == 0 { Vector2::new(5.0, -5.0) } else { Vector2::new(-5.0, 5.0) };
         let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
-        let (u0, u1, u2) = (px(t0), px(t1), px(t2));
-        let v1 = (u1 - u0) / (t1 - t0);
-        let v2 = (u2 - u1) / (t2 - t1);
-        cues[k].push(ImageMotion {
-            source: CueSource::Orb,
-            position_px: u0 + light,
-            velocity_px_per_s: v1,
-            acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
-            size_px: 0.0,
-        });
+        let cue = orb_cue([t0, t1, t2], [px(t0), px(t1), px(t2)]);
+        cues[k].push(ImageMotion { position_px: cue.position_px + light, ..cue });
     }
     let sizes = vec![28.0; times.len()];
     let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
     let params = |size_fraction: f64| AlignParams {
-        max_offset_s: 0.3,
-        grid_step_s: 0.01,
         max_rotation_rad: 2f64.to_radians(),
-        prior_rotation_rad: Vector3::zeros(),
         prior_rotation_sigma_rad: 0.1f64.to_radians(),
         grid_at_prior_rotation: true,
-        lambda: 1.0,
         scale: [3.0, 20.0, 2000.0],
-        loss_cap: 4.0,
-        profile_delta_loss: 1.0,
-        min_profile_depth: 20.0,
-        min_frames: 20,
         size_fraction,
-        min_motion_px: 0.3,
+        ..params()
     };
     let fixed = AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params(0.0)).with_drone_sizes(&sizes);
     // Measured: the fixed scale trades the light offsets for a clock
@@ -159,12 +155,7 @@ fn a_flat_profile_leaves_the_clock_unknown() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let cam = camera();
-    let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
-    let camera_from_rig = Isometry3::from_parts(
-        nalgebra::Translation3::new(0.1, 0.0, 0.2),
-        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(level)),
-    )
-    .inverse();
+    let camera_from_rig = forward_rig_from_camera().inverse();
     let offset = 0.1;
     let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
     let run = |path: &dyn Fn(f64) -> Vector3<f64>, rng: &mut rand_chacha::ChaCha8Rng| {
@@ -173,33 +164,10 @@ fn a_flat_profile_leaves_the_clock_unknown() {
         for k in 0..times.len() - 2 {
             let mut noise = || Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5);
             let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
-            let (u0, u1, u2) = (px(t0) + noise(), px(t1) + noise(), px(t2) + noise());
-            let (v1, v2) = ((u1 - u0) / (t1 - t0), (u2 - u1) / (t2 - t1));
-            cues[k].push(ImageMotion {
-                source: CueSource::Orb,
-                position_px: u0,
-                velocity_px_per_s: v1,
-                acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (t2 - t0))),
-                size_px: 0.0,
-            });
+            cues[k].push(orb_cue([t0, t1, t2], [px(t0) + noise(), px(t1) + noise(), px(t2) + noise()]));
         }
         let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
-        let params = AlignParams {
-            max_offset_s: 0.3,
-            grid_step_s: 0.01,
-            max_rotation_rad: 3f64.to_radians(),
-            prior_rotation_rad: Vector3::zeros(),
-            prior_rotation_sigma_rad: 1.5f64.to_radians(),
-            grid_at_prior_rotation: false,
-            lambda: 1.0,
-            scale: [3.0, 60.0, 2000.0],
-            loss_cap: 4.0,
-            profile_delta_loss: 1.0,
-            min_profile_depth: 20.0,
-            min_frames: 20,
-            size_fraction: 0.0,
-            min_motion_px: 0.3,
-        };
+        let params = AlignParams { max_rotation_rad: 3f64.to_radians(), prior_rotation_sigma_rad: 1.5f64.to_radians(), ..params() };
         align(&AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params)).unwrap()
     };
     let straight = run(&|t| Vector3::new(40.0, -4.0 + 1.0 * t, 6.0), &mut rng);
