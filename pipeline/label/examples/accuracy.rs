@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -14,7 +14,10 @@
 //! frames where the drone is not visible; the camera rotation error (angle
 //! of estimated · true⁻¹) and the camera clock error; the `--no-align`
 //! median. `--no-bearings` labels without the image bearings in the tracks
-//! (`LabelConfig::bearings`), the ablation of that step. `--skip-no-align`
+//! (`LabelConfig::bearings`), the ablation of that step; `--tracklets` and
+//! `--bearing-gap` turn on the session-15 experiment (image tracklets in
+//! the bearings; labels only within 0.1 s of a bearing where the range
+//! sensors alone are too coarse). `--skip-no-align`
 //! leaves the `--no-align` run out (its column reads NaN); `--no-edges`
 //! aligns without the rotation from static structure (Algorithm 2 alone). `--sensors`
 //! keeps only the named range sensors of the rig (e.g. `avia`): a rig with
@@ -86,6 +89,11 @@ fn main() {
                 }
             },
             "--no-bearings" => config.bearings = false,
+            // The session-15 experiment (off by default): image tracklets
+            // in the bearings, and labels only near a bearing where the
+            // range sensors alone are too coarse.
+            "--tracklets" => config.bearing_tracklet_min_points = 8,
+            "--bearing-gap" => config.bearing_max_gap_s = 0.1,
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
                 Err(e) => {

@@ -40,7 +40,7 @@ use uavcast_geometry::MeiCamera;
 use crate::cluster::Cluster;
 use crate::cues::{CueSource, ImageMotion, cue_sigma_px};
 use crate::kinematics::{PositionMeasurement, SmoothedState, Trajectory};
-use crate::tracks::{SensorNoise, Track, TrackParams, cluster_measurements};
+use crate::tracks::{BearingSupport, SensorNoise, Track, TrackParams, cluster_measurements};
 
 /// σ of a bearing measurement along its ray, m: no range information.
 const ALONG_RAY_SIGMA_M: f64 = 1.0e3;
@@ -80,6 +80,13 @@ pub(crate) struct BearingParams {
     pub static_px_per_s: f64,
     /// Association and refit rounds at most.
     pub rounds: usize,
+    /// A cue joins a tracklet within this of its extrapolated position
+    /// (plus half the cue's size), px.
+    pub link_gate_px: f64,
+    /// Tracklets are associated in windows of this many cues…
+    pub tracklet_min_points: usize,
+    /// …where the track predicts the pixel at least this precisely, px.
+    pub tracklet_max_pixel_sigma_px: f64,
 }
 
 /// One association: the observed pixel at its reference time.
@@ -112,6 +119,12 @@ pub(crate) fn fuse_bearings(
     camera: &BearingCamera<'_>,
     params: &BearingParams,
 ) -> usize {
+    let tracklets = if params.tracklet_min_points > 0 {
+        tracklets::link(times_s, cues, camera.camera_offset_s, params.link_gate_px, params.tracklet_min_points)
+    } else {
+        Vec::new()
+    };
+    let velocities = tracklets::smoothed_velocities(&tracklets, cues, params.tracklet_min_points / 2);
     let mut used = 0;
     for track in tracks.iter_mut() {
         let range: Vec<PositionMeasurement> = track
@@ -130,10 +143,23 @@ pub(crate) fn fuse_bearings(
         if frames.is_empty() {
             continue;
         }
+        let mut marked = vec![false; times_s.len()];
+        for &k in &frames {
+            marked[k] = true;
+        }
         let mut current = base;
         let mut previous: Vec<Bearing> = Vec::new();
         for _ in 0..params.rounds {
-            let bearings = associate(&current, &frames, times_s, cues, camera, params);
+            let mut bearings = associate(&current, &frames, times_s, cues, &velocities, camera, params);
+            // Tracklets add the frames a single cue cannot settle; a frame
+            // and stencil already taken keeps its per-frame bearing.
+            let from_tracklets = tracklets::associate(&current, &marked, &tracklets, camera, params);
+            for b in from_tracklets {
+                if !bearings.iter().any(|a| a.time_s == b.time_s) {
+                    bearings.push(b);
+                }
+            }
+            bearings.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
             if bearings == previous {
                 break;
             }
@@ -144,6 +170,10 @@ pub(crate) fn fuse_bearings(
             previous = bearings;
         }
         used += previous.len();
+        if !previous.is_empty() {
+            let times_s = previous.iter().map(|b| b.time_s).collect();
+            track.bearings = Some(BearingSupport { range_only: track.trajectory.clone(), times_s });
+        }
         track.trajectory = current;
     }
     used
@@ -157,15 +187,14 @@ fn associate(
     frames: &[usize],
     times_s: &[f64],
     cues: &[Vec<ImageMotion>],
+    velocities: &[Vec<Option<Vector2<f64>>>],
     camera: &BearingCamera<'_>,
     params: &BearingParams,
 ) -> Vec<Bearing> {
     let mut out = Vec::new();
     for &k in frames {
-        let t_frame = times_s[k] + camera.camera_offset_s;
-        let t_mid = k.checked_sub(1).map(|j| 0.5 * (times_s[j] + times_s[k]) + camera.camera_offset_s);
-        for (stencil, t) in [(Stencil::Frame, Some(t_frame)), (Stencil::MidInterval, t_mid)] {
-            let Some(t) = t else { continue };
+        for stencil in [Stencil::Frame, Stencil::MidInterval] {
+            let Some(t) = tracklets::cue_time_s(times_s, k, stencil, camera.camera_offset_s) else { continue };
             let state = trajectory.state_at(t);
             let Some(prediction) = predict(camera, &state) else { continue };
             if prediction.cov_px.symmetric_eigenvalues().max().sqrt() > params.max_pixel_sigma_px {
@@ -176,9 +205,11 @@ fn associate(
             // does (within the velocity scale and 3σ of the predicted image
             // velocity).
             let v_sigma = 3.0 * prediction.velocity_sigma_px_per_s;
-            let moves_along = |c: &ImageMotion| {
-                c.velocity_px_per_s.norm() > params.static_px_per_s
-                    && (c.velocity_px_per_s - prediction.velocity_px_per_s).norm() <= params.velocity_scale_px_per_s + v_sigma
+            // A cue in a tracklet moves at its tracklet's fitted velocity.
+            let moves_along = |(i, c): (usize, &ImageMotion)| {
+                let v = velocities[k][i].unwrap_or(c.velocity_px_per_s);
+                v.norm() > params.static_px_per_s
+                    && (v - prediction.velocity_px_per_s).norm() <= params.velocity_scale_px_per_s + v_sigma
             };
             // Cues within the ambiguity gate are one observation when
             // they all fit on the drone (a large drone's two lights); their
@@ -189,24 +220,25 @@ fn associate(
                 let d = c.position_px - prediction.pixel;
                 cov.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
             };
-            let near: Vec<(&ImageMotion, f64)> = cues[k]
+            let near: Vec<(usize, &ImageMotion, f64)> = cues[k]
                 .iter()
-                .filter(|c| stencil_of(c.source) == stencil)
-                .map(|c| (c, d2(c)))
-                .filter(|(_, d)| *d <= params.ambiguity_chi2)
+                .enumerate()
+                .filter(|(_, c)| stencil_of(c.source) == stencil)
+                .map(|(i, c)| (i, c, d2(c)))
+                .filter(|(_, _, d)| *d <= params.ambiguity_chi2)
                 .collect();
-            if !near.iter().any(|(c, d)| *d <= params.gate_chi2 && moves_along(c)) {
+            if !near.iter().any(|&(i, c, d)| d <= params.gate_chi2 && moves_along((i, c))) {
                 continue;
             }
             let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
             let span = near
                 .iter()
-                .map(|(c, _)| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c.size_px, camera)))
+                .map(|(_, c, _)| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c.size_px, camera)))
                 .fold(0.0, f64::max);
-            let one = near.iter().all(|(a, _)| near.iter().all(|(b, _)| (a.position_px - b.position_px).norm() <= span));
+            let one = near.iter().all(|(_, a, _)| near.iter().all(|(_, b, _)| (a.position_px - b.position_px).norm() <= span));
             if one {
-                let pixel = near.iter().map(|(c, _)| c.position_px).sum::<Vector2<f64>>() / near.len() as f64;
-                let size_px = near.iter().map(|(c, _)| c.size_px).fold(0.0, f64::max);
+                let pixel = near.iter().map(|(_, c, _)| c.position_px).sum::<Vector2<f64>>() / near.len() as f64;
+                let size_px = near.iter().map(|(_, c, _)| c.size_px).fold(0.0, f64::max);
                 out.push(Bearing { time_s: t, pixel, size_px });
             }
         }
@@ -272,6 +304,8 @@ fn bearing_measurement(trajectory: &Trajectory, b: &Bearing, camera: &BearingCam
     let covariance = ddt * ALONG_RAY_SIGMA_M.powi(2) + (Matrix3::identity() - ddt) * across;
     Some(PositionMeasurement { time_s: b.time_s, position_in_rig: origin + d * along, covariance_m2: covariance })
 }
+
+mod tracklets;
 
 #[cfg(test)]
 mod tests;

@@ -273,7 +273,7 @@ mod tests {
             initial_acceleration_sigma_mps2: 5.0,
             gate_chi2: 16.0,
         };
-        let track = Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap() };
+        let track = Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap(), bearings: None };
         let true_offset = 0.137; // t_ref = t_sensor + 0.137
         let mut clusters: Vec<Cluster> =
             (0..80).map(|k| 0.5 + f64::from(k) * 0.1).map(|t| cluster_at(t - true_offset, t)).collect();

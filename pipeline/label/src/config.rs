@@ -251,6 +251,17 @@ pub struct LabelConfig {
     pub static_cue_px_per_s: f64,
     /// Association and refit rounds at most.
     pub bearing_rounds: usize,
+    /// Image tracklets (see `bearings::tracklets`): a cue is linked to the
+    /// previous frame's within this (plus half its size), px; windows of
+    /// `bearing_tracklet_min_points` linked cues are associated where the
+    /// track predicts the pixel within `bearing_tracklet_max_pixel_sigma_px`
+    /// (0 points: no tracklets).
+    pub bearing_link_gate_px: f64,
+    pub bearing_tracklet_min_points: usize,
+    pub bearing_tracklet_max_pixel_sigma_px: f64,
+    /// A frame the range sensors alone could not label is labelled only
+    /// with a bearing within this of it, s (infinite: no limit).
+    pub bearing_max_gap_s: f64,
     /// Keep this many pixels inside the image border for a label, px.
     pub image_margin_px: f64,
     /// The drone is occluded when the camera's ray to it crosses at least
@@ -346,6 +357,13 @@ impl Default for LabelConfig {
             bearing_ambiguity_chi2: 18.4,
             static_cue_px_per_s: 5.0,
             bearing_rounds: 24,
+            bearing_link_gate_px: 2.5,
+            // Off: measured in session 15 (pipeline/label/RESULTS.md), with
+            // 8 points and a 0.1-s gap seed 14 gained 14 labels and seed
+            // 7 lost 17, and seed 6's median went 0.41 → 0.46 px.
+            bearing_tracklet_min_points: 0,
+            bearing_tracklet_max_pixel_sigma_px: 10.0,
+            bearing_max_gap_s: f64::INFINITY,
             image_margin_px: 2.0,
             occlusion_min_voxels: 3,
             diagnostics: false,
@@ -408,6 +426,8 @@ impl LabelConfig {
             ("bearing_max_pixel_sigma_px", self.bearing_max_pixel_sigma_px),
             ("bearing_gate_chi2", self.bearing_gate_chi2),
             ("static_cue_px_per_s", self.static_cue_px_per_s),
+            ("bearing_link_gate_px", self.bearing_link_gate_px),
+            ("bearing_tracklet_max_pixel_sigma_px", self.bearing_tracklet_max_pixel_sigma_px),
         ];
         for (field, v) in positives {
             positive(field, v)?;
@@ -438,6 +458,9 @@ impl LabelConfig {
         }
         if self.crop_half_px < 24 || self.max_crop_half_px < self.crop_half_px {
             return Err(LabelError::config("crop_half_px", "must be ≥ 24 px (ORB's border) and ≤ max_crop_half_px"));
+        }
+        if !(self.bearing_max_gap_s > 0.0) {
+            return Err(LabelError::config("bearing_max_gap_s", "must be positive (infinite: no limit)"));
         }
         if !(self.bearing_ambiguity_chi2 >= self.bearing_gate_chi2) {
             return Err(LabelError::config("bearing_ambiguity_chi2", "must be at least bearing_gate_chi2"));
@@ -520,6 +543,9 @@ impl LabelConfig {
             velocity_scale_px_per_s: self.x2_scale[1],
             static_px_per_s: self.static_cue_px_per_s,
             rounds: self.bearing_rounds,
+            link_gate_px: self.bearing_link_gate_px,
+            tracklet_min_points: self.bearing_tracklet_min_points,
+            tracklet_max_pixel_sigma_px: self.bearing_tracklet_max_pixel_sigma_px,
         }
     }
 

@@ -116,6 +116,18 @@ impl Labeller<'_> {
         // radar-only stretch: good range, coarse angles) the label needs an
         // image observation, which then fixes the direction (see below).
         let needs_image = position_sigma > cfg.max_position_sigma_m;
+        // Where the range sensors alone were too coarse for a label and
+        // bearings made it precise, a bearing must be near: past the last
+        // one the refit drifts with the radar while its σ still claims the
+        // bearings' precision (measured: seed 14, 0.45–1.44 m off 0.2–0.5 s
+        // after the last bearing, claiming 0.14–0.26 m).
+        if let Some(support) = &track.bearings {
+            let alone = support.range_only.state_at(reference_time_s);
+            let alone_sigma = alone.position_sigma_m().hypot(alone.velocity().norm() * self.offset_sigma_s);
+            if alone_sigma > cfg.max_position_sigma_m && !support.near(reference_time_s, cfg.bearing_max_gap_s) {
+                return Err(Reject::Uncertain);
+            }
+        }
         if needs_image && (!cfg.image_fusion || position_sigma > cfg.image_fusion_max_sigma_m) {
             return Err(Reject::Uncertain);
         }

@@ -96,6 +96,26 @@ pub struct TrackParams {
 pub struct Track {
     pub clusters: Vec<usize>,
     pub trajectory: Trajectory,
+    /// Set when image bearings were fused into `trajectory` (see
+    /// `bearings`): what the range sensors alone said, and when bearings
+    /// observed the drone.
+    pub bearings: Option<BearingSupport>,
+}
+
+/// The range-only trajectory of a track refitted with bearings, and the
+/// bearings' reference times (sorted), s.
+#[derive(Clone, Debug)]
+pub struct BearingSupport {
+    pub range_only: Trajectory,
+    pub times_s: Vec<f64>,
+}
+
+impl BearingSupport {
+    /// Whether a bearing lies within `max_gap_s` of `time_s`.
+    pub fn near(&self, time_s: f64, max_gap_s: f64) -> bool {
+        let i = self.times_s.partition_point(|&t| t < time_s - max_gap_s);
+        self.times_s.get(i).is_some_and(|&t| t <= time_s + max_gap_s)
+    }
 }
 
 impl Track {
@@ -183,9 +203,9 @@ impl Builder<'_> {
                 })
                 .collect();
             let trajectory = Trajectory::fit(&meas, self.params.model)?;
-            return Some(Track { clusters: kept, trajectory });
+            return Some(Track { clusters: kept, trajectory, bearings: None });
         }
-        Some(Track { clusters: kept, trajectory })
+        Some(Track { clusters: kept, trajectory, bearings: None })
     }
 
     /// Normalised innovation squared of a cluster against a trajectory.

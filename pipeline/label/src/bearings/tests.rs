@@ -85,6 +85,9 @@ fn params() -> BearingParams {
         velocity_scale_px_per_s: 20.0,
         static_px_per_s: 5.0,
         rounds: 24,
+        link_gate_px: 2.5,
+        tracklet_min_points: 8,
+        tracklet_max_pixel_sigma_px: 10.0,
     }
 }
 
@@ -102,9 +105,13 @@ fn errors(s: &Scene, track: &Track) -> (f64, f64) {
 /// The range-only track of the scene and the one refitted with bearings,
 /// and the number of bearings.
 fn fuse(s: &Scene, extent_m: f64) -> (Track, Track, usize) {
+    fuse_with(s, extent_m, &params())
+}
+
+fn fuse_with(s: &Scene, extent_m: f64, params: &BearingParams) -> (Track, Track, usize) {
     let tp = LabelConfig::default().track_params();
     let meas: Vec<_> = s.clusters.iter().flat_map(|c| cluster_measurements(c, &s.noise[c.sensor_index], &tp)).collect();
-    let track = Track { clusters: (0..s.clusters.len()).collect(), trajectory: Trajectory::fit(&meas, tp.model).unwrap() };
+    let track = Track { clusters: (0..s.clusters.len()).collect(), trajectory: Trajectory::fit(&meas, tp.model).unwrap(), bearings: None };
     let camera = BearingCamera {
         camera: &s.camera,
         camera_from_rig: s.camera_from_rig,
@@ -115,7 +122,7 @@ fn fuse(s: &Scene, extent_m: f64) -> (Track, Track, usize) {
         size_fraction: 0.25,
     };
     let mut tracks = vec![track.clone()];
-    let used = fuse_bearings(&mut tracks, &s.clusters, &s.noise, &tp, &s.times_s, &s.cues, &camera, &params());
+    let used = fuse_bearings(&mut tracks, &s.clusters, &s.noise, &tp, &s.times_s, &s.cues, &camera, params);
     (track, tracks.remove(0), used)
 }
 
@@ -207,3 +214,40 @@ fn a_hovering_drone_takes_no_bearing_from_a_static_feature() {
     assert_eq!(range_only.trajectory.state_at(t).position(), fused.trajectory.state_at(t).position());
 }
 
+
+#[test]
+fn a_tracklet_fixes_a_radar_only_stretch_that_single_frames_cannot() {
+    // Radar alone from the start, as above, but the camera shows the drone
+    // as a blob at whole-pixel centroids (one-frame velocities jump by
+    // 30 px/s) and a still feature of the scene 5 px from its path halfway;
+    // no moving distractor. A single frame's prediction is never precise
+    // enough; windows of the drone's tracklet are, and the feature is no
+    // rival since it does not move.
+    for seed in [16, 26, 36] {
+        let mut s = scene(seed);
+        for c in &mut s.clusters {
+            c.sensor_index = 1;
+        }
+        let px = |t: f64| s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(path(t))).coords).unwrap();
+        let feature = px(3.0) + Vector2::new(0.0, 5.0);
+        let mut previous = px(0.0).map(f64::round);
+        for (k, c) in s.cues.iter_mut().enumerate() {
+            let at = px(s.times_s[k]).map(f64::round);
+            let velocity_px_per_s = (at - previous) * 30.0;
+            previous = at;
+            let blob = |position_px, velocity_px_per_s| ImageMotion { position_px, velocity_px_per_s, ..c[0] };
+            *c = vec![blob(at, velocity_px_per_s), blob(feature, Vector2::zeros())];
+        }
+        let (range_only, fused, used) = fuse(&s, 0.4);
+        let (before_m, before_px) = errors(&s, &range_only);
+        let (after_m, after_px) = errors(&s, &fused);
+        assert!(used >= 60, "seed {seed}: {used} bearings");
+        assert!(after_m < 0.5 * before_m, "seed {seed}: {before_m:.3} → {after_m:.3} m");
+        assert!(after_px < 0.5 * before_px, "seed {seed}: worst {before_px:.1} → {after_px:.1} px");
+        let support = fused.bearings.as_ref().expect("bearings recorded");
+        assert!(support.near(3.0, 0.1) && !support.near(-1.0, 0.1));
+        // Without tracklets nothing is associated.
+        let (_, _, none) = fuse_with(&s, 0.4, &BearingParams { tracklet_min_points: 0, ..params() });
+        assert_eq!(none, 0, "seed {seed}: single frames alone");
+    }
+}
