@@ -6,14 +6,15 @@
 //! drone's true speed, then the labeller's tracks and sensor clocks.
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--sensors NAME,...] [--profile] CASE...
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
 //! `--frames` adds the cues of each frame the labeller found uncertain and
 //! every label more than 3 px off (with the track's member clusters about
 //! it and their mean offset from the truth); `--no-bearings` labels without
-//! the image bearings; `--sensors` keeps only the named range sensors (as
+//! the image bearings; `--tracklets` and `--bearing-gap` turn on the
+//! session-15 experiment (as in `accuracy`); `--sensors` keeps only the named range sensors (as
 //! in `accuracy`); `--profile` prints Algorithm 2's loss over the camera
 //! clock offset, with the true offset.
 //! The truth is used here for the report only.
@@ -30,6 +31,8 @@ fn main() {
     let mut seconds = 14.0;
     let mut per_frame = false;
     let mut bearings = true;
+    let mut tracklet_min_points = LabelConfig::default().bearing_tracklet_min_points;
+    let mut bearing_max_gap_s = LabelConfig::default().bearing_max_gap_s;
     let mut sensors: Option<Vec<String>> = None;
     let mut profile = false;
     let mut cases = Vec::new();
@@ -44,6 +47,14 @@ fn main() {
         }
         if a == "--no-bearings" {
             bearings = false;
+            continue;
+        }
+        if a == "--tracklets" {
+            tracklet_min_points = 8;
+            continue;
+        }
+        if a == "--bearing-gap" {
+            bearing_max_gap_s = 0.1;
             continue;
         }
         if a == "--sensors" {
@@ -75,7 +86,14 @@ fn main() {
         if let Some(keep) = &sensors {
             common::keep_range_sensors(&mut log, keep);
         }
-        let out = common::label(&log, &LabelConfig { diagnostics: true, bearings, ..LabelConfig::default() });
+        let config = LabelConfig {
+            diagnostics: true,
+            bearings,
+            bearing_tracklet_min_points: tracklet_min_points,
+            bearing_max_gap_s,
+            ..LabelConfig::default()
+        };
+        let out = common::label(&log, &config);
         let f = common::figures(&log, &out);
         println!("## seed {seed} {} {} {}", drone.name(), if night { "night" } else { "day" }, if ros1 { "ros1" } else { "ros2" });
         println!("{}", f.line());

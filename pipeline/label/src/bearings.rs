@@ -23,7 +23,9 @@
 //! that hovers or flies along the ray cannot be told from a feature of the
 //! scene by its motion (measured: a radar-only track braking into a hover
 //! took a background blob for the drone, and 2 s of labels were 0.5–0.7 m
-//! off while claiming 0.1 m).
+//! off while claiming 0.1 m). Only where the prediction is within a sixth
+//! of the drone's projected size (3σ within its half-size) is a cue there
+//! the drone's whatever its motion, as in the labels.
 //! The first round associates where the range-only track is already
 //! precise enough (next to a LiDAR stretch); each refit makes the
 //! prediction precise a little farther along, and the next round reaches
@@ -227,10 +229,15 @@ fn associate(
                 .map(|(i, c)| (i, c, d2(c)))
                 .filter(|(_, _, d)| *d <= params.ambiguity_chi2)
                 .collect();
-            if !near.iter().any(|&(i, c, d)| d <= params.gate_chi2 && moves_along((i, c))) {
+            // Within the drone's own half-size about a precise prediction a
+            // cue is the drone's, as in the labels; a wider gate needs the
+            // motion to tell.
+            let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
+            let sigma_px = prediction.cov_px.symmetric_eigenvalues().max().max(0.0).sqrt();
+            let by_motion = !(3.0 * sigma_px <= 0.5 * drone_px);
+            if !near.iter().any(|&(i, c, d)| d <= params.gate_chi2 && (!by_motion || moves_along((i, c)))) {
                 continue;
             }
-            let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
             let span = near
                 .iter()
                 .map(|(_, c, _)| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c.size_px, camera)))

@@ -360,7 +360,7 @@ impl Default for LabelConfig {
             bearing_link_gate_px: 2.5,
             // Off: measured in session 15 (pipeline/label/RESULTS.md), with
             // 8 points and a 0.1-s gap seed 14 gained 14 labels and seed
-            // 7 lost 17, and seed 6's median went 0.41 → 0.46 px.
+            // 7 lost 17, and seed 6's median went 0.38 → 0.44 px.
             bearing_tracklet_min_points: 0,
             bearing_tracklet_max_pixel_sigma_px: 10.0,
             bearing_max_gap_s: f64::INFINITY,

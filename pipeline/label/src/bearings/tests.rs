@@ -251,3 +251,32 @@ fn a_tracklet_fixes_a_radar_only_stretch_that_single_frames_cannot() {
         assert_eq!(none, 0, "seed {seed}: single frames alone");
     }
 }
+
+#[test]
+fn a_hovering_drone_takes_bearings_inside_its_own_silhouette() {
+    // The hover above, but a 1.2-m drone at ~21 m (40 px across): the
+    // radar-only prediction is within a sixth of the drone's size, so a
+    // still cue there is on the drone whatever its motion, as in the
+    // labels. The camera sees it at its true pixel, without motion.
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut s = scene(17);
+    s.noise[1] = SensorNoise::isotropic(Vector3::zeros(), 0.1, 0.015);
+    let hover = Vector3::new(20.0, 3.0, 5.0);
+    for c in &mut s.clusters {
+        let l = s.noise[c.sensor_index].covariance(&hover, 1.0, 0.0).cholesky().unwrap().l();
+        let q = hover + l * Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
+        *c = Cluster { sensor_index: c.sensor_index, ..Cluster::single_point(q, c.time_s, c.scan_index) };
+    }
+    let px = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(hover)).coords).unwrap();
+    for c in &mut s.cues {
+        *c = vec![ImageMotion { position_px: px, velocity_px_per_s: Vector2::zeros(), ..c[0] }];
+    }
+    let error = |track: &Track| (track.trajectory.state_at(4.0).position() - hover).norm();
+    let (range_only, fused, used) = fuse(&s, 1.2);
+    assert!(used >= 60, "{used} bearings");
+    assert!(error(&fused) < 0.5 * error(&range_only), "{:.3} → {:.3} m", error(&range_only), error(&fused));
+    // A 0.4-m drone there (13 px): the prediction is not within a sixth of
+    // it, so the still cue cannot be told from the scene.
+    let (_, _, small) = fuse(&s, 0.4);
+    assert_eq!(small, 0);
+}
