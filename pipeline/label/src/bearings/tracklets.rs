@@ -93,9 +93,8 @@ pub(super) fn link(
             }
             let mut taken = vec![false; here.len()];
             let mut keep = Vec::new();
-            for (o, c) in open.drain(..).zip(&candidates) {
+            for (mut o, c) in open.drain(..).zip(&candidates) {
                 let last_frame = o.points[o.points.len() - 1].frame;
-                let mut o = o;
                 let closed = match c.as_slice() {
                     [j] if claimants[*j] == 1 => {
                         let cue = here[*j];
@@ -178,7 +177,9 @@ impl Candidate {
 }
 
 /// The bearings of the tracklets' windows that fit `trajectory` (see the
-/// module docs) on the frames marked in `frames`.
+/// module docs) on the frames marked in `frames`. Rivals are tracklets too:
+/// a moving distractor whose links keep breaking (shorter than a window)
+/// is not seen as one — one reason this stays off by default.
 pub(super) fn associate(
     trajectory: &Trajectory,
     frames: &[bool],
@@ -196,9 +197,9 @@ pub(super) fn associate(
                 .then(|| predict(camera, &trajectory.state_at(p.time_s)))
                 .flatten()
                 .filter(|q| q.cov_px.symmetric_eigenvalues().max().sqrt() <= params.tracklet_max_pixel_sigma_px);
-            match prediction {
-                Some(q) => runs.last_mut().expect("one run at least").push((*p, q)),
-                None => runs.push(Vec::new()),
+            match (prediction, runs.last_mut()) {
+                (Some(q), Some(run)) => run.push((*p, q)),
+                _ => runs.push(Vec::new()),
             }
         }
         for run in runs.iter().filter(|r| r.len() >= w) {
