@@ -299,14 +299,24 @@ pub fn align_edges(
     Some(EdgeRotation { correction: UnitQuaternion::from_scaled_axis(best), score: s, score_uncorrected: s0, points: n })
 }
 
+/// Which image coordinate cuts the jackknife's strips.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StripAxis {
+    /// Strips of columns: a tree, a wall's corner.
+    Columns,
+    /// Strips of rows: a roof line, the horizon of the ground.
+    Rows,
+}
+
 /// Spatial jackknife of an edge rotation: the points split into `blocks`
-/// groups by their image column (contiguous strips: whole structures, a
-/// tree, a roof line, fall into one), the search repeated from `estimate`
-/// with each strip left out, and the spread of those solutions scaled as a
+/// groups by their image column or row (contiguous strips: whole
+/// structures fall into one), the search repeated from `estimate` with each
+/// strip left out, and the spread of those solutions scaled as a
 /// jackknife's, `√((B−1)/B · Σ‖θᵢ − θ̄‖² / 3)`: the rotation σ per axis, rad.
 /// It measures what one structure's bias does to the result (an image edge
 /// not where the LiDAR silhouette is), which the score's sharpness does not.
 /// `None` with fewer than two usable strips.
+#[allow(clippy::too_many_arguments)]
 pub fn jackknife_sigma_rad(
     points_in_rig: &[Vector3<f64>],
     camera: &MeiCamera,
@@ -315,12 +325,16 @@ pub fn jackknife_sigma_rad(
     maps: &[EdgeMap],
     levels: &[(f64, i64)],
     blocks: usize,
+    axis: StripAxis,
 ) -> Option<f64> {
     let corrected = Isometry3::from_parts(nalgebra::Translation3::identity(), *estimate) * camera_from_rig;
     let mut columns: Vec<(f64, usize)> = points_in_rig
         .iter()
         .enumerate()
-        .filter_map(|(i, p)| camera.project(&(corrected * Point3::from(*p)).coords).map(|px| (px.x, i)))
+        .filter_map(|(i, p)| {
+            let px = camera.project(&(corrected * Point3::from(*p)).coords)?;
+            Some((if axis == StripAxis::Columns { px.x } else { px.y }, i))
+        })
         .collect();
     if blocks < 2 || columns.len() < blocks * 50 {
         return None;
@@ -437,7 +451,9 @@ mod tests {
         // The jackknife σ (per axis) covers the error, which a fixed σ of
         // 0.1° does not once one structure disagrees.
         let jk = |maps: &[EdgeMap], est: &EdgeRotation| {
-            jackknife_sigma_rad(&points, &camera, &reported, &est.correction, &maps[1..], &levels[1..], 4).unwrap().to_degrees()
+            jackknife_sigma_rad(&points, &camera, &reported, &est.correction, &maps[1..], &levels[1..], 4, StripAxis::Columns)
+                .unwrap()
+                .to_degrees()
         };
         let consistent = jk(&maps, &est);
         // The last three boxes (one side of the image) appear 0.8° from

@@ -31,7 +31,7 @@ use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
 use crate::drone::DroneTrajectory;
-use crate::edges::{EdgeMap, EdgeRotation, align_edges, jackknife_sigma_rad};
+use crate::edges::{EdgeMap, EdgeRotation, StripAxis, align_edges, jackknife_sigma_rad};
 use crate::ingest::{RangeData, read_range_data};
 use crate::output::*;
 use crate::tknn::{Frame, TknnStats, temporal_knn};
@@ -626,8 +626,16 @@ fn edge_rotation(
         .fold(0.0, f64::max);
     let gain = e.score / e.score_uncorrected.max(1e-9);
     let trusted = sharpness < config.edge_max_sharpness && gain >= config.edge_min_gain && e.points >= 200;
-    let jackknife_sigma_deg =
-        jackknife_sigma_rad(&points, camera, camera_from_rig, &e.correction, &maps[1..], &levels[1..], 4).map_or(f64::NAN, f64::to_degrees);
+    // Strips of columns and of rows: a biased structure is a tree or a
+    // roof line (measured: with the Avia alone, seed 6's edges were 0.33°
+    // off; column strips gave 0.12°, row strips 0.21°). The larger σ.
+    let jackknife_sigma_deg = [StripAxis::Columns, StripAxis::Rows]
+        .iter()
+        .map(|&axis| {
+            jackknife_sigma_rad(&points, camera, camera_from_rig, &e.correction, &maps[1..], &levels[1..], 4, axis)
+                .map_or(f64::NAN, f64::to_degrees)
+        })
+        .fold(f64::NAN, f64::max);
     Some(EdgeCandidate { rotation: e, sharpness, trusted, jackknife_sigma_deg })
 }
 
