@@ -468,6 +468,34 @@ mod tests {
         assert!(residual < 3.0 * consistent, "error {residual}°, jackknife σ {consistent}°");
         assert!(biased_residual > 0.3 && biased_residual < 3.0 * disagreeing, "error {biased_residual}°, jackknife σ {disagreeing}°");
         assert!(disagreeing > consistent, "one strip off: {disagreeing}°, consistent {consistent}°");
+
+        // The roof lines of the tallest boxes (scattered over the columns)
+        // drawn 0.4 m higher than the LiDAR has them, the rest where it is:
+        // a bias in the top rows, shared by every column strip.
+        let taller: Vec<(f64, f64, f64, f64)> =
+            boxes.iter().map(|&(x, y, w, h)| (x, y, w, if h >= 6.0 { h + 0.4 } else { h })).collect();
+        let mut tall_img = vec![200.0f32; wd * ht];
+        for (v, row) in tall_img.chunks_mut(wd).enumerate() {
+            for (u, px) in row.iter_mut().enumerate() {
+                let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
+                if let Some((_, i)) = cast(&origin, &(rig_from_camera.rotation * ray.into_inner()), &taller) {
+                    *px = 40.0 + 9.0 * i as f32;
+                }
+            }
+        }
+        let tall_maps: Vec<EdgeMap> = [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&tall_img, wd, ht, b)).collect();
+        let tall_est = align_edges(&points, &camera, &reported, &tall_maps, &levels).unwrap();
+        let tall_residual = (tall_est.correction * error.inverse()).angle().to_degrees();
+        let strips = |axis| {
+            jackknife_sigma_rad(&points, &camera, &reported, &tall_est.correction, &tall_maps[1..], &levels[1..], 4, axis)
+                .unwrap()
+                .to_degrees()
+        };
+        let (by_columns, by_rows) = (strips(StripAxis::Columns), strips(StripAxis::Rows));
+        // Measured: error 0.457°, column strips 0.408°, row strips 0.464°
+        // (the pipeline takes the larger).
+        assert!(by_rows > by_columns, "rows {by_rows}°, columns {by_columns}°");
+        assert!(tall_residual < 3.0 * by_rows.max(by_columns), "error {tall_residual}°, rows {by_rows}°, columns {by_columns}°");
     }
 
     /// A LiDAR pitched up 30° (as an Avia looking for drones) scans a wall
