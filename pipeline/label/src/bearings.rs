@@ -202,46 +202,29 @@ fn associate(
             if prediction.cov_px.symmetric_eigenvalues().max().sqrt() > params.max_pixel_sigma_px {
                 continue;
             }
-            // A cue slower than `static_px_per_s` cannot be told from a
-            // feature of the scene; one that moves must move as the track
-            // does (within the velocity scale and 3σ of the predicted image
-            // velocity).
-            let v_sigma = 3.0 * prediction.velocity_sigma_px_per_s;
             // A cue in a tracklet moves at its tracklet's fitted velocity.
             let moves_along = |(i, c): (usize, &ImageMotion)| {
-                let v = velocities[k][i].unwrap_or(c.velocity_px_per_s);
-                v.norm() > params.static_px_per_s
-                    && (v - prediction.velocity_px_per_s).norm() <= params.velocity_scale_px_per_s + v_sigma
+                prediction.moves_along(velocities[k][i].unwrap_or(c.velocity_px_per_s), params)
             };
             // Cues within the ambiguity gate are one observation when
             // they all fit on the drone (a large drone's two lights); their
             // mean stands for them. Anything else there is ambiguous.
-            let d2 = |c: &ImageMotion| {
-                let obs = prediction.cue_sigma_px(c.size_px, camera);
-                let cov = prediction.cov_px + Matrix2::identity() * obs * obs;
-                let d = c.position_px - prediction.pixel;
-                cov.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
-            };
             let near: Vec<(usize, &ImageMotion, f64)> = cues[k]
                 .iter()
                 .enumerate()
                 .filter(|(_, c)| stencil_of(c.source) == stencil)
-                .map(|(i, c)| (i, c, d2(c)))
+                .map(|(i, c)| (i, c, prediction.chi2(&c.position_px, c.size_px, camera)))
                 .filter(|(_, _, d)| *d <= params.ambiguity_chi2)
                 .collect();
             // Within the drone's own half-size about a precise prediction a
             // cue is the drone's, as in the labels; a wider gate needs the
             // motion to tell.
-            let drone_px = if camera.extent_m.is_finite() { camera.extent_m * prediction.px_per_m } else { 0.0 };
             let sigma_px = prediction.cov_px.symmetric_eigenvalues().max().max(0.0).sqrt();
-            let by_motion = !(3.0 * sigma_px <= 0.5 * drone_px);
+            let by_motion = !(3.0 * sigma_px <= 0.5 * prediction.drone_px(camera));
             if !near.iter().any(|&(i, c, d)| d <= params.gate_chi2 && (!by_motion || moves_along((i, c)))) {
                 continue;
             }
-            let span = near
-                .iter()
-                .map(|(_, c, _)| c.size_px.max(drone_px).max(3.0 * prediction.cue_sigma_px(c.size_px, camera)))
-                .fold(0.0, f64::max);
+            let span = near.iter().map(|(_, c, _)| prediction.span_px(c.size_px, camera)).fold(0.0, f64::max);
             let one = near.iter().all(|(_, a, _)| near.iter().all(|(_, b, _)| (a.position_px - b.position_px).norm() <= span));
             if one {
                 let pixel = near.iter().map(|(_, c, _)| c.position_px).sum::<Vector2<f64>>() / near.len() as f64;
@@ -274,6 +257,35 @@ impl Prediction {
     /// The pixel σ of a cue of `cue_size_px` (0: none) at this prediction.
     fn cue_sigma_px(&self, cue_size_px: f64, camera: &BearingCamera<'_>) -> f64 {
         cue_sigma_px(cue_size_px, camera.extent_m * self.px_per_m, camera.size_fraction)
+    }
+
+    /// The drone's projected size here, px (0: size unknown).
+    fn drone_px(&self, camera: &BearingCamera<'_>) -> f64 {
+        if camera.extent_m.is_finite() { camera.extent_m * self.px_per_m } else { 0.0 }
+    }
+
+    /// Squared Mahalanobis distance of a cue at `position_px` of
+    /// `cue_size_px` from the prediction (its σ and the cue's together).
+    fn chi2(&self, position_px: &Vector2<f64>, cue_size_px: f64, camera: &BearingCamera<'_>) -> f64 {
+        let obs = self.cue_sigma_px(cue_size_px, camera);
+        let cov = self.cov_px + Matrix2::identity() * obs * obs;
+        let d = position_px - self.pixel;
+        cov.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
+    }
+
+    /// How far apart two cues may be and still be one observation: the
+    /// cue's own size, the drone's projected size or 3 cue σ, px.
+    fn span_px(&self, cue_size_px: f64, camera: &BearingCamera<'_>) -> f64 {
+        cue_size_px.max(self.drone_px(camera)).max(3.0 * self.cue_sigma_px(cue_size_px, camera))
+    }
+
+    /// Whether an image velocity is faster than a feature of the scene
+    /// (`static_px_per_s`) and within the velocity scale plus 3σ of the
+    /// predicted one.
+    fn moves_along(&self, velocity_px_per_s: Vector2<f64>, params: &BearingParams) -> bool {
+        velocity_px_per_s.norm() > params.static_px_per_s
+            && (velocity_px_per_s - self.velocity_px_per_s).norm()
+                <= params.velocity_scale_px_per_s + 3.0 * self.velocity_sigma_px_per_s
     }
 }
 

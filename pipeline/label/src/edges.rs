@@ -418,19 +418,19 @@ mod tests {
         // The image: boxes darker with distance... on a bright sky, by the true camera.
         let (wd, ht) = (640usize, 480usize);
         let origin = rig_from_camera.translation.vector;
-        // `skew`: the last three boxes are drawn that much rotated (None: as
-        // they are).
-        let render = |skew: Option<UnitQuaternion<f64>>| -> Vec<EdgeMap> {
+        // The image of `scene`; `skew`: its last three boxes are drawn that
+        // much rotated (None: as they are).
+        let render = |scene: &[(f64, f64, f64, f64)], skew: Option<UnitQuaternion<f64>>| -> Vec<EdgeMap> {
             let mut img = vec![200.0f32; wd * ht];
             for (v, row) in img.chunks_mut(wd).enumerate() {
                 for (u, px) in row.iter_mut().enumerate() {
                     let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
                     let dir = rig_from_camera.rotation * ray.into_inner();
                     let hit = match skew {
-                        None => cast(&origin, &dir, &boxes),
+                        None => cast(&origin, &dir, scene),
                         Some(q) => {
-                            let near = cast(&origin, &dir, &boxes[..6]);
-                            let far = cast(&origin, &(q * dir), &boxes[6..]).map(|(s, i)| (s, i + 6));
+                            let near = cast(&origin, &dir, &scene[..6]);
+                            let far = cast(&origin, &(q * dir), &scene[6..]).map(|(s, i)| (s, i + 6));
                             [near, far].into_iter().flatten().min_by(|a, b| a.0.total_cmp(&b.0))
                         }
                     };
@@ -441,7 +441,7 @@ mod tests {
             }
             [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&img, wd, ht, b)).collect()
         };
-        let maps = render(None);
+        let maps = render(&boxes, None);
         let levels = [(0.5f64.to_radians(), 6), (0.15f64.to_radians(), 4), (0.05f64.to_radians(), 3)];
         let est = align_edges(&points, &camera, &reported, &maps, &levels).unwrap();
         let residual = (est.correction * error.inverse()).angle().to_degrees();
@@ -459,7 +459,7 @@ mod tests {
         // The last three boxes (one side of the image) appear 0.8° from
         // where the LiDAR has them: image edges that are not the silhouettes
         // the LiDAR sees.
-        let biased_maps = render(Some(UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.8f64.to_radians())));
+        let biased_maps = render(&boxes, Some(UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.8f64.to_radians())));
         let biased_est = align_edges(&points, &camera, &reported, &biased_maps, &levels).unwrap();
         let disagreeing = jk(&biased_maps, &biased_est);
         let biased_residual = (biased_est.correction * error.inverse()).angle().to_degrees();
@@ -474,16 +474,7 @@ mod tests {
         // a bias in the top rows, shared by every column strip.
         let taller: Vec<(f64, f64, f64, f64)> =
             boxes.iter().map(|&(x, y, w, h)| (x, y, w, if h >= 6.0 { h + 0.4 } else { h })).collect();
-        let mut tall_img = vec![200.0f32; wd * ht];
-        for (v, row) in tall_img.chunks_mut(wd).enumerate() {
-            for (u, px) in row.iter_mut().enumerate() {
-                let Some(ray) = camera.lift(&Vector2::new(u as f64, v as f64)) else { continue };
-                if let Some((_, i)) = cast(&origin, &(rig_from_camera.rotation * ray.into_inner()), &taller) {
-                    *px = 40.0 + 9.0 * i as f32;
-                }
-            }
-        }
-        let tall_maps: Vec<EdgeMap> = [6usize, 3, 1].iter().map(|&b| EdgeMap::new(&tall_img, wd, ht, b)).collect();
+        let tall_maps = render(&taller, None);
         let tall_est = align_edges(&points, &camera, &reported, &tall_maps, &levels).unwrap();
         let tall_residual = (tall_est.correction * error.inverse()).angle().to_degrees();
         let strips = |axis| {

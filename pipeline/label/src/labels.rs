@@ -26,6 +26,7 @@
 
 use nalgebra::{Isometry3, Matrix2, Point3, Vector3};
 
+use crate::kinematics::SmoothedState;
 use crate::static_map::{VoxelMap, structure_on_segment};
 use uavcast_geometry::MeiCamera;
 
@@ -111,7 +112,8 @@ impl Labeller<'_> {
         // the scene by 3σ of its image velocity.
         let track_moves = pixel_velocity.norm() > cfg.static_cue_px_per_s + 3.0 * pixel_velocity_sigma;
         // Re-timing by an uncertain clock offset moves the state along its velocity.
-        let position_sigma = state.position_sigma_m().hypot(state.velocity().norm() * self.offset_sigma_s);
+        let retimed_sigma = |s: &SmoothedState| s.position_sigma_m().hypot(s.velocity().norm() * self.offset_sigma_s);
+        let position_sigma = retimed_sigma(&state);
         // Between `max_position_sigma_m` and `image_fusion_max_sigma_m` (a
         // radar-only stretch: good range, coarse angles) the label needs an
         // image observation, which then fixes the direction (see below).
@@ -122,8 +124,7 @@ impl Labeller<'_> {
         // bearings' precision (measured: seed 14, 0.45–1.44 m off 0.2–0.5 s
         // after the last bearing, claiming 0.14–0.26 m).
         if let Some(support) = &track.bearings {
-            let alone = support.range_only.state_at(reference_time_s);
-            let alone_sigma = alone.position_sigma_m().hypot(alone.velocity().norm() * self.offset_sigma_s);
+            let alone_sigma = retimed_sigma(&support.range_only.state_at(reference_time_s));
             if alone_sigma > cfg.max_position_sigma_m && !support.near(reference_time_s, cfg.bearing_max_gap_s) {
                 return Err(Reject::Uncertain);
             }

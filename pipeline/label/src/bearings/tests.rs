@@ -188,17 +188,13 @@ fn two_lights_of_a_large_drone_are_one_bearing_at_their_mean() {
     assert!(after_px < 1.5, "the track follows the centre, not a light: worst {after_px:.2} px");
 }
 
-#[test]
-fn a_hovering_drone_takes_no_bearing_from_a_static_feature() {
-    // 1 s of LiDAR, then a finer radar alone (precise enough for the
-    // prediction to be within `max_pixel_sigma_px`, coarser than
-    // `min_sigma_m`), the drone hovering at ~35 m; the camera does not see
-    // it, only a static blob 2 px beside it — the one cue in the gate,
-    // which a hover cannot tell from the drone by motion.
-    let mut rng = ChaCha8Rng::seed_from_u64(15);
-    let mut s = scene(15);
+/// The scene of `seed` with the drone hovering at `hover`: 1 s of LiDAR,
+/// then a finer radar alone (σ 0.1 m, 0.015 rad); every frame's one cue is
+/// still, `offset_px` from the drone's pixel.
+fn hover_scene(seed: u64, hover: Vector3<f64>, offset_px: Vector2<f64>) -> Scene {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut s = scene(seed);
     s.noise[1] = SensorNoise::isotropic(Vector3::zeros(), 0.1, 0.015);
-    let hover = Vector3::new(34.0, 4.0, 8.0);
     for c in &mut s.clusters {
         let l = s.noise[c.sensor_index].covariance(&hover, 1.0, 0.0).cholesky().unwrap().l();
         let q = hover + l * Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
@@ -206,14 +202,24 @@ fn a_hovering_drone_takes_no_bearing_from_a_static_feature() {
     }
     let px = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(hover)).coords).unwrap();
     for c in &mut s.cues {
-        *c = vec![ImageMotion { position_px: px + Vector2::new(2.0, 0.0), velocity_px_per_s: Vector2::zeros(), ..c[0] }];
+        *c = vec![ImageMotion { position_px: px + offset_px, velocity_px_per_s: Vector2::zeros(), ..c[0] }];
     }
+    s
+}
+
+#[test]
+fn a_hovering_drone_takes_no_bearing_from_a_static_feature() {
+    // 1 s of LiDAR, then a finer radar alone (precise enough for the
+    // prediction to be within `max_pixel_sigma_px`, coarser than
+    // `min_sigma_m`), the drone hovering at ~35 m; the camera does not see
+    // it, only a static blob 2 px beside it — the one cue in the gate,
+    // which a hover cannot tell from the drone by motion.
+    let s = hover_scene(15, Vector3::new(34.0, 4.0, 8.0), Vector2::new(2.0, 0.0));
     let (range_only, fused, used) = fuse(&s, 0.4);
     assert_eq!(used, 0);
     let t = 4.0;
     assert_eq!(range_only.trajectory.state_at(t).position(), fused.trajectory.state_at(t).position());
 }
-
 
 #[test]
 fn a_tracklet_fixes_a_radar_only_stretch_that_single_frames_cannot() {
@@ -258,19 +264,8 @@ fn a_hovering_drone_takes_bearings_inside_its_own_silhouette() {
     // radar-only prediction is within a sixth of the drone's size, so a
     // still cue there is on the drone whatever its motion, as in the
     // labels. The camera sees it at its true pixel, without motion.
-    let mut rng = ChaCha8Rng::seed_from_u64(17);
-    let mut s = scene(17);
-    s.noise[1] = SensorNoise::isotropic(Vector3::zeros(), 0.1, 0.015);
     let hover = Vector3::new(20.0, 3.0, 5.0);
-    for c in &mut s.clusters {
-        let l = s.noise[c.sensor_index].covariance(&hover, 1.0, 0.0).cholesky().unwrap().l();
-        let q = hover + l * Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng));
-        *c = Cluster { sensor_index: c.sensor_index, ..Cluster::single_point(q, c.time_s, c.scan_index) };
-    }
-    let px = s.camera.project(&(s.camera_from_rig * nalgebra::Point3::from(hover)).coords).unwrap();
-    for c in &mut s.cues {
-        *c = vec![ImageMotion { position_px: px, velocity_px_per_s: Vector2::zeros(), ..c[0] }];
-    }
+    let s = hover_scene(17, hover, Vector2::zeros());
     let error = |track: &Track| (track.trajectory.state_at(4.0).position() - hover).norm();
     let (range_only, fused, used) = fuse(&s, 1.2);
     assert!(used >= 60, "{used} bearings");

@@ -245,21 +245,14 @@ fn fit_window(
     camera: &BearingCamera<'_>,
     params: &BearingParams,
 ) -> Option<Candidate> {
-    let d2: Vec<f64> = window
-        .iter()
-        .map(|(p, q)| {
-            let obs = q.cue_sigma_px(p.size_px, camera);
-            let cov = q.cov_px + nalgebra::Matrix2::identity() * obs * obs;
-            let d = p.position_px - q.pixel;
-            cov.try_inverse().map_or(f64::INFINITY, |inv| (d.transpose() * inv * d)[(0, 0)])
-        })
-        .collect();
-    let inside = d2.iter().all(|&d| d <= params.gate_chi2);
-    let near = d2.iter().any(|&d| d <= params.ambiguity_chi2);
-    if !near {
+    let d2: Vec<f64> = window.iter().map(|(p, q)| q.chi2(&p.position_px, p.size_px, camera)).collect();
+    if !d2.iter().any(|&d| d <= params.ambiguity_chi2) {
         return None;
     }
-    let Some(velocity) = fitted_velocity(window) else { return None };
+    let velocity = fitted_velocity(window)?;
+    if !(velocity.norm() > params.static_px_per_s) {
+        return None;
+    }
     // Each half must move too: a drone's blob that merges into a feature
     // of the scene as it passes, the link then going on along the feature,
     // gives a window half moving, half still.
@@ -267,29 +260,20 @@ fn fit_window(
     let halves_move = [first, second]
         .iter()
         .all(|h| fitted_velocity(h).is_some_and(|v| v.norm() > params.static_px_per_s));
+    // Against the window's mean prediction, with the largest velocity σ.
     let n = window.len() as f64;
-    let predicted = window.iter().map(|(_, q)| q.velocity_px_per_s).sum::<Vector2<f64>>() / n;
-    let v_sigma = 3.0 * window.iter().map(|(_, q)| q.velocity_sigma_px_per_s).fold(0.0, f64::max);
-    let moves = velocity.norm() > params.static_px_per_s;
-    let moves_along = moves && halves_move && (velocity - predicted).norm() <= params.velocity_scale_px_per_s + v_sigma;
-    if !moves {
-        return None;
-    }
-    // As in the per-frame association: the cue's own size, the drone's
-    // projected size or 3 cue σ, whichever is largest.
-    let span_px = window
-        .iter()
-        .map(|(p, q)| {
-            let drone_px = if camera.extent_m.is_finite() { camera.extent_m * q.px_per_m } else { 0.0 };
-            p.size_px.max(drone_px).max(3.0 * q.cue_sigma_px(p.size_px, camera))
-        })
-        .fold(0.0, f64::max);
+    let mean = super::Prediction {
+        velocity_px_per_s: window.iter().map(|(_, q)| q.velocity_px_per_s).sum::<Vector2<f64>>() / n,
+        velocity_sigma_px_per_s: window.iter().map(|(_, q)| q.velocity_sigma_px_per_s).fold(0.0, f64::max),
+        ..window[0].1
+    };
+    let inside = d2.iter().all(|&d| d <= params.gate_chi2);
     Some(Candidate {
         tracklet,
-        fits: inside && moves_along,
+        fits: inside && halves_move && mean.moves_along(velocity, params),
         t0: window[0].0.time_s,
         t1: window[window.len() - 1].0.time_s,
-        span_px,
+        span_px: window.iter().map(|(p, q)| q.span_px(p.size_px, camera)).fold(0.0, f64::max),
         points: window.iter().map(|(p, _)| *p).collect(),
     })
 }
