@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -17,7 +17,9 @@
 //! (`LabelConfig::bearings`), the ablation of that step; `--tracklets` and
 //! `--bearing-gap` turn on the session-15 experiment (image tracklets in
 //! the bearings; labels only within 0.1 s of a bearing where the range
-//! sensors alone are too coarse). `--skip-no-align`
+//! sensors alone are too coarse). `--clock-extrapolate S` sets
+//! `LabelConfig::clock_extrapolate_s` (0: range-sensor clocks from the
+//! reference tracks' spans alone). `--skip-no-align`
 //! leaves the `--no-align` run out (its column reads NaN); `--no-edges`
 //! aligns without the rotation from static structure (Algorithm 2 alone). `--sensors`
 //! keeps only the named range sensors of the rig (e.g. `avia`): a rig with
@@ -94,6 +96,15 @@ fn main() {
             // range sensors alone are too coarse.
             "--tracklets" => config.bearing_tracklet_min_points = 8,
             "--bearing-gap" => config.bearing_max_gap_s = 0.1,
+            // Session 16: range-sensor clocks timed against extrapolated
+            // reference tracks; 0 gives the earlier within-span estimate.
+            "--clock-extrapolate" => match args.next().and_then(|s| s.parse().ok()) {
+                Some(s) => config.clock_extrapolate_s = s,
+                None => {
+                    eprintln!("--clock-extrapolate needs a number of seconds");
+                    std::process::exit(2);
+                }
+            },
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
                 Err(e) => {

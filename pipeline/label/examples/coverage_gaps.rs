@@ -6,7 +6,7 @@
 //! drone's true speed, then the labeller's tracks and sensor clocks.
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--sensors NAME,...] [--profile] CASE...
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
@@ -14,7 +14,8 @@
 //! every label more than 3 px off (with the track's member clusters about
 //! it and their mean offset from the truth); `--no-bearings` labels without
 //! the image bearings; `--tracklets` and `--bearing-gap` turn on the
-//! session-15 experiment (as in `accuracy`); `--sensors` keeps only the named range sensors (as
+//! session-15 experiment (as in `accuracy`); `--clock-extrapolate S` as in
+//! `accuracy`; `--sensors` keeps only the named range sensors (as
 //! in `accuracy`); `--profile` prints Algorithm 2's loss over the camera
 //! clock offset, with the true offset.
 //! The truth is used here for the report only.
@@ -33,6 +34,7 @@ fn main() {
     let mut bearings = true;
     let mut tracklet_min_points = LabelConfig::default().bearing_tracklet_min_points;
     let mut bearing_max_gap_s = LabelConfig::default().bearing_max_gap_s;
+    let mut clock_extrapolate_s = LabelConfig::default().clock_extrapolate_s;
     let mut sensors: Option<Vec<String>> = None;
     let mut profile = false;
     let mut cases = Vec::new();
@@ -51,6 +53,13 @@ fn main() {
         }
         if a == "--tracklets" {
             tracklet_min_points = 8;
+            continue;
+        }
+        if a == "--clock-extrapolate" {
+            clock_extrapolate_s = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+                eprintln!("--clock-extrapolate needs a number of seconds");
+                std::process::exit(2)
+            });
             continue;
         }
         if a == "--bearing-gap" {
@@ -91,6 +100,7 @@ fn main() {
             bearings,
             bearing_tracklet_min_points: tracklet_min_points,
             bearing_max_gap_s,
+            clock_extrapolate_s,
             ..LabelConfig::default()
         };
         let out = common::label(&log, &config);

@@ -10,6 +10,11 @@
 //! that time cost the truncation, so no δ gains by pushing clusters out of
 //! the tracks' spans). A grid over `±max_offset_s` finds the basin; a
 //! golden-section search on a smooth (Geman–McClure) version refines it.
+//!
+//! The reference trajectory may be extrapolated beyond its span by its
+//! kinematic model ([`OffsetParams::extrapolate_s`]), its covariance then
+//! added to the cluster's: a sensor that sees the drone just before or
+//! after the reference does is still timed against it.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -52,6 +57,13 @@ pub struct OffsetParams {
     pub min_inliers: usize,
     /// Span of inliers above which a drift is estimated too, s.
     pub drift_min_span_s: f64,
+    /// How far beyond its span a reference track is extrapolated (by its
+    /// kinematic model, its covariance growing), s: two sensors that see the
+    /// drone one after the other, with little or no overlap, are still
+    /// timed against each other where the motion model carries the track.
+    pub extrapolate_s: f64,
+    /// The extrapolation stops where the track's position σ passes this, m.
+    pub extrapolate_max_sigma_m: f64,
 }
 
 /// An estimated clock.
@@ -63,32 +75,69 @@ pub struct OffsetEstimate {
     pub rms_m: f64,
 }
 
-/// A trajectory's positions sampled on a fine grid, for fast lookups.
+/// A trajectory's positions and their covariances sampled on a fine grid,
+/// for fast lookups.
 pub struct SampledPath {
     t0_s: f64,
     dt_s: f64,
     positions: Vec<Vector3<f64>>,
+    covariances_m2: Vec<Matrix3<f64>>,
 }
 
 impl SampledPath {
+    /// The track over its span.
     pub fn new(track: &Track, dt_s: f64) -> Self {
-        let (t0, t1) = track.span_s();
-        let n = ((t1 - t0) / dt_s).ceil() as usize + 1;
-        let positions = (0..n).map(|i| track.trajectory.state_at(t0 + i as f64 * dt_s).position()).collect();
-        Self { t0_s: t0, dt_s, positions }
+        Self::extrapolated(track, dt_s, 0.0, 0.0)
     }
 
-    /// Linearly interpolated position; `None` outside the span.
+    /// The track over its span and up to `extrapolate_s` beyond each end,
+    /// as far as its position σ stays within `max_sigma_m`.
+    pub fn extrapolated(track: &Track, dt_s: f64, extrapolate_s: f64, max_sigma_m: f64) -> Self {
+        let (t0, t1) = track.span_s();
+        let steps = (extrapolate_s.max(0.0) / dt_s).floor() as usize;
+        let within = |t: f64| track.trajectory.state_at(t).position_sigma_m() <= max_sigma_m;
+        let before = (1..=steps).take_while(|&i| within(t0 - i as f64 * dt_s)).count();
+        let after = (1..=steps).take_while(|&i| within(t1 + i as f64 * dt_s)).count();
+        let start = t0 - before as f64 * dt_s;
+        let n = ((t1 - t0) / dt_s).ceil() as usize + 1 + before + after;
+        let states: Vec<_> = (0..n).map(|i| track.trajectory.state_at(start + i as f64 * dt_s)).collect();
+        Self {
+            t0_s: start,
+            dt_s,
+            positions: states.iter().map(|s| s.position()).collect(),
+            // Within the span the track's own σ (centimetres) is neglected
+            // beside the sensor's; beyond it the extrapolation's counts.
+            covariances_m2: states
+                .iter()
+                .map(|s| {
+                    if s.time_s < t0 || s.time_s > t1 {
+                        s.covariance.fixed_view::<3, 3>(0, 0).into_owned()
+                    } else {
+                        Matrix3::zeros()
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Linearly interpolated position; `None` outside the sampled span.
     pub fn at(&self, t: f64) -> Option<Vector3<f64>> {
+        self.with_covariance_at(t).map(|(p, _)| p)
+    }
+
+    /// Linearly interpolated position and covariance, m²; `None` outside
+    /// the sampled span.
+    pub fn with_covariance_at(&self, t: f64) -> Option<(Vector3<f64>, Matrix3<f64>)> {
         let x = (t - self.t0_s) / self.dt_s;
         if x < 0.0 || x > (self.positions.len() - 1) as f64 {
             return None;
         }
         let i = (x.floor() as usize).min(self.positions.len().saturating_sub(2));
         let f = x - i as f64;
-        let a = self.positions[i];
-        let b = self.positions.get(i + 1).copied().unwrap_or(a);
-        Some(a + (b - a) * f)
+        let j = (i + 1).min(self.positions.len() - 1);
+        let (a, b) = (self.positions[i], self.positions[j]);
+        let (ca, cb) = (self.covariances_m2[i], self.covariances_m2[j]);
+        Some((a + (b - a) * f, ca + (cb - ca) * f))
     }
 
     pub fn span_s(&self) -> (f64, f64) {
@@ -96,15 +145,16 @@ impl SampledPath {
     }
 }
 
-/// (Mahalanobis, metric) distance to the nearest path at `t`.
-fn distance_at(paths: &[SampledPath], p: &Vector3<f64>, info: &Matrix3<f64>, t: f64) -> Option<(f64, f64)> {
+/// (Mahalanobis, metric) distance to the nearest path at `t` of a position
+/// with covariance `cov` (the path's own covariance added).
+fn distance_at(paths: &[SampledPath], p: &Vector3<f64>, cov: &Matrix3<f64>, t: f64) -> Option<(f64, f64)> {
     paths
         .iter()
         .filter_map(|path| {
-            path.at(t).map(|q| {
-                let d = q - p;
-                ((d.transpose() * info * d)[(0, 0)].max(0.0).sqrt(), d.norm())
-            })
+            let (q, path_cov) = path.with_covariance_at(t)?;
+            let info = (cov + path_cov).try_inverse()?;
+            let d = q - p;
+            Some(((d.transpose() * info * d)[(0, 0)].max(0.0).sqrt(), d.norm()))
         })
         .reduce(|a, b| if a.0 <= b.0 { a } else { b })
 }
@@ -119,25 +169,30 @@ pub fn estimate_offset(
     target_sigma_m: f64,
     params: &OffsetParams,
 ) -> Option<OffsetEstimate> {
-    let paths: Vec<SampledPath> = tracks.iter().map(|t| SampledPath::new(t, 0.005)).collect();
+    let paths: Vec<SampledPath> = tracks
+        .iter()
+        .map(|t| SampledPath::extrapolated(t, 0.005, params.extrapolate_s, params.extrapolate_max_sigma_m))
+        .collect();
     if paths.is_empty() {
         return None;
     }
     // Candidates: clusters that are near a trajectory at some offset, with
-    // the information matrix of their position.
+    // the covariance of their position.
     let candidates: Vec<(Vector3<f64>, f64, Matrix3<f64>)> = clusters
         .iter()
         .filter_map(|c| {
             let cov = noise.covariance(&c.centroid_in_rig, 1.0, target_sigma_m.max(c.extent_m / 2.0));
-            let info = cov.try_inverse()?;
+            if cov.try_inverse().is_none() {
+                return None; // a degenerate covariance cannot be scored
+            }
             let sigma_max = cov.symmetric_eigenvalues().max().sqrt();
             let reach = params.inlier_sigma * sigma_max + params.max_speed_mps * params.max_offset_s;
             let t = c.sensor_time_s;
             let near = [-params.max_offset_s, 0.0, params.max_offset_s]
                 .iter()
                 .filter_map(|d| distance_at(&paths, &c.centroid_in_rig, &Matrix3::identity(), t + d))
-                .any(|(d, _)| d <= reach);
-            near.then_some((c.centroid_in_rig, t, info))
+                .any(|(_, metric)| metric <= reach);
+            near.then_some((c.centroid_in_rig, t, cov))
         })
         .collect();
     if candidates.len() < params.min_inliers {
@@ -147,14 +202,14 @@ pub fn estimate_offset(
     let truncated = |clock: &ClockModel| -> f64 {
         candidates
             .iter()
-            .map(|(p, t, info)| distance_at(&paths, p, info, clock.to_reference(*t)).map_or(c2, |(d, _)| (d * d).min(c2)))
+            .map(|(p, t, cov)| distance_at(&paths, p, cov, clock.to_reference(*t)).map_or(c2, |(d, _)| (d * d).min(c2)))
             .sum()
     };
     let smooth = |clock: &ClockModel| -> f64 {
         candidates
             .iter()
-            .map(|(p, t, info)| {
-                distance_at(&paths, p, info, clock.to_reference(*t)).map_or(1.0, |(d, _)| d * d / (d * d + c2))
+            .map(|(p, t, cov)| {
+                distance_at(&paths, p, cov, clock.to_reference(*t)).map_or(1.0, |(d, _)| d * d / (d * d + c2))
             })
             .sum()
     };
@@ -169,8 +224,8 @@ pub fn estimate_offset(
     let inliers = |clock: &ClockModel| -> Vec<(f64, f64)> {
         candidates
             .iter()
-            .filter_map(|(p, t, info)| {
-                let (d, metric) = distance_at(&paths, p, info, clock.to_reference(*t))?;
+            .filter_map(|(p, t, cov)| {
+                let (d, metric) = distance_at(&paths, p, cov, clock.to_reference(*t))?;
                 (d <= params.inlier_sigma).then_some((*t, metric))
             })
             .collect()
@@ -290,12 +345,55 @@ mod tests {
             max_speed_mps: 20.0,
             min_inliers: 10,
             drift_min_span_s: 1e9,
+            extrapolate_s: 0.0,
+            extrapolate_max_sigma_m: 0.0,
         };
         let noise = SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002);
         let est = estimate_offset(&[track], &refs, &noise, 0.1, &params).unwrap();
         assert!((est.clock.offset_s - true_offset).abs() < 0.002, "{est:?}");
         assert!(est.inliers >= 75, "{est:?}");
         assert!(est.rms_m < 0.05);
+    }
+
+    /// A sensor that sees the drone only after the reference's track ends
+    /// (no overlap at all): its clock comes from the track extrapolated by
+    /// its kinematic model, and not at all without the extrapolation.
+    #[test]
+    fn a_sensor_seen_after_the_reference_track_is_timed_by_its_extrapolation() {
+        let meas: Vec<_> = (0..=100)
+            .map(|k| {
+                let t = f64::from(k) * 0.05;
+                PositionMeasurement { time_s: t, position_in_rig: path(t), covariance_m2: Matrix3::identity() * 1e-4 }
+            })
+            .collect();
+        let model = KinematicModel {
+            jerk_psd_m2_per_s5: 5.0,
+            initial_velocity_sigma_mps: 10.0,
+            initial_acceleration_sigma_mps2: 5.0,
+            gate_chi2: 16.0,
+        };
+        let track = Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap(), bearings: None };
+        let true_offset = 0.137;
+        // Reference time 5.1–5.6 s: after the track's last measurement at 5 s.
+        let clusters: Vec<Cluster> =
+            (0..11).map(|k| 5.1 + f64::from(k) * 0.05).map(|t| cluster_at(t - true_offset, t)).collect();
+        let refs: Vec<&Cluster> = clusters.iter().collect();
+        let within = OffsetParams {
+            max_offset_s: 0.3,
+            grid_step_s: 0.004,
+            inlier_sigma: 3.5,
+            max_speed_mps: 20.0,
+            min_inliers: 6,
+            drift_min_span_s: 1e9,
+            extrapolate_s: 0.0,
+            extrapolate_max_sigma_m: 0.0,
+        };
+        let noise = SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002);
+        assert!(estimate_offset(std::slice::from_ref(&track), &refs, &noise, 0.05, &within).is_none());
+        let extrapolated = OffsetParams { extrapolate_s: 1.0, extrapolate_max_sigma_m: 1.0, ..within };
+        let est = estimate_offset(&[track], &refs, &noise, 0.05, &extrapolated).unwrap();
+        assert!((est.clock.offset_s - true_offset).abs() < 0.015, "{est:?}");
+        assert!(est.inliers >= 10, "{est:?}");
     }
 
     #[test]

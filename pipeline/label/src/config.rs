@@ -130,6 +130,15 @@ pub struct LabelConfig {
     pub clock_min_inliers: usize,
     /// Spans longer than this also estimate a drift, s.
     pub drift_min_span_s: f64,
+    /// A range sensor whose clock the reference tracks' spans do not give
+    /// (too few clusters where both see the drone) is timed against those
+    /// tracks up to this far beyond their spans, extrapolated by the
+    /// kinematic model, s (0: within the spans only).
+    pub clock_extrapolate_s: f64,
+    /// … while the extrapolated position σ stays within this, m. (0.5 s
+    /// and 0.3 m reached 0.25 s past seed 3's LiDAR track and found 4 of the
+    /// radar's clusters, too few; 0.8 s and 1 m found 13.)
+    pub clock_extrapolate_max_sigma_m: f64,
 
     // --- rotation from static structure --------------------------------------
     /// Use LiDAR occluding edges against image edges as the rotation prior of
@@ -318,6 +327,8 @@ impl Default for LabelConfig {
             clock_inlier_sigma: 3.5,
             clock_min_inliers: 6,
             drift_min_span_s: 60.0,
+            clock_extrapolate_s: 0.8,
+            clock_extrapolate_max_sigma_m: 1.0,
             edge_alignment: true,
             edge_bin_deg: 0.2,
             edge_range_jump: 1.3,
@@ -459,6 +470,12 @@ impl LabelConfig {
         if self.crop_half_px < 24 || self.max_crop_half_px < self.crop_half_px {
             return Err(LabelError::config("crop_half_px", "must be ≥ 24 px (ORB's border) and ≤ max_crop_half_px"));
         }
+        if !(self.clock_extrapolate_s >= 0.0 && self.clock_extrapolate_s <= 10.0) {
+            return Err(LabelError::config("clock_extrapolate_s", "must be in [0, 10] s"));
+        }
+        if !(self.clock_extrapolate_max_sigma_m >= 0.0) {
+            return Err(LabelError::config("clock_extrapolate_max_sigma_m", "must be ≥ 0 m"));
+        }
         if !(self.bearing_max_gap_s > 0.0) {
             return Err(LabelError::config("bearing_max_gap_s", "must be positive (infinite: no limit)"));
         }
@@ -557,6 +574,22 @@ impl LabelConfig {
             max_speed_mps: self.max_speed_mps,
             min_inliers: self.clock_min_inliers,
             drift_min_span_s: self.drift_min_span_s,
+            extrapolate_s: 0.0,
+            extrapolate_max_sigma_m: 0.0,
+        }
+    }
+
+    /// [`Self::offset_params`] with the reference tracks extrapolated
+    /// beyond their spans: for a sensor whose clock the spans alone do not
+    /// give. Twice the inliers are needed, since an extrapolation carries
+    /// the track's end state, which a drone entering a field of view can
+    /// bias (measured: seed 13's Mid-360 timed 142 ms off on 6 inliers).
+    pub(crate) fn offset_params_extrapolated(&self) -> OffsetParams {
+        OffsetParams {
+            extrapolate_s: self.clock_extrapolate_s,
+            extrapolate_max_sigma_m: self.clock_extrapolate_max_sigma_m,
+            min_inliers: 2 * self.clock_min_inliers,
+            ..self.offset_params()
         }
     }
 

@@ -5,8 +5,10 @@
 //! 2. Per range sensor, on its own clock: Temporal-KNN and tracks.
 //! 3. The sensor with the best-supported tracks (a LiDAR first) is the
 //!    reference clock; every other sensor's offset is estimated against its
-//!    tracks ([`crate::clock`]); a sensor whose offset cannot be estimated is
-//!    left out rather than merged on a wrong clock.
+//!    tracks ([`crate::clock`]), then against the merged tracks of the
+//!    others; one that saw the drone only just before or after them is timed
+//!    where those tracks are extrapolated; a sensor whose offset cannot be
+//!    estimated is left out rather than merged on a wrong clock.
 //! 4. All sensors' frames merged by corrected stamp: Temporal-KNN, tracks,
 //!    kinematics ([`crate::tracks`], [`crate::kinematics`]).
 //! 5. Second pass: ORB and event cues in crops around the projected track
@@ -197,7 +199,10 @@ fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &
             tknn_seconds += seconds;
             tknn_points += points;
             let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
-            if let Some(e) = estimate_offset(&merged, &own, &noise[s], config.target_sigma_m, &config.offset_params())
+            // A sensor with no clock yet may be timed where the tracks are
+            // extrapolated (it saw the drone just before or after them).
+            let params = if fits[s].is_none() { config.offset_params_extrapolated() } else { config.offset_params() };
+            if let Some(e) = estimate_offset(&merged, &own, &noise[s], config.target_sigma_m, &params)
                 && fits[s].is_none_or(|f| e.inliers > f.inliers)
             {
                 models[s] = Some(e.clock);

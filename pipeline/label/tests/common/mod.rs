@@ -109,6 +109,8 @@ pub struct Figures {
     pub rotation_error_deg: f64,
     /// |estimated − true| camera offset against the reference sensor, ms.
     pub camera_offset_error_ms: f64,
+    /// The σ the labeller claims for that offset, ms.
+    pub camera_offset_sigma_ms: f64,
     /// Largest |estimated − true| range-sensor offset to the camera, ms.
     pub sensor_offset_error_ms: f64,
 }
@@ -181,6 +183,7 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     }
     f.sensor_offset_error_ms = worst;
     f.camera_offset_error_ms = cam_err;
+    f.camera_offset_sigma_ms = s.camera_offset_sigma_ns * 1e-6;
     f
 }
 
@@ -197,7 +200,7 @@ impl Figures {
     /// One line for the report.
     pub fn line(&self) -> String {
         format!(
-            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° | cam clock err {:.1} ms sensor {:.1} ms",
+            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° | cam clock err {:.1} ms (σ {:.1}) sensor {:.1} ms",
             self.labels,
             self.median_px,
             self.p90_px,
@@ -212,6 +215,7 @@ impl Figures {
             self.labels_not_visible,
             self.rotation_error_deg,
             self.camera_offset_error_ms,
+            self.camera_offset_sigma_ms,
             self.sensor_offset_error_ms
         )
     }
