@@ -19,6 +19,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::cluster::Cluster;
+use crate::kinematics::SmoothedState;
 use crate::tracks::{SensorNoise, Track};
 
 /// Maps a sensor clock onto the reference clock:
@@ -85,24 +86,29 @@ pub struct SampledPath {
 }
 
 impl SampledPath {
-    /// The track over its span.
-    pub fn new(track: &Track, dt_s: f64) -> Self {
-        Self::extrapolated(track, dt_s, 0.0, 0.0)
-    }
-
     /// The track over its span and up to `extrapolate_s` beyond each end,
     /// as far as its position σ stays within `max_sigma_m`.
     pub fn extrapolated(track: &Track, dt_s: f64, extrapolate_s: f64, max_sigma_m: f64) -> Self {
         let (t0, t1) = track.span_s();
         let steps = (extrapolate_s.max(0.0) / dt_s).floor() as usize;
-        let within = |t: f64| track.trajectory.state_at(t).position_sigma_m() <= max_sigma_m;
-        let before = (1..=steps).take_while(|&i| within(t0 - i as f64 * dt_s)).count();
-        let after = (1..=steps).take_while(|&i| within(t1 + i as f64 * dt_s)).count();
-        let start = t0 - before as f64 * dt_s;
-        let n = ((t1 - t0) / dt_s).ceil() as usize + 1 + before + after;
-        let states: Vec<_> = (0..n).map(|i| track.trajectory.state_at(start + i as f64 * dt_s)).collect();
+        let beyond = |from: f64, step: f64| -> Vec<SmoothedState> {
+            (1..=steps)
+                .map(|i| track.trajectory.state_at(from + step * i as f64))
+                .take_while(|s| s.position_sigma_m() <= max_sigma_m)
+                .collect()
+        };
+        // One regular grid: the span's samples from t0, then on past its last.
+        let n = ((t1 - t0) / dt_s).ceil() as usize + 1;
+        let before = beyond(t0, -dt_s);
+        let after = beyond(t0 + (n - 1) as f64 * dt_s, dt_s);
+        let states: Vec<SmoothedState> = before
+            .into_iter()
+            .rev()
+            .chain((0..n).map(|i| track.trajectory.state_at(t0 + i as f64 * dt_s)))
+            .chain(after)
+            .collect();
         Self {
-            t0_s: start,
+            t0_s: states.first().map_or(t0, |s| s.time_s),
             dt_s,
             positions: states.iter().map(|s| s.position()).collect(),
             // Within the span the track's own σ (centimetres) is neglected
@@ -182,9 +188,7 @@ pub fn estimate_offset(
         .iter()
         .filter_map(|c| {
             let cov = noise.covariance(&c.centroid_in_rig, 1.0, target_sigma_m.max(c.extent_m / 2.0));
-            if cov.try_inverse().is_none() {
-                return None; // a degenerate covariance cannot be scored
-            }
+            cov.try_inverse()?; // a degenerate covariance cannot be scored
             let sigma_max = cov.symmetric_eigenvalues().max().sqrt();
             let reach = params.inlier_sigma * sigma_max + params.max_speed_mps * params.max_offset_s;
             let t = c.sensor_time_s;
@@ -314,9 +318,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn recovers_an_offset_among_clutter() {
-        let meas: Vec<_> = (0..200)
+    /// A track fitted to `path` at 20 Hz from 0 s for `count` measurements.
+    fn fitted_track(count: i32) -> Track {
+        let meas: Vec<_> = (0..count)
             .map(|k| {
                 let t = f64::from(k) * 0.05;
                 PositionMeasurement { time_s: t, position_in_rig: path(t), covariance_m2: Matrix3::identity() * 1e-4 }
@@ -328,7 +332,26 @@ mod tests {
             initial_acceleration_sigma_mps2: 5.0,
             gate_chi2: 16.0,
         };
-        let track = Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap(), bearings: None };
+        Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap(), bearings: None }
+    }
+
+    /// Search parameters over ±0.3 s, within the spans only.
+    fn params(min_inliers: usize) -> OffsetParams {
+        OffsetParams {
+            max_offset_s: 0.3,
+            grid_step_s: 0.004,
+            inlier_sigma: 3.5,
+            max_speed_mps: 20.0,
+            min_inliers,
+            drift_min_span_s: 1e9,
+            extrapolate_s: 0.0,
+            extrapolate_max_sigma_m: 0.0,
+        }
+    }
+
+    #[test]
+    fn recovers_an_offset_among_clutter() {
+        let track = fitted_track(200);
         let true_offset = 0.137; // t_ref = t_sensor + 0.137
         let mut clusters: Vec<Cluster> =
             (0..80).map(|k| 0.5 + f64::from(k) * 0.1).map(|t| cluster_at(t - true_offset, t)).collect();
@@ -338,18 +361,8 @@ mod tests {
             clusters.push(c);
         }
         let refs: Vec<&Cluster> = clusters.iter().collect();
-        let params = OffsetParams {
-            max_offset_s: 0.3,
-            grid_step_s: 0.004,
-            inlier_sigma: 3.5,
-            max_speed_mps: 20.0,
-            min_inliers: 10,
-            drift_min_span_s: 1e9,
-            extrapolate_s: 0.0,
-            extrapolate_max_sigma_m: 0.0,
-        };
         let noise = SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002);
-        let est = estimate_offset(&[track], &refs, &noise, 0.1, &params).unwrap();
+        let est = estimate_offset(&[track], &refs, &noise, 0.1, &params(10)).unwrap();
         assert!((est.clock.offset_s - true_offset).abs() < 0.002, "{est:?}");
         assert!(est.inliers >= 75, "{est:?}");
         assert!(est.rms_m < 0.05);
@@ -360,34 +373,13 @@ mod tests {
     /// its kinematic model, and not at all without the extrapolation.
     #[test]
     fn a_sensor_seen_after_the_reference_track_is_timed_by_its_extrapolation() {
-        let meas: Vec<_> = (0..=100)
-            .map(|k| {
-                let t = f64::from(k) * 0.05;
-                PositionMeasurement { time_s: t, position_in_rig: path(t), covariance_m2: Matrix3::identity() * 1e-4 }
-            })
-            .collect();
-        let model = KinematicModel {
-            jerk_psd_m2_per_s5: 5.0,
-            initial_velocity_sigma_mps: 10.0,
-            initial_acceleration_sigma_mps2: 5.0,
-            gate_chi2: 16.0,
-        };
-        let track = Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap(), bearings: None };
+        let track = fitted_track(101); // measurements at 0–5 s
         let true_offset = 0.137;
         // Reference time 5.1–5.6 s: after the track's last measurement at 5 s.
         let clusters: Vec<Cluster> =
             (0..11).map(|k| 5.1 + f64::from(k) * 0.05).map(|t| cluster_at(t - true_offset, t)).collect();
         let refs: Vec<&Cluster> = clusters.iter().collect();
-        let within = OffsetParams {
-            max_offset_s: 0.3,
-            grid_step_s: 0.004,
-            inlier_sigma: 3.5,
-            max_speed_mps: 20.0,
-            min_inliers: 6,
-            drift_min_span_s: 1e9,
-            extrapolate_s: 0.0,
-            extrapolate_max_sigma_m: 0.0,
-        };
+        let within = params(6);
         let noise = SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002);
         assert!(estimate_offset(std::slice::from_ref(&track), &refs, &noise, 0.05, &within).is_none());
         let extrapolated = OffsetParams { extrapolate_s: 1.0, extrapolate_max_sigma_m: 1.0, ..within };
