@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -19,7 +19,12 @@
 //! the bearings; labels only within 0.1 s of a bearing where the range
 //! sensors alone are too coarse). `--clock-extrapolate S` sets
 //! `LabelConfig::clock_extrapolate_s` (0: range-sensor clocks from the
-//! reference tracks' spans alone). `--skip-no-align`
+//! reference tracks' spans alone). `--jerk-psd`, `--steady-psd` and
+//! `--mode-switch` set the kinematics (`LabelConfig::jerk_psd_m2_per_s5`,
+//! `steady_jerk_psd_m2_per_s5` — 0: one mode — and `mode_switch_s`);
+//! `--centroid-sigma` the label σ floor (`centroid_sigma_fraction`). The
+//! stderr line of each case also gives the fraction of labels within 50 m
+//! whose 3-D error is within twice their claimed σ. `--skip-no-align`
 //! leaves the `--no-align` run out (its column reads NaN); `--no-edges`
 //! aligns without the rotation from static structure (Algorithm 2 alone). `--sensors`
 //! keeps only the named range sensors of the rig (e.g. `avia`): a rig with
@@ -102,6 +107,34 @@ fn main() {
                 Some(s) => config.clock_extrapolate_s = s,
                 None => {
                     eprintln!("--clock-extrapolate needs a number of seconds");
+                    std::process::exit(2);
+                }
+            },
+            "--jerk-psd" => match args.next().and_then(|s| s.parse().ok()) {
+                Some(q) => config.jerk_psd_m2_per_s5 = q,
+                None => {
+                    eprintln!("--jerk-psd needs m²/s⁵");
+                    std::process::exit(2);
+                }
+            },
+            "--steady-psd" => match args.next().and_then(|s| s.parse().ok()) {
+                Some(q) => config.steady_jerk_psd_m2_per_s5 = q,
+                None => {
+                    eprintln!("--steady-psd needs m²/s⁵ (0: one mode)");
+                    std::process::exit(2);
+                }
+            },
+            "--centroid-sigma" => match args.next().and_then(|s| s.parse().ok()) {
+                Some(f) => config.centroid_sigma_fraction = f,
+                None => {
+                    eprintln!("--centroid-sigma needs a fraction of the drone's size");
+                    std::process::exit(2);
+                }
+            },
+            "--mode-switch" => match args.next().and_then(|s| s.parse().ok()) {
+                Some(s) => config.mode_switch_s = s,
+                None => {
+                    eprintln!("--mode-switch needs seconds");
                     std::process::exit(2);
                 }
             },

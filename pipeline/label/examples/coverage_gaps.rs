@@ -6,7 +6,7 @@
 //! drone's true speed, then the labeller's tracks and sensor clocks.
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--sensors NAME,...] [--profile] CASE...
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--steady-psd Q] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
@@ -35,6 +35,7 @@ fn main() {
     let mut tracklet_min_points = LabelConfig::default().bearing_tracklet_min_points;
     let mut bearing_max_gap_s = LabelConfig::default().bearing_max_gap_s;
     let mut clock_extrapolate_s = LabelConfig::default().clock_extrapolate_s;
+    let mut steady_jerk_psd_m2_per_s5 = LabelConfig::default().steady_jerk_psd_m2_per_s5;
     let mut sensors: Option<Vec<String>> = None;
     let mut profile = false;
     let mut cases = Vec::new();
@@ -58,6 +59,13 @@ fn main() {
         if a == "--clock-extrapolate" {
             clock_extrapolate_s = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
                 eprintln!("--clock-extrapolate needs a number of seconds");
+                std::process::exit(2)
+            });
+            continue;
+        }
+        if a == "--steady-psd" {
+            steady_jerk_psd_m2_per_s5 = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+                eprintln!("--steady-psd needs m²/s⁵ (0: one mode)");
                 std::process::exit(2)
             });
             continue;
@@ -101,6 +109,7 @@ fn main() {
             bearing_tracklet_min_points: tracklet_min_points,
             bearing_max_gap_s,
             clock_extrapolate_s,
+            steady_jerk_psd_m2_per_s5,
             ..LabelConfig::default()
         };
         let out = common::label(&log, &config);

@@ -328,6 +328,8 @@ mod tests {
             .collect();
         let model = KinematicModel {
             jerk_psd_m2_per_s5: 5.0,
+            steady_jerk_psd_m2_per_s5: 0.0,
+            mode_switch_s: 2.0,
             initial_velocity_sigma_mps: 10.0,
             initial_acceleration_sigma_mps2: 5.0,
             gate_chi2: 16.0,

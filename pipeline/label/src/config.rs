@@ -97,6 +97,16 @@ pub struct LabelConfig {
     // --- kinematics -------------------------------------------------------
     /// White-jerk power spectral density of the constant-acceleration model, m²/s⁵.
     pub jerk_psd_m2_per_s5: f64,
+    /// The steady mode's PSD (hovering, cruising), m²/s⁵: each interval's
+    /// noise is the mixture of the two modes that an IMM pass gives it
+    /// (`kinematics::modes`); 0 (or ≥ `jerk_psd_m2_per_s5`) keeps one mode.
+    pub steady_jerk_psd_m2_per_s5: f64,
+    /// Mean time between switches of the two modes, s.
+    pub mode_switch_s: f64,
+    /// A label's position σ is at least this fraction of the drone's size
+    /// (its LiDAR extent): the bias of the returns' centroid, which lasts
+    /// as long as the view of the airframe does.
+    pub centroid_sigma_fraction: f64,
     /// χ² gate (3 dof) for measurements and association.
     pub gate_chi2: f64,
     /// Fewest clusters of a tracklet.
@@ -313,6 +323,9 @@ impl Default for LabelConfig {
             target_sigma_m: 0.1,
             split_gap_s: 0.01,
             jerk_psd_m2_per_s5: 20.0,
+            steady_jerk_psd_m2_per_s5: 0.2,
+            mode_switch_s: 2.0,
+            centroid_sigma_fraction: 0.1,
             gate_chi2: 16.27,
             min_tracklet_clusters: 4,
             link_gap_s: 1.0,
@@ -413,6 +426,7 @@ impl LabelConfig {
             ("target_sigma_m", self.target_sigma_m),
             ("split_gap_s", self.split_gap_s),
             ("jerk_psd_m2_per_s5", self.jerk_psd_m2_per_s5),
+            ("mode_switch_s", self.mode_switch_s),
             ("gate_chi2", self.gate_chi2),
             ("max_position_sigma_m", self.max_position_sigma_m),
             ("image_fusion_max_sigma_m", self.image_fusion_max_sigma_m),
@@ -445,6 +459,12 @@ impl LabelConfig {
         }
         for (i, v) in self.x2_scale.iter().enumerate() {
             positive(["x2_scale[0]", "x2_scale[1]", "x2_scale[2]"][i], *v)?;
+        }
+        if !(self.centroid_sigma_fraction >= 0.0 && self.centroid_sigma_fraction <= 1.0) {
+            return Err(LabelError::config("centroid_sigma_fraction", "must be in [0, 1]"));
+        }
+        if !(self.steady_jerk_psd_m2_per_s5 >= 0.0 && self.steady_jerk_psd_m2_per_s5.is_finite()) {
+            return Err(LabelError::config("steady_jerk_psd_m2_per_s5", "must be a finite number ≥ 0 (0: one mode)"));
         }
         if self.min_range_m >= self.max_range_m {
             return Err(LabelError::config("min_range_m", format!("must be below max_range_m ({})", self.max_range_m)));
@@ -528,6 +548,8 @@ impl LabelConfig {
     pub(crate) fn kinematic_model(&self) -> KinematicModel {
         KinematicModel {
             jerk_psd_m2_per_s5: self.jerk_psd_m2_per_s5,
+            steady_jerk_psd_m2_per_s5: self.steady_jerk_psd_m2_per_s5,
+            mode_switch_s: self.mode_switch_s,
             initial_velocity_sigma_mps: self.max_speed_mps / 2.0,
             initial_acceleration_sigma_mps2: self.max_accel_mps2 / 2.0,
             gate_chi2: self.gate_chi2,

@@ -8,12 +8,19 @@
 //! the time of the points it came from on the reference clock. Innovations
 //! beyond a χ² gate are rejected, so a stray cluster cannot drag the track.
 //!
+//! With two modes ([`KinematicModel::steady_jerk_psd_m2_per_s5`] below the
+//! manoeuvring PSD), each interval's process noise is the mixture that an
+//! IMM pass and Kim's smoother give it ([`modes`]): a hover is averaged over
+//! as long as it lasts, a manoeuvre keeps the wide noise.
+//!
 //! [`Trajectory::state_at`] evaluates the smoothed state at any time, also
 //! between and beyond measurements, with the exact RTS formula for an
 //! inserted measurement-free step; its covariance grows with the gap, which is
 //! what decides how far a gap may honestly be bridged.
 
 use nalgebra::{Matrix2x3, Matrix3, Rotation3, SMatrix, SVector, Vector2, Vector3};
+
+mod modes;
 
 /// 9×9 matrix of the CA model.
 pub type Mat9 = SMatrix<f64, 9, 9>;
@@ -33,14 +40,46 @@ pub struct PositionMeasurement {
 /// Tuning of the constant-acceleration model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KinematicModel {
-    /// Power spectral density of the white jerk, m²/s⁵ (per axis).
+    /// Power spectral density of the white jerk, m²/s⁵ (per axis): the
+    /// manoeuvring mode's, and the one used beyond a track's ends.
     pub jerk_psd_m2_per_s5: f64,
+    /// The steady mode's PSD (hover, cruise), m²/s⁵; at or above
+    /// `jerk_psd_m2_per_s5` (or 0) there is one mode only.
+    pub steady_jerk_psd_m2_per_s5: f64,
+    /// Mean time between mode switches, s.
+    pub mode_switch_s: f64,
     /// Prior σ of the first velocity, m/s.
     pub initial_velocity_sigma_mps: f64,
     /// Prior σ of the first acceleration, m/s².
     pub initial_acceleration_sigma_mps2: f64,
     /// χ² gate (3 degrees of freedom) for accepting a measurement.
     pub gate_chi2: f64,
+}
+
+impl KinematicModel {
+    /// Whether the steady and manoeuvring modes are both in play.
+    pub fn has_modes(&self) -> bool {
+        self.steady_jerk_psd_m2_per_s5 > 0.0
+            && self.steady_jerk_psd_m2_per_s5 < self.jerk_psd_m2_per_s5
+            && self.mode_switch_s > 0.0
+            && self.mode_switch_s.is_finite()
+    }
+}
+
+/// The state and covariance a fit starts from: the first position, zero
+/// velocity and acceleration with the model's prior σ.
+fn initial_state(first: &PositionMeasurement, model: &KinematicModel) -> (Vec9, Mat9) {
+    let mut x = Vec9::zeros();
+    x.fixed_rows_mut::<3>(0).copy_from(&first.position_in_rig);
+    let mut p = Mat9::zeros();
+    p.fixed_view_mut::<3, 3>(0, 0).copy_from(&first.covariance_m2);
+    let sv = model.initial_velocity_sigma_mps.powi(2);
+    let sa = model.initial_acceleration_sigma_mps2.powi(2);
+    for i in 0..3 {
+        p[(3 + i, 3 + i)] = sv;
+        p[(6 + i, 6 + i)] = sa;
+    }
+    (x, p)
 }
 
 /// State transition over `dt` seconds.
@@ -113,6 +152,8 @@ impl SmoothedState {
 #[derive(Clone, Debug)]
 struct Step {
     time_s: f64,
+    /// White-jerk PSD of the interval that ends here, m²/s⁵.
+    psd: f64,
     filtered: Vec9,
     filtered_cov: Mat9,
     smoothed: Vec9,
@@ -143,67 +184,19 @@ impl Trajectory {
     pub fn fit(measurements: &[PositionMeasurement], model: KinematicModel) -> Option<Self> {
         let mut order: Vec<usize> = (0..measurements.len()).collect();
         order.sort_by(|&a, &b| measurements[a].time_s.total_cmp(&measurements[b].time_s));
-        let first = measurements.get(*order.first()?)?;
-        let mut x = Vec9::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&first.position_in_rig);
-        let mut p = Mat9::zeros();
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&first.covariance_m2);
-        let sv = model.initial_velocity_sigma_mps.powi(2);
-        let sa = model.initial_acceleration_sigma_mps2.powi(2);
-        for i in 0..3 {
-            p[(3 + i, 3 + i)] = sv;
-            p[(6 + i, 6 + i)] = sa;
-        }
-        let mut steps: Vec<Step> = Vec::with_capacity(order.len());
-        let mut rejected = Vec::new();
-        let (mut nis_sum, mut accepted) = (0.0, 1usize);
-        steps.push(Step { time_s: first.time_s, filtered: x, filtered_cov: p, smoothed: x, smoothed_cov: p });
+        let sorted: Vec<&PositionMeasurement> = order.iter().map(|&i| &measurements[i]).collect();
         // The first few measurements are not gated: the velocity is not yet known.
         let warmup = 3;
-        for (n, &idx) in order.iter().enumerate().skip(1) {
-            let m = &measurements[idx];
-            let last = steps.last().expect("non-empty");
-            let dt = m.time_s - last.time_s;
-            let f = transition(dt);
-            let xp = f * last.filtered;
-            let pp = f * last.filtered_cov * f.transpose() + process_noise(dt, model.jerk_psd_m2_per_s5);
-            let innovation = m.position_in_rig - xp.fixed_rows::<3>(0);
-            let s: Matrix3<f64> = pp.fixed_view::<3, 3>(0, 0) + m.covariance_m2;
-            let Some(s_inv) = s.try_inverse() else {
-                rejected.push(idx);
-                continue;
-            };
-            let nis = (innovation.transpose() * s_inv * innovation)[(0, 0)];
-            if n >= warmup && nis > model.gate_chi2 {
-                rejected.push(idx);
-                continue;
-            }
-            // K = P Hᵀ S⁻¹ with H = [I 0 0].
-            let pht: SMatrix<f64, 9, 3> = pp.fixed_view::<9, 3>(0, 0).into_owned();
-            let k = pht * s_inv;
-            let xf = xp + k * innovation;
-            // Joseph form for numerical symmetry.
-            let mut ikh = Mat9::identity();
-            let kh = ikh.fixed_view::<9, 3>(0, 0) - k;
-            ikh.fixed_view_mut::<9, 3>(0, 0).copy_from(&kh);
-            let pf = ikh * pp * ikh.transpose() + k * m.covariance_m2 * k.transpose();
-            nis_sum += nis;
-            accepted += 1;
-            steps.push(Step { time_s: m.time_s, filtered: xf, filtered_cov: pf, smoothed: xf, smoothed_cov: pf });
+        if !model.has_modes() {
+            let pass = filter_smooth(&sorted, &model, &|_| model.jerk_psd_m2_per_s5, Some(warmup))?;
+            let rejected = pass.rejected.iter().map(|&n| order[n]).collect();
+            return Some(Self { model, steps: pass.steps, rejected, nis_sum: pass.nis_sum, accepted: pass.accepted });
         }
-        // RTS backward pass.
-        for k in (0..steps.len().saturating_sub(1)).rev() {
-            let dt = steps[k + 1].time_s - steps[k].time_s;
-            let f = transition(dt);
-            let xp = f * steps[k].filtered;
-            let pp = f * steps[k].filtered_cov * f.transpose() + process_noise(dt, model.jerk_psd_m2_per_s5);
-            let c = steps[k].filtered_cov * f.transpose() * inverse_spd(&pp);
-            let xs = steps[k].filtered + c * (steps[k + 1].smoothed - xp);
-            let ps = steps[k].filtered_cov + c * (steps[k + 1].smoothed_cov - pp) * c.transpose();
-            steps[k].smoothed = xs;
-            steps[k].smoothed_cov = (ps + ps.transpose()) * 0.5;
-        }
-        Some(Self { model, steps, rejected, nis_sum, accepted })
+        let fit = modes::fit_modes(&sorted, &model, warmup)?;
+        let kept: Vec<&PositionMeasurement> = fit.accepted.iter().map(|&n| sorted[n]).collect();
+        let pass = filter_smooth(&kept, &model, &|n| fit.psd[n], None)?;
+        let rejected = fit.rejected.iter().map(|&n| order[n]).collect();
+        Some(Self { model, steps: pass.steps, rejected, nis_sum: pass.nis_sum, accepted: pass.accepted })
     }
 
     /// First and last measurement time, s.
@@ -237,6 +230,8 @@ impl Trajectory {
     /// equations for an inserted step, beyond the ends by prediction from the
     /// end's smoothed state (backwards before the start).
     pub fn state_at(&self, time_s: f64) -> SmoothedState {
+        // Beyond the ends the manoeuvring mode's noise: nothing says how
+        // long a steady stretch goes on.
         let q = self.model.jerk_psd_m2_per_s5;
         let i = self.steps.partition_point(|s| s.time_s <= time_s);
         if i == 0 {
@@ -252,6 +247,7 @@ impl Trajectory {
             return SmoothedState { time_s, state: f * prev.smoothed, covariance: p };
         }
         let next = &self.steps[i];
+        let q = next.psd;
         let f1 = transition(time_s - prev.time_s);
         let x_t = f1 * prev.filtered;
         let p_t = f1 * prev.filtered_cov * f1.transpose() + process_noise(time_s - prev.time_s, q);
@@ -263,6 +259,83 @@ impl Trajectory {
         let cov = p_t + c * (next.smoothed_cov - p_n) * c.transpose();
         SmoothedState { time_s, state, covariance: (cov + cov.transpose()) * 0.5 }
     }
+}
+
+/// One filter-and-smoother pass.
+struct Pass {
+    steps: Vec<Step>,
+    /// Positions (in the pass's input) the gate rejected.
+    rejected: Vec<usize>,
+    nis_sum: f64,
+    accepted: usize,
+}
+
+/// Kalman filter and RTS smoother over time-sorted measurements, the
+/// interval ending at input position `n` with the white-jerk PSD `psd(n)`;
+/// gated (χ² of the model) from position `gate_from` on when given.
+fn filter_smooth(
+    sorted: &[&PositionMeasurement],
+    model: &KinematicModel,
+    psd: &dyn Fn(usize) -> f64,
+    gate_from: Option<usize>,
+) -> Option<Pass> {
+    let first = *sorted.first()?;
+    let (x, p) = initial_state(first, model);
+    let mut steps: Vec<Step> = Vec::with_capacity(sorted.len());
+    let mut rejected = Vec::new();
+    let (mut nis_sum, mut accepted) = (0.0, 1usize);
+    steps.push(Step {
+        time_s: first.time_s,
+        psd: model.jerk_psd_m2_per_s5,
+        filtered: x,
+        filtered_cov: p,
+        smoothed: x,
+        smoothed_cov: p,
+    });
+    for (n, m) in sorted.iter().enumerate().skip(1) {
+        let last = steps.last().expect("non-empty");
+        let dt = m.time_s - last.time_s;
+        let q = psd(n);
+        let f = transition(dt);
+        let xp = f * last.filtered;
+        let pp = f * last.filtered_cov * f.transpose() + process_noise(dt, q);
+        let innovation = m.position_in_rig - xp.fixed_rows::<3>(0);
+        let s: Matrix3<f64> = pp.fixed_view::<3, 3>(0, 0) + m.covariance_m2;
+        let Some(s_inv) = s.try_inverse() else {
+            rejected.push(n);
+            continue;
+        };
+        let nis = (innovation.transpose() * s_inv * innovation)[(0, 0)];
+        if gate_from.is_some_and(|w| n >= w) && nis > model.gate_chi2 {
+            rejected.push(n);
+            continue;
+        }
+        // K = P Hᵀ S⁻¹ with H = [I 0 0].
+        let pht: SMatrix<f64, 9, 3> = pp.fixed_view::<9, 3>(0, 0).into_owned();
+        let k = pht * s_inv;
+        let xf = xp + k * innovation;
+        // Joseph form for numerical symmetry.
+        let mut ikh = Mat9::identity();
+        let kh = ikh.fixed_view::<9, 3>(0, 0) - k;
+        ikh.fixed_view_mut::<9, 3>(0, 0).copy_from(&kh);
+        let pf = ikh * pp * ikh.transpose() + k * m.covariance_m2 * k.transpose();
+        nis_sum += nis;
+        accepted += 1;
+        steps.push(Step { time_s: m.time_s, psd: q, filtered: xf, filtered_cov: pf, smoothed: xf, smoothed_cov: pf });
+    }
+    // RTS backward pass.
+    for k in (0..steps.len().saturating_sub(1)).rev() {
+        let dt = steps[k + 1].time_s - steps[k].time_s;
+        let f = transition(dt);
+        let xp = f * steps[k].filtered;
+        let pp = f * steps[k].filtered_cov * f.transpose() + process_noise(dt, steps[k + 1].psd);
+        let c = steps[k].filtered_cov * f.transpose() * inverse_spd(&pp);
+        let xs = steps[k].filtered + c * (steps[k + 1].smoothed - xp);
+        let ps = steps[k].filtered_cov + c * (steps[k + 1].smoothed_cov - pp) * c.transpose();
+        steps[k].smoothed = xs;
+        steps[k].smoothed_cov = (ps + ps.transpose()) * 0.5;
+    }
+    Some(Pass { steps, rejected, nis_sum, accepted })
 }
 
 /// Position covariance of a range measurement: σ along the ray from the
@@ -292,6 +365,8 @@ mod tests {
     fn model() -> KinematicModel {
         KinematicModel {
             jerk_psd_m2_per_s5: 4.0,
+            steady_jerk_psd_m2_per_s5: 0.0,
+            mode_switch_s: 2.0,
             initial_velocity_sigma_mps: 15.0,
             initial_acceleration_sigma_mps2: 8.0,
             gate_chi2: 16.27,
@@ -385,6 +460,57 @@ mod tests {
         assert!((s.position() - Vector3::new(3.9, 0.0, 5.0)).norm() < 0.05, "{:?}", s.position());
         assert!((s.velocity() - Vector3::new(2.0, 0.0, 0.0)).norm() < 0.1);
         assert!((traj.gap_to_nearest_s(1.95) - 0.55).abs() < 1e-9);
+    }
+
+    /// A turn at 5 m/s² that slows into a hover, seen at 15 Hz with 0.5 m
+    /// of noise (a radar's), fitted with one mode and with two.
+    #[test]
+    fn a_hover_is_averaged_longer_with_two_modes_and_the_turn_keeps_its_fit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let smootherstep = |x: f64| {
+            let x = x.clamp(0.0, 1.0);
+            x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+        };
+        let hover = Vector3::new(20.0, 5.0, 8.0);
+        let path = |t: f64| {
+            let w = 0.8 * t;
+            hover + Vector3::new(8.0 * w.cos(), 8.0 * w.sin(), 0.0) * (1.0 - smootherstep((t - 3.0) / 3.0))
+        };
+        let sigma = 0.5;
+        let meas: Vec<_> = (0..150)
+            .map(|k| {
+                let t = f64::from(k) / 15.0;
+                let noise = Vector3::new(gauss(&mut rng), gauss(&mut rng), gauss(&mut rng)) * sigma;
+                PositionMeasurement {
+                    time_s: t,
+                    position_in_rig: path(t) + noise,
+                    covariance_m2: Matrix3::identity() * sigma * sigma,
+                }
+            })
+            .collect();
+        let one = KinematicModel { jerk_psd_m2_per_s5: 20.0, ..model() };
+        let two = KinematicModel { steady_jerk_psd_m2_per_s5: 0.5, mode_switch_s: 2.0, ..one };
+        assert!(!one.has_modes() && two.has_modes());
+        let (fit1, fit2) = (Trajectory::fit(&meas, one).unwrap(), Trajectory::fit(&meas, two).unwrap());
+        assert!(fit1.rejected.len() <= 3 && fit2.rejected.len() <= 3, "{:?} {:?}", fit1.rejected, fit2.rejected);
+        let mean_error = |fit: &Trajectory, from: f64, to: f64| {
+            let times: Vec<f64> = (0..40).map(|i| from + (to - from) * f64::from(i) / 39.0).collect();
+            times.iter().map(|&t| (fit.state_at(t).position() - path(t)).norm()).sum::<f64>() / 40.0
+        };
+        let (hover1, hover2) = (mean_error(&fit1, 7.0, 9.5), mean_error(&fit2, 7.0, 9.5));
+        let (turn1, turn2) = (mean_error(&fit1, 0.5, 2.5), mean_error(&fit2, 0.5, 2.5));
+        let (sigma1, sigma2) = (fit1.state_at(8.0).position_sigma_m(), fit2.state_at(8.0).position_sigma_m());
+        // The steady mode carries the hover, the manoeuvring one the turn.
+        let psd_at = |fit: &Trajectory, t: f64| fit.steps[fit.steps.partition_point(|s| s.time_s <= t)].psd;
+        assert!(psd_at(&fit2, 8.0) < 5.0, "hover PSD {}", psd_at(&fit2, 8.0));
+        assert!(psd_at(&fit2, 1.5) > 10.0, "turn PSD {}", psd_at(&fit2, 1.5));
+        // The σ of a CA smoother goes as the PSD to the 1/6: the hover's
+        // PSD a sixth of the manoeuvre's makes it about 13 % smaller.
+        assert!(sigma2 < 0.92 * sigma1, "hover σ: two modes {sigma2} m, one {sigma1} m");
+        assert!(hover2 < 0.97 * hover1, "hover error: two modes {hover2} m, one {hover1} m");
+        assert!(turn2 < 1.1 * turn1, "turn error: two modes {turn2} m, one {turn1} m");
+        // Its σ is honest: the mean 3-D error of an isotropic σ is 1.6 σ.
+        assert!(hover2 < 2.2 * sigma2, "hover error {hover2} m against σ {sigma2} m");
     }
 
     #[test]

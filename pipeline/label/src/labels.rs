@@ -111,8 +111,14 @@ impl Labeller<'_> {
         // The track is seen to move in the image: faster than a feature of
         // the scene by 3σ of its image velocity.
         let track_moves = pixel_velocity.norm() > cfg.static_cue_px_per_s + 3.0 * pixel_velocity_sigma;
-        // Re-timing by an uncertain clock offset moves the state along its velocity.
-        let retimed_sigma = |s: &SmoothedState| s.position_sigma_m().hypot(s.velocity().norm() * self.offset_sigma_s);
+        // Re-timing by an uncertain clock offset moves the state along its
+        // velocity; and the returns' centroid is off the airframe's centre
+        // by a part of its size that lasts as long as the view does, so no
+        // number of scans averages it away.
+        let centroid_sigma = if self.extent_m.is_finite() { cfg.centroid_sigma_fraction * self.extent_m } else { 0.0 };
+        let retimed_sigma = |s: &SmoothedState| {
+            s.position_sigma_m().hypot(s.velocity().norm() * self.offset_sigma_s).hypot(centroid_sigma)
+        };
         let position_sigma = retimed_sigma(&state);
         // Between `max_position_sigma_m` and `image_fusion_max_sigma_m` (a
         // radar-only stretch: good range, coarse angles) the label needs an

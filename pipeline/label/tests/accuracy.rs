@@ -86,3 +86,18 @@ fn night_ros1_m300() {
 fn night_ros1_m300_seed13() {
     run(Case { seed: 13, seconds: 14.0, drone: DroneType::M300, night: true, ros1: true });
 }
+
+/// Seed 7: the Phantom 4 hovers at 30 m for 5 s seen by the radar alone
+/// (no image cue on a still drone); the steady kinematic mode labels it
+/// (coverage 63 % with one mode, session 17).
+#[test]
+fn day_ros1_phantom4_radar_hover() {
+    run(Case { seed: 7, seconds: 14.0, drone: DroneType::Phantom4, night: false, ros1: true });
+}
+
+/// Seed 14: radar alone after 10.5 s at 42–45 m (coverage 80 % with one
+/// kinematic mode, session 17).
+#[test]
+fn day_ros2_mavic3_radar_tail() {
+    run(Case { seed: 14, seconds: 14.0, drone: DroneType::Mavic3, night: false, ros1: false });
+}

@@ -103,13 +103,21 @@ fn errors(s: &Scene, track: &Track) -> (f64, f64) {
 }
 
 /// The range-only track of the scene and the one refitted with bearings,
-/// and the number of bearings.
+/// and the number of bearings, with the one-mode kinematics (the
+/// manoeuvring PSD throughout): the coarse radar-only track these tests are
+/// about. With the default two modes the smooth flights here are steady
+/// and the radar-only σ is smaller
+/// (`two_modes_make_the_radar_alone_precise_enough_to_tell_the_distractor`).
 fn fuse(s: &Scene, extent_m: f64) -> (Track, Track, usize) {
-    fuse_with(s, extent_m, &params())
+    fuse_with(s, extent_m, &params(), &one_mode())
 }
 
-fn fuse_with(s: &Scene, extent_m: f64, params: &BearingParams) -> (Track, Track, usize) {
-    let tp = LabelConfig::default().track_params();
+fn one_mode() -> LabelConfig {
+    LabelConfig { steady_jerk_psd_m2_per_s5: 0.0, ..LabelConfig::default() }
+}
+
+fn fuse_with(s: &Scene, extent_m: f64, params: &BearingParams, config: &LabelConfig) -> (Track, Track, usize) {
+    let tp = config.track_params();
     let meas: Vec<_> = s.clusters.iter().flat_map(|c| cluster_measurements(c, &s.noise[c.sensor_index], &tp)).collect();
     let track = Track { clusters: (0..s.clusters.len()).collect(), trajectory: Trajectory::fit(&meas, tp.model).unwrap(), bearings: None };
     let camera = BearingCamera {
@@ -153,6 +161,28 @@ fn radar_from_the_start_is_too_coarse_to_tell_the_distractor() {
     let (range_only, fused, used) = fuse(&s, 0.4);
     assert_eq!(used, 0);
     assert_eq!(errors(&s, &range_only), errors(&s, &fused));
+}
+
+#[test]
+fn two_modes_make_the_radar_alone_precise_enough_to_tell_the_distractor() {
+    // The scene above with the default kinematics: the steady mode carries
+    // the smooth flight, the radar-only prediction is within
+    // `max_pixel_sigma_px`, and the drone's cue is taken from the start —
+    // never the distractor 12 px beside it.
+    let mut s = scene(12);
+    for c in &mut s.clusters {
+        c.sensor_index = 1;
+    }
+    let (range_only, fused, used) = fuse_with(&s, 0.4, &params(), &LabelConfig::default());
+    let sigma = |track: &Track| track.trajectory.state_at(3.0).position_sigma_m();
+    let (one_mode, _, none) = fuse(&s, 0.4);
+    assert_eq!(none, 0);
+    assert!(sigma(&range_only) < 0.9 * sigma(&one_mode), "radar-only σ {:.3} m, one mode {:.3} m", sigma(&range_only), sigma(&one_mode));
+    let (before_m, _) = errors(&s, &range_only);
+    let (after_m, after_px) = errors(&s, &fused);
+    assert!(used >= 100, "{used} bearings");
+    assert!(after_m < 0.5 * before_m, "{before_m:.3} → {after_m:.3} m");
+    assert!(after_px < 1.0, "the track never follows the distractor 12 px away: worst {after_px:.2} px");
 }
 
 /// Replaces every frame's cues by two, `half_px` left and right of the
@@ -253,7 +283,7 @@ fn a_tracklet_fixes_a_radar_only_stretch_that_single_frames_cannot() {
         let support = fused.bearings.as_ref().expect("bearings recorded");
         assert!(support.near(3.0, 0.1) && !support.near(-1.0, 0.1));
         // Without tracklets nothing is associated.
-        let (_, _, none) = fuse_with(&s, 0.4, &BearingParams { tracklet_min_points: 0, ..params() });
+        let (_, _, none) = fuse_with(&s, 0.4, &BearingParams { tracklet_min_points: 0, ..params() }, &one_mode());
         assert_eq!(none, 0, "seed {seed}: single frames alone");
     }
 }

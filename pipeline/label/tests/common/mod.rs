@@ -95,6 +95,10 @@ pub struct Figures {
     pub median_pos_m: f64,
     pub median_vel_mps: f64,
     pub p90_pos_m: f64,
+    /// Fraction of those labels whose 3-D error is within twice the σ they
+    /// claim (largest axis): 0.74 (isotropic) … 0.95 (one dominant axis)
+    /// when the σ is honest.
+    pub within_2sigma: f64,
     /// Labelled fraction of frames where the drone is visible within 50 m.
     pub coverage: f64,
     pub visible_frames_50m: usize,
@@ -122,6 +126,7 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     let mut px = Vec::new();
     let mut pos = Vec::new();
     let mut vel = Vec::new();
+    let mut within = 0usize;
     let mut f = Figures { labels: out.rows.len(), ..Figures::default() };
     let mut labelled = std::collections::HashSet::new();
     for r in &out.rows {
@@ -139,6 +144,7 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
         if t.range_m <= 50.0 {
             let e = |a: [f64; 3], b: [f64; 3]| Vector3::from(a).metric_distance(&Vector3::from(b));
             pos.push(e(r.position_in_rig_m, t.position_m));
+            within += usize::from(e(r.position_in_rig_m, t.position_m) <= 2.0 * r.position_sigma_m);
             vel.push(e(r.velocity_in_rig_mps, t.velocity_mps));
         }
     }
@@ -157,6 +163,7 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     f.observable_frames = observable.len();
     f.observable_coverage =
         observable.iter().filter(|t| labelled.contains(&t.timestamp_ns)).count() as f64 / observable.len().max(1) as f64;
+    f.within_2sigma = within as f64 / pos.len().max(1) as f64;
     f.median_px = quantile(&mut px.clone(), 0.5);
     f.p90_px = quantile(&mut px, 0.9);
     f.median_pos_m = quantile(&mut pos.clone(), 0.5);
@@ -200,12 +207,13 @@ impl Figures {
     /// One line for the report.
     pub fn line(&self) -> String {
         format!(
-            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° | cam clock err {:.1} ms (σ {:.1}) sensor {:.1} ms",
+            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m (within 2σ {:.2}) vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° | cam clock err {:.1} ms (σ {:.1}) sensor {:.1} ms",
             self.labels,
             self.median_px,
             self.p90_px,
             self.median_pos_m,
             self.p90_pos_m,
+            self.within_2sigma,
             self.median_vel_mps,
             self.coverage,
             self.visible_frames_50m,
