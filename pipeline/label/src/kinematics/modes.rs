@@ -62,7 +62,7 @@ pub(super) fn fit_modes(sorted: &[&PositionMeasurement], model: &KinematicModel,
         let mut pp = [Mat9::zeros(); MODES];
         for j in 0..MODES {
             c[j] = (0..MODES).map(|i| t[i][j] * mu[i]).sum::<f64>().max(1e-300);
-            let w: Vec<f64> = (0..MODES).map(|i| t[i][j] * mu[i] / c[j]).collect();
+            let w: [f64; MODES] = std::array::from_fn(|i| t[i][j] * mu[i] / c[j]);
             let xm: Vec9 = (0..MODES).map(|i| x[i] * w[i]).sum();
             let mut pm = Mat9::zeros();
             for i in 0..MODES {
@@ -85,9 +85,9 @@ pub(super) fn fit_modes(sorted: &[&PositionMeasurement], model: &KinematicModel,
                 None => ok = false,
             }
         }
-        let innovation: Vec<_> = (0..MODES).map(|j| m.position_in_rig - xp[j].fixed_rows::<3>(0)).collect();
-        let nis: Vec<f64> =
-            (0..MODES).map(|j| (innovation[j].transpose() * s_inv[j] * innovation[j])[(0, 0)]).collect();
+        let innovation: [nalgebra::Vector3<f64>; MODES] =
+            std::array::from_fn(|j| m.position_in_rig - xp[j].fixed_rows::<3>(0));
+        let nis: [f64; MODES] = std::array::from_fn(|j| (innovation[j].transpose() * s_inv[j] * innovation[j])[(0, 0)]);
         if !ok || (n >= warmup && nis[MODES - 1] > model.gate_chi2) {
             rejected.push(n);
             continue;
