@@ -68,6 +68,14 @@ fn parse_case(s: &str) -> Result<Case, String> {
     Ok(Case { seed, drone, night, ros1 })
 }
 
+/// The number after a flag, or `usage` on stderr and exit code 2.
+fn number(args: &mut impl Iterator<Item = String>, usage: &str) -> f64 {
+    args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+        eprintln!("{usage}");
+        std::process::exit(2)
+    })
+}
+
 fn main() {
     let mut seconds = 14.0;
     let mut no_tknn = false;
@@ -103,41 +111,11 @@ fn main() {
             "--bearing-gap" => config.bearing_max_gap_s = 0.1,
             // Session 16: range-sensor clocks timed against extrapolated
             // reference tracks; 0 gives the earlier within-span estimate.
-            "--clock-extrapolate" => match args.next().and_then(|s| s.parse().ok()) {
-                Some(s) => config.clock_extrapolate_s = s,
-                None => {
-                    eprintln!("--clock-extrapolate needs a number of seconds");
-                    std::process::exit(2);
-                }
-            },
-            "--jerk-psd" => match args.next().and_then(|s| s.parse().ok()) {
-                Some(q) => config.jerk_psd_m2_per_s5 = q,
-                None => {
-                    eprintln!("--jerk-psd needs m²/s⁵");
-                    std::process::exit(2);
-                }
-            },
-            "--steady-psd" => match args.next().and_then(|s| s.parse().ok()) {
-                Some(q) => config.steady_jerk_psd_m2_per_s5 = q,
-                None => {
-                    eprintln!("--steady-psd needs m²/s⁵ (0: one mode)");
-                    std::process::exit(2);
-                }
-            },
-            "--centroid-sigma" => match args.next().and_then(|s| s.parse().ok()) {
-                Some(f) => config.centroid_sigma_fraction = f,
-                None => {
-                    eprintln!("--centroid-sigma needs a fraction of the drone's size");
-                    std::process::exit(2);
-                }
-            },
-            "--mode-switch" => match args.next().and_then(|s| s.parse().ok()) {
-                Some(s) => config.mode_switch_s = s,
-                None => {
-                    eprintln!("--mode-switch needs seconds");
-                    std::process::exit(2);
-                }
-            },
+            "--clock-extrapolate" => config.clock_extrapolate_s = number(&mut args, "--clock-extrapolate needs a number of seconds"),
+            "--jerk-psd" => config.jerk_psd_m2_per_s5 = number(&mut args, "--jerk-psd needs m²/s⁵"),
+            "--steady-psd" => config.steady_jerk_psd_m2_per_s5 = number(&mut args, "--steady-psd needs m²/s⁵ (0: one mode)"),
+            "--centroid-sigma" => config.centroid_sigma_fraction = number(&mut args, "--centroid-sigma needs a fraction of the drone's size"),
+            "--mode-switch" => config.mode_switch_s = number(&mut args, "--mode-switch needs seconds"),
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
                 Err(e) => {

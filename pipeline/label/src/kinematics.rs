@@ -187,15 +187,16 @@ impl Trajectory {
         let sorted: Vec<&PositionMeasurement> = order.iter().map(|&i| &measurements[i]).collect();
         // The first few measurements are not gated: the velocity is not yet known.
         let warmup = 3;
-        if !model.has_modes() {
-            let pass = filter_smooth(&sorted, &model, &|_| model.jerk_psd_m2_per_s5, Some(warmup))?;
-            let rejected = pass.rejected.iter().map(|&n| order[n]).collect();
-            return Some(Self { model, steps: pass.steps, rejected, nis_sum: pass.nis_sum, accepted: pass.accepted });
-        }
-        let fit = modes::fit_modes(&sorted, &model, warmup)?;
-        let kept: Vec<&PositionMeasurement> = fit.accepted.iter().map(|&n| sorted[n]).collect();
-        let pass = filter_smooth(&kept, &model, &|n| fit.psd[n], None)?;
-        let rejected = fit.rejected.iter().map(|&n| order[n]).collect();
+        // Positions in `sorted` that the gate rejected, and the pass.
+        let (rejected, pass) = if model.has_modes() {
+            let fit = modes::fit_modes(&sorted, &model, warmup)?;
+            let kept: Vec<&PositionMeasurement> = fit.accepted.iter().map(|&n| sorted[n]).collect();
+            (fit.rejected, filter_smooth(&kept, &model, &|n| fit.psd[n], None)?)
+        } else {
+            let mut pass = filter_smooth(&sorted, &model, &|_| model.jerk_psd_m2_per_s5, Some(warmup))?;
+            (std::mem::take(&mut pass.rejected), pass)
+        };
+        let rejected = rejected.iter().map(|&n| order[n]).collect();
         Some(Self { model, steps: pass.steps, rejected, nis_sum: pass.nis_sum, accepted: pass.accepted })
     }
 
@@ -261,6 +262,19 @@ impl Trajectory {
     }
 }
 
+/// The Kalman update of a predicted state `xp`, `pp` by a position
+/// measurement with covariance `r`, its innovation and the inverse of the
+/// innovation covariance: K = P Hᵀ S⁻¹ with H = [I 0 0], the covariance in
+/// Joseph form for numerical symmetry.
+fn update(xp: &Vec9, pp: &Mat9, innovation: &Vector3<f64>, s_inv: &Matrix3<f64>, r: &Matrix3<f64>) -> (Vec9, Mat9) {
+    let pht: SMatrix<f64, 9, 3> = pp.fixed_view::<9, 3>(0, 0).into_owned();
+    let k = pht * s_inv;
+    let mut ikh = Mat9::identity();
+    let kh = ikh.fixed_view::<9, 3>(0, 0) - k;
+    ikh.fixed_view_mut::<9, 3>(0, 0).copy_from(&kh);
+    (xp + k * innovation, ikh * pp * ikh.transpose() + k * r * k.transpose())
+}
+
 /// One filter-and-smoother pass.
 struct Pass {
     steps: Vec<Step>,
@@ -310,15 +324,7 @@ fn filter_smooth(
             rejected.push(n);
             continue;
         }
-        // K = P Hᵀ S⁻¹ with H = [I 0 0].
-        let pht: SMatrix<f64, 9, 3> = pp.fixed_view::<9, 3>(0, 0).into_owned();
-        let k = pht * s_inv;
-        let xf = xp + k * innovation;
-        // Joseph form for numerical symmetry.
-        let mut ikh = Mat9::identity();
-        let kh = ikh.fixed_view::<9, 3>(0, 0) - k;
-        ikh.fixed_view_mut::<9, 3>(0, 0).copy_from(&kh);
-        let pf = ikh * pp * ikh.transpose() + k * m.covariance_m2 * k.transpose();
+        let (xf, pf) = update(&xp, &pp, &innovation, &s_inv, &m.covariance_m2);
         nis_sum += nis;
         accepted += 1;
         steps.push(Step { time_s: m.time_s, psd: q, filtered: xf, filtered_cov: pf, smoothed: xf, smoothed_cov: pf });

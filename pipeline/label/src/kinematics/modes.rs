@@ -13,9 +13,9 @@
 //! coarse radar alone is thus averaged over as many scans as the data say
 //! it lasted, while a manoeuvre keeps the wide noise it needs.
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Vector3};
 
-use super::{KinematicModel, Mat9, PositionMeasurement, Vec9, initial_state, process_noise, transition};
+use super::{KinematicModel, Mat9, PositionMeasurement, Vec9, initial_state, process_noise, transition, update};
 
 const MODES: usize = 2;
 
@@ -85,7 +85,7 @@ pub(super) fn fit_modes(sorted: &[&PositionMeasurement], model: &KinematicModel,
                 None => ok = false,
             }
         }
-        let innovation: [nalgebra::Vector3<f64>; MODES] =
+        let innovation: [Vector3<f64>; MODES] =
             std::array::from_fn(|j| m.position_in_rig - xp[j].fixed_rows::<3>(0));
         let nis: [f64; MODES] = std::array::from_fn(|j| (innovation[j].transpose() * s_inv[j] * innovation[j])[(0, 0)]);
         if !ok || (n >= warmup && nis[MODES - 1] > model.gate_chi2) {
@@ -94,13 +94,8 @@ pub(super) fn fit_modes(sorted: &[&PositionMeasurement], model: &KinematicModel,
         }
         let mut log_post = [0.0; MODES];
         for j in 0..MODES {
-            let pht: nalgebra::SMatrix<f64, 9, 3> = pp[j].fixed_view::<9, 3>(0, 0).into_owned();
-            let k = pht * s_inv[j];
-            x[j] = xp[j] + k * innovation[j];
-            let mut ikh = Mat9::identity();
-            let kh = ikh.fixed_view::<9, 3>(0, 0) - k;
-            ikh.fixed_view_mut::<9, 3>(0, 0).copy_from(&kh);
-            let pf = ikh * pp[j] * ikh.transpose() + k * m.covariance_m2 * k.transpose();
+            let (xf, pf) = update(&xp[j], &pp[j], &innovation[j], &s_inv[j], &m.covariance_m2);
+            x[j] = xf;
             p[j] = (pf + pf.transpose()) * 0.5;
             log_post[j] = c[j].ln() - 0.5 * (nis[j] + log_det[j]);
         }

@@ -143,8 +143,9 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
         }
         if t.range_m <= 50.0 {
             let e = |a: [f64; 3], b: [f64; 3]| Vector3::from(a).metric_distance(&Vector3::from(b));
-            pos.push(e(r.position_in_rig_m, t.position_m));
-            within += usize::from(e(r.position_in_rig_m, t.position_m) <= 2.0 * r.position_sigma_m);
+            let error_m = e(r.position_in_rig_m, t.position_m);
+            pos.push(error_m);
+            within += usize::from(error_m <= 2.0 * r.position_sigma_m);
             vel.push(e(r.velocity_in_rig_mps, t.velocity_mps));
         }
     }
