@@ -220,7 +220,12 @@ impl Labeller<'_> {
             let Some(ray) = self.camera.lift(&label_px) else { return Err(Reject::Uncertain) };
             let d = rig_from_camera.rotation * ray.into_inner();
             let origin = rig_from_camera.translation.vector;
-            let cov: nalgebra::Matrix3<f64> = state.covariance.fixed_view::<3, 3>(0, 0).into_owned();
+            // The track's covariance with what `retimed_sigma` adds to it:
+            // the clock's σ along the velocity and the centroid floor.
+            let v = state.velocity();
+            let cov: nalgebra::Matrix3<f64> = state.covariance.fixed_view::<3, 3>(0, 0).into_owned()
+                + v * v.transpose() * self.offset_sigma_s.powi(2)
+                + nalgebra::Matrix3::identity() * centroid_sigma.powi(2);
             let Some(info) = cov.try_inverse() else { return Err(Reject::Uncertain) };
             let dd = (d.transpose() * info * d)[(0, 0)];
             if !(dd > 0.0) {
@@ -256,5 +261,82 @@ impl Labeller<'_> {
             projected_size_px,
             evidence,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Matrix3, Vector2};
+
+    use super::*;
+    use crate::kinematics::{PositionMeasurement, Trajectory};
+    use crate::tracks::Track;
+
+    /// A drone flying away from the camera at 10 m/s (3 m/s across), seen
+    /// by a radar-like sensor at 15 Hz (0.1 m in range, 0.8 m across): too
+    /// coarse for a label without the image, fine along the camera ray.
+    fn receding_track(config: &LabelConfig) -> (DroneTrajectory, impl Fn(f64) -> (Vector3<f64>, Vector3<f64>)) {
+        let truth = |t: f64| (Vector3::new(3.0 * t - 3.0, 0.5, 20.0 + 10.0 * t), Vector3::new(3.0, 0.0, 10.0));
+        let measurements: Vec<PositionMeasurement> = (0..45)
+            .map(|k| {
+                let t = k as f64 / 15.0;
+                let p = truth(t).0;
+                let r = p.normalize();
+                PositionMeasurement {
+                    time_s: t,
+                    position_in_rig: p,
+                    covariance_m2: Matrix3::identity() * 0.64 + r * r.transpose() * (0.01 - 0.64),
+                }
+            })
+            .collect();
+        let trajectory = Trajectory::fit(&measurements, config.kinematic_model()).expect("a track");
+        let drone = DroneTrajectory {
+            tracks: vec![Track { clusters: Vec::new(), trajectory, bearings: None }],
+            max_position_sigma_m: config.image_fusion_max_sigma_m,
+            max_extrapolation_s: config.grow_s,
+        };
+        (drone, truth)
+    }
+
+    /// A coarse track labelled through an image cue is put on the cue's
+    /// ray, which removes the clock's error across the ray but not along
+    /// it: at 10 m/s away from the camera a clock σ of 50 ms is 0.5 m of
+    /// range, so the label is refused, and with 5 ms it is given.
+    #[test]
+    fn a_label_on_the_cue_ray_keeps_the_clock_sigma_along_it() {
+        let config = LabelConfig::default();
+        let camera = MeiCamera::new(1.2, [700.0, 700.0, 640.0, 360.0], [-0.05, 0.01, 0.0, 0.0], [1280, 720]).unwrap();
+        let (drone, truth) = receding_track(&config);
+        let structure = VoxelMap::default();
+        let t = 1.5;
+        let (p, v) = truth(t);
+        let (pixel, j) = camera.project_with_jacobian(&p).expect("in view");
+        let cue = ImageMotion {
+            source: CueSource::Blob,
+            position_px: pixel,
+            velocity_px_per_s: j * v,
+            acceleration_px_per_s2: None,
+            size_px: 3.0,
+        };
+        let label = |offset_sigma_s: f64| {
+            let labeller = Labeller {
+                camera: &camera,
+                camera_from_rig: Isometry3::identity(),
+                drone: &drone,
+                config: &config,
+                extent_m: 0.35,
+                rotation_sigma_rad: 0.001,
+                offset_sigma_s,
+                structure: &structure,
+                camera_in_rig: Vector3::zeros(),
+            };
+            labeller.label(1_500_000_000, t, Some(t - 1.0 / 30.0), std::slice::from_ref(&cue))
+        };
+        let precise = label(0.005).expect("a 5-ms clock gives a label");
+        assert!(precise.evidence.is_some(), "the label comes through the cue");
+        let error_m = (Vector3::from(precise.position_in_rig_m) - p).norm();
+        assert!(error_m < 0.15 && precise.position_sigma_m <= config.max_position_sigma_m, "{error_m} m, σ {}", precise.position_sigma_m);
+        assert!((Vector2::from(precise.pixel) - pixel).norm() < 1.0);
+        assert_eq!(label(0.05).err(), Some(Reject::Uncertain));
     }
 }
