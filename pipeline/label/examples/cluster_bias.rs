@@ -17,7 +17,6 @@ mod common;
 
 use nalgebra::Vector3;
 use uavcast_label::LabelConfig;
-use uavcast_sim::DroneType;
 
 fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
@@ -39,17 +38,11 @@ fn main() {
             });
             continue;
         }
-        let p: Vec<&str> = a.split(':').collect();
-        let (Some(seed), Some(drone), Some(light), Some(ros)) = (
-            p.first().and_then(|s| s.parse::<u64>().ok()),
-            p.get(1).and_then(|d| DroneType::ALL.iter().copied().find(|x| x.name() == *d)),
-            p.get(2),
-            p.get(3),
-        ) else {
+        let Some(case) = common::parse_case(&a) else {
             eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2");
             std::process::exit(2)
         };
-        cases.push((seed, drone, *light == "night", *ros == "ros1"));
+        cases.push(case);
     }
     println!("| seed | drone | sensor | clusters | points p50 | extent p50 m | along-ray p50 m | along / extent p50 | across p50 m | |offset| p50 m |");
     println!("|---|---|---|---|---|---|---|---|---|---|");

@@ -26,7 +26,6 @@ mod common;
 use std::collections::{BTreeMap, HashMap, HashSet};
 
 use uavcast_label::LabelConfig;
-use uavcast_sim::DroneType;
 
 fn main() {
     let mut seconds = 14.0;
@@ -86,17 +85,11 @@ fn main() {
             per_frame = true;
             continue;
         }
-        let p: Vec<&str> = a.split(':').collect();
-        let (Some(seed), Some(drone), Some(light), Some(ros)) = (
-            p.first().and_then(|s| s.parse::<u64>().ok()),
-            p.get(1).and_then(|d| DroneType::ALL.iter().copied().find(|x| x.name() == *d)),
-            p.get(2),
-            p.get(3),
-        ) else {
+        let Some(case) = common::parse_case(&a) else {
             eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2");
             std::process::exit(2)
         };
-        cases.push((seed, drone, *light == "night", *ros == "ros1"));
+        cases.push(case);
     }
     for (seed, drone, night, ros1) in cases {
         let mut log = common::sim(seed, seconds, drone, night, ros1);

@@ -229,3 +229,12 @@ impl Figures {
         )
     }
 }
+
+/// A `SEED:DRONE:day|night:ros1|ros2` case of the examples: seed, drone,
+/// night, ROS 1.
+pub fn parse_case(s: &str) -> Option<(u64, DroneType, bool, bool)> {
+    let p: Vec<&str> = s.split(':').collect();
+    let seed = p.first()?.parse::<u64>().ok()?;
+    let drone = DroneType::ALL.iter().copied().find(|x| Some(&x.name()) == p.get(1))?;
+    Some((seed, drone, *p.get(2)? == "night", *p.get(3)? == "ros1"))
+}
