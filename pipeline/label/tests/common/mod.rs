@@ -111,6 +111,11 @@ pub struct Figures {
     pub labels_not_visible: usize,
     /// Angle between the estimated and the true rotation correction, degrees.
     pub rotation_error_deg: f64,
+    /// That error split about the labels' mean viewing ray (a roll about
+    /// the line of sight, which a track seen in a narrow cone hardly shows)
+    /// and across it, degrees; NaN without labels in the image.
+    pub rotation_error_about_view_deg: f64,
+    pub rotation_error_across_view_deg: f64,
     /// |estimated − true| camera offset against the reference sensor, ms.
     pub camera_offset_error_ms: f64,
     /// The σ the labeller claims for that offset, ms.
@@ -171,10 +176,23 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
     f.p90_pos_m = quantile(&mut pos, 0.9);
     f.median_vel_mps = quantile(&mut vel, 0.5);
     let s = &out.summary;
-    f.rotation_error_deg = s.rotation_correction.as_ref().map_or_else(
-        || rotation_error_deg(log, &uavcast_label::RotationCorrection { axis_angle_rad: [0.0; 3], angle_deg: 0.0, sigma_deg: f64::NAN }),
-        |r| rotation_error_deg(log, r),
-    );
+    let none = uavcast_label::RotationCorrection { axis_angle_rad: [0.0; 3], angle_deg: 0.0, sigma_deg: f64::NAN };
+    let estimate = s.rotation_correction.as_ref().unwrap_or(&none);
+    f.rotation_error_deg = rotation_error_deg(log, estimate);
+    let view = out
+        .rows
+        .iter()
+        .filter_map(|r| log.camera.lift(&nalgebra::Vector2::from(r.pixel)))
+        .fold(Vector3::zeros(), |a, ray| a + ray.into_inner());
+    let (about, across) = if view.norm() > 0.0 {
+        let error = rotation_error_vector(log, estimate);
+        let along = error.dot(&view.normalize());
+        (along.abs().to_degrees(), (error - view.normalize() * along).norm().to_degrees())
+    } else {
+        (f64::NAN, f64::NAN)
+    };
+    f.rotation_error_about_view_deg = about;
+    f.rotation_error_across_view_deg = across;
     // Clocks: sensor_ns = camera_ns + offset ⇒ t_camera = t_sensor − offset.
     let mut worst: f64 = 0.0;
     let mut cam_err = f64::NAN;
@@ -198,17 +216,22 @@ pub fn figures(log: &SimLog, out: &LabelOutput) -> Figures {
 /// Angle of `estimate · truth⁻¹`, degrees: camera_from_rig(true) =
 /// E · camera_from_rig(reported), E = exp(axis · angle).
 pub fn rotation_error_deg(log: &SimLog, estimate: &uavcast_label::RotationCorrection) -> f64 {
+    rotation_error_vector(log, estimate).norm().to_degrees()
+}
+
+/// `estimate · truth⁻¹` as a rotation vector in the camera frame, rad.
+pub fn rotation_error_vector(log: &SimLog, estimate: &uavcast_label::RotationCorrection) -> Vector3<f64> {
     let axis = Vector3::from(log.truth.camera.extrinsic_error_axis_in_camera);
     let e_true = UnitQuaternion::from_scaled_axis(axis * log.truth.camera.extrinsic_error_deg.to_radians());
     let e_est = UnitQuaternion::from_scaled_axis(Vector3::from(estimate.axis_angle_rad));
-    (e_est * e_true.inverse()).angle().to_degrees()
+    (e_est * e_true.inverse()).scaled_axis()
 }
 
 impl Figures {
     /// One line for the report.
     pub fn line(&self) -> String {
         format!(
-            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m (within 2σ {:.2}) vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° | cam clock err {:.1} ms (σ {:.1}) sensor {:.1} ms",
+            "labels {:4} | px median {:5.2} p90 {:6.2} | 3-D median {:.3} m p90 {:.3} m (within 2σ {:.2}) vel {:.3} m/s | coverage {:.2} ({} vis) observable {:.2} ({}) | not-in-image {} not-visible {} | rot err {:.3}° (about the view {:.3}°, across {:.3}°) | cam clock err {:.1} ms (σ {:.1}) sensor {:.1} ms",
             self.labels,
             self.median_px,
             self.p90_px,
@@ -223,6 +246,8 @@ impl Figures {
             self.labels_not_in_image,
             self.labels_not_visible,
             self.rotation_error_deg,
+            self.rotation_error_about_view_deg,
+            self.rotation_error_across_view_deg,
             self.camera_offset_error_ms,
             self.camera_offset_sigma_ms,
             self.sensor_offset_error_ms
