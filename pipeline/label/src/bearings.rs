@@ -42,6 +42,7 @@ use uavcast_geometry::MeiCamera;
 use crate::cluster::Cluster;
 use crate::cues::{CueSource, ImageMotion, cue_sigma_px};
 use crate::kinematics::{PositionMeasurement, SmoothedState, Trajectory};
+use crate::rotation::RotationUncertainty;
 use crate::tracks::{BearingSupport, SensorNoise, Track, TrackParams, cluster_measurements};
 
 /// σ of a bearing measurement along its ray, m: no range information.
@@ -55,7 +56,7 @@ pub(crate) struct BearingCamera<'a> {
     /// Camera time + this = reference time, s.
     pub camera_offset_s: f64,
     pub offset_sigma_s: f64,
-    pub rotation_sigma_rad: f64,
+    pub rotation: RotationUncertainty,
     /// The drone's size, m (NaN: unknown).
     pub extent_m: f64,
     /// A cue's σ is 1 px plus this fraction of the drone's projected size.
@@ -295,11 +296,12 @@ fn predict(camera: &BearingCamera<'_>, state: &SmoothedState) -> Option<Predicti
     let r = camera.camera_from_rig.rotation.to_rotation_matrix();
     let cov_cam = r.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r.matrix().transpose();
     let px_per_m = j.singular_values().max();
-    let px_per_rad = px_per_m * p_cam.norm();
     let (velocity_px_per_s, velocity_sigma_px_per_s) = state.image_velocity(&j, &r);
-    let extra =
-        (px_per_rad * camera.rotation_sigma_rad).powi(2) + (velocity_px_per_s.norm() * camera.offset_sigma_s).powi(2);
-    Some(Prediction { pixel, cov_px: j * cov_cam * j.transpose() + Matrix2::identity() * extra, px_per_m, velocity_px_per_s, velocity_sigma_px_per_s })
+    let extra = (velocity_px_per_s.norm() * camera.offset_sigma_s).powi(2);
+    let cov_px = j * cov_cam * j.transpose()
+        + camera.rotation.pixel_covariance_px2(&j, &p_cam)
+        + Matrix2::identity() * extra;
+    Some(Prediction { pixel, cov_px, px_per_m, velocity_px_per_s, velocity_sigma_px_per_s })
 }
 
 /// The bearing as a position measurement on its ray (see the module docs),
@@ -316,11 +318,12 @@ fn bearing_measurement(trajectory: &Trajectory, b: &Bearing, camera: &BearingCam
         return None;
     }
     let obs = prediction.cue_sigma_px(b.size_px, camera);
-    let across = (obs / prediction.px_per_m).powi(2)
-        + (along * camera.rotation_sigma_rad).powi(2)
-        + (state.velocity().norm() * camera.offset_sigma_s).powi(2);
+    let across = (obs / prediction.px_per_m).powi(2) + (state.velocity().norm() * camera.offset_sigma_s).powi(2);
     let ddt = d * d.transpose();
-    let covariance = ddt * ALONG_RAY_SIGMA_M.powi(2) + (Matrix3::identity() - ddt) * across;
+    // Where the rotation's error puts the point of the ray (rig frame).
+    let r_rig = rig_from_camera.rotation.to_rotation_matrix();
+    let rotation_m2 = r_rig.matrix() * camera.rotation.point_covariance_m2(&(ray_cam * along)) * r_rig.matrix().transpose();
+    let covariance = ddt * ALONG_RAY_SIGMA_M.powi(2) + (Matrix3::identity() - ddt) * across + rotation_m2;
     Some(PositionMeasurement { time_s: b.time_s, position_in_rig: origin + d * along, covariance_m2: covariance })
 }
 

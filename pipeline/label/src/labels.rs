@@ -33,6 +33,7 @@ use uavcast_geometry::MeiCamera;
 use crate::cues::{CueSource, ImageMotion, cue_sigma_px};
 use crate::drone::DroneTrajectory;
 use crate::output::{ImageEvidence, LabelRow};
+use crate::rotation::RotationUncertainty;
 use crate::LabelConfig;
 
 /// Why a frame got no label.
@@ -51,7 +52,8 @@ pub(crate) struct Labeller<'a> {
     pub config: &'a LabelConfig,
     /// The drone's size, m (NaN when unknown).
     pub extent_m: f64,
-    pub rotation_sigma_rad: f64,
+    /// The aligned camera rotation's uncertainty.
+    pub rotation: RotationUncertainty,
     /// σ of the camera clock offset, s: a re-timed state is that uncertain
     /// along its velocity.
     pub offset_sigma_s: f64,
@@ -104,7 +106,6 @@ impl Labeller<'_> {
         let r_cam = self.camera_from_rig.rotation.to_rotation_matrix();
         let cov_cam = r_cam.matrix() * state.covariance.fixed_view::<3, 3>(0, 0) * r_cam.matrix().transpose();
         let cov_px: Matrix2<f64> = j * cov_cam * j.transpose();
-        let px_per_rad = j.singular_values().max() * pc.norm();
         let px_per_m = j.singular_values().max();
         let projected_size_px = if self.extent_m.is_finite() { self.extent_m * px_per_m } else { f64::NAN };
         let (pixel_velocity, pixel_velocity_sigma) = state.image_velocity(&j, &r_cam);
@@ -138,8 +139,7 @@ impl Labeller<'_> {
         if needs_image && (!cfg.image_fusion || position_sigma > cfg.image_fusion_max_sigma_m) {
             return Err(Reject::Uncertain);
         }
-        let sigma_pred = (cov_px.symmetric_eigenvalues().max().max(0.0)
-            + (px_per_rad * self.rotation_sigma_rad).powi(2)
+        let sigma_pred = ((cov_px + self.rotation.pixel_covariance_px2(&j, &pc)).symmetric_eigenvalues().max().max(0.0)
             + (pixel_velocity.norm() * self.offset_sigma_s).powi(2))
         .sqrt();
 
@@ -234,7 +234,8 @@ impl Labeller<'_> {
             let s_along = (d.transpose() * info * (p_rig - origin))[(0, 0)] / dd;
             let fused = origin + d * s_along;
             let across = sigma_px / px_per_m.max(1e-9);
-            let sigma = (1.0 / dd + across * across + (self.rotation_sigma_rad * s_along).powi(2)).sqrt();
+            let rotation_across = self.rotation.across_ray_sigma_rad(&ray.into_inner()) * s_along;
+            let sigma = (1.0 / dd + across * across + rotation_across.powi(2)).sqrt();
             if sigma > cfg.max_position_sigma_m {
                 return Err(Reject::Uncertain);
             }
@@ -325,7 +326,7 @@ mod tests {
                 drone: &drone,
                 config: &config,
                 extent_m: 0.35,
-                rotation_sigma_rad: 0.001,
+                rotation: RotationUncertainty::isotropic(0.001),
                 offset_sigma_s,
                 structure: &structure,
                 camera_in_rig: Vector3::zeros(),

@@ -54,6 +54,7 @@ pub mod kinematics;
 pub mod labels;
 mod output;
 mod pipeline;
+pub mod rotation;
 pub mod static_map;
 pub mod tknn;
 pub mod tracks;

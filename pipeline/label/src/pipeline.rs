@@ -36,6 +36,7 @@ use crate::drone::DroneTrajectory;
 use crate::edges::{EdgeMap, EdgeRotation, StripAxis, align_edges, jackknife_sigma_rad};
 use crate::ingest::{RangeData, read_range_data};
 use crate::output::*;
+use crate::rotation::RotationUncertainty;
 use crate::tknn::{Frame, TknnStats, temporal_knn};
 use crate::tracks::{SensorNoise, Track, build_tracks, nearest_centroid_links};
 use crate::{LabelConfig, LabelError};
@@ -360,6 +361,7 @@ pub fn label_log<R: Read + Seek>(
     // Cues and alignment.
     let mut correction = nalgebra::UnitQuaternion::identity();
     let mut camera_offset_s = 0.0;
+    let mut rotation_uncertainty = RotationUncertainty::zero();
     let mut cues = Cues { frames: vec![Vec::new(); times_s.len()], ..Cues::default() };
     let mut diagnostics = None;
     if config.align && !drone.tracks.is_empty() {
@@ -411,6 +413,8 @@ pub fn label_log<R: Read + Seek>(
             max_rotation_rad: rot,
             prior_rotation_rad,
             prior_rotation_sigma_rad: prior_sigma,
+            correlated_frames: config.correlated_frames(frame_dt_s),
+            prior_sigma_per_correlated_frame: grid_at_prior,
             grid_at_prior_rotation: grid_at_prior,
             lambda: config.align_lambda,
             scale: config.x2_scale,
@@ -460,16 +464,19 @@ pub fn label_log<R: Read + Seek>(
             // for the edge alone, 0.054° after Algorithm 2, whose local σ
             // said 0.004–0.010°): the edge's jackknife σ is the floor.
             let floor_deg = edge.as_ref().map(|c| c.jackknife_sigma_deg).filter(|s| s.is_finite()).unwrap_or(0.0);
+            rotation_uncertainty = a.rotation_uncertainty.floored(floor_deg.to_radians());
             summary.rotation_correction = Some(RotationCorrection {
                 axis_angle_rad: [w.x, w.y, w.z],
                 angle_deg: w.norm().to_degrees(),
-                sigma_deg: a.rotation_sigma_deg.max(floor_deg),
+                sigma_deg: rotation_uncertainty.max_sigma_rad().to_degrees(),
             });
         } else if let Some(c) = &edge {
             // Too few drone matches for Algorithm 2: the structure's rotation
             // alone (the clock offset stays unknown: 0).
             correction = c.rotation.correction;
             summary.rotation_correction = summary.edge_rotation.clone();
+            let sigma_deg = summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg);
+            rotation_uncertainty = RotationUncertainty::isotropic(sigma_deg.to_radians());
         }
         progress(Progress { stage: Stage::Aligning, done: 1, total: 1 });
         summary.seconds.align = lap(&mut since);
@@ -487,7 +494,6 @@ pub fn label_log<R: Read + Seek>(
         nalgebra::Translation3::from(correction * camera_from_rig.translation.vector),
         correction * camera_from_rig.rotation,
     );
-    let rotation_sigma_rad = summary.rotation_correction.as_ref().map_or(0.0, |r| r.sigma_deg.to_radians());
     // Without Algorithm 2 (too few drone matches: a hover gives no image
     // motion) the camera clock is unknown within ±max_clock_offset_s: a
     // uniform σ, so that a moving drone's labels say how uncertain they are
@@ -506,7 +512,7 @@ pub fn label_log<R: Read + Seek>(
             camera_from_rig: camera_from_rig_aligned,
             camera_offset_s,
             offset_sigma_s,
-            rotation_sigma_rad,
+            rotation: rotation_uncertainty,
             extent_m,
             size_fraction: config.snap_size_fraction,
         };
@@ -527,7 +533,7 @@ pub fn label_log<R: Read + Seek>(
         drone: &drone,
         config,
         extent_m,
-        rotation_sigma_rad,
+        rotation: rotation_uncertainty,
         offset_sigma_s,
         structure: &data.structure,
         camera_in_rig: rig.camera.rig_from_camera.translation.vector,

@@ -67,6 +67,8 @@ fn explore() {
             max_rotation_rad: rot,
             prior_rotation_rad: out.summary.edge_rotation.as_ref().map_or(Vector3::zeros(), |e| Vector3::from(e.axis_angle_rad)),
             prior_rotation_sigma_rad: if out.summary.edge_rotation.is_some() { c.edge_prior_sigma_deg.to_radians() } else { rot / 2.0 },
+            correlated_frames: 1.0,
+            prior_sigma_per_correlated_frame: false,
             grid_at_prior_rotation: out.summary.edge_rotation.is_some(),
             lambda: c.align_lambda,
             scale: c.x2_scale,

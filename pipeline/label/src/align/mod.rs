@@ -35,6 +35,7 @@ use nalgebra::{Isometry3, Matrix3, Matrix4, UnitQuaternion, Vector2, Vector3, Ve
 use uavcast_geometry::MeiCamera;
 
 use crate::cues::{CueSource, ImageMotion};
+use crate::rotation::RotationUncertainty;
 
 /// The drone's position (rig frame) at a reference-clock time, where the
 /// track is certain enough.
@@ -61,6 +62,16 @@ pub struct AlignParams {
     /// from static structure ([`crate::edges`]) with a narrow one.
     pub prior_rotation_rad: Vector3<f64>,
     pub prior_rotation_sigma_rad: f64,
+    /// How many frames share one error (at least 1; see
+    /// `LabelConfig::align_frame_correlation_s`): the loss summed over
+    /// frames counts each error that many times, so the reported
+    /// covariance is that count times the local Gauss–Newton one.
+    pub correlated_frames: f64,
+    /// Whether `prior_rotation_sigma_rad` has already been divided by
+    /// √`correlated_frames` to weigh a measured prior against the
+    /// over-counted frames (its own σ is that much larger); a prior that is
+    /// a bound keeps its σ.
+    pub prior_sigma_per_correlated_frame: bool,
     /// With a narrow prior the grid over δ keeps the rotation at the prior
     /// instead of solving it at each δ.
     pub grid_at_prior_rotation: bool,
@@ -103,8 +114,10 @@ pub struct Alignment {
     pub loss_final: f64,
     /// Uncertainty of the rotation (degrees) and the offset (s): the spread
     /// over the offset profile's confidence region, at least the local
-    /// Gauss–Newton σ.
+    /// Gauss–Newton σ. `rotation_sigma_deg` is the largest over the axes of
+    /// `rotation_uncertainty`.
     pub rotation_sigma_deg: f64,
+    pub rotation_uncertainty: RotationUncertainty,
     pub offset_sigma_s: f64,
     /// Angular diameter of the matched observations' directions, degrees: a
     /// drone seen only in one direction leaves the rotation about that
@@ -424,14 +437,20 @@ impl<'a> AlignProblem<'a> {
             }
             let mut jtj = Matrix4::zeros();
             let mut jtr = Vector4::zeros();
-            for (row, r) in jac.iter().zip(&r0) {
+            // The prior's rows (the first three) and the frames' apart:
+            // the frames' scale comes from their own residuals.
+            let mut prior_info = Matrix4::zeros();
+            for (i, (row, r)) in jac.iter().zip(&r0).enumerate() {
                 let j = Vector4::from_row_slice(row);
                 jtj += j * j.transpose();
                 jtr += j * *r;
+                if i < 3 {
+                    prior_info += j * j.transpose();
+                }
             }
-            let dof = (r0.len() as f64 - 4.0).max(1.0);
-            let sigma2 = r0.iter().map(|r| r * r).sum::<f64>() / dof;
-            cov = jtj.try_inverse().map(|inv| inv * sigma2);
+            let dof = (r0.len() as f64 - 3.0 - 4.0).max(1.0);
+            let sigma2 = r0.iter().skip(3).map(|r| r * r).sum::<f64>() / dof;
+            cov = self.honest_covariance(&(jtj - prior_info), &prior_info, sigma2);
             let mut improved = false;
             for _ in 0..6 {
                 let damped = jtj + Matrix4::from_diagonal(&jtj.diagonal()) * mu;
@@ -454,6 +473,15 @@ impl<'a> AlignProblem<'a> {
             }
         }
         (x, cov)
+    }
+
+    /// The covariance of θ from the frames' information (unit residual
+    /// weights, scaled by their variance `sigma2` and divided by the frames
+    /// that share one error) and the prior's at its own σ.
+    fn honest_covariance(&self, frames_info: &Matrix4<f64>, prior_info: &Matrix4<f64>, sigma2: f64) -> Option<Matrix4<f64>> {
+        let n = self.params.correlated_frames.max(1.0);
+        let prior = if self.params.prior_sigma_per_correlated_frame { prior_info / n } else { *prior_info };
+        (frames_info / (sigma2.max(1e-12) * n) + prior).try_inverse()
     }
 
     /// Frames with cues.
@@ -542,9 +570,9 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     // Twice the 90th-percentile angle from the mean direction: a diameter
     // that a few stray matches do not inflate.
     let spread = angles.get(((angles.len() as f64 - 1.0) * 0.9).round() as usize).map_or(0.0, |a| 2.0 * a.to_degrees());
-    let (gn_rot_sigma, gn_off_sigma) = cov.map_or((0.0, 0.0), |c| {
+    let (gn_rot, gn_off_sigma) = cov.map_or((Matrix3::zeros(), 0.0), |c| {
         let rc: Matrix3<f64> = c.fixed_view::<3, 3>(0, 0).into_owned();
-        (rc.symmetric_eigenvalues().max().max(0.0).sqrt().to_degrees(), c[(3, 3)].max(0.0).sqrt())
+        ((rc + rc.transpose()) / 2.0, c[(3, 3)].max(0.0).sqrt())
     });
     // The profile's uncertainty: the offsets whose loss is within
     // `profile_delta_loss` of the best are all consistent with the images;
@@ -553,11 +581,13 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     // a rotation along the motion). Never below the local Gauss–Newton σ.
     let within: Vec<&(f64, Vector3<f64>, f64)> =
         profile.iter().filter(|(_, _, l)| *l <= best_loss + p.profile_delta_loss).collect();
-    let from_best = |w: &Vector3<f64>| (rotation(w) * rotation(&best_omega).inverse()).angle();
+    let from_best = |w: &Vector3<f64>| (rotation(w) * rotation(&best_omega).inverse()).scaled_axis();
     let off_spread = within.iter().map(|(d, _, _)| (d - best_delta).abs()).fold(0.0, f64::max);
-    let rot_spread = within.iter().map(|(_, w, _)| from_best(w)).fold(0.0, f64::max);
+    // The widest rotation of the confidence region, as a direction: a
+    // straight flight trades the clock for a rotation about one axis.
+    let rot_spread = within.iter().map(|(_, w, _)| from_best(w)).fold(Vector3::zeros(), |a, b| if b.norm() > a.norm() { b } else { a });
     let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
-    let mut rot_sigma = rot_spread.to_degrees().max(gn_rot_sigma);
+    let mut uncertainty = RotationUncertainty { covariance_rad2: gn_rot + rot_spread * rot_spread.transpose() };
     // A profile that hardly rises anywhere in the search range does not
     // tell the clock: any offset is as consistent as the minimum, which
     // then sits where the cues' noise puts it (measured: an Avia-only rig,
@@ -567,8 +597,8 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     let clock_determined = profile_depth >= p.min_profile_depth;
     if !clock_determined {
         off_sigma = off_sigma.max(p.max_offset_s / 3f64.sqrt());
-        let all = profile.iter().map(|(_, w, _)| from_best(w)).fold(0.0, f64::max);
-        rot_sigma = rot_sigma.max(all.to_degrees());
+        let all = profile.iter().map(|(_, w, _)| from_best(w).norm()).fold(0.0, f64::max);
+        uncertainty = uncertainty.floored(all);
     }
     Some(Alignment {
         rotation_correction: rotation(&omega),
@@ -577,7 +607,8 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         frames_considered: considered,
         loss_initial: loss0 / considered as f64,
         loss_final: loss / considered as f64,
-        rotation_sigma_deg: rot_sigma,
+        rotation_sigma_deg: uncertainty.max_sigma_rad().to_degrees(),
+        rotation_uncertainty: uncertainty,
         offset_sigma_s: off_sigma,
         observed_spread_deg: spread,
         profile_depth,

@@ -39,6 +39,8 @@ fn params() -> AlignParams {
         max_rotation_rad: 4f64.to_radians(),
         prior_rotation_rad: Vector3::zeros(),
         prior_rotation_sigma_rad: 2f64.to_radians(),
+        correlated_frames: 1.0,
+        prior_sigma_per_correlated_frame: false,
         grid_at_prior_rotation: false,
         lambda: 1.0,
         scale: [3.0, 60.0, 2000.0],
@@ -177,4 +179,65 @@ fn a_flat_profile_leaves_the_clock_unknown() {
     let curved = run(&|t| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -10.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos()), &mut rng);
     assert!(curved.clock_determined && curved.profile_depth > 100.0, "{curved:?}");
     assert!((curved.camera_offset_s - offset).abs() < 0.01 && curved.offset_sigma_s < 0.02, "{curved:?}");
+}
+
+/// A drone circling in a narrow cone (3 m across at 30 m, about 6°) with
+/// cue errors shared over 0.3-s blocks (a cluster's offset lasts as long
+/// as the view does): the rotation across the line of sight is measured,
+/// the roll about it is left to the prior, and the reported covariance says
+/// so — its widest axis lies along the view. Counting the nine frames of a
+/// block as one error makes the frames' part of the covariance nine times
+/// larger.
+#[test]
+fn a_narrow_cone_leaves_the_roll_about_the_view_uncertain() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let cam = camera();
+    let camera_from_rig = forward_rig_from_camera().inverse();
+    let path = |t: f64| Vector3::new(30.0, 1.5 * (0.7 * t).cos(), 2.0 + 1.5 * (0.7 * t).sin());
+    let offset = 0.05;
+    let times: Vec<f64> = (0..300).map(|k| f64::from(k) / 30.0).collect();
+    let px = |t_cam: f64| cam.project(&(camera_from_rig * nalgebra::Point3::from(path(t_cam + offset))).coords).unwrap();
+    let mut bias = Vector2::zeros();
+    let mut cues = vec![Vec::new(); times.len()];
+    for k in 0..times.len() - 2 {
+        if k % 9 == 0 {
+            bias = Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5) * 2.0;
+        }
+        let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+        cues[k].push(orb_cue([t0, t1, t2], [px(t0) + bias, px(t1) + bias, px(t2) + bias]));
+    }
+    let track = |t: f64| (-1.0..11.0).contains(&t).then(|| path(t));
+    let run = |correlated_frames: f64, profile_delta_loss: f64| {
+        let params = AlignParams { correlated_frames, profile_delta_loss, ..params() };
+        align(&AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params)).unwrap()
+    };
+    let a = run(9.0, 9.0);
+    assert!(a.clock_determined && (a.camera_offset_s - offset).abs() < 0.02, "{a:?}");
+    let view = (camera_from_rig * nalgebra::Point3::from(path(0.0))).coords.normalize();
+    let eig = a.rotation_uncertainty.covariance_rad2.symmetric_eigen();
+    let (widest, _) = eig.eigenvalues.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1)).unwrap();
+    let axis = eig.eigenvectors.column(widest).into_owned();
+    let cov = a.rotation_uncertainty.covariance_rad2;
+    let about = (view.transpose() * cov * view)[(0, 0)].sqrt();
+    let across = a.rotation_uncertainty.across_ray_sigma_rad(&view);
+    assert!(axis.dot(&view).abs() > 0.98, "widest axis {axis:?}, view {view:?}");
+    assert!(about > 5.0 * across, "about the view {:.4}°, across {:.4}°", about.to_degrees(), across.to_degrees());
+    assert!((a.rotation_sigma_deg - a.rotation_uncertainty.max_sigma_rad().to_degrees()).abs() < 1e-12);
+    // The pixels near the drone hardly move with that roll.
+    let j = cam.jacobian(&(view * 30.0)).unwrap();
+    let px_sigma = a.rotation_uncertainty.pixel_covariance_px2(&j, &(view * 30.0)).symmetric_eigenvalues().max().sqrt();
+    let isotropic_px = a.rotation_sigma_deg.to_radians() * 30.0 * j.singular_values().max();
+    assert!(px_sigma < 0.5 * isotropic_px, "{px_sigma} px against {isotropic_px} px for one σ on every axis");
+    // The axes the frames decide (the two smallest): nine frames to an
+    // error, three times the local σ (the offset profile's spread left out).
+    let measured = |a: Alignment| {
+        let mut e: Vec<f64> = a.rotation_uncertainty.covariance_rad2.symmetric_eigenvalues().iter().map(|v| v.sqrt()).collect();
+        e.sort_by(f64::total_cmp);
+        [e[0], e[1]]
+    };
+    let (nine, one) = (measured(run(9.0, 1e-9)), measured(run(1.0, 1e-9)));
+    for (n, o) in nine.iter().zip(&one) {
+        assert!((n / o - 3.0).abs() < 0.3, "σ {nine:?} with nine frames to an error against {one:?} independent");
+    }
 }

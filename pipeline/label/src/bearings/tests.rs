@@ -125,7 +125,7 @@ fn fuse_with(s: &Scene, extent_m: f64, params: &BearingParams, config: &LabelCon
         camera_from_rig: s.camera_from_rig,
         camera_offset_s: 0.0,
         offset_sigma_s: 0.002,
-        rotation_sigma_rad: 0.0005,
+        rotation: crate::rotation::RotationUncertainty::isotropic(0.0005),
         extent_m,
         size_fraction: 0.25,
     };
