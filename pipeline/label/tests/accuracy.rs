@@ -14,7 +14,8 @@
 //! * no label on a frame where the drone is not visible (outside the image
 //!   or mostly occluded);
 //! * camera rotation error ≤ 0.2°: the angle of `estimate · truth⁻¹`, the
-//!   error as a rotation vector, not just its magnitude.
+//!   error as a rotation vector, not just its magnitude; and within 3× the
+//!   σ the summary claims for it.
 //!
 //! Where a criterion is measured not met on a case, the case says so and
 //! why (seed 9's `--no-align` ratio, 3.7×; seed 13, ignored); it is
@@ -77,6 +78,12 @@ fn run(case: Case) {
     assert_eq!(f.labels_not_in_image, 0, "[{name}] labels where the drone is outside the image");
     assert_eq!(f.labels_not_visible, 0, "[{name}] labels where the drone is not visible");
     assert!(f.rotation_error_deg <= 0.2, "[{name}] rotation error {:.3}° > 0.2° (spread {spread:.1}°)", f.rotation_error_deg);
+    let claimed = claimed_rotation_sigma_deg(&out);
+    assert!(f.rotation_error_deg <= 3.0 * claimed, "[{name}] rotation error {:.3}° > 3 × its σ {claimed:.3}°", f.rotation_error_deg);
+}
+
+fn claimed_rotation_sigma_deg(out: &uavcast_label::LabelOutput) -> f64 {
+    out.summary.rotation_correction.as_ref().map_or(f64::NAN, |r| r.sigma_deg)
 }
 
 #[test]
@@ -140,4 +147,31 @@ fn day_ros2_mavic3_radar_tail() {
 #[test]
 fn night_ros2_mavic2() {
     run(Case { seed: 21, seconds: 14.0, drone: DroneType::Mavic2, night: true, ros1: false, no_align_not_met: None });
+}
+
+/// Seed 35, never tuned on (session 19): a night Phantom 4 whose matched
+/// frames span a 7° cone, and night edges too weak to trust (the edge
+/// candidate 3.2° off, refused). The roll about that line of sight is not
+/// in the data: measured 0.57° off (0.56° of it about the view, 0.10°
+/// across), so the 0.2° criterion is NOT MET and printed. What is asserted
+/// is that the summary says so (σ 0.73°; 0.21° when the frames that share
+/// one error were counted as independent) and that the labels, near the
+/// drone where that roll hardly moves a pixel, stay precise.
+#[test]
+fn night_ros2_phantom4_narrow_view_claims_its_roll_uncertain() {
+    let log = common::sim(35, 14.0, DroneType::Phantom4, true, false);
+    let out = common::label(&log, &LabelConfig::default());
+    let f = common::figures(&log, &out);
+    let claimed = claimed_rotation_sigma_deg(&out);
+    eprintln!("[seed 35] {} | rotation σ {claimed:.3}°", f.line());
+    assert!(f.labels > 0 && f.median_px <= 3.0 && f.p90_px <= 8.0, "[seed 35] {}", f.line());
+    assert!(f.median_pos_m <= 0.3 && f.median_vel_mps <= 0.5, "[seed 35] {}", f.line());
+    assert_eq!(f.labels_not_visible, 0);
+    assert!(f.rotation_error_deg <= 2.0 * claimed, "[seed 35] rotation error {:.3}° > 2 × its σ {claimed:.3}°", f.rotation_error_deg);
+    if f.rotation_error_deg > 0.2 {
+        eprintln!(
+            "[seed 35] NOT MET: rotation error {:.3}° > 0.2° ({:.3}° of it about the labels' view, unobservable in a 7° cone)",
+            f.rotation_error_deg, f.rotation_error_about_view_deg
+        );
+    }
 }
