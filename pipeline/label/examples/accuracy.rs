@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--max-clock-offset S] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--max-clock-offset S] [--no-partial-view] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
@@ -23,7 +23,9 @@
 //! `--mode-switch` set the kinematics (`LabelConfig::jerk_psd_m2_per_s5`,
 //! `steady_jerk_psd_m2_per_s5` — 0: one mode — and `mode_switch_s`);
 //! `--centroid-sigma` the label σ floor (`centroid_sigma_fraction`);
-//! `--max-clock-offset` the clock search's reach (`max_clock_offset_s`). The
+//! `--max-clock-offset` the clock search's reach (`max_clock_offset_s`);
+//! `--no-partial-view` leaves the tracks unrefitted with the partial-view
+//! floor (`partial_view_floor`, session 19). The
 //! stderr line of each case also gives the fraction of labels within 50 m
 //! whose 3-D error is within twice their claimed σ. `--skip-no-align`
 //! leaves the `--no-align` run out (its column reads NaN); `--no-edges`
@@ -118,6 +120,7 @@ fn main() {
             "--centroid-sigma" => config.centroid_sigma_fraction = number(&mut args, "--centroid-sigma needs a fraction of the drone's size"),
             "--mode-switch" => config.mode_switch_s = number(&mut args, "--mode-switch needs seconds"),
             "--max-clock-offset" => config.max_clock_offset_s = number(&mut args, "--max-clock-offset needs seconds"),
+            "--no-partial-view" => config.partial_view_floor = false,
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
                 Err(e) => {

@@ -91,6 +91,11 @@ pub struct LabelConfig {
     pub radar_elevation_sigma_rad: f64,
     /// σ of a cluster centroid about the target's centre (size, visible side), m.
     pub target_sigma_m: f64,
+    /// Once the drone's size E is known, refit the tracks with a cluster
+    /// that spans e < E of it floored at (E − e)/√12: it sees only part of
+    /// the airframe (few returns, or the sensor's field of view cutting it),
+    /// and its centroid may be anywhere in the part it does not see.
+    pub partial_view_floor: bool,
     /// Per-point time gap that splits a cluster into two measurements, s.
     pub split_gap_s: f64,
 
@@ -321,6 +326,7 @@ impl Default for LabelConfig {
             radar_angle_sigma_rad: 0.021,
             radar_elevation_sigma_rad: 0.052,
             target_sigma_m: 0.1,
+            partial_view_floor: true,
             split_gap_s: 0.01,
             jerk_psd_m2_per_s5: 20.0,
             steady_jerk_psd_m2_per_s5: 0.2,
@@ -560,6 +566,7 @@ impl LabelConfig {
         TrackParams {
             model: self.kinematic_model(),
             target_sigma_m: self.target_sigma_m,
+            partial_view_extent_m: f64::NAN,
             split_gap_s: self.split_gap_s,
             min_tracklet_clusters: self.min_tracklet_clusters,
             link_gap_s: self.link_gap_s,

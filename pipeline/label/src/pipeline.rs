@@ -38,7 +38,7 @@ use crate::ingest::{RangeData, read_range_data};
 use crate::output::*;
 use crate::rotation::RotationUncertainty;
 use crate::tknn::{Frame, TknnStats, temporal_knn};
-use crate::tracks::{SensorNoise, Track, build_tracks, nearest_centroid_links};
+use crate::tracks::{SensorNoise, Track, TrackParams, build_tracks, nearest_centroid_links, refit};
 use crate::{LabelConfig, LabelError};
 
 const NS: f64 = 1e-9;
@@ -344,6 +344,16 @@ pub fn label_log<R: Read + Seek>(
     summary.seconds.merged_tracking = lap(&mut since);
     progress(Progress { stage: Stage::Tracking, done: 2, total: 2 });
     let extent_m = drone_extent_m(&tracks, &clusters);
+    let mut tracks = tracks;
+    let track_params = TrackParams {
+        partial_view_extent_m: if config.partial_view_floor { extent_m } else { f64::NAN },
+        ..config.track_params()
+    };
+    if track_params.partial_view_extent_m.is_finite() {
+        for t in &mut tracks {
+            refit(t, &clusters, &noise, &track_params);
+        }
+    }
     // The labeller sees the track as far as an image observation may still
     // make a label of it; crops are placed wherever a label may be; the
     // alignment uses only the well-measured parts of the track.
@@ -518,7 +528,7 @@ pub fn label_log<R: Read + Seek>(
         };
         let params = config.bearing_params();
         summary.bearings =
-            fuse_bearings(&mut drone.tracks, &clusters, &noise, &config.track_params(), &times_s, &cues.frames, &camera, &params);
+            fuse_bearings(&mut drone.tracks, &clusters, &noise, &track_params, &times_s, &cues.frames, &camera, &params);
         summary.seconds.bearings = lap(&mut since);
     }
 

@@ -76,6 +76,10 @@ pub struct TrackParams {
     pub model: KinematicModel,
     /// σ of a cluster centroid from the target's size and visible side, m.
     pub target_sigma_m: f64,
+    /// The drone's size E once known, m (NaN before): a cluster spanning
+    /// e < E of it is floored at (E − e)/√12 (see
+    /// `LabelConfig::partial_view_floor`).
+    pub partial_view_extent_m: f64,
     /// Gap in per-point times that splits a cluster into two measurements, s.
     pub split_gap_s: f64,
     pub min_tracklet_clusters: usize,
@@ -146,10 +150,32 @@ pub fn cluster_measurements(cluster: &Cluster, noise: &SensorNoise, params: &Tra
             acc + Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
         }) / n;
         let time = group.iter().map(|p| p.sensor_time_s).sum::<f64>() / n + shift;
-        let cov = noise.covariance(&mean, n, params.target_sigma_m);
+        let cov = noise.covariance(&mean, n, params.target_sigma_m.max(partial_view_sigma_m(cluster.extent_m, params)));
         out.push(PositionMeasurement { time_s: time, position_in_rig: mean, covariance_m2: cov });
     }
     out
+}
+
+/// σ of the centroid of a cluster that spans `cluster_extent_m` of an
+/// airframe of `params.partial_view_extent_m`: uniform over the part it
+/// does not see, (E − e)/√12; 0 with the size unknown.
+fn partial_view_sigma_m(cluster_extent_m: f64, params: &TrackParams) -> f64 {
+    let unseen = params.partial_view_extent_m - cluster_extent_m.max(0.0);
+    if unseen > 0.0 { unseen / 12f64.sqrt() } else { 0.0 }
+}
+
+/// Refits a track's trajectory from its clusters with `params` (e.g. once
+/// the drone's size is known); the track is kept as it was where the fit
+/// fails.
+pub fn refit(track: &mut Track, clusters: &[Cluster], noise: &[SensorNoise], params: &TrackParams) {
+    let meas: Vec<_> = track
+        .clusters
+        .iter()
+        .flat_map(|&c| cluster_measurements(&clusters[c], &noise[clusters[c].sensor_index], params))
+        .collect();
+    if let Some(trajectory) = Trajectory::fit(&meas, params.model) {
+        track.trajectory = trajectory;
+    }
 }
 
 fn find(parent: &mut [usize], mut i: usize) -> usize {
@@ -504,5 +530,45 @@ mod grow_tests {
         let loose = TrackParams { grow_max_sigma_m: f64::INFINITY, ..params };
         let joined = builder(&clusters, &noise, &loose).grow(track, &free);
         assert_eq!(joined.clusters.len(), 21, "without the limit the gate takes it");
+    }
+
+    /// A 1.2-m airframe entering a LiDAR's view (as seed 30's M300 does,
+    /// its first clusters 0.58, 0.19 and 0.12 m off the centre): the first
+    /// three clusters see 0.1, 0.4 and 0.8 m of it, their centroids 0.5,
+    /// 0.3 and 0.1 m to one side; the rest see all of it. Fitted as equals,
+    /// the track's start claims a σ the error overruns; refitted with the
+    /// partial-view floor it claims what it knows (error within 2σ) and
+    /// lies nearer the truth.
+    #[test]
+    fn a_partial_view_at_a_track_start_claims_its_uncertainty() {
+        let noise = [SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002)];
+        let path = |t: f64| Vector3::new(38.0 + 6.0 * t + 1.5 * t * t, 1.0 + 2.0 * t, 5.0);
+        let clusters: Vec<Cluster> = (0..30)
+            .map(|k| {
+                let t = f64::from(k) * 0.1;
+                let (bias, extent) = [(0.5, 0.1), (0.3, 0.4), (0.1, 0.8)].get(k as usize).copied().unwrap_or((0.0, 1.2));
+                let mut c = Cluster::single_point(path(t) + Vector3::y() * bias, t, k as usize);
+                c.extent_m = extent;
+                c
+            })
+            .collect();
+        let params = LabelConfig::default().track_params();
+        let mut track = builder(&clusters, &noise, &params).fit(&(0..30).collect::<Vec<_>>()).unwrap();
+        let start = |track: &Track| {
+            let s = track.trajectory.state_at(0.0);
+            ((s.position() - path(0.0)).norm(), s.position_sigma_m())
+        };
+        let (error_equal, sigma_equal) = start(&track);
+        assert!(error_equal > 2.0 * sigma_equal, "equal weights: {error_equal:.3} m off claiming {sigma_equal:.3} m");
+        let partial = TrackParams { partial_view_extent_m: 1.2, ..params };
+        refit(&mut track, &clusters, &noise, &partial);
+        let (error, sigma) = start(&track);
+        eprintln!("track start: equal weights {error_equal:.3} m off (σ {sigma_equal:.3}); partial-view floor {error:.3} m off (σ {sigma:.3})");
+        assert!(error <= 2.0 * sigma, "partial-view floor: {error:.3} m off claiming {sigma:.3} m");
+        assert!(error < error_equal, "{error:.3} m against {error_equal:.3} m");
+        // A full view is not floored above the target σ.
+        assert_eq!(partial_view_sigma_m(1.2, &partial), 0.0);
+        assert!((partial_view_sigma_m(0.2, &partial) - 1.0 / 12f64.sqrt()).abs() < 1e-12);
+        assert_eq!(partial_view_sigma_m(0.2, &params), 0.0, "size unknown");
     }
 }
