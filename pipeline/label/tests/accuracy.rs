@@ -18,8 +18,8 @@
 //!   σ the summary claims for it.
 //!
 //! Where a criterion is measured not met on a case, the case says so and
-//! why (seed 9's `--no-align` ratio, 3.7×; seed 13, ignored); it is
-//! printed as NOT MET, and every other criterion is still asserted.
+//! why (seed 13, ignored; seed 35's rotation); it is printed as NOT MET,
+//! and every other criterion is still asserted.
 
 mod common;
 
@@ -111,13 +111,13 @@ fn night_ros1_m300() {
         drone: DroneType::M300,
         night: true,
         ros1: true,
-        // Measured (session 17): 4.30 px against 1.17 (3.7×; 5.08 against
-        // 1.12, 4.5×, with one kinematic mode). The rig file's 1.65°
-        // rotation error and 177 ms clock offset partly cancel in the image
-        // on this slow (2.4 m/s) flight, and the steadier track makes the
-        // naive projection better too; the alignment still brings them to
-        // 0.069° and 30 ms.
-        no_align_not_met: Some("the rig file's rotation and clock errors partly cancel on this slow flight"),
+        // The --no-align ratio is the narrowest of the cases: the rig
+        // file's 1.65° rotation error and 177 ms clock offset partly cancel
+        // in the image on this slow (2.4 m/s) flight. Measured: 5.08 px
+        // against 1.12 (4.5×) with one kinematic mode, 4.30 against 1.17
+        // (3.7×, not met) with two (session 17), 4.84 against 1.18 (4.1×)
+        // with the partial-view floor (session 19).
+        no_align_not_met: None,
     });
 }
 
@@ -152,9 +152,9 @@ fn night_ros2_mavic2() {
 /// Seed 35, never tuned on (session 19): a night Phantom 4 whose matched
 /// frames span a 7° cone, and night edges too weak to trust (the edge
 /// candidate 3.2° off, refused). The roll about that line of sight is not
-/// in the data: measured 0.57° off (0.56° of it about the view, 0.10°
+/// in the data: measured 0.54° off (0.53° of it about the view, 0.10°
 /// across), so the 0.2° criterion is NOT MET and printed. What is asserted
-/// is that the summary says so (σ 0.73°; 0.21° when the frames that share
+/// is that the summary says so (σ 0.72°; 0.21° when the frames that share
 /// one error were counted as independent) and that the labels, near the
 /// drone where that roll hardly moves a pixel, stay precise.
 #[test]
