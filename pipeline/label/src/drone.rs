@@ -1,11 +1,13 @@
 //! The drone's trajectory as the labeller uses it: the selected tracks (on
 //! the reference clock) behind one query that returns the smoothed state
 //! only where the motion model is certain enough, and a sampled copy of the
-//! positions for the many lookups of the alignment.
+//! positions for the many lookups of the alignment; and the drone's size
+//! from the tracks' clusters.
 
 use nalgebra::Vector3;
 
 use crate::align::PositionSource;
+use crate::cluster::Cluster;
 use crate::kinematics::SmoothedState;
 use crate::tracks::Track;
 
@@ -88,4 +90,35 @@ impl PositionSource for SampledTrajectory {
         let b = self.positions.get(i + 1).copied().flatten().unwrap_or(a);
         Some(a + (b - a) * f)
     }
+}
+
+/// The drone's size from its clusters: each cluster's points moved back
+/// along the track's velocity to the cluster's mean time (a scan takes
+/// ~0.1 s, a drone smears by v·dt), then the 90th percentile of the extents
+/// of clusters with several points (one return has no extent), m.
+pub(crate) fn drone_extent_m(tracks: &[Track], clusters: &[Cluster]) -> f64 {
+    let mut e: Vec<f64> = Vec::new();
+    for t in tracks {
+        for &c in &t.clusters {
+            let c = &clusters[c];
+            if c.points.len() < 3 {
+                continue;
+            }
+            let v = t.trajectory.state_at(c.time_s).velocity();
+            let shift = c.time_s - c.sensor_time_s;
+            let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+            for p in &c.points {
+                let q = Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
+                    - v * (p.sensor_time_s + shift - c.time_s);
+                lo = lo.inf(&q);
+                hi = hi.sup(&q);
+            }
+            e.push((hi - lo).max());
+        }
+    }
+    if e.is_empty() {
+        return f64::NAN;
+    }
+    e.sort_by(f64::total_cmp);
+    e[((e.len() - 1) as f64 * 0.9).round() as usize]
 }

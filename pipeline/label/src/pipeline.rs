@@ -32,7 +32,7 @@ use crate::clock::{ClockModel, OffsetEstimate, estimate_offset};
 use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
-use crate::drone::DroneTrajectory;
+use crate::drone::{DroneTrajectory, drone_extent_m};
 use crate::edges::{EdgeMap, EdgeRotation, StripAxis, align_edges, jackknife_sigma_rad};
 use crate::ingest::{RangeData, read_range_data};
 use crate::output::*;
@@ -333,7 +333,7 @@ pub fn label_log<R: Read + Seek>(
     let clusters = retimed(&data, &clocks.models);
     let frames = frames_of(&data, &clusters, &clocks.models);
     progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
-    let (tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);
+    let (mut tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);
     summary.tknn_vectors_kept = stats.kept;
     summary.tknn_rejected_gradient = stats.rejected_gradient;
     summary.tknn_rejected_static = stats.rejected_static;
@@ -344,7 +344,6 @@ pub fn label_log<R: Read + Seek>(
     summary.seconds.merged_tracking = lap(&mut since);
     progress(Progress { stage: Stage::Tracking, done: 2, total: 2 });
     let extent_m = drone_extent_m(&tracks, &clusters);
-    let mut tracks = tracks;
     let track_params = TrackParams {
         partial_view_extent_m: if config.partial_view_floor { extent_m } else { f64::NAN },
         ..config.track_params()
@@ -680,35 +679,4 @@ fn median_interval_s(times_s: &[f64]) -> f64 {
     }
     d.sort_by(f64::total_cmp);
     d[d.len() / 2]
-}
-
-/// The drone's size from its clusters: each cluster's points moved back
-/// along the track's velocity to the cluster's mean time (a scan takes
-/// ~0.1 s, a drone smears by v·dt), then the 90th percentile of the extents
-/// of clusters with several points (one return has no extent), m.
-fn drone_extent_m(tracks: &[Track], clusters: &[Cluster]) -> f64 {
-    let mut e: Vec<f64> = Vec::new();
-    for t in tracks {
-        for &c in &t.clusters {
-            let c = &clusters[c];
-            if c.points.len() < 3 {
-                continue;
-            }
-            let v = t.trajectory.state_at(c.time_s).velocity();
-            let shift = c.time_s - c.sensor_time_s;
-            let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
-            for p in &c.points {
-                let q = Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
-                    - v * (p.sensor_time_s + shift - c.time_s);
-                lo = lo.inf(&q);
-                hi = hi.sup(&q);
-            }
-            e.push((hi - lo).max());
-        }
-    }
-    if e.is_empty() {
-        return f64::NAN;
-    }
-    e.sort_by(f64::total_cmp);
-    e[((e.len() - 1) as f64 * 0.9).round() as usize]
 }

@@ -32,9 +32,6 @@ struct Case {
     drone: DroneType,
     night: bool,
     ros1: bool,
-    /// Where the `--no-align` criterion is measured not met: why (the
-    /// ratio is printed, not asserted; every other criterion is).
-    no_align_not_met: Option<&'static str>,
 }
 
 fn run(case: Case) {
@@ -57,20 +54,12 @@ fn run(case: Case) {
     assert!(f.visible_frames_50m > 0, "[{name}] the drone is never visible within 50 m: pick another seed");
     assert!(f.median_px <= 3.0, "[{name}] median {:.2} px > 3", f.median_px);
     assert!(f.p90_px <= 8.0, "[{name}] p90 {:.2} px > 8", f.p90_px);
-    match case.no_align_not_met {
-        None => assert!(
-            naive.median_px >= 4.0 * f.median_px,
-            "[{name}] --no-align median {:.2} px is not 4× {:.2}",
-            naive.median_px,
-            f.median_px
-        ),
-        Some(why) => eprintln!(
-            "[{name}] NOT MET: --no-align median {:.2} px is {:.1}× {:.2} ({why})",
-            naive.median_px,
-            naive.median_px / f.median_px,
-            f.median_px
-        ),
-    }
+    assert!(
+        naive.median_px >= 4.0 * f.median_px,
+        "[{name}] --no-align median {:.2} px is not 4× {:.2}",
+        naive.median_px,
+        f.median_px
+    );
     assert!(f.median_pos_m <= 0.3, "[{name}] 3-D median {:.3} m > 0.3", f.median_pos_m);
     assert!(f.median_vel_mps <= 0.5, "[{name}] velocity median {:.3} m/s > 0.5", f.median_vel_mps);
     assert!(f.coverage >= 0.9, "[{name}] coverage {:.2} of visible frames within 50 m < 0.9", f.coverage);
@@ -88,43 +77,36 @@ fn claimed_rotation_sigma_deg(out: &uavcast_label::LabelOutput) -> f64 {
 
 #[test]
 fn day_ros2_mavic2() {
-    run(Case { seed: 4, seconds: 14.0, drone: DroneType::Mavic2, night: false, ros1: false, no_align_not_met: None });
+    run(Case { seed: 4, seconds: 14.0, drone: DroneType::Mavic2, night: false, ros1: false });
 }
 
 #[test]
 fn day_ros1_mavic3() {
-    run(Case { seed: 6, seconds: 14.0, drone: DroneType::Mavic3, night: false, ros1: true, no_align_not_met: None });
+    run(Case { seed: 6, seconds: 14.0, drone: DroneType::Mavic3, night: false, ros1: true });
 }
 
 #[test]
 fn night_ros2_phantom4() {
-    run(Case { seed: 8, seconds: 14.0, drone: DroneType::Phantom4, night: true, ros1: false, no_align_not_met: None });
+    run(Case { seed: 8, seconds: 14.0, drone: DroneType::Phantom4, night: true, ros1: false });
 }
 
 /// Seed 9: seed 11's M300 flight never comes within 50 m (nearest 57.8 m),
 /// which left the 3-D criteria nothing to measure.
 #[test]
 fn night_ros1_m300() {
-    run(Case {
-        seed: 9,
-        seconds: 14.0,
-        drone: DroneType::M300,
-        night: true,
-        ros1: true,
-        // The --no-align ratio is the narrowest of the cases: the rig
-        // file's 1.65° rotation error and 177 ms clock offset partly cancel
-        // in the image on this slow (2.4 m/s) flight. Measured: 5.08 px
-        // against 1.12 (4.5×) with one kinematic mode, 4.30 against 1.17
-        // (3.7×, not met) with two (session 17), 4.84 against 1.18 (4.1×)
-        // with the partial-view floor (session 19).
-        no_align_not_met: None,
-    });
+    // The --no-align ratio is the narrowest of the cases: the rig file's
+    // 1.65° rotation error and 177 ms clock offset partly cancel in the
+    // image on this slow (2.4 m/s) flight. Measured: 5.08 px against 1.12
+    // (4.5×) with one kinematic mode, 4.30 against 1.17 (3.7×, not met)
+    // with two (session 17), 4.84 against 1.18 (4.1×) with the
+    // partial-view floor (session 19).
+    run(Case { seed: 9, seconds: 14.0, drone: DroneType::M300, night: true, ros1: true });
 }
 
 #[test]
 #[ignore = "issue 3 acceptance not met (measured, release): coverage 0.41 (no LiDAR/radar track on most unlabelled frames), camera clock 143 ms off, median 8.8 px, p90 15.4 px, 3-D median 0.48 m (0.45 m at the true clock too: a LiDAR cluster-centroid bias on the hovering M300, pipeline/label/RESULTS.md session 8); rotation 0.155° passes; run with --ignored"]
 fn night_ros1_m300_seed13() {
-    run(Case { seed: 13, seconds: 14.0, drone: DroneType::M300, night: true, ros1: true, no_align_not_met: None });
+    run(Case { seed: 13, seconds: 14.0, drone: DroneType::M300, night: true, ros1: true });
 }
 
 /// Seed 7: the Phantom 4 hovers at 30 m for 5 s seen by the radar alone
@@ -132,21 +114,21 @@ fn night_ros1_m300_seed13() {
 /// (coverage 63 % with one mode, session 17).
 #[test]
 fn day_ros1_phantom4_radar_hover() {
-    run(Case { seed: 7, seconds: 14.0, drone: DroneType::Phantom4, night: false, ros1: true, no_align_not_met: None });
+    run(Case { seed: 7, seconds: 14.0, drone: DroneType::Phantom4, night: false, ros1: true });
 }
 
 /// Seed 14: radar alone after 10.5 s at 42–45 m (coverage 80 % with one
 /// kinematic mode, session 17).
 #[test]
 fn day_ros2_mavic3_radar_tail() {
-    run(Case { seed: 14, seconds: 14.0, drone: DroneType::Mavic3, night: false, ros1: false, no_align_not_met: None });
+    run(Case { seed: 14, seconds: 14.0, drone: DroneType::Mavic3, night: false, ros1: false });
 }
 
 /// Seed 21: a Mavic 2 at night (its lights only), never tuned on (first
 /// labelled in session 13).
 #[test]
 fn night_ros2_mavic2() {
-    run(Case { seed: 21, seconds: 14.0, drone: DroneType::Mavic2, night: true, ros1: false, no_align_not_met: None });
+    run(Case { seed: 21, seconds: 14.0, drone: DroneType::Mavic2, night: true, ros1: false });
 }
 
 /// Seed 35, never tuned on (session 19): a night Phantom 4 whose matched

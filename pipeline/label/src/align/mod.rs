@@ -112,11 +112,10 @@ pub struct Alignment {
     /// Mean capped loss per considered frame before and after.
     pub loss_initial: f64,
     pub loss_final: f64,
-    /// Uncertainty of the rotation (degrees) and the offset (s): the spread
-    /// over the offset profile's confidence region, at least the local
-    /// Gauss–Newton σ. `rotation_sigma_deg` is the largest over the axes of
-    /// `rotation_uncertainty`.
-    pub rotation_sigma_deg: f64,
+    /// Uncertainty of the rotation and the offset (s): the spread over the
+    /// offset profile's confidence region, at least the local Gauss–Newton
+    /// σ (see [`Alignment::rotation_sigma_deg`] for the rotation's one
+    /// number).
     pub rotation_uncertainty: RotationUncertainty,
     pub offset_sigma_s: f64,
     /// Angular diameter of the matched observations' directions, degrees: a
@@ -127,9 +126,16 @@ pub struct Alignment {
     pub profile_depth: f64,
     /// Whether the profile is deep enough (`min_profile_depth`) to tell
     /// the clock; when not, `offset_sigma_s` is that of an offset uniform
-    /// in ±`max_offset_s` and `rotation_sigma_deg` spans the rotations of
+    /// in ±`max_offset_s` and `rotation_uncertainty` spans the rotations of
     /// the whole profile.
     pub clock_determined: bool,
+}
+
+impl Alignment {
+    /// The rotation's σ about its least certain axis, degrees.
+    pub fn rotation_sigma_deg(&self) -> f64 {
+        self.rotation_uncertainty.max_sigma_rad().to_degrees()
+    }
 }
 
 /// The projected states of one frame under one hypothesis, on both cue
@@ -607,7 +613,6 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         frames_considered: considered,
         loss_initial: loss0 / considered as f64,
         loss_final: loss / considered as f64,
-        rotation_sigma_deg: uncertainty.max_sigma_rad().to_degrees(),
         rotation_uncertainty: uncertainty,
         offset_sigma_s: off_sigma,
         observed_spread_deg: spread,

@@ -175,7 +175,7 @@ fn a_flat_profile_leaves_the_clock_unknown() {
     let straight = run(&|t| Vector3::new(40.0, -4.0 + 1.0 * t, 6.0), &mut rng);
     assert!(!straight.clock_determined && straight.profile_depth < 20.0, "{straight:?}");
     assert!(straight.offset_sigma_s >= 0.3 / 3f64.sqrt(), "{straight:?}");
-    assert!(straight.rotation_sigma_deg > 0.2, "{straight:?}");
+    assert!(straight.rotation_sigma_deg() > 0.2, "{straight:?}");
     let curved = run(&|t| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -10.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos()), &mut rng);
     assert!(curved.clock_determined && curved.profile_depth > 100.0, "{curved:?}");
     assert!((curved.camera_offset_s - offset).abs() < 0.01 && curved.offset_sigma_s < 0.02, "{curved:?}");
@@ -223,11 +223,10 @@ fn a_narrow_cone_leaves_the_roll_about_the_view_uncertain() {
     let across = a.rotation_uncertainty.across_ray_sigma_rad(&view);
     assert!(axis.dot(&view).abs() > 0.98, "widest axis {axis:?}, view {view:?}");
     assert!(about > 5.0 * across, "about the view {:.4}°, across {:.4}°", about.to_degrees(), across.to_degrees());
-    assert!((a.rotation_sigma_deg - a.rotation_uncertainty.max_sigma_rad().to_degrees()).abs() < 1e-12);
     // The pixels near the drone hardly move with that roll.
     let j = cam.jacobian(&(view * 30.0)).unwrap();
     let px_sigma = a.rotation_uncertainty.pixel_covariance_px2(&j, &(view * 30.0)).symmetric_eigenvalues().max().sqrt();
-    let isotropic_px = a.rotation_sigma_deg.to_radians() * 30.0 * j.singular_values().max();
+    let isotropic_px = a.rotation_sigma_deg().to_radians() * 30.0 * j.singular_values().max();
     assert!(px_sigma < 0.5 * isotropic_px, "{px_sigma} px against {isotropic_px} px for one σ on every axis");
     // The axes the frames decide (the two smallest): nine frames to an
     // error, three times the local σ (the offset profile's spread left out).
