@@ -21,9 +21,11 @@ pub struct TrainArgs {
     /// Rig logs to learn from (repeatable).
     #[arg(long = "log", required = true)]
     logs: Vec<PathBuf>,
-    /// rig.yaml shared by the logs.
-    #[arg(long)]
-    rig: PathBuf,
+    /// rig.yaml of the logs: once for every log (the contract's form), or
+    /// beyond the contract repeated, one per `--log` in order (each rig log
+    /// labelled with its own calibration).
+    #[arg(long = "rig", required = true)]
+    rigs: Vec<PathBuf>,
     /// Output model directory.
     #[arg(long)]
     out: PathBuf,
@@ -155,7 +157,13 @@ fn read_checkpoint(dir: &Path) -> anyhow::Result<Vec<u8>> {
 
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     crate::threads::exec_with_candle_thread_limit("train");
-    let (rig, camera) = load_rig(&args.rig)?;
+    if args.rigs.len() != 1 && args.rigs.len() != args.logs.len() {
+        anyhow::bail!("give one --rig for all logs or one per --log ({} logs, {} rigs)", args.logs.len(), args.rigs.len());
+    }
+    let mut rigs = Vec::with_capacity(args.rigs.len());
+    for path in &args.rigs {
+        rigs.push(load_rig(path)?);
+    }
     let mut options_init_from_default = false;
     let init_checkpoint = match (&args.init, args.from_scratch) {
         (Some(dir), _) => Some(read_checkpoint(dir)?),
@@ -173,9 +181,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         },
     };
     let mut logs = Vec::with_capacity(args.logs.len());
-    for path in &args.logs {
+    for (i, path) in args.logs.iter().enumerate() {
         let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-        logs.push(TrainLog { name: path.display().to_string(), reader: BufReader::new(file), rig: rig.clone(), camera });
+        let (rig, camera) = &rigs[i.min(rigs.len() - 1)];
+        logs.push(TrainLog { name: path.display().to_string(), reader: BufReader::new(file), rig: rig.clone(), camera: *camera });
     }
     let mut model = uavcast_estimator::ModelConfig::default();
     match args.encoder.as_deref() {
@@ -198,7 +207,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         description: format!(
             "uavcast train --log {:?} --rig {} --until-ns {:?} --{}{}",
             args.logs,
-            args.rig.display(),
+            match args.rigs.as_slice() {
+                [one] => one.display().to_string(),
+                many => format!("{many:?} (one per --log)"),
+            },
             args.until_ns,
             match (&args.init, args.from_scratch) {
                 (Some(d), _) => format!("init {}", d.display()),
