@@ -189,41 +189,108 @@ pub(crate) fn collect_cues<R: Read>(
     total_bytes: u64,
     camera_topic: &str,
     stamps_ns: &[i64],
-    crop_of: &dyn Fn(usize) -> Option<Crop>,
+    crop_of: &(dyn Fn(usize) -> Option<Crop> + Sync),
     config: &LabelConfig,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Cues, LabelError> {
     let n = stamps_ns.len();
-    let mut cues = Cues { frames: vec![Vec::new(); n], ..Cues::default() };
     let wanted = |k: usize| (k.saturating_sub(2)..=(k + 2).min(n.saturating_sub(1))).any(|j| crop_of(j).is_some());
-    let mut orb = Orb::new(orb_config(config)).map_err(|e| LabelError::config("orb_features", e.to_string()))?;
-    let flow = FlowConfig { matching: MatchConfig::default(), max_displacement_px: Some(config.max_crop_half_px as f32) };
-    let mut simulator = EventSimulator::new(EventConfig::default()).map_err(|e| LabelError::Log(e.to_string()))?;
-    // The first decoded frame, kept until the noise calibration.
-    let mut first: Option<(usize, image::GrayImage)> = None;
-    let mut calibrated = false;
-    let mut held: VecDeque<Held> = VecDeque::new();
+    let mut pass = CameraPass::new(n, crop_of, config)?;
     let count = std::rc::Rc::new(std::cell::Cell::new(0u64));
     let reader = LogReader::new(Counting { inner: log, count: count.clone() }).with_topics([camera_topic.to_owned()]);
-    let mut last_index: Option<usize> = None;
     let mut last_report = 0u64;
-    for item in reader.stamp_ordered(DEFAULT_REORDER_DEPTH) {
-        let Ok(message) = item else { continue };
-        let stamp_ns = message.message.stamp_ns();
-        let Ok(k) = stamps_ns.binary_search(&stamp_ns) else { continue };
-        if !wanted(k) {
-            continue;
+    // Decoding is the larger half of a frame's work and needs nothing but
+    // the message: it runs on its own thread, a few frames ahead of the
+    // cues (`DECODE_AHEAD` messages queued), which see the frames in the
+    // order read. The decoded queue is unbounded but holds at most the
+    // messages in flight, since a message is only sent after the frames
+    // already decoded have been handled.
+    const DECODE_AHEAD: usize = 3;
+    std::thread::scope(|scope| -> Result<(), LabelError> {
+        let (raw_tx, raw_rx) = std::sync::mpsc::sync_channel::<(usize, i64, RosMessage)>(DECODE_AHEAD);
+        let (gray_tx, gray_rx) = std::sync::mpsc::channel::<(usize, i64, Option<image::GrayImage>)>();
+        scope.spawn(move || {
+            for (k, stamp_ns, message) in raw_rx {
+                let image = match &message {
+                    RosMessage::CompressedImage(m) => m.to_dynamic_image(),
+                    RosMessage::Image(m) => m.to_dynamic_image(),
+                    _ => continue,
+                };
+                if gray_tx.send((k, stamp_ns, image.ok().map(|i| i.to_luma8()))).is_err() {
+                    return;
+                }
+            }
+        });
+        for item in reader.stamp_ordered(DEFAULT_REORDER_DEPTH) {
+            let Ok(message) = item else { continue };
+            let stamp_ns = message.message.stamp_ns();
+            let Ok(k) = stamps_ns.binary_search(&stamp_ns) else { continue };
+            if !wanted(k) || !matches!(message.message, RosMessage::CompressedImage(_) | RosMessage::Image(_)) {
+                continue;
+            }
+            if raw_tx.send((k, stamp_ns, message.message)).is_err() {
+                break;
+            }
+            while let Ok((k, stamp_ns, gray)) = gray_rx.try_recv() {
+                pass.frame(k, stamp_ns, gray)?;
+            }
+            let done = count.get();
+            if done - last_report > (1 << 22) {
+                last_report = done;
+                progress(Progress { stage: Stage::ReadingCamera, done, total: total_bytes });
+            }
         }
-        let image = match &message.message {
-            RosMessage::CompressedImage(m) => m.to_dynamic_image(),
-            RosMessage::Image(m) => m.to_dynamic_image(),
-            _ => continue,
+        drop(raw_tx);
+        for (k, stamp_ns, gray) in gray_rx {
+            pass.frame(k, stamp_ns, gray)?;
+        }
+        Ok(())
+    })?;
+    progress(Progress { stage: Stage::ReadingCamera, done: total_bytes, total: total_bytes });
+    Ok(pass.finish())
+}
+
+/// The camera pass's state across frames: the event camera, the ORB
+/// extractor, the last three frames' features and blobs, and the cues so far.
+struct CameraPass<'a> {
+    cues: Cues,
+    crop_of: &'a (dyn Fn(usize) -> Option<Crop> + Sync),
+    config: &'a LabelConfig,
+    orb: Orb,
+    flow: FlowConfig,
+    simulator: EventSimulator,
+    /// The first decoded frame, kept until the noise calibration.
+    first: Option<(usize, image::GrayImage)>,
+    calibrated: bool,
+    held: VecDeque<Held>,
+    last_index: Option<usize>,
+}
+
+impl<'a> CameraPass<'a> {
+    fn new(n: usize, crop_of: &'a (dyn Fn(usize) -> Option<Crop> + Sync), config: &'a LabelConfig) -> Result<Self, LabelError> {
+        Ok(Self {
+            cues: Cues { frames: vec![Vec::new(); n], ..Cues::default() },
+            crop_of,
+            config,
+            orb: Orb::new(orb_config(config)).map_err(|e| LabelError::config("orb_features", e.to_string()))?,
+            flow: FlowConfig { matching: MatchConfig::default(), max_displacement_px: Some(config.max_crop_half_px as f32) },
+            simulator: EventSimulator::new(EventConfig::default()).map_err(|e| LabelError::Log(e.to_string()))?,
+            first: None,
+            calibrated: false,
+            held: VecDeque::new(),
+            last_index: None,
+        })
+    }
+
+    /// Frame `k` (stamped `stamp_ns`), decoded to grey, or `None` where it
+    /// failed to decode.
+    fn frame(&mut self, k: usize, stamp_ns: i64, gray: Option<image::GrayImage>) -> Result<(), LabelError> {
+        let Some(gray) = gray else {
+            self.cues.failed += 1;
+            return Ok(());
         };
-        let Ok(image) = image else {
-            cues.failed += 1;
-            continue;
-        };
-        let gray = image.to_luma8();
+        let config = self.config;
+        let cues = &mut self.cues;
         cues.decoded += 1;
         let (w, h) = (gray.width() as usize, gray.height() as usize);
         if cues.background.is_empty() {
@@ -238,31 +305,31 @@ pub(crate) fn collect_cues<R: Read>(
         let view = GrayView::try_from_image(&gray)
             .map_err(|e| LabelError::Image { timestamp_ns: stamp_ns, problem: e.to_string() })?;
         // A gap in the decoded sequence restarts the event camera and the chains.
-        if last_index.is_none_or(|j| j + 1 != k) {
-            simulator.reset();
-            held.clear();
+        if self.last_index.is_none_or(|j| j + 1 != k) {
+            self.simulator.reset();
+            self.held.clear();
         }
-        last_index = Some(k);
-        if !calibrated {
-            match &first {
+        self.last_index = Some(k);
+        if !self.calibrated {
+            match &self.first {
                 Some((j, previous)) if *j + 1 == k => {
-                    let threshold = noise_threshold(&simulator, previous, &gray);
-                    let config = EventConfig { positive_threshold: threshold, negative_threshold: threshold, ..EventConfig::default() };
-                    simulator = EventSimulator::new(config).map_err(|e| LabelError::Log(e.to_string()))?;
+                    let threshold = noise_threshold(&self.simulator, previous, &gray);
+                    let events = EventConfig { positive_threshold: threshold, negative_threshold: threshold, ..EventConfig::default() };
+                    self.simulator = EventSimulator::new(events).map_err(|e| LabelError::Log(e.to_string()))?;
                     let pv = GrayView::try_from_image(previous)
                         .map_err(|e| LabelError::Image { timestamp_ns: stamp_ns, problem: e.to_string() })?;
-                    let _ = simulator.step(pv);
-                    calibrated = true;
+                    let _ = self.simulator.step(pv);
+                    self.calibrated = true;
                     cues.event_threshold = threshold;
                 }
-                _ => first = Some((k, gray.clone())),
+                _ => self.first = Some((k, gray.clone())),
             }
         }
-        let events = simulator.step(view).ok();
+        let events = self.simulator.step(view).ok();
         let mut h = Held { index: k, stamp_ns, features: None, blobs: Vec::new(), appearance: Vec::new(), motion_px: 0.0 };
-        if let Some(crop) = crop_of(k) {
+        if let Some(crop) = (self.crop_of)(k) {
             let t0 = std::time::Instant::now();
-            h.features = orb.detect_and_compute_roi(view, crop.rect).ok();
+            h.features = self.orb.detect_and_compute_roi(view, crop.rect).ok();
             cues.orb_seconds += t0.elapsed().as_secs_f64();
             cues.orb_crops += 1;
             h.motion_px = crop.motion_px;
@@ -271,34 +338,33 @@ pub(crate) fn collect_cues<R: Read>(
             }
             if let Some(ev) = &events {
                 // The first frame after a restart has no events.
-                if held.back().is_some() {
+                if self.held.back().is_some() {
                     h.blobs = target_blobs(ev, &crop, config.max_event_blobs);
                 }
             }
         }
+        let held = &mut self.held;
         held.push_back(h);
         if held.len() > 3 {
             held.pop_front();
         }
         if held.len() >= 2 {
-            appearance_cues(&held[held.len() - 2], &held[held.len() - 1], config, &mut cues);
+            appearance_cues(&held[held.len() - 2], &held[held.len() - 1], config, cues);
         }
         if held.len() == 3 {
-            orb_cues(&held, &flow, config, &mut cues);
-            event_cues(&held, config, &mut cues);
+            orb_cues(held, &self.flow, config, cues);
+            event_cues(held, config, cues);
         }
-        let done = count.get();
-        if done - last_report > (1 << 22) {
-            last_report = done;
-            progress(Progress { stage: Stage::ReadingCamera, done, total: total_bytes });
+        Ok(())
+    }
+
+    fn finish(mut self) -> Cues {
+        if self.cues.decoded > 0 {
+            let inv = 1.0 / self.cues.decoded as f32;
+            self.cues.background.iter_mut().for_each(|v| *v *= inv);
         }
+        self.cues
     }
-    progress(Progress { stage: Stage::ReadingCamera, done: total_bytes, total: total_bytes });
-    if cues.decoded > 0 {
-        let inv = 1.0 / cues.decoded as f32;
-        cues.background.iter_mut().for_each(|v| *v *= inv);
-    }
-    Ok(cues)
 }
 
 /// ORB states of the oldest of three consecutive held frames.

@@ -38,12 +38,13 @@ use crate::cues::{CueSource, ImageMotion};
 use crate::rotation::RotationUncertainty;
 
 /// The drone's position (rig frame) at a reference-clock time, where the
-/// track is certain enough.
-pub trait PositionSource {
+/// track is certain enough. `Sync`: the grid stage solves its offsets on
+/// several threads.
+pub trait PositionSource: Sync {
     fn position_at(&self, reference_time_s: f64) -> Option<Vector3<f64>>;
 }
 
-impl<F: Fn(f64) -> Option<Vector3<f64>>> PositionSource for F {
+impl<F: Fn(f64) -> Option<Vector3<f64>> + Sync> PositionSource for F {
     fn position_at(&self, t: f64) -> Option<Vector3<f64>> {
         self(t)
     }
@@ -524,18 +525,40 @@ impl<'a> AlignProblem<'a> {
     }
 }
 
+/// The grid stage: for each offset δ of the grid, in order, δ, the rotation
+/// solved at δ and its loss (prior included when `with_prior`). The offsets
+/// are independent, so they are shared out over the machine's threads (at
+/// most `MAX_GRID_THREADS`); the result does not depend on how many.
+fn grid_profile(problem: &AlignProblem<'_>, with_prior: bool) -> Vec<(f64, Vector3<f64>, f64)> {
+    const MAX_GRID_THREADS: usize = 4;
+    let p = &problem.params;
+    let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
+    let deltas: Vec<f64> = (-steps..=steps).map(|i| i as f64 * p.grid_step_s).collect();
+    let solve = |chunk: &[f64]| -> Vec<(f64, Vector3<f64>, f64)> {
+        chunk
+            .iter()
+            .map(|&d| {
+                let (w, l) = problem.rotation_at(d);
+                (d, w, if with_prior { l + problem.prior_cost(&w) } else { l })
+            })
+            .collect()
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, MAX_GRID_THREADS);
+    if threads == 1 || deltas.len() < 2 * threads {
+        return solve(&deltas);
+    }
+    let chunk = deltas.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = deltas.chunks(chunk).map(|c| scope.spawn(move || solve(c))).collect();
+        // A panic in a worker is a bug; re-raise it here, on the caller's thread.
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    })
+}
+
 /// The grid stage's profile: for each offset δ, the capped total loss
 /// after solving the rotation at that δ, and that rotation (axis-angle, rad).
 pub fn offset_profile(problem: &AlignProblem<'_>) -> Vec<(f64, f64, [f64; 3])> {
-    let p = &problem.params;
-    let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
-    (-steps..=steps)
-        .map(|i| i as f64 * p.grid_step_s)
-        .map(|d| {
-            let (w, l) = problem.rotation_at(d);
-            (d, l, [w.x, w.y, w.z])
-        })
-        .collect()
+    grid_profile(problem, false).into_iter().map(|(d, w, l)| (d, l, [w.x, w.y, w.z])).collect()
 }
 
 /// Estimates the rotation correction and camera clock offset (see the module
@@ -547,14 +570,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         return None;
     }
     let (_, loss0, _) = problem.associate(&Vector3::zeros(), 0.0, 1.0);
-    let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
-    let profile: Vec<(f64, Vector3<f64>, f64)> = (-steps..=steps)
-        .map(|i| i as f64 * p.grid_step_s)
-        .map(|d| {
-            let (w, l) = problem.rotation_at(d);
-            (d, w, l + problem.prior_cost(&w))
-        })
-        .collect();
+    let profile = grid_profile(problem, true);
     let &(best_delta, best_omega, best_loss) = profile.iter().min_by(|a, b| a.2.total_cmp(&b.2))?;
     let x0 = Vector4::new(best_omega.x, best_omega.y, best_omega.z, best_delta);
     let (x, cov) = problem.refine(x0);
