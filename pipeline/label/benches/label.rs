@@ -22,13 +22,18 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
-/// CPU time of the calling thread so far, s (Linux `/proc/thread-self/schedstat`;
-/// `None` elsewhere). Wall time on a shared machine counts other processes'
-/// load; the thread's own CPU time does not.
-fn thread_cpu_s() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
+/// CPU time of this process so far (every thread), s (Linux
+/// `/proc/self/stat`, clock ticks of 10 ms; `None` elsewhere). Wall time on
+/// a shared machine counts other processes' load; the process's own CPU
+/// time does not.
+fn process_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let rest = &s[s.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
 }
 
 fn main() {
@@ -44,16 +49,16 @@ fn main() {
     println!("simulated {seconds} s log (seed {seed}): {:.1} MB in {:.1} s", bytes.len() as f64 / 1e6, t0.elapsed().as_secs_f64());
 
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!("machine: {threads} hardware threads (the labeller runs on one; other load on the machine slows it)");
+    println!("machine: {threads} hardware threads (the labeller decodes camera frames and solves the alignment grid on a second thread; other load on the machine slows it)");
     let mut best = f64::INFINITY;
     let mut best_cpu = f64::INFINITY;
     let mut out = None;
     for run in 0..3 {
         let t = Instant::now();
-        let c0 = thread_cpu_s();
+        let c0 = process_cpu_s();
         let o = label_log_bytes(&bytes, &rig, &camera, &LabelConfig::default(), &mut |_| {}).expect("label");
         let wall = t.elapsed().as_secs_f64();
-        let cpu = c0.zip(thread_cpu_s()).map(|(a, b)| b - a);
+        let cpu = c0.zip(process_cpu_s()).map(|(a, b)| b - a);
         println!("run {run}: label_log {wall:.2} s wall, {} CPU", cpu.map_or("?".to_owned(), |c| format!("{c:.2} s")));
         best_cpu = best_cpu.min(cpu.unwrap_or(f64::INFINITY));
         if wall < best {
@@ -95,7 +100,7 @@ fn main() {
     );
     println!("alignment {:.3} s, bearings {:.3} s ({} in the tracks), labels {:.3} s", s.seconds.align, s.seconds.bearings, s.bearings, s.seconds.labels);
     println!(
-        "real-time factor: {best:.2} s wall for a {seconds} s log = {:.3} (target: < 10 s on 2 cores); on its own CPU time {best_cpu:.2} s = {:.3}",
+        "real-time factor: {best:.2} s wall for a {seconds} s log = {:.3} (target: < 10 s on 2 cores); CPU time (all threads) {best_cpu:.2} s = {:.3}",
         best / seconds,
         best_cpu / seconds
     );

@@ -160,7 +160,7 @@ fn a_flat_profile_leaves_the_clock_unknown() {
     let camera_from_rig = forward_rig_from_camera().inverse();
     let offset = 0.1;
     let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
-    let run = |path: &dyn Fn(f64) -> Vector3<f64>, rng: &mut rand_chacha::ChaCha8Rng| {
+    let run = |path: &(dyn Fn(f64) -> Vector3<f64> + Sync), rng: &mut rand_chacha::ChaCha8Rng| {
         let px = |t_cam: f64| cam.project(&(camera_from_rig * nalgebra::Point3::from(path(t_cam + offset))).coords).unwrap();
         let mut cues = vec![Vec::new(); times.len()];
         for k in 0..times.len() - 2 {
