@@ -264,16 +264,17 @@ pub fn align_edges(
     let mut best = Vector3::zeros();
     for (map, &(step, half)) in maps.iter().zip(levels) {
         let centre = best;
+        let grid: Vec<Vector3<f64>> = (-half..=half)
+            .flat_map(|i| (-half..=half).flat_map(move |j| (-half..=half).map(move |k| Vector3::new(i as f64, j as f64, k as f64))))
+            .map(|ijk| centre + ijk * step)
+            .collect();
+        // The grid's scores on the machine's threads, then the first best in
+        // grid order, as a sequential search would pick it.
+        let scores = crate::par::map_ordered(&grid, |w| score(w, map));
         let mut top = (f64::NEG_INFINITY, best);
-        for i in -half..=half {
-            for j in -half..=half {
-                for k in -half..=half {
-                    let w = centre + Vector3::new(i as f64, j as f64, k as f64) * step;
-                    let (s, n) = score(&w, map);
-                    if n * 2 >= in_camera.len().min(n.max(1)) && s > top.0 {
-                        top = (s, w);
-                    }
-                }
+        for (w, &(s, n)) in grid.iter().zip(&scores) {
+            if n * 2 >= in_camera.len().min(n.max(1)) && s > top.0 {
+                top = (s, *w);
             }
         }
         best = top.1;

@@ -53,6 +53,7 @@ pub mod ingest;
 pub mod kinematics;
 pub mod labels;
 mod output;
+mod par;
 mod pipeline;
 pub mod rotation;
 pub mod static_map;

@@ -527,31 +527,14 @@ impl<'a> AlignProblem<'a> {
 
 /// The grid stage: for each offset δ of the grid, in order, δ, the rotation
 /// solved at δ and its loss (prior included when `with_prior`). The offsets
-/// are independent, so they are shared out over the machine's threads (at
-/// most `MAX_GRID_THREADS`); the result does not depend on how many.
+/// are independent, so they are shared out over the machine's threads.
 fn grid_profile(problem: &AlignProblem<'_>, with_prior: bool) -> Vec<(f64, Vector3<f64>, f64)> {
-    const MAX_GRID_THREADS: usize = 4;
     let p = &problem.params;
     let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
     let deltas: Vec<f64> = (-steps..=steps).map(|i| i as f64 * p.grid_step_s).collect();
-    let solve = |chunk: &[f64]| -> Vec<(f64, Vector3<f64>, f64)> {
-        chunk
-            .iter()
-            .map(|&d| {
-                let (w, l) = problem.rotation_at(d);
-                (d, w, if with_prior { l + problem.prior_cost(&w) } else { l })
-            })
-            .collect()
-    };
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, MAX_GRID_THREADS);
-    if threads == 1 || deltas.len() < 2 * threads {
-        return solve(&deltas);
-    }
-    let chunk = deltas.len().div_ceil(threads);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = deltas.chunks(chunk).map(|c| scope.spawn(move || solve(c))).collect();
-        // A panic in a worker is a bug; re-raise it here, on the caller's thread.
-        handles.into_iter().flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    crate::par::map_ordered(&deltas, |&d| {
+        let (w, l) = problem.rotation_at(d);
+        (d, w, if with_prior { l + problem.prior_cost(&w) } else { l })
     })
 }
 
