@@ -49,7 +49,7 @@ fn main() {
     println!("simulated {seconds} s log (seed {seed}): {:.1} MB in {:.1} s", bytes.len() as f64 / 1e6, t0.elapsed().as_secs_f64());
 
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!("machine: {threads} hardware threads (the labeller decodes camera frames and solves the alignment grid on a second thread; other load on the machine slows it)");
+    println!("machine: {threads} hardware threads (the labeller decodes camera frames on a second thread and shares its alignment grids over up to four; other load on the machine slows it)");
     let mut best = f64::INFINITY;
     let mut best_cpu = f64::INFINITY;
     let mut out = None;
