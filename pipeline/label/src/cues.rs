@@ -459,6 +459,50 @@ fn appearance_cues(cur: &Held, next: &Held, config: &LabelConfig, cues: &mut Cue
 mod tests {
     use super::*;
 
+    /// A camera topic of seven frames, the fourth corrupt: the decoder
+    /// thread hands every wanted frame back once, and the corrupt one is
+    /// counted, not decoded.
+    #[test]
+    fn the_camera_pass_decodes_every_wanted_frame_once_and_counts_the_corrupt() {
+        use uavcast_log::{CompressedImage, Encoding, Header, LogWriter};
+        let stamps_ns: Vec<i64> = (0..7).map(|k| 1_000_000_000 + k * 33_000_000).collect();
+        let mut writer = LogWriter::new(std::io::Cursor::new(Vec::new()), Encoding::Ros2Cdr).unwrap();
+        for (k, &stamp_ns) in stamps_ns.iter().enumerate() {
+            let data = if k == 3 {
+                b"\xff\xd8 not a jpeg".to_vec()
+            } else {
+                let mut g = image::GrayImage::from_pixel(64, 48, image::Luma([200]));
+                for y in 20..24 {
+                    for x in 10 + 3 * k as u32..14 + 3 * k as u32 {
+                        g.put_pixel(x, y, image::Luma([30]));
+                    }
+                }
+                let mut png = std::io::Cursor::new(Vec::new());
+                image::DynamicImage::ImageLuma8(g).write_to(&mut png, image::ImageFormat::Png).unwrap();
+                png.into_inner()
+            };
+            let header = Header { stamp_ns, frame_id: "cam0".into(), ..Header::default() };
+            let message = RosMessage::CompressedImage(CompressedImage { header, format: "png".into(), data });
+            writer.write("/cam0/image/compressed", stamp_ns as u64, &message).unwrap();
+        }
+        let bytes = writer.finish().unwrap().into_inner();
+        // A crop on every frame: all seven are wanted.
+        let crop = Crop { rect: Rect::new(4, 4, 56, 40), motion_px: 3.0, size_px: 4.0 };
+        let config = LabelConfig::default();
+        let all = |_k: usize| Some(crop);
+        let cues = collect_cues(std::io::Cursor::new(&bytes), bytes.len() as u64, "/cam0/image/compressed", &stamps_ns, &all, &config, &mut |_| {})
+            .unwrap();
+        assert_eq!((cues.decoded, cues.failed, cues.orb_crops), (6, 1, 6));
+        assert_eq!(cues.background_size, (64, 48));
+        // The mean of six frames of 200 grey with a dark square: bright where no square passed.
+        assert!((cues.background[0] - 200.0).abs() < 1e-3, "{}", cues.background[0]);
+        let first_two = |k: usize| (k <= 1).then_some(crop);
+        let cues = collect_cues(std::io::Cursor::new(&bytes), bytes.len() as u64, "/cam0/image/compressed", &stamps_ns, &first_two, &config, &mut |_| {})
+            .unwrap();
+        // Wanted: frames within two of a crop, 0..=3; frame 3 is the corrupt one.
+        assert_eq!((cues.decoded, cues.failed, cues.orb_crops), (3, 1, 2));
+    }
+
     /// A dark 3×3 square on a bright background moving 5 px per frame: the
     /// blob of `E_k` (two lobes) is centred halfway between its positions
     /// at frames k−1 and k.
