@@ -150,6 +150,16 @@ fn ort_library() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("third_party/ort/libonnxruntime.so.1.31.1"))
 }
 
+/// One rig (and its camera) per log: `--rig` given once serves every log,
+/// else the k-th `--rig` is the k-th `--log`'s; each file is read once.
+fn rigs_per_log(rigs: &[PathBuf], logs: usize) -> anyhow::Result<Vec<(uavcast_geometry::Rig, uavcast_geometry::MeiCamera)>> {
+    if rigs.len() != 1 && rigs.len() != logs {
+        anyhow::bail!("give one --rig for all logs or one per --log ({logs} logs, {} rigs)", rigs.len());
+    }
+    let loaded = rigs.iter().map(|path| load_rig(path)).collect::<anyhow::Result<Vec<_>>>()?;
+    Ok((0..logs).map(|i| loaded[i.min(loaded.len() - 1)].clone()).collect())
+}
+
 fn read_checkpoint(dir: &Path) -> anyhow::Result<Vec<u8>> {
     let path = dir.join("checkpoint.safetensors");
     std::fs::read(&path).with_context(|| format!("reading {}", path.display()))
@@ -157,13 +167,7 @@ fn read_checkpoint(dir: &Path) -> anyhow::Result<Vec<u8>> {
 
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     crate::threads::exec_with_candle_thread_limit("train");
-    if args.rigs.len() != 1 && args.rigs.len() != args.logs.len() {
-        anyhow::bail!("give one --rig for all logs or one per --log ({} logs, {} rigs)", args.logs.len(), args.rigs.len());
-    }
-    let mut rigs = Vec::with_capacity(args.rigs.len());
-    for path in &args.rigs {
-        rigs.push(load_rig(path)?);
-    }
+    let rigs = rigs_per_log(&args.rigs, args.logs.len())?;
     let mut options_init_from_default = false;
     let init_checkpoint = match (&args.init, args.from_scratch) {
         (Some(dir), _) => Some(read_checkpoint(dir)?),
@@ -181,10 +185,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         },
     };
     let mut logs = Vec::with_capacity(args.logs.len());
-    for (i, path) in args.logs.iter().enumerate() {
+    for (path, (rig, camera)) in args.logs.iter().zip(rigs) {
         let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-        let (rig, camera) = &rigs[i.min(rigs.len() - 1)];
-        logs.push(TrainLog { name: path.display().to_string(), reader: BufReader::new(file), rig: rig.clone(), camera: *camera });
+        logs.push(TrainLog { name: path.display().to_string(), reader: BufReader::new(file), rig, camera });
     }
     let mut model = uavcast_estimator::ModelConfig::default();
     match args.encoder.as_deref() {
@@ -275,9 +278,7 @@ fn load_model_dir(dir: &Path, threads: usize) -> anyhow::Result<uavcast_estimato
 }
 
 pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
-    if args.rigs.len() != 1 && args.rigs.len() != args.logs.len() {
-        anyhow::bail!("give one --rig for all logs or one per --log ({} logs, {} rigs)", args.logs.len(), args.rigs.len());
-    }
+    let rigs = rigs_per_log(&args.rigs, args.logs.len())?;
     if !args.tags.is_empty() && args.tags.len() != args.logs.len() {
         anyhow::bail!("give one --tags per --log ({} logs, {} --tags)", args.logs.len(), args.tags.len());
     }
@@ -333,8 +334,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
         variants.push(Variant { method: name, model: None, config });
     }
     let mut logs = Vec::with_capacity(args.logs.len());
-    for (i, path) in args.logs.iter().enumerate() {
-        let (rig, camera) = load_rig(&args.rigs[if args.rigs.len() == 1 { 0 } else { i }])?;
+    for (i, (path, (rig, camera))) in args.logs.iter().zip(rigs).enumerate() {
         let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
         let tags = args.tags.get(i).map(|t| t.split(',').filter(|s| !s.is_empty()).map(String::from).collect()).unwrap_or_default();
         logs.push(EvalLog { name: path.display().to_string(), reader: BufReader::new(file), rig, camera, tags });

@@ -23,7 +23,7 @@ fn train_names_the_rig_file_it_cannot_read() {
     let missing = dir.path().join("no-such-rig.yaml");
     let out = Command::new(env!("CARGO_BIN_EXE_uavcast"))
         .args(["train", "--from-scratch", "--log", "a.mcap", "--log", "b.mcap", "--rig"])
-        .arg(dir.path().join("no-such-rig.yaml"))
+        .arg(&missing)
         .arg("--rig")
         .arg(&missing)
         .arg("--out")
