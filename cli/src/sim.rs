@@ -1,4 +1,5 @@
-//! `uavcast sim --out DIR [--seed N] [--seconds S] [--drone …] [--night] [--ros1]`:
+//! `uavcast sim --out DIR [--seed N] [--seconds S] [--drone …] [--night] [--ros1]`
+//! (and, beyond the contract, `--rig-layout standard|compact`):
 //! writes `DIR/log.mcap`, `DIR/rig.yaml`, `DIR/camchain.yaml` and, beyond the
 //! contract, `DIR/truth.json` (the simulator's hidden truth: true camera
 //! extrinsic, clock offsets, per-frame drone state) for tests and evaluation.
@@ -9,7 +10,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use uavcast_sim::{DroneType, SimConfig};
+use uavcast_sim::{DroneType, RigLayout, SimConfig};
 
 use crate::progress::Progress;
 
@@ -33,11 +34,17 @@ pub struct SimArgs {
     /// Write ROS 1 (`ros1`) messages instead of ROS 2 (`cdr`).
     #[arg(long)]
     ros1: bool,
+    /// Beyond the contract: the rig, `standard` (a 1280×720 fisheye tilted
+    /// 35° up; what the default model was trained on) or `compact` (a
+    /// 1024×768 fisheye of other optics, other sensor poses).
+    #[arg(long, default_value = "standard")]
+    rig_layout: String,
 }
 
 pub fn run(args: &SimArgs) -> anyhow::Result<()> {
     let drone: DroneType = args.drone.parse().map_err(|e| anyhow::anyhow!("--drone: {e}"))?;
-    let config = SimConfig::cli(args.seed, args.seconds, drone, args.night, args.ros1);
+    let rig_layout: RigLayout = args.rig_layout.parse().map_err(|e| anyhow::anyhow!("--rig-layout: {e}"))?;
+    let config = SimConfig { rig_layout, ..SimConfig::cli(args.seed, args.seconds, drone, args.night, args.ros1) };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let log_path = args.out.join("log.mcap");
     let file = File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
@@ -56,12 +63,13 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
     let size_mb = std::fs::metadata(&log_path).map(|m| m.len() as f64 / 1e6).unwrap_or(f64::NAN);
     let wall_s = started.elapsed().as_secs_f64();
     eprintln!(
-        "sim: wrote {} ({size_mb:.1} MB, {:.1} s of {} {}, seed {}) in {wall_s:.1} s ({:.2} s per log-second)",
+        "sim: wrote {} ({size_mb:.1} MB, {:.1} s of {} {}, seed {}, {} rig) in {wall_s:.1} s ({:.2} s per log-second)",
         log_path.display(),
         args.seconds,
         if args.night { "night" } else { "day" },
         drone,
         args.seed,
+        rig_layout,
         wall_s / args.seconds.max(1e-9),
     );
     Ok(())

@@ -5,7 +5,8 @@
 //! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--max-clock-offset S] [--no-partial-view] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
-//! A CASE is `SEED:DRONE:day|night:ros1|ros2` (e.g. `4:mavic2:day:ros2`);
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact]` (e.g.
+//! `4:mavic2:day:ros2`; the last field is the simulated rig, `RigLayout`);
 //! without cases a default set runs (every drone, day and night, ROS 1 and
 //! ROS 2). Figures: 2-D error (median, p90, px) against the true projection
 //! of the true position; 3-D position and velocity errors within 50 m;
@@ -38,37 +39,44 @@
 mod common;
 
 use uavcast_label::LabelConfig;
-use uavcast_sim::DroneType;
+use uavcast_sim::{DroneType, RigLayout};
 
 struct Case {
     seed: u64,
     drone: DroneType,
     night: bool,
     ros1: bool,
+    rig_layout: RigLayout,
 }
 
 fn parse_case(s: &str) -> Result<Case, String> {
     let parts: Vec<&str> = s.split(':').collect();
-    let [seed, drone, light, ros] = parts.as_slice() else {
-        return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2"));
+    let (seed, drone, light, ros, layout) = match parts.as_slice() {
+        [a, b, c, d] => (*a, *b, *c, *d, None),
+        [a, b, c, d, e] => (*a, *b, *c, *d, Some(*e)),
+        _ => return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact]")),
+    };
+    let rig_layout = match layout {
+        None => RigLayout::Standard,
+        Some(l) => l.parse().map_err(|e| format!("case {s:?}: {e}"))?,
     };
     let seed = seed.parse().map_err(|e| format!("case {s:?}: seed: {e}"))?;
     let drone = DroneType::ALL
         .iter()
         .copied()
-        .find(|d| d.name() == *drone)
+        .find(|d| d.name() == drone)
         .ok_or_else(|| format!("case {s:?}: drone must be one of {:?}", DroneType::ALL.map(|d| d.name())))?;
-    let night = match *light {
+    let night = match light {
         "day" => false,
         "night" => true,
         other => return Err(format!("case {s:?}: expected day or night, got {other:?}")),
     };
-    let ros1 = match *ros {
+    let ros1 = match ros {
         "ros1" => true,
         "ros2" => false,
         other => return Err(format!("case {s:?}: expected ros1 or ros2, got {other:?}")),
     };
-    Ok(Case { seed, drone, night, ros1 })
+    Ok(Case { seed, drone, night, ros1, rig_layout })
 }
 
 /// The number after a flag, or `usage` on stderr and exit code 2.
@@ -158,7 +166,7 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for case in &cases {
-        let mut log = common::sim(case.seed, seconds, case.drone, case.night, case.ros1);
+        let mut log = common::sim_on(case.rig_layout, case.seed, seconds, case.drone, case.night, case.ros1);
         if let Some(keep) = &sensors {
             common::keep_range_sensors(&mut log, keep);
             if log.rig.range_sensors().count() != keep.len() {
@@ -206,8 +214,9 @@ fn main() {
             eprintln!("seed {} {} no-tknn: {}", case.seed, case.drone.name(), plain.line());
         }
         println!(
-            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {:.1} ({:.1}) | {} | {:.3} | {:.1} | {:.2} | {wall:.1} |",
+            "| {}{} | {} | {} | {} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {:.1} ({:.1}) | {} | {:.3} | {:.1} | {:.2} | {wall:.1} |",
             case.seed,
+            if case.rig_layout == RigLayout::Standard { String::new() } else { format!(" ({} rig)", case.rig_layout) },
             case.drone.name(),
             if case.night { "night" } else { "day" },
             if case.ros1 { "ros1" } else { "ros2" },

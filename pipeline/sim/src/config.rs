@@ -76,8 +76,57 @@ pub enum LidarMessageFormat {
     LivoxCustom,
 }
 
+/// Which rig the simulator mounts (beyond the contract's `uavcast sim`,
+/// `--rig-layout`): the sensors, where they sit and the camera's optics.
+/// A log says which in its rig.yaml and camchain.yaml only, as a real rig's
+/// would; the labeller and the estimator read those, never this.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RigLayout {
+    /// The rig the default model is trained on: a 1280 × 720 ~200° fisheye
+    /// (ξ 1.25, f 725 px) tilted 35° up, the Avia tilted 30° up, the
+    /// Mid-360 upright on top, the radar tilted 10° up.
+    #[default]
+    Standard,
+    /// A second rig nothing was tuned on: a 1024 × 768 ~200° fisheye (ξ
+    /// 0.95, f 440 px: 0.70× the standard's pixels per radian at the
+    /// centre) tilted 20° up and turned 15° to the left, mounted lower and
+    /// to the side; the Avia tilted 20° up and turned 10° to the right, the
+    /// Mid-360 behind the camera, the radar level.
+    Compact,
+}
+
+impl RigLayout {
+    /// Every layout, in CLI order.
+    pub const ALL: [RigLayout; 2] = [Self::Standard, Self::Compact];
+
+    /// The CLI name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Standard => "standard",
+            Self::Compact => "compact",
+        }
+    }
+}
+
+impl fmt::Display for RigLayout {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for RigLayout {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|d| d.name().eq_ignore_ascii_case(s.trim()))
+            .ok_or_else(|| SimError::config("rig_layout", format!("expected standard or compact, got {s:?}")))
+    }
+}
+
 /// One simulation run. [`SimConfig::default`] is a 20 s daytime Mavic 2
-/// flight, seed 0, ROS 2.
+/// flight, seed 0, ROS 2, on the standard rig.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimConfig {
     /// Master seed: everything random (scene, flight, clocks, extrinsic
@@ -98,6 +147,9 @@ pub struct SimConfig {
     pub mid360_format: LidarMessageFormat,
     /// JPEG quality of the camera frames (50–100).
     pub jpeg_quality: u8,
+    /// The rig's sensors and optics.
+    #[serde(default)]
+    pub rig_layout: RigLayout,
 }
 
 impl Default for SimConfig {
@@ -126,6 +178,7 @@ impl SimConfig {
                 LidarMessageFormat::PointCloud2
             },
             jpeg_quality: 82,
+            rig_layout: RigLayout::Standard,
         }
     }
 

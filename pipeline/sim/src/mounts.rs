@@ -7,14 +7,17 @@
 //! Rig frame: x forward, y left, z up, origin at the mounting plate. The
 //! camera looks forward with its optical axis tilted 35° up, so the sky where
 //! drones fly fills most of the image; the Avia is tilted 30° up; the Mid-360
-//! stands upright on top; the radar faces forward, tilted 10° up.
+//! stands upright on top; the radar faces forward, tilted 10° up. That is
+//! [`RigLayout::Standard`]; [`RigLayout::Compact`] is a second rig with
+//! other optics and other poses (see its docs), for measuring how the
+//! pipeline does on a rig nothing was tuned on.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use uavcast_geometry::{CameraMount, MeiCamera, Rig, SensorMount};
 
-use crate::SimError;
+use crate::{RigLayout, SimError};
 
 pub(crate) const CAMERA_TOPIC: &str = "/cam0/image/compressed";
 pub(crate) const AVIA_TOPIC: &str = "/livox/avia";
@@ -49,12 +52,29 @@ pub(crate) fn true_camera() -> Result<MeiCamera, SimError> {
     )?)
 }
 
+/// The compact rig's fisheye: 1024 × 768, ~200° across, ξ = 0.95, f = 440
+/// px (≈ 226 px/rad at the centre: a 0.35 m drone is ~10 px at 8 m).
+fn compact_camera() -> Result<MeiCamera, SimError> {
+    Ok(MeiCamera::new(
+        0.95,
+        [441.8, 440.6, 515.3, 380.2],
+        [-0.08, 0.02, -2.0e-4, 1.5e-4],
+        [1024, 768],
+    )?)
+}
+
 /// Rotation taking camera axes (x right, y down, z forward) to rig axes for
 /// a camera looking along rig +x, pitched up by `tilt_deg`.
 fn camera_rotation(tilt_deg: f64) -> UnitQuaternion<f64> {
+    camera_rotation_turned(tilt_deg, 0.0)
+}
+
+/// As [`camera_rotation`], then turned `left_deg` to the left (about rig +z).
+fn camera_rotation_turned(tilt_deg: f64, left_deg: f64) -> UnitQuaternion<f64> {
     let level = Matrix3::from_columns(&[-Vector3::y(), -Vector3::z(), Vector3::x()]);
     let pitch_up = Rotation3::from_axis_angle(&Vector3::y_axis(), -tilt_deg.to_radians());
-    UnitQuaternion::from_rotation_matrix(&(pitch_up * Rotation3::from_matrix_unchecked(level)))
+    let turn = Rotation3::from_axis_angle(&Vector3::z_axis(), left_deg.to_radians());
+    UnitQuaternion::from_rotation_matrix(&(turn * pitch_up * Rotation3::from_matrix_unchecked(level)))
 }
 
 fn pose(t: [f64; 3], r: UnitQuaternion<f64>) -> Isometry3<f64> {
@@ -62,9 +82,13 @@ fn pose(t: [f64; 3], r: UnitQuaternion<f64>) -> Isometry3<f64> {
 }
 
 impl Mounts {
-    /// The rig, with a seeded camera extrinsic error.
-    pub fn new(rng: &mut ChaCha8Rng) -> Result<Self, SimError> {
-        let rig_from_camera = pose([0.12, 0.0, 0.22], camera_rotation(35.0));
+    /// The rig, with a seeded camera extrinsic error (the same draws for
+    /// every layout).
+    pub fn new(rng: &mut ChaCha8Rng, layout: RigLayout) -> Result<Self, SimError> {
+        let rig_from_camera = match layout {
+            RigLayout::Standard => pose([0.12, 0.0, 0.22], camera_rotation(35.0)),
+            RigLayout::Compact => pose([0.05, 0.09, 0.14], camera_rotation_turned(20.0, 15.0)),
+        };
         // Uniform axis on the sphere, angle uniform in [1°, 2°].
         let axis = loop {
             let v = Vector3::new(
@@ -86,15 +110,30 @@ impl Mounts {
         );
         let pitch =
             |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::to_radians(deg));
+        let yaw = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::to_radians(deg));
+        let (camera, rig_from_avia, rig_from_mid360, rig_from_radar) = match layout {
+            RigLayout::Standard => (
+                true_camera()?,
+                pose([0.15, 0.0, 0.05], pitch(30.0)),
+                pose([0.0, 0.0, 0.42], UnitQuaternion::identity()),
+                pose([0.18, 0.0, -0.12], pitch(10.0)),
+            ),
+            RigLayout::Compact => (
+                compact_camera()?,
+                pose([0.22, -0.10, 0.02], yaw(-10.0) * pitch(20.0)),
+                pose([-0.25, 0.0, 0.35], UnitQuaternion::identity()),
+                pose([0.20, 0.05, -0.05], UnitQuaternion::identity()),
+            ),
+        };
         Ok(Self {
-            camera: true_camera()?,
+            camera,
             rig_from_camera,
             rig_from_camera_reported,
             extrinsic_error_deg: angle_deg,
             extrinsic_error_axis: axis,
-            rig_from_avia: pose([0.15, 0.0, 0.05], pitch(30.0)),
-            rig_from_mid360: pose([0.0, 0.0, 0.42], UnitQuaternion::identity()),
-            rig_from_radar: pose([0.18, 0.0, -0.12], pitch(10.0)),
+            rig_from_avia,
+            rig_from_mid360,
+            rig_from_radar,
         })
     }
 
@@ -128,7 +167,7 @@ mod tests {
 
     #[test]
     fn camera_looks_forward_and_up_with_image_top_to_the_sky() {
-        let m = Mounts::new(&mut stream_rng(1, Stream::Extrinsics)).unwrap();
+        let m = Mounts::new(&mut stream_rng(1, Stream::Extrinsics), RigLayout::Standard).unwrap();
         let axis = m.rig_from_camera.rotation * Vector3::z();
         assert!(
             (axis - Vector3::new(35f64.to_radians().cos(), 0.0, 35f64.to_radians().sin())).norm()
@@ -143,7 +182,7 @@ mod tests {
     #[test]
     fn reported_extrinsic_is_off_by_one_to_two_degrees() {
         for seed in 0..20 {
-            let m = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics)).unwrap();
+            let m = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics), RigLayout::Standard).unwrap();
             let delta = m.rig_from_camera.rotation.inverse() * m.rig_from_camera_reported.rotation;
             let deg = delta.angle().to_degrees();
             assert!(
@@ -172,6 +211,31 @@ mod tests {
         // every pixel lifts to a ray
         for (u, v) in [(0.0, 0.0), (1279.9, 719.9), (0.0, 719.9), (640.0, 0.0)] {
             assert!(cam.lift(&nalgebra::Vector2::new(u, v)).is_some());
+        }
+    }
+
+    #[test]
+    fn the_compact_rig_has_other_optics_and_poses_and_the_same_extrinsic_error() {
+        for seed in 0..5 {
+            let standard = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics), RigLayout::Standard).unwrap();
+            let compact = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics), RigLayout::Compact).unwrap();
+            assert_eq!(compact.extrinsic_error_deg, standard.extrinsic_error_deg);
+            assert_eq!((compact.camera.width_px, compact.camera.height_px), (1024, 768));
+            let axis = |m: &Mounts| m.rig_from_camera.rotation * Vector3::z();
+            // 20° up and 15° left against the standard's 35° up, straight on.
+            let (a, b) = (axis(&compact), axis(&standard));
+            assert!((a.z.asin().to_degrees() - 20.0).abs() < 1e-9, "{a}");
+            assert!((a.y.atan2(a.x).to_degrees() - 15.0).abs() < 1e-9, "{a}");
+            assert!((b.z.asin().to_degrees() - 35.0).abs() < 1e-9);
+            let rig = Rig::from_yaml(&compact.rig().to_yaml()).unwrap();
+            assert!(rig.camera.rig_from_camera.rotation.angle_to(&compact.rig_from_camera_reported.rotation) < 1e-9);
+        }
+        let cam = compact_camera().unwrap();
+        let off_axis = |u: f64, v: f64| cam.lift(&nalgebra::Vector2::new(u, v)).unwrap().z.acos().to_degrees();
+        let across = off_axis(0.0, cam.pv) + off_axis(1023.999, cam.pv);
+        assert!((across - 199.0).abs() < 4.0, "{across}");
+        for (u, v) in [(0.0, 0.0), (1023.9, 767.9), (0.0, 767.9), (512.0, 0.0)] {
+            assert!(cam.lift(&nalgebra::Vector2::new(u, v)).is_some(), "({u}, {v})");
         }
     }
 }

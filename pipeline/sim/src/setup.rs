@@ -60,7 +60,7 @@ pub(crate) fn geometry(
     config: &SimConfig,
 ) -> Result<(Mounts, Scene, DroneModel, Flight), SimError> {
     let seed = config.seed;
-    let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics))?;
+    let mounts = Mounts::new(&mut stream_rng(seed, Stream::Extrinsics), config.rig_layout)?;
     let scene = Scene::generate(&mut stream_rng(seed, Stream::Scene), mix64(seed ^ 0x5CE1E));
     let drone = DroneModel::new(config.drone);
     let flight = Flight::plan(

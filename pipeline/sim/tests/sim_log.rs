@@ -313,3 +313,31 @@ fn ros1_logs_carry_the_mid360_as_livox_custom_messages() {
     );
     assert!(r.out.truth.night);
 }
+
+#[test]
+fn the_compact_rig_writes_its_own_optics_and_poses_and_frames_of_its_size() {
+    let config = SimConfig {
+        seed: 42,
+        duration_s: 0.2,
+        rig_layout: uavcast_sim::RigLayout::Compact,
+        ..SimConfig::default()
+    };
+    let compact = run(&config);
+    let standard = run(&SimConfig { rig_layout: uavcast_sim::RigLayout::Standard, ..config });
+    let cam = camchain::parse(&compact.out.camchain_yaml).unwrap().camera;
+    assert_eq!((cam.width_px, cam.height_px), (1024, 768));
+    assert_eq!(compact.out.truth.camera.intrinsics, [cam.xi, cam.fu, cam.fv, cam.pu, cam.pv]);
+    let (a, b) = (Rig::from_yaml(&compact.out.rig_yaml).unwrap(), Rig::from_yaml(&standard.out.rig_yaml).unwrap());
+    assert!(a.camera.rig_from_camera.rotation.angle_to(&b.camera.rig_from_camera.rotation) > 10f64.to_radians());
+    assert_eq!(a.lidars.len(), 2);
+    assert_eq!(compact.out.truth.camera.extrinsic_error_deg, standard.out.truth.camera.extrinsic_error_deg);
+    let mut frames = 0;
+    for (_, _, message) in decode_all(&compact.bytes) {
+        if let RosMessage::CompressedImage(img) = message {
+            let decoded = img.to_dynamic_image().unwrap();
+            assert_eq!((decoded.width(), decoded.height()), (1024, 768));
+            frames += 1;
+        }
+    }
+    assert_eq!(frames, 6);
+}

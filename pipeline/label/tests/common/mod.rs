@@ -7,7 +7,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use uavcast_geometry::{MeiCamera, Rig, camchain};
 use uavcast_label::{LabelConfig, LabelOutput, label_log_bytes};
-use uavcast_sim::{DroneType, SimConfig, SimTruth, simulate};
+use uavcast_sim::{DroneType, RigLayout, SimConfig, SimTruth, simulate};
 
 /// A simulated log with its rig, camera and truth.
 pub struct SimLog {
@@ -19,7 +19,12 @@ pub struct SimLog {
 }
 
 pub fn sim(seed: u64, seconds: f64, drone: DroneType, night: bool, ros1: bool) -> SimLog {
-    let config = SimConfig::cli(seed, seconds, drone, night, ros1);
+    sim_on(RigLayout::Standard, seed, seconds, drone, night, ros1)
+}
+
+/// [`sim`] on the given rig.
+pub fn sim_on(rig_layout: RigLayout, seed: u64, seconds: f64, drone: DroneType, night: bool, ros1: bool) -> SimLog {
+    let config = SimConfig { rig_layout, ..SimConfig::cli(seed, seconds, drone, night, ros1) };
     let mut cursor = std::io::Cursor::new(Vec::new());
     let out = simulate(&config, &mut cursor).expect("simulate");
     let rig = Rig::from_yaml(&out.rig_yaml).expect("rig.yaml");

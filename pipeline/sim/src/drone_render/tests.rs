@@ -53,7 +53,7 @@ fn night() -> Lighting {
 fn setup() -> &'static Setup {
     static SETUP: OnceLock<Setup> = OnceLock::new();
     SETUP.get_or_init(|| {
-        let mounts = Mounts::new(&mut stream_rng(1, Stream::Extrinsics)).unwrap();
+        let mounts = Mounts::new(&mut stream_rng(1, Stream::Extrinsics), crate::RigLayout::Standard).unwrap();
         let rays = CameraRays::new(true_camera().unwrap(), mounts.rig_from_camera);
         let still = Flight::straight(Vector3::new(0.0, 0.0, 500.0), Vector3::zeros());
         let bg = |l: Lighting| {
