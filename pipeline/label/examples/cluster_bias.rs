@@ -9,7 +9,8 @@
 //! cargo run --release -p uavcast-label --example cluster_bias -- [--seconds S] CASE...
 //! ```
 //!
-//! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact]`, as in the
+//! `accuracy` example.
 //! The truth is used here for the report only.
 
 #[path = "../tests/common/mod.rs"]
@@ -39,15 +40,15 @@ fn main() {
             continue;
         }
         let Some(case) = common::parse_case(&a) else {
-            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2");
+            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact]");
             std::process::exit(2)
         };
         cases.push(case);
     }
     println!("| seed | drone | sensor | clusters | points p50 | extent p50 m | along-ray p50 m | along / extent p50 | across p50 m | |offset| p50 m |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
-    for (seed, drone, night, ros1) in cases {
-        let log = common::sim(seed, seconds, drone, night, ros1);
+    for (seed, drone, night, ros1, layout) in cases {
+        let log = common::sim_on(layout, seed, seconds, drone, night, ros1);
         let data = uavcast_label::ingest::read_range_data(
             std::io::Cursor::new(&log.bytes[..]),
             log.bytes.len() as u64,

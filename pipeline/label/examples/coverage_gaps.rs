@@ -9,7 +9,8 @@
 //! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--steady-psd Q] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
-//! A CASE is `SEED:DRONE:day|night:ros1|ros2`, as in the `accuracy` example.
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact]`, as in the
+//! `accuracy` example.
 //! `--frames` adds the cues of each frame the labeller found uncertain and
 //! every label more than 3 px off (with the track's member clusters about
 //! it and their mean offset from the truth); `--no-bearings` labels without
@@ -86,13 +87,13 @@ fn main() {
             continue;
         }
         let Some(case) = common::parse_case(&a) else {
-            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2");
+            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact]");
             std::process::exit(2)
         };
         cases.push(case);
     }
-    for (seed, drone, night, ros1) in cases {
-        let mut log = common::sim(seed, seconds, drone, night, ros1);
+    for (seed, drone, night, ros1, layout) in cases {
+        let mut log = common::sim_on(layout, seed, seconds, drone, night, ros1);
         if let Some(keep) = &sensors {
             common::keep_range_sensors(&mut log, keep);
         }

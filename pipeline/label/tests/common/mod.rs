@@ -260,11 +260,18 @@ impl Figures {
     }
 }
 
-/// A `SEED:DRONE:day|night:ros1|ros2` case of the examples: seed, drone,
-/// night, ROS 1.
-pub fn parse_case(s: &str) -> Option<(u64, DroneType, bool, bool)> {
+/// A `SEED:DRONE:day|night:ros1|ros2[:standard|compact]` case of the
+/// examples: seed, drone, night, ROS 1, the simulated rig.
+pub fn parse_case(s: &str) -> Option<(u64, DroneType, bool, bool, RigLayout)> {
     let p: Vec<&str> = s.split(':').collect();
+    if !(4..=5).contains(&p.len()) {
+        return None;
+    }
     let seed = p.first()?.parse::<u64>().ok()?;
     let drone = DroneType::ALL.iter().copied().find(|x| Some(&x.name()) == p.get(1))?;
-    Some((seed, drone, *p.get(2)? == "night", *p.get(3)? == "ros1"))
+    let layout = match p.get(4) {
+        None => RigLayout::Standard,
+        Some(l) => l.parse().ok()?,
+    };
+    Some((seed, drone, *p.get(2)? == "night", *p.get(3)? == "ros1", layout))
 }
