@@ -37,6 +37,7 @@ pub mod evaluate;
 pub mod frame;
 pub mod logcut;
 pub mod online;
+pub mod optics;
 mod shape_evidence;
 pub mod track;
 pub mod train;

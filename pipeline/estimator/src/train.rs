@@ -237,6 +237,12 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
             summaries.iter().map(|s| s.labelled).collect::<Vec<_>>()
         )));
     }
+    // The pixels the model learns from: the training cameras' resolution
+    // (their median; the simulator's rigs share one), which serving on
+    // another camera is scaled to (`crate::optics`).
+    let mut resolutions: Vec<f64> = data.iter().filter_map(|d| crate::optics::centre_rad_per_px(&d.camera)).collect();
+    resolutions.sort_by(f64::total_cmp);
+    trainer.set_training_rad_per_px(resolutions.get(resolutions.len() / 2).copied())?;
     let mut report = TrainReport::default();
     progress(TrainProgress::Stage { stage: "detector", samples: detection.len() });
     report.stages.push(trainer.train_detector(&detection)?);

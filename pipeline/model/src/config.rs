@@ -91,6 +91,14 @@ pub struct ModelConfig {
     /// or no calibration) is the head alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub forecast_head_weight: Option<Vec<f32>>,
+    /// Not part of the graph: the angular resolution of the camera the
+    /// training logs were recorded with, radians per pixel at its principal
+    /// point (the median over the training logs). The online estimator
+    /// serves a camera of another resolution through a canonical camera at
+    /// this one (`uavcast_estimator::optics`); `None` (manifests written
+    /// before it) serves every camera at its own pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training_rad_per_px: Option<f64>,
     /// Event count that maps to ±1 at the event-branch input.
     pub event_count_scale: f32,
     /// Feed event cues to the event branch; `false` (the `no-events`
@@ -185,6 +193,7 @@ impl Default for ModelConfig {
             motion_hidden: vec![128, 128],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             forecast_head_weight: None,
+            training_rad_per_px: None,
             event_count_scale: 4.0,
             use_events: true,
             norm_eps: 1e-5,
@@ -222,6 +231,7 @@ impl ModelConfig {
             motion_hidden: vec![16, 16],
             horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
             forecast_head_weight: None,
+            training_rad_per_px: None,
             event_count_scale: 4.0,
             use_events: true,
             norm_eps: 1e-5,
@@ -338,6 +348,11 @@ impl ModelConfig {
         }
         if !(self.norm_eps.is_finite() && self.norm_eps > 0.0) {
             return bad(format!("norm_eps must be positive, got {}", self.norm_eps));
+        }
+        if let Some(r) = self.training_rad_per_px
+            && !(r.is_finite() && r > 0.0 && r < 1.0)
+        {
+            return bad(format!("training_rad_per_px must be in (0, 1) radians per pixel, got {r}"));
         }
         Ok(())
     }

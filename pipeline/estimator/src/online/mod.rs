@@ -4,7 +4,10 @@
 //! Per frame:
 //! 1. events from the previous frame (or the real event frame given);
 //! 2. windows — full-resolution `crop_px` crops, because a drone is 1–10 px
-//!    and a downscaled frame loses it:
+//!    and a downscaled frame loses it (on a camera of another angular
+//!    resolution than the model's training camera, `crop_px / scale`
+//!    native pixels resampled to `crop_px`, the model's canonical camera:
+//!    [`crate::optics`]):
 //!    * **track window** at the pixel track's prediction (the last estimate
 //!      moved by its image velocity), with X2_ORB measured around it;
 //!    * **cue windows** on candidate blobs over the whole frame (acquisition
@@ -62,6 +65,7 @@ use crate::backend::CropModel;
 use crate::cues::{CueConfig, CueTracker};
 use crate::error::{EstimatorError, Result};
 use crate::frame::{FrameRef, event_crop, window};
+use crate::optics::{Optics, resample_events, resample_rgb};
 use crate::shape_evidence::ShapeEvidence;
 use crate::track::{FilterConfig, PixelTrack, PixelTrackConfig, PositionFilter};
 
@@ -137,6 +141,16 @@ pub struct EstimatorConfig {
     /// 26.76 m with it.
     #[serde(default = "default_max_speed_mps")]
     pub max_speed_mps: f64,
+    /// Serve a camera of another angular resolution than the model's
+    /// training camera through a canonical camera at the training one
+    /// (`crate::optics`; only where the model records it). Measured on the
+    /// simulator's compact rig (session 21, model L, twenty unseen flights):
+    /// E0s 11.26 / 13.99 → 9.06 / 12.94 m, correct detections 83.9 → 85.8 %
+    /// (c201–c210), within 1σ 0.50–0.64 → 0.65–0.76, splits losing to a
+    /// baseline 12 → 3, at a forecast cost on c201–c210 (E5s 20.36 → 23.75
+    /// m); `false` serves every camera at its own pixels.
+    #[serde(default = "yes")]
+    pub canonical_camera: bool,
     pub pixel_track: PixelTrackConfig,
     pub filter: FilterConfig,
     #[serde(skip)]
@@ -162,6 +176,7 @@ impl Default for EstimatorConfig {
             shape_evidence_crops: 0,
             use_shape_evidence: true,
             sweep_windows: 0,
+            canonical_camera: true,
             smoothing: true,
             max_speed_mps: default_max_speed_mps(),
             pixel_track: PixelTrackConfig::default(),
@@ -388,15 +403,17 @@ impl StreamState {
         self.cues.events(&frame, real_events)?;
         let predicted = self.track.as_ref().map(|tr| tr.predict(t));
         let orb = self.cues.orb_state(&frame, predicted)?;
-        let crop_px = model.config().crop_px;
+        // Windows in native pixels, as the model's canonical camera sees `crop_px`.
+        let optics = if self.cfg.canonical_camera { Optics::new(model.config(), &self.camera) } else { Optics::native(model.config().crop_px) };
+        let window_px = optics.window_px;
         let (blobs, blob_source) = self.cue_blobs()?;
-        let windows = self.windows(crop_px, &frame, predicted, orb, &blobs, blob_source)?;
+        let windows = self.windows(window_px, &frame, predicted, orb, &blobs, blob_source)?;
         if windows.is_empty() {
             return Ok(self.miss(t, 0));
         }
         let prior = self.shape.prior(self.cfg.shape_evidence_crops).filter(|_| self.cfg.use_shape_evidence);
         let track_shape = TrackShape { crop: self.shape.pending.as_deref(), prior: prior.as_deref() };
-        let input = serving_input(model.config(), self.cues.event_frame().counts(), &frame, &windows, track_shape)?;
+        let input = serving_input(model.config(), optics, self.cues.event_frame().counts(), &frame, &windows, track_shape)?;
         let out = model.run(&input)?;
         // The track's window classified the last detection's crop.
         if self.shape.pending.is_some()
@@ -406,7 +423,7 @@ impl StreamState {
             self.shape.add(logits);
         }
         self.shape.pending = None;
-        let s = crop_px as f64;
+        let s = window_px as f64;
         let gate = self.track.as_ref().map(|tr| tr.gate_px(&self.cfg.pixel_track));
         // (in gate, prob, rank, window, query, cue-supported)
         let mut best: Option<(bool, f32, f32, usize, QueryOutput, bool)> = None;
@@ -454,7 +471,7 @@ impl StreamState {
         // f3 placed the drone on the ray of X2's pixel linearised about the
         // window centre; the exact ray of that pixel, at f3's range:
         let graph_position = [q.x3[0], q.x3[1], q.x3[2]].map(f64::from);
-        let raw = self.on_exact_ray(&q, graph_position);
+        let raw = self.on_exact_ray(optics, &q, graph_position);
         let origin: [f64; 3] = self.camera.rig_from_camera.translation.vector.into();
         let (position, velocity) = if self.cfg.smoothing {
             match &mut self.filter {
@@ -514,8 +531,9 @@ impl StreamState {
     /// `graph_position` moved onto the exact viewing ray of the query's X2
     /// pixel, keeping its range from the camera centre (unchanged when the
     /// pixel has no ray).
-    fn on_exact_ray(&self, q: &QueryOutput, graph_position: [f64; 3]) -> [f64; 3] {
-        let Some(ray) = self.camera.pixel_ray(Vector2::new(f64::from(q.x2[0]), f64::from(q.x2[1]))) else {
+    fn on_exact_ray(&self, optics: Optics, q: &QueryOutput, graph_position: [f64; 3]) -> [f64; 3] {
+        let pixel = [q.x2[0], q.x2[1]].map(|c| f64::from(optics.to_native(c)));
+        let Some(ray) = self.camera.pixel_ray(Vector2::from(pixel)) else {
             return graph_position;
         };
         let range = (Vector3::from(graph_position) - ray.origin_m).norm();
@@ -621,9 +639,18 @@ struct TrackShape<'a> {
     prior: Option<&'a [f32]>,
 }
 
-/// The batched model input of `windows`; with a shape head, the track's
-/// window carries `track_shape`, every other window none.
-fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows: &[Window], track_shape: TrackShape<'_>) -> Result<ServingInput> {
+/// The batched model input of `windows` in the model's canonical camera
+/// (`optics`: each window resampled to `crop_px`, pixel quantities scaled);
+/// with a shape head, the track's window carries `track_shape`, every other
+/// window none.
+fn serving_input(
+    cfg: &ModelConfig,
+    optics: Optics,
+    counts: &[i8],
+    frame: &FrameRef<'_>,
+    windows: &[Window],
+    track_shape: TrackShape<'_>,
+) -> Result<ServingInput> {
     let mut input = ServingInput::default();
     if let Some(h) = &cfg.shape_head {
         let (p2, s) = (h.crop_px * h.crop_px, h.size_classes);
@@ -645,13 +672,16 @@ fn serving_input(cfg: &ModelConfig, counts: &[i8], frame: &FrameRef<'_>, windows
             }
         }
     }
+    let s = cfg.crop_px;
     for w in windows {
-        input.rgb.extend(rgb_to_input(cfg, &frame.rgb_crop(w.rect))?);
-        input.event.extend(events_to_input(cfg, &event_crop(counts, frame.width, w.rect))?);
-        input.crop_origin_px.push([w.rect.x as f32, w.rect.y as f32]);
-        input.x2_orb.push(w.x2_orb);
+        let rgb = resample_rgb(&frame.rgb_crop(w.rect), w.rect.width, s);
+        input.rgb.extend(rgb_to_input(cfg, &rgb)?);
+        let events = resample_events(&event_crop(counts, frame.width, w.rect), w.rect.width, s);
+        input.event.extend(events_to_input(cfg, &events)?);
+        input.crop_origin_px.push([w.rect.x as f32, w.rect.y as f32].map(|c| optics.to_canonical(c)));
+        input.x2_orb.push(w.x2_orb.map(|c| optics.to_canonical(c)));
         input.track_time_s.push(w.track_time_s);
-        input.pixel_ray.push(w.pixel_ray);
+        input.pixel_ray.push(optics.ray_row(w.pixel_ray));
     }
     Ok(input)
 }

@@ -72,3 +72,111 @@ fn forecasts_weigh_the_head_against_constant_velocity_and_are_capped_at_the_fast
     let d = blended_displacement(head, cv, 1.0, 2.5);
     assert!((d[0] - 1.5).abs() < 1e-12 && (d[1] - 2.0).abs() < 1e-12 && d[2] == 0.0, "halved to 2.5 m along it: {d:?}");
 }
+
+/// A stand-in for the serving graph that finds the brightest pixel of each
+/// crop and reports a 4-px box there, X2 at that pixel (crop origin + box
+/// centre, as f2 reads them) and X3 20 m out along the crop's ray; it keeps
+/// every input it was given.
+struct BrightestPixel {
+    cfg: uavcast_model::ModelConfig,
+    seen: Vec<uavcast_model::serving::ServingInput>,
+}
+
+impl crate::backend::CropModel for BrightestPixel {
+    fn config(&self) -> &uavcast_model::ModelConfig {
+        &self.cfg
+    }
+    fn run(&mut self, input: &uavcast_model::serving::ServingInput) -> crate::Result<uavcast_model::serving::ServingOutput> {
+        let (s, m, k, c1) = (self.cfg.crop_px, self.cfg.num_queries, self.cfg.horizons_s.len(), self.cfg.num_classes + 1);
+        let b = input.crop_origin_px.len();
+        let mut out = uavcast_model::serving::ServingOutput {
+            batch: b,
+            queries: m,
+            horizons_s: self.cfg.horizons_s.clone(),
+            class_logits: vec![0.0; b * m * c1],
+            boxes: vec![0.5; b * m * 4],
+            object_prob: vec![0.0; b * m],
+            x2: vec![0.0; b * m * 6],
+            x3: vec![0.0; b * m * 9],
+            future_position_m: vec![0.0; b * m * k * 3],
+            future_sigma_m: vec![1.0; b * m * k],
+            shape_logits: Vec::new(),
+        };
+        for i in 0..b {
+            let red = &input.rgb[i * 3 * s * s..i * 3 * s * s + s * s];
+            let (best, &v) = red.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap();
+            if v < -0.5 {
+                continue;
+            }
+            let (cx, cy) = (((best % s) as f32 + 0.5) / s as f32, ((best / s) as f32 + 0.5) / s as f32);
+            let q = i * m;
+            out.boxes[q * 4..q * 4 + 4].copy_from_slice(&[cx, cy, 4.0 / s as f32, 4.0 / s as f32]);
+            out.object_prob[q] = 0.99;
+            let o = input.crop_origin_px[i];
+            out.x2[q * 6] = o[0] + cx * s as f32;
+            out.x2[q * 6 + 1] = o[1] + cy * s as f32;
+            let ray = input.pixel_ray[i];
+            for a in 0..3 {
+                out.x3[q * 9 + a] = ray[2 + a] + 20.0 * ray[5 + a];
+                for h in 0..k {
+                    out.future_position_m[(q * k + h) * 3 + a] = out.x3[q * 9 + a];
+                }
+            }
+        }
+        self.seen.push(input.clone());
+        Ok(out)
+    }
+}
+
+#[test]
+fn a_coarser_camera_is_served_in_the_training_cameras_pixels_and_answered_in_its_own() {
+    use nalgebra::{Isometry3, Vector2};
+    use uavcast_geometry::{MeiCamera, RigCamera};
+    let rig_camera = |xi: f64, f: f64, w: u32, h: u32| RigCamera {
+        camera: MeiCamera::new(xi, [f, f, f64::from(w) / 2.0, f64::from(h) / 2.0], [0.0; 4], [w, h]).unwrap(),
+        rig_from_camera: Isometry3::identity(),
+    };
+    let trained = rig_camera(1.25, 725.0, 1280, 720);
+    let served = rig_camera(0.95, 440.0, 1024, 768);
+    let mut model_cfg = uavcast_model::ModelConfig::tiny(uavcast_model::EncoderKind::Mamba);
+    model_cfg.training_rad_per_px = crate::optics::centre_rad_per_px(&trained);
+    let optics = crate::optics::Optics::new(&model_cfg, &served);
+    assert!(optics.scale > 1.3 && optics.window_px < model_cfg.crop_px, "{optics:?}");
+    // One bright pixel on a dark frame, windows tiling the frame.
+    let (w, h) = (1024usize, 768usize);
+    let dot = (600usize, 300usize);
+    let mut rgb = vec![10u8; 3 * w * h];
+    rgb[3 * (dot.1 * w + dot.0)..3 * (dot.1 * w + dot.0) + 3].copy_from_slice(&[255, 255, 255]);
+    let gray: Vec<u8> = rgb.chunks_exact(3).map(|p| p[0]).collect();
+    for canonical in [true, false] {
+        let cfg = EstimatorConfig { acquisition_cue: None, sweep_windows: 7000, smoothing: false, canonical_camera: canonical, ..EstimatorConfig::default() };
+        let mut model = BrightestPixel { cfg: model_cfg.clone(), seen: Vec::new() };
+        let mut state = super::StreamState::new(cfg, served.clone()).unwrap();
+        let frame = crate::FrameRef::new(1_000_000, w, h, &gray, &rgb).unwrap();
+        let e = state.step(&mut model, frame, None).unwrap();
+        let window_px = if canonical { optics.window_px } else { model_cfg.crop_px };
+        let scale = if canonical { optics.scale } else { 1.0 };
+        assert!(e.detected, "canonical {canonical}: {e:?} windows {} crop {}", model.seen.len(), model_cfg.crop_px);
+        // Answered in the served camera's pixels: the dot's centre (±1 canonical px).
+        let b = e.pixel_box.unwrap();
+        assert!((b.cx - (dot.0 as f64 + 0.5)).abs() <= 1.0 / scale && (b.cy - (dot.1 as f64 + 0.5)).abs() <= 1.0 / scale, "{b:?}");
+        assert!((b.w - 4.0 / model_cfg.crop_px as f64 * window_px as f64).abs() < 1e-6, "{b:?}");
+        // On the exact ray of that pixel, 20 m out.
+        let p = nalgebra::Vector3::from(e.position_m.unwrap());
+        let ray = served.pixel_ray(Vector2::new(b.cx, b.cy)).unwrap();
+        assert!((p - ray.origin_m).norm() > 19.9 && (p - ray.origin_m).normalize().angle(&ray.direction) < 2e-3, "{p}");
+        // The model was fed crop_px crops in canonical pixels.
+        let input = &model.seen[0];
+        let s = model_cfg.crop_px;
+        assert_eq!(input.rgb.len(), input.crop_origin_px.len() * 3 * s * s);
+        for (origin, row) in input.crop_origin_px.iter().zip(&input.pixel_ray) {
+            let native = [origin[0] as f64 / scale, origin[1] as f64 / scale];
+            assert!(native.iter().all(|c| (c - c.round()).abs() < 1e-3), "{origin:?} at scale {scale}");
+            let centre = Vector2::new(native[0].round() + (window_px / 2) as f64, native[1].round() + (window_px / 2) as f64);
+            assert!((f64::from(row[0]) - centre.x * scale).abs() < 1e-2, "{row:?}");
+            let exact = served.pixel_ray(centre).unwrap();
+            assert!((f64::from(row[8]) - exact.d_direction_du.x / scale).abs() < 1e-7);
+            assert!((f64::from(row[13]) - exact.d_direction_dv.z / scale).abs() < 1e-7);
+        }
+    }
+}

@@ -246,6 +246,15 @@ impl Trainer {
         Ok(())
     }
 
+    /// Records the training camera's angular resolution
+    /// ([`ModelConfig::training_rad_per_px`]).
+    pub fn set_training_rad_per_px(&mut self, rad_per_px: Option<f64>) -> Result<()> {
+        let cfg = ModelConfig { training_rad_per_px: rad_per_px, ..self.cfg.clone() };
+        cfg.validate()?;
+        self.cfg = cfg;
+        Ok(())
+    }
+
     /// The per-horizon σ calibration (ones before [`Trainer::set_sigma_scale`]).
     pub fn sigma_scale(&self) -> Vec<f32> {
         self.params
