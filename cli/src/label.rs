@@ -34,6 +34,11 @@ pub struct LabelArgs {
     /// Also write the run summary as JSON here.
     #[arg(long)]
     summary: Option<PathBuf>,
+    /// Beyond the contract: also write the rig file with the camera's
+    /// extrinsic rotation corrected by the alignment (its camchain named so
+    /// that it resolves from there); refused when the alignment found none.
+    #[arg(long)]
+    aligned_rig: Option<PathBuf>,
 }
 
 /// Reads rig.yaml and the camchain it names.
@@ -45,6 +50,16 @@ pub fn load_rig(rig_path: &Path) -> anyhow::Result<(Rig, MeiCamera)> {
         .with_context(|| format!("reading camchain {} (named by rig.yaml)", camchain_path.display()))?;
     let camera = camchain::parse(&text).with_context(|| format!("camchain {}", camchain_path.display()))?.camera;
     Ok((rig, camera))
+}
+
+/// The camchain `named` by the rig file at `rig_path`, as a rig file at
+/// `out` must name it: unchanged beside the original, else absolute.
+fn camchain_from(rig_path: &Path, named: &Path, out: &Path) -> anyhow::Result<PathBuf> {
+    let dir = |p: &Path| p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+    let original = dir(rig_path).join(named);
+    let absolute = std::fs::canonicalize(&original).with_context(|| format!("camchain {}", original.display()))?;
+    let same_dir = std::fs::canonicalize(dir(out)).ok() == std::fs::canonicalize(dir(rig_path)).ok();
+    Ok(if same_dir && named.is_relative() { named.to_path_buf() } else { absolute })
 }
 
 fn stage_name(stage: Stage) -> &'static str {
@@ -84,17 +99,29 @@ pub fn run(args: &LabelArgs) -> anyhow::Result<()> {
     uavcast_label::write_labels_csv(&output.rows, BufWriter::new(out))
         .with_context(|| format!("writing {}", args.out.display()))?;
     let s = &output.summary;
+    let r = &s.rejected;
     eprintln!(
-        "label: {} camera frames, {} labelled ({} snapped to image motion), rejected {:?}; {} tracks; {:.1} s",
+        "label: {} camera frames, {} labelled ({} snapped to image motion); not labelled: {} no track, {} too uncertain, {} not visible, {} occluded; {} track(s) over {:.1} s; {:.1} s",
         s.frames,
         s.labelled,
         s.snapped,
-        s.rejected,
+        r.no_track,
+        r.uncertain,
+        r.not_visible,
+        r.occluded,
         s.tracks,
+        s.track_seconds.max(0.0),
         started.elapsed().as_secs_f64()
     );
     match &s.rotation_correction {
-        Some(r) => eprintln!("label: camera extrinsic correction {r:?}"),
+        Some(r) => {
+            let w = nalgebra::Vector3::from(r.axis_angle_rad);
+            let axis = if w.norm() > 0.0 { w.normalize() } else { w };
+            eprintln!(
+                "label: camera extrinsic correction {:.3}° (σ {:.3}°) about [{:.3}, {:.3}, {:.3}] (camera frame; camera_from_rig = exp(ω) · rig.yaml's)",
+                r.angle_deg, r.sigma_deg, axis.x, axis.y, axis.z
+            );
+        }
         None => eprintln!("label: no extrinsic correction (alignment {})", if config.align { "failed" } else { "off" }),
     }
     if s.camera_clock_determined {
@@ -110,7 +137,31 @@ pub fn run(args: &LabelArgs) -> anyhow::Result<()> {
         );
     }
     for c in &s.sensor_clocks {
-        eprintln!("label: clock {c:?}");
+        let role = if c.reference { ", the reference" } else { "" };
+        if c.estimated {
+            eprintln!(
+                "label: clock {} ({}{role}): t_camera = t_sensor {:+.1} ms, drift {:.1} ppm ({} clusters agree, RMS {:.2} m)",
+                c.name,
+                c.topic,
+                c.offset_to_camera_ns as f64 * 1e-6,
+                c.drift_ppm,
+                c.inliers,
+                c.rms_m
+            );
+        } else {
+            eprintln!("label: clock {} ({}{role}): not estimated (too little overlap with the reference tracks)", c.name, c.topic);
+        }
+    }
+    if let Some(path) = &args.aligned_rig {
+        let correction = s
+            .rotation_correction
+            .as_ref()
+            .with_context(|| format!("--aligned-rig {}: the alignment found no camera correction", path.display()))?;
+        let mut aligned = rig.clone();
+        aligned.camera.rig_from_camera = correction.corrected_rig_from_camera(&rig.camera.rig_from_camera);
+        aligned.camera.camchain = camchain_from(&args.rig, &rig.camera.camchain, path)?;
+        std::fs::write(path, aligned.to_yaml()).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("label: wrote the aligned rig file {}", path.display());
     }
     if let Some(path) = &args.summary {
         std::fs::write(path, serde_json::to_string_pretty(s)?).with_context(|| format!("writing {}", path.display()))?;

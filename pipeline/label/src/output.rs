@@ -101,6 +101,17 @@ pub struct RotationCorrection {
     pub sigma_deg: f64,
 }
 
+impl RotationCorrection {
+    /// The camera's `rig_from_camera` corrected: given the rig file's
+    /// (`reported`), the one the alignment found,
+    /// `rig_from_camera = reported · exp(ω)⁻¹` (the camera centre stays
+    /// where the rig file puts it: only the rotation is estimated).
+    pub fn corrected_rig_from_camera(&self, reported: &nalgebra::Isometry3<f64>) -> nalgebra::Isometry3<f64> {
+        let e = nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::from(self.axis_angle_rad));
+        nalgebra::Isometry3::from_parts(reported.translation, reported.rotation * e.inverse())
+    }
+}
+
 /// Why camera frames got no label.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RejectCounts {
@@ -251,4 +262,29 @@ pub struct Diagnostics {
     /// the reference clock).
     #[serde(skip)]
     pub track_members: Vec<crate::cluster::Cluster>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+    #[test]
+    fn the_correction_takes_the_rig_files_extrinsic_back_to_the_true_one() {
+        // As the simulator perturbs it: reported = true · exp(axis · angle).
+        let truth = Isometry3::from_parts(
+            Translation3::new(0.12, 0.0, 0.22),
+            UnitQuaternion::from_euler_angles(-1.9, 0.1, -1.6),
+        );
+        let error = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.8, 0.5).normalize() * 1.7f64.to_radians());
+        let reported = Isometry3::from_parts(truth.translation, truth.rotation * error);
+        let w = error.scaled_axis();
+        let c = RotationCorrection { axis_angle_rad: [w.x, w.y, w.z], angle_deg: w.norm().to_degrees(), sigma_deg: 0.05 };
+        let fixed = c.corrected_rig_from_camera(&reported);
+        assert!(fixed.rotation.angle_to(&truth.rotation) < 1e-12);
+        assert_eq!(fixed.translation, truth.translation);
+        // No correction, no change.
+        let none = RotationCorrection { axis_angle_rad: [0.0; 3], angle_deg: 0.0, sigma_deg: 0.0 };
+        assert!(none.corrected_rig_from_camera(&reported).rotation.angle_to(&reported.rotation) < 1e-15);
+    }
 }

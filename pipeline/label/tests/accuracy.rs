@@ -67,6 +67,15 @@ fn run(case: Case) {
     assert_eq!(f.labels_not_in_image, 0, "[{name}] labels where the drone is outside the image");
     assert_eq!(f.labels_not_visible, 0, "[{name}] labels where the drone is not visible");
     assert!(f.rotation_error_deg <= 0.2, "[{name}] rotation error {:.3}° > 0.2° (spread {spread:.1}°)", f.rotation_error_deg);
+    // The corrected extrinsic (what `uavcast label --aligned-rig` writes)
+    // is off the true one by exactly that rotation error.
+    if let Some(c) = &out.summary.rotation_correction {
+        let fixed = c.corrected_rig_from_camera(&log.rig.camera.rig_from_camera);
+        let t = log.truth.camera.rig_from_camera;
+        let truth = nalgebra::Rotation3::from_matrix(&nalgebra::Matrix3::from_fn(|r, k| t[r][k]));
+        let off_deg = (truth.inverse() * fixed.rotation.to_rotation_matrix()).angle().to_degrees();
+        assert!((off_deg - f.rotation_error_deg).abs() < 1e-4, "[{name}] aligned extrinsic {off_deg:.4}° off, rotation error {:.4}°", f.rotation_error_deg);
+    }
     let claimed = claimed_rotation_sigma_deg(&out);
     assert!(f.rotation_error_deg <= 3.0 * claimed, "[{name}] rotation error {:.3}° > 3 × its σ {claimed:.3}°", f.rotation_error_deg);
 }
