@@ -57,6 +57,16 @@ async fn label_jobs_run_end_to_end_and_failures_do_not_stop_the_worker() {
     assert!(csv.starts_with(uavcast_label::CSV_HEADER), "{csv}");
     assert_eq!(csv.lines().count() as u64, labelled + 1);
     assert!(!report.logs.is_empty());
+    // Seed 7 aligns: the camera's corrected pose comes back as a rig file
+    // and a 4×4 that differs from the uploaded rig file's by the correction.
+    let angle = report.metrics["label"]["rotation_correction_deg"].as_f64().unwrap();
+    let key = report.outputs["label"]["aligned_rig_yaml"].as_str().unwrap();
+    let aligned = uavcast_geometry::Rig::from_yaml(&std::fs::read_to_string(dir.path().join("artifacts").join(key)).unwrap()).unwrap();
+    let uploaded = uavcast_geometry::Rig::from_yaml(&sim.rig_yaml).unwrap();
+    let moved = aligned.camera.rig_from_camera.rotation.angle_to(&uploaded.camera.rig_from_camera.rotation).to_degrees();
+    assert!(angle > 0.5 && (moved - angle).abs() < 1e-6, "{moved} against {angle}");
+    let t = &report.outputs["label"]["aligned_t_rig_camera"];
+    assert!((t[0][3].as_f64().unwrap() - uploaded.camera.rig_from_camera.translation.x).abs() < 1e-12, "{t}");
 
     let e = wait_for(&store, &unregistered.id, Duration::from_secs(60), |j| j.state.is_terminal()).await;
     assert_eq!(e.state, JobState::Failed);

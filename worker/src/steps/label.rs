@@ -1,5 +1,7 @@
 //! The `label` step: `uavcast_label::label_log` over the uploaded log, with
-//! the job's τ/λ/K overrides; writes `labels.csv` and `summary.json` as
+//! the job's τ/λ/K overrides; writes `labels.csv` and `summary.json` (and,
+//! where the alignment corrected the camera, `aligned_rig.yaml`, its 4×4
+//! also in the outputs as `aligned_t_rig_camera`) as
 //! artefacts (and `labels.json`, every field of the rows and the summary,
 //! which a pipeline's train step uses instead of labelling again) and reports
 //! the run's summary as metrics.
@@ -121,6 +123,19 @@ impl StepRunner for LabelStep {
         ctx.artifacts.put_bytes(&full_key, &full).map_err(store_err)?;
         ctx.artifacts.put_bytes(&summary_key, summary.to_string().as_bytes()).map_err(store_err)?;
         let s = &out.summary;
+        // The camera's pose as the alignment found it, for re-registering
+        // the camera (`POST /v1/cameras` takes `t_rig_sensor`).
+        let mut outputs = json!({"labels_csv": labels_key, "labels_json": full_key, "summary_json": summary_key, "labels": out.rows.len()});
+        if let Some(c) = &s.rotation_correction {
+            let mut aligned = rig.clone();
+            aligned.camera.rig_from_camera = c.corrected_rig_from_camera(&rig.camera.rig_from_camera);
+            let key = format!("{}/aligned_rig.yaml", ctx.output_prefix);
+            ctx.artifacts.put_bytes(&key, aligned.to_yaml().as_bytes()).map_err(store_err)?;
+            let m = aligned.camera.rig_from_camera.to_homogeneous();
+            let rows: Vec<[f64; 4]> = (0..4).map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)], m[(r, 3)]]).collect();
+            outputs["aligned_rig_yaml"] = json!(key);
+            outputs["aligned_t_rig_camera"] = json!(rows);
+        }
         let mean_score = if out.rows.is_empty() { 0.0 } else { out.rows.iter().map(|r| r.score).sum::<f64>() / out.rows.len() as f64 };
         let metrics = json!({
             "frames": s.frames,
@@ -143,7 +158,7 @@ impl StepRunner for LabelStep {
             format!("labelled {} of {} camera frames ({} tracks, aligned: {})", s.labelled, s.frames, s.tracks, s.aligned),
         )];
         Ok(StepOutput {
-            outputs: json!({"labels_csv": labels_key, "labels_json": full_key, "summary_json": summary_key, "labels": out.rows.len()}),
+            outputs,
             metrics,
             series,
             logs,
