@@ -108,11 +108,16 @@ impl Optics {
     }
 }
 
-/// An interleaved RGB `from × from` crop bilinearly resampled to `to × to`
-/// (pixel centres aligned, edges repeated).
+/// An interleaved RGB `from × from` crop resampled to `to × to`: bilinear
+/// when enlarging (pixel centres aligned, edges repeated), the area average
+/// of each output pixel's footprint when shrinking (so a one-pixel drone
+/// dims instead of falling between samples).
 pub fn resample_rgb(crop: &[u8], from: usize, to: usize) -> Vec<u8> {
     if from == to {
         return crop.to_vec();
+    }
+    if from > to {
+        return area_average(crop, from, to);
     }
     let mut out = Vec::with_capacity(3 * to * to);
     let f = from as f64 / to as f64;
@@ -135,13 +140,59 @@ pub fn resample_rgb(crop: &[u8], from: usize, to: usize) -> Vec<u8> {
     out
 }
 
-/// A `from × from` event-count crop resampled to `to × to` by nearest
-/// neighbour (a count stays a count).
+/// For each output pixel of a shrink `from → to`, the input pixels its
+/// footprint `[i·f, (i+1)·f)` overlaps and by how much (f = from / to).
+fn footprints(from: usize, to: usize) -> Vec<Vec<(usize, f64)>> {
+    let f = from as f64 / to as f64;
+    (0..to)
+        .map(|i| {
+            let (a, b) = (i as f64 * f, (i as f64 + 1.0) * f);
+            (a.floor() as usize..(b.ceil() as usize).min(from))
+                .map(|x| (x, (b.min(x as f64 + 1.0) - a.max(x as f64)).max(0.0) / f))
+                .filter(|&(_, w)| w > 0.0)
+                .collect()
+        })
+        .collect()
+}
+
+fn area_average(crop: &[u8], from: usize, to: usize) -> Vec<u8> {
+    let cells = footprints(from, to);
+    let mut out = Vec::with_capacity(3 * to * to);
+    for ys in &cells {
+        for xs in &cells {
+            for c in 0..3 {
+                let mut v = 0.0;
+                for &(y, wy) in ys {
+                    for &(x, wx) in xs {
+                        v += wx * wy * f64::from(crop[3 * (y * from + x) + c]);
+                    }
+                }
+                out.push(v.round().clamp(0.0, 255.0) as u8);
+            }
+        }
+    }
+    out
+}
+
+/// A `from × from` event-count crop resampled to `to × to`: nearest
+/// neighbour when enlarging (a count stays a count), the sum of the counts
+/// each output pixel's footprint holds most of when shrinking (no event is
+/// lost; clamped to the i8 range).
 pub fn resample_events(counts: &[i8], from: usize, to: usize) -> Vec<i8> {
     if from == to {
         return counts.to_vec();
     }
     let f = from as f64 / to as f64;
+    if from > to {
+        let cell = |x: usize| (((x as f64 + 0.5) / f) as usize).min(to - 1);
+        let mut sum = vec![0i32; to * to];
+        for y in 0..from {
+            for x in 0..from {
+                sum[cell(y) * to + cell(x)] += i32::from(counts[y * from + x]);
+            }
+        }
+        return sum.into_iter().map(|v| v.clamp(i32::from(i8::MIN), i32::from(i8::MAX)) as i8).collect();
+    }
     let index = |i: usize| (((i as f64 + 0.5) * f) as usize).min(from - 1);
     (0..to).flat_map(|j| (0..to).map(move |i| counts[index(j) * from + index(i)])).collect()
 }
@@ -227,6 +278,34 @@ mod tests {
         assert_eq!(up.len(), 48 * 48);
         assert!(up.iter().all(|&c| c == 0 || c == -3) && up.contains(&-3));
         assert_eq!(resample_events(&events, 34, 34), events);
+    }
+
+    #[test]
+    fn shrinking_averages_areas_so_a_one_pixel_dot_dims_instead_of_vanishing() {
+        let (from, to) = (130, 48);
+        let flat = vec![90u8; 3 * from * from];
+        assert!(resample_rgb(&flat, from, to).iter().all(|&v| v == 90));
+        // A dot at every position of a 3-px period: never lost.
+        for x in 60..63 {
+            let mut dot = vec![0u8; 3 * from * from];
+            dot[3 * (64 * from + x)] = 255;
+            let small = resample_rgb(&dot, from, to);
+            let energy: f64 = small.chunks_exact(3).map(|p| f64::from(p[0])).sum();
+            let expected = 255.0 * (to as f64 / from as f64).powi(2);
+            assert!((energy - expected).abs() <= 3.0, "dot at {x}: {energy} against {expected}");
+        }
+        // Each output pixel's footprint weights sum to one.
+        for cell in footprints(from, to) {
+            assert!((cell.iter().map(|c| c.1).sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+        let mut events = vec![0i8; from * from];
+        events[64 * from + 61] = 2;
+        events[64 * from + 62] = 3;
+        events[10 * from + 10] = -100;
+        events[10 * from + 9] = -100;
+        let small = resample_events(&events, from, to);
+        assert_eq!(small.iter().map(|&c| i32::from(c)).filter(|&c| c > 0).sum::<i32>(), 5, "no event lost");
+        assert!(small.contains(&i8::MIN), "sums clamp to the i8 range");
     }
 
     #[test]
