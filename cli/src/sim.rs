@@ -1,5 +1,5 @@
 //! `uavcast sim --out DIR [--seed N] [--seconds S] [--drone …] [--night] [--ros1]`
-//! (and, beyond the contract, `--rig-layout standard|compact`):
+//! (and, beyond the contract, `--rig-layout standard|compact|fine`):
 //! writes `DIR/log.mcap`, `DIR/rig.yaml`, `DIR/camchain.yaml` and, beyond the
 //! contract, `DIR/truth.json` (the simulator's hidden truth: true camera
 //! extrinsic, clock offsets, per-frame drone state) for tests and evaluation.
@@ -35,8 +35,9 @@ pub struct SimArgs {
     #[arg(long)]
     ros1: bool,
     /// Beyond the contract: the rig, `standard` (a 1280×720 fisheye tilted
-    /// 35° up; what the default model was trained on) or `compact` (a
-    /// 1024×768 fisheye of other optics, other sensor poses).
+    /// 35° up; what the default model was trained on), `compact` (a
+    /// 1024×768 fisheye of coarser pixels, other sensor poses) or `fine`
+    /// (a 1920×1200 fisheye of finer pixels, other poses).
     #[arg(long, default_value = "standard")]
     rig_layout: String,
 }

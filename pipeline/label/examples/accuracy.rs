@@ -5,7 +5,7 @@
 //! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--max-clock-offset S] [--no-partial-view] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
-//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact]` (e.g.
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]` (e.g.
 //! `4:mavic2:day:ros2`; the last field is the simulated rig, `RigLayout`);
 //! without cases a default set runs (every drone, day and night, ROS 1 and
 //! ROS 2). Figures: 2-D error (median, p90, px) against the true projection
@@ -54,7 +54,7 @@ fn parse_case(s: &str) -> Result<Case, String> {
     let (seed, drone, light, ros, layout) = match parts.as_slice() {
         [a, b, c, d] => (*a, *b, *c, *d, None),
         [a, b, c, d, e] => (*a, *b, *c, *d, Some(*e)),
-        _ => return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact]")),
+        _ => return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]")),
     };
     let rig_layout = match layout {
         None => RigLayout::Standard,

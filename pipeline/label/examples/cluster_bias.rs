@@ -9,7 +9,7 @@
 //! cargo run --release -p uavcast-label --example cluster_bias -- [--seconds S] CASE...
 //! ```
 //!
-//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact]`, as in the
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]`, as in the
 //! `accuracy` example.
 //! The truth is used here for the report only.
 
@@ -40,7 +40,7 @@ fn main() {
             continue;
         }
         let Some(case) = common::parse_case(&a) else {
-            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact]");
+            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]");
             std::process::exit(2)
         };
         cases.push(case);

@@ -9,7 +9,7 @@
 //! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--steady-psd Q] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
-//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact]`, as in the
+//! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]`, as in the
 //! `accuracy` example.
 //! `--frames` adds the cues of each frame the labeller found uncertain and
 //! every label more than 3 px off (with the track's member clusters about
@@ -87,7 +87,7 @@ fn main() {
             continue;
         }
         let Some(case) = common::parse_case(&a) else {
-            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact]");
+            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]");
             std::process::exit(2)
         };
         cases.push(case);

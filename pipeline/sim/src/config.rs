@@ -94,17 +94,23 @@ pub enum RigLayout {
     /// to the side; the Avia tilted 20° up and turned 10° to the right, the
     /// Mid-360 behind the camera, the radar level.
     Compact,
+    /// A third rig, of finer pixels: a 1920 × 1200 fisheye (ξ 1.1, f
+    /// 1000 px: 1.53× the standard's pixels per radian at the centre)
+    /// tilted 30° up and turned 5° to the right; the Avia tilted 25° up,
+    /// the Mid-360 on top, the radar tilted 5° up.
+    Fine,
 }
 
 impl RigLayout {
     /// Every layout, in CLI order.
-    pub const ALL: [RigLayout; 2] = [Self::Standard, Self::Compact];
+    pub const ALL: [RigLayout; 3] = [Self::Standard, Self::Compact, Self::Fine];
 
     /// The CLI name.
     pub fn name(self) -> &'static str {
         match self {
             Self::Standard => "standard",
             Self::Compact => "compact",
+            Self::Fine => "fine",
         }
     }
 }
@@ -121,7 +127,7 @@ impl FromStr for RigLayout {
         Self::ALL
             .into_iter()
             .find(|d| d.name().eq_ignore_ascii_case(s.trim()))
-            .ok_or_else(|| SimError::config("rig_layout", format!("expected standard or compact, got {s:?}")))
+            .ok_or_else(|| SimError::config("rig_layout", format!("expected standard, compact or fine, got {s:?}")))
     }
 }
 

@@ -20,10 +20,10 @@
 //!   rendered through the true Mei model with motion blur, an anti-aliased
 //!   drone, glare and sensor noise, or by night with LEDs
 //!   (`camera_render`, `drone_render`, `image_pipeline`); a 20 Hz total
-//!   station for ground truth. Where they sit: `mounts`; a second rig of
-//!   other optics (1024 × 768, ξ 0.95) and other poses is
-//!   [`RigLayout::Compact`], for measuring the pipeline on a rig it was not
-//!   tuned on.
+//!   station for ground truth. Where they sit: `mounts`; two more rigs of
+//!   other optics and other poses, coarser ([`RigLayout::Compact`], 1024 ×
+//!   768) and finer ([`RigLayout::Fine`], 1920 × 1200), are for measuring
+//!   the pipeline on rigs it was not tuned on.
 //! * **Outputs** (`simulate`, `writer`): the MCAP log (ROS 2 `cdr`, or
 //!   ROS 1 with the Mid-360 as `livox_ros_driver/CustomMsg`), rig.yaml (the
 //!   camera extrinsic off by 1–2° on purpose), camchain.yaml (true

@@ -8,9 +8,10 @@
 //! camera looks forward with its optical axis tilted 35° up, so the sky where
 //! drones fly fills most of the image; the Avia is tilted 30° up; the Mid-360
 //! stands upright on top; the radar faces forward, tilted 10° up. That is
-//! [`RigLayout::Standard`]; [`RigLayout::Compact`] is a second rig with
-//! other optics and other poses (see its docs), for measuring how the
-//! pipeline does on a rig nothing was tuned on.
+//! [`RigLayout::Standard`]; [`RigLayout::Compact`] and [`RigLayout::Fine`]
+//! are rigs with other optics (coarser and finer pixels) and other poses
+//! (see their docs), for measuring how the pipeline does on rigs nothing
+//! was tuned on.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::Rng;
@@ -63,6 +64,17 @@ fn compact_camera() -> Result<MeiCamera, SimError> {
     )?)
 }
 
+/// The fine rig's fisheye: 1920 × 1200, ξ = 1.1, f = 1000 px (≈ 476 px/rad
+/// at the centre: a 0.35 m drone is ~21 px at 8 m).
+fn fine_camera() -> Result<MeiCamera, SimError> {
+    Ok(MeiCamera::new(
+        1.1,
+        [1001.2, 999.5, 962.4, 598.7],
+        [-0.06, 0.012, 1.0e-4, 2.0e-4],
+        [1920, 1200],
+    )?)
+}
+
 /// Rotation taking camera axes (x right, y down, z forward) to rig axes for
 /// a camera looking along rig +x, pitched up by `tilt_deg`.
 fn camera_rotation(tilt_deg: f64) -> UnitQuaternion<f64> {
@@ -88,6 +100,7 @@ impl Mounts {
         let rig_from_camera = match layout {
             RigLayout::Standard => pose([0.12, 0.0, 0.22], camera_rotation(35.0)),
             RigLayout::Compact => pose([0.05, 0.09, 0.14], camera_rotation_turned(20.0, 15.0)),
+            RigLayout::Fine => pose([0.10, -0.05, 0.30], camera_rotation_turned(30.0, -5.0)),
         };
         // Uniform axis on the sphere, angle uniform in [1°, 2°].
         let axis = loop {
@@ -123,6 +136,12 @@ impl Mounts {
                 pose([0.22, -0.10, 0.02], yaw(-10.0) * pitch(20.0)),
                 pose([-0.25, 0.0, 0.35], UnitQuaternion::identity()),
                 pose([0.20, 0.05, -0.05], UnitQuaternion::identity()),
+            ),
+            RigLayout::Fine => (
+                fine_camera()?,
+                pose([0.16, 0.04, 0.08], pitch(25.0)),
+                pose([0.0, 0.0, 0.48], UnitQuaternion::identity()),
+                pose([0.15, -0.06, -0.10], pitch(5.0)),
             ),
         };
         Ok(Self {
@@ -237,5 +256,20 @@ mod tests {
         for (u, v) in [(0.0, 0.0), (1023.9, 767.9), (0.0, 767.9), (512.0, 0.0)] {
             assert!(cam.lift(&nalgebra::Vector2::new(u, v)).is_some(), "({u}, {v})");
         }
+    }
+
+    #[test]
+    fn the_fine_rig_has_finer_pixels() {
+        let m = Mounts::new(&mut stream_rng(3, Stream::Extrinsics), RigLayout::Fine).unwrap();
+        assert_eq!((m.camera.width_px, m.camera.height_px), (1920, 1200));
+        let cam = fine_camera().unwrap();
+        let off_axis = |u: f64, v: f64| cam.lift(&nalgebra::Vector2::new(u, v)).unwrap().z.acos().to_degrees();
+        let across = off_axis(0.0, cam.pv) + off_axis(1919.999, cam.pv);
+        assert!((150.0..=220.0).contains(&across), "{across}");
+        for (u, v) in [(0.0, 0.0), (1919.9, 1199.9), (0.0, 1199.9), (960.0, 0.0)] {
+            assert!(cam.lift(&nalgebra::Vector2::new(u, v)).is_some(), "({u}, {v})");
+        }
+        let axis = m.rig_from_camera.rotation * Vector3::z();
+        assert!((axis.z.asin().to_degrees() - 30.0).abs() < 1e-9 && (axis.y.atan2(axis.x).to_degrees() + 5.0).abs() < 1e-9, "{axis}");
     }
 }

@@ -260,7 +260,7 @@ impl Figures {
     }
 }
 
-/// A `SEED:DRONE:day|night:ros1|ros2[:standard|compact]` case of the
+/// A `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]` case of the
 /// examples: seed, drone, night, ROS 1, the simulated rig.
 pub fn parse_case(s: &str) -> Option<(u64, DroneType, bool, bool, RigLayout)> {
     let p: Vec<&str> = s.split(':').collect();
