@@ -17,6 +17,9 @@
 //!   error as a rotation vector, not just its magnitude; and within 3× the
 //!   σ the summary claims for it.
 //!
+//! Two cases run on the simulator's other rigs (compact and fine: other
+//! optics and sensor poses, `uavcast_sim::RigLayout`).
+//!
 //! Where a criterion is measured not met on a case, the case says so and
 //! why (seed 13, ignored; seed 35's rotation); it is printed as NOT MET,
 //! and every other criterion is still asserted.
@@ -24,7 +27,7 @@
 mod common;
 
 use uavcast_label::LabelConfig;
-use uavcast_sim::DroneType;
+use uavcast_sim::{DroneType, RigLayout};
 
 struct Case {
     seed: u64,
@@ -35,14 +38,21 @@ struct Case {
 }
 
 fn run(case: Case) {
-    let log = common::sim(case.seed, case.seconds, case.drone, case.night, case.ros1);
+    run_on(RigLayout::Standard, case);
+}
+
+/// [`run`] on another of the simulator's rigs (other optics, other sensor
+/// poses; nothing in the labeller is tuned to any of them).
+fn run_on(rig_layout: RigLayout, case: Case) {
+    let log = common::sim_on(rig_layout, case.seed, case.seconds, case.drone, case.night, case.ros1);
     let name = format!(
-        "seed {} {} {} {} {:.0} s",
+        "seed {} {} {} {} {:.0} s, {} rig",
         case.seed,
         case.drone.name(),
         if case.night { "night" } else { "day" },
         if case.ros1 { "ros1" } else { "ros2" },
-        case.seconds
+        case.seconds,
+        rig_layout
     );
     let out = common::label(&log, &LabelConfig::default());
     let f = common::figures(&log, &out);
@@ -131,6 +141,22 @@ fn day_ros1_phantom4_radar_hover() {
 #[test]
 fn day_ros2_mavic3_radar_tail() {
     run(Case { seed: 14, seconds: 14.0, drone: DroneType::Mavic3, night: false, ros1: false });
+}
+
+/// Seed 4 on the compact rig (1024 × 768, 0.70× the standard camera's
+/// pixels per radian, other poses; session 21: median 0.17 px, 3-D 0.038 m,
+/// rotation 0.031°, `--no-align` 25×).
+#[test]
+fn day_ros2_mavic2_on_the_compact_rig() {
+    run_on(RigLayout::Compact, Case { seed: 4, seconds: 14.0, drone: DroneType::Mavic2, night: false, ros1: false });
+}
+
+/// Seed 8 on the fine rig (1920 × 1200, 1.53× the pixels per radian;
+/// session 21: median 0.55 px, 3-D 0.075 m, rotation 0.009°, `--no-align`
+/// 25×).
+#[test]
+fn night_ros2_phantom4_on_the_fine_rig() {
+    run_on(RigLayout::Fine, Case { seed: 8, seconds: 14.0, drone: DroneType::Phantom4, night: true, ros1: false });
 }
 
 /// Seed 21: a Mavic 2 at night (its lights only), never tuned on (first
