@@ -157,8 +157,7 @@ pub fn run(args: &LabelArgs) -> anyhow::Result<()> {
             .rotation_correction
             .as_ref()
             .with_context(|| format!("--aligned-rig {}: the alignment found no camera correction", path.display()))?;
-        let mut aligned = rig.clone();
-        aligned.camera.rig_from_camera = correction.corrected_rig_from_camera(&rig.camera.rig_from_camera);
+        let mut aligned = correction.aligned_rig(&rig);
         aligned.camera.camchain = camchain_from(&args.rig, &rig.camera.camchain, path)?;
         std::fs::write(path, aligned.to_yaml()).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("label: wrote the aligned rig file {}", path.display());

@@ -110,6 +110,15 @@ impl RotationCorrection {
         let e = nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::from(self.axis_angle_rad));
         nalgebra::Isometry3::from_parts(reported.translation, reported.rotation * e.inverse())
     }
+
+    /// `rig` with its camera's extrinsic corrected
+    /// ([`RotationCorrection::corrected_rig_from_camera`]); everything else,
+    /// the camchain path included, as it was.
+    pub fn aligned_rig(&self, rig: &uavcast_geometry::Rig) -> uavcast_geometry::Rig {
+        let mut aligned = rig.clone();
+        aligned.camera.rig_from_camera = self.corrected_rig_from_camera(&rig.camera.rig_from_camera);
+        aligned
+    }
 }
 
 /// Why camera frames got no label.

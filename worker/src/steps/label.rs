@@ -127,14 +127,11 @@ impl StepRunner for LabelStep {
         // the camera (`POST /v1/cameras` takes `t_rig_sensor`).
         let mut outputs = json!({"labels_csv": labels_key, "labels_json": full_key, "summary_json": summary_key, "labels": out.rows.len()});
         if let Some(c) = &s.rotation_correction {
-            let mut aligned = rig.clone();
-            aligned.camera.rig_from_camera = c.corrected_rig_from_camera(&rig.camera.rig_from_camera);
+            let aligned = c.aligned_rig(&rig);
             let key = format!("{}/aligned_rig.yaml", ctx.output_prefix);
             ctx.artifacts.put_bytes(&key, aligned.to_yaml().as_bytes()).map_err(store_err)?;
-            let m = aligned.camera.rig_from_camera.to_homogeneous();
-            let rows: Vec<[f64; 4]> = (0..4).map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)], m[(r, 3)]]).collect();
             outputs["aligned_rig_yaml"] = json!(key);
-            outputs["aligned_t_rig_camera"] = json!(rows);
+            outputs["aligned_t_rig_camera"] = json!(uavcast_geometry::rig::isometry_to_rows(&aligned.camera.rig_from_camera));
         }
         let mean_score = if out.rows.is_empty() { 0.0 } else { out.rows.iter().map(|r| r.score).sum::<f64>() / out.rows.len() as f64 };
         let metrics = json!({
