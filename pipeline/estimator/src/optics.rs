@@ -60,10 +60,11 @@ impl Optics {
         Self { scale: 1.0, window_px: crop_px }
     }
 
-    /// How `cfg`'s model is served on `camera`.
-    pub fn new(cfg: &ModelConfig, camera: &RigCamera) -> Self {
+    /// How `cfg`'s model is served on a camera of `served_rad_per_px`
+    /// ([`centre_rad_per_px`], computed once per stream).
+    pub fn new(cfg: &ModelConfig, served_rad_per_px: Option<f64>) -> Self {
         let native = Self::native(cfg.crop_px);
-        let (Some(trained), Some(served)) = (cfg.training_rad_per_px, centre_rad_per_px(camera)) else {
+        let (Some(trained), Some(served)) = (cfg.training_rad_per_px, served_rad_per_px) else {
             return native;
         };
         let scale = served / trained;
@@ -219,9 +220,9 @@ mod tests {
         let served = camera(0.95, 440.0, [1024, 768]);
         let mut cfg = ModelConfig::default();
         let native = Optics::native(cfg.crop_px);
-        assert_eq!(Optics::new(&cfg, &served), native);
+        assert_eq!(Optics::new(&cfg, centre_rad_per_px(&served)), native);
         cfg.training_rad_per_px = centre_rad_per_px(&served);
-        assert_eq!(Optics::new(&cfg, &served), native);
+        assert_eq!(Optics::new(&cfg, centre_rad_per_px(&served)), native);
         assert_eq!(native.window_px, cfg.crop_px);
         let row: [f32; RAY_DIM] = std::array::from_fn(|i| i as f32 + 0.25);
         assert_eq!(native.ray_row(row), row);
@@ -233,7 +234,7 @@ mod tests {
         let trained = camera(1.25, 725.0, [1280, 720]);
         let served = camera(0.95, 440.0, [1024, 768]);
         let cfg = ModelConfig { training_rad_per_px: centre_rad_per_px(&trained), ..ModelConfig::default() };
-        let o = Optics::new(&cfg, &served);
+        let o = Optics::new(&cfg, centre_rad_per_px(&served));
         let raw = (1.95 / 440.0) / (2.25 / 725.0);
         let crop = cfg.crop_px as f64;
         assert_eq!(o.window_px, (crop / raw).round() as usize);
@@ -323,6 +324,6 @@ mod tests {
         let recorded = manifest.config.training_rad_per_px.unwrap();
         let measured = centre_rad_per_px(&standard).unwrap();
         assert!((recorded - measured).abs() < 1e-9 * recorded, "{recorded} {measured}");
-        assert!(Optics::new(&manifest.config, &standard).is_native());
+        assert!(Optics::new(&manifest.config, centre_rad_per_px(&standard)).is_native());
     }
 }

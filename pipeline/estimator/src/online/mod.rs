@@ -53,21 +53,22 @@
 
 use serde::{Deserialize, Serialize};
 use uavcast_model::ModelConfig;
-use uavcast_model::samples::{events_to_input, rgb_to_input, shape_crop};
+use uavcast_model::samples::shape_crop;
 use nalgebra::{Vector2, Vector3};
 use uavcast_geometry::RigCamera;
 use uavcast_model::arch::RAY_DIM;
-use uavcast_model::serving::{NEUTRAL_RAY, QueryOutput, ServingInput};
+use uavcast_model::serving::{NEUTRAL_RAY, QueryOutput};
 use uavcast_vision::Rect;
 use uavcast_vision::events::EventBlob;
 
 use crate::backend::CropModel;
 use crate::cues::{CueConfig, CueTracker};
 use crate::error::{EstimatorError, Result};
-use crate::frame::{FrameRef, event_crop, window};
-use crate::optics::{Optics, resample_events, resample_rgb};
+use crate::frame::{FrameRef, window};
+use crate::optics::Optics;
 use crate::shape_evidence::ShapeEvidence;
 use crate::track::{FilterConfig, PixelTrack, PixelTrackConfig, PositionFilter};
+use input::{TrackShape, serving_input};
 
 /// `sqrt(χ²₃⁻¹(0.6827))`: the 68.3 % radius of a 3-D isotropic Gaussian in units of its per-axis σ.
 pub const RADIUS_68_PER_SIGMA: f64 = 1.877_961_8;
@@ -299,6 +300,8 @@ struct Window {
 pub struct StreamState {
     cfg: EstimatorConfig,
     camera: RigCamera,
+    /// The camera's angular resolution at its principal point (`crate::optics`).
+    camera_rad_per_px: Option<f64>,
     cues: CueTracker,
     track: Option<PixelTrack>,
     filter: Option<PositionFilter>,
@@ -366,6 +369,7 @@ impl StreamState {
         let cues = CueTracker::new(cfg.cues.clone())?;
         Ok(Self {
             cfg,
+            camera_rad_per_px: crate::optics::centre_rad_per_px(&camera),
             camera,
             cues,
             track: None,
@@ -404,7 +408,7 @@ impl StreamState {
         let predicted = self.track.as_ref().map(|tr| tr.predict(t));
         let orb = self.cues.orb_state(&frame, predicted)?;
         // Windows in native pixels, as the model's canonical camera sees `crop_px`.
-        let optics = if self.cfg.canonical_camera { Optics::new(model.config(), &self.camera) } else { Optics::native(model.config().crop_px) };
+        let optics = if self.cfg.canonical_camera { Optics::new(model.config(), self.camera_rad_per_px) } else { Optics::native(model.config().crop_px) };
         let window_px = optics.window_px;
         let (blobs, blob_source) = self.cue_blobs()?;
         let windows = self.windows(window_px, &frame, predicted, orb, &blobs, blob_source)?;
@@ -631,61 +635,6 @@ impl StreamState {
 
 }
 
-/// What the track's window feeds a shape head: the last detection's crop
-/// and the track's size-class probabilities (each `None` when there is none).
-#[derive(Clone, Copy)]
-struct TrackShape<'a> {
-    crop: Option<&'a [f32]>,
-    prior: Option<&'a [f32]>,
-}
-
-/// The batched model input of `windows` in the model's canonical camera
-/// (`optics`: each window resampled to `crop_px`, pixel quantities scaled);
-/// with a shape head, the track's window carries `track_shape`, every other
-/// window none.
-fn serving_input(
-    cfg: &ModelConfig,
-    optics: Optics,
-    counts: &[i8],
-    frame: &FrameRef<'_>,
-    windows: &[Window],
-    track_shape: TrackShape<'_>,
-) -> Result<ServingInput> {
-    let mut input = ServingInput::default();
-    if let Some(h) = &cfg.shape_head {
-        let (p2, s) = (h.crop_px * h.crop_px, h.size_classes);
-        for w in windows {
-            let track = w.source == WindowSource::Track;
-            match track_shape.crop.filter(|c| track && c.len() == p2) {
-                Some(c) => input.shape_crop.extend_from_slice(c),
-                None => input.shape_crop.extend(std::iter::repeat_n(0.0, p2)),
-            }
-            match track_shape.prior.filter(|p| track && p.len() == s) {
-                Some(p) => {
-                    input.size_prior.extend_from_slice(p);
-                    input.size_prior_weight.push(1.0);
-                }
-                None => {
-                    input.size_prior.extend(std::iter::repeat_n(1.0 / s as f32, s));
-                    input.size_prior_weight.push(0.0);
-                }
-            }
-        }
-    }
-    let s = cfg.crop_px;
-    for w in windows {
-        let rgb = resample_rgb(&frame.rgb_crop(w.rect), w.rect.width, s);
-        input.rgb.extend(rgb_to_input(cfg, &rgb)?);
-        let events = resample_events(&event_crop(counts, frame.width, w.rect), w.rect.width, s);
-        input.event.extend(events_to_input(cfg, &events)?);
-        input.crop_origin_px.push([w.rect.x as f32, w.rect.y as f32].map(|c| optics.to_canonical(c)));
-        input.x2_orb.push(w.x2_orb.map(|c| optics.to_canonical(c)));
-        input.track_time_s.push(w.track_time_s);
-        input.pixel_ray.push(optics.ray_row(w.pixel_ray));
-    }
-    Ok(input)
-}
-
 /// Whether a blob's centroid lies within `radius_px` of `centre`.
 fn cue_supported(blobs: &[EventBlob], centre: [f64; 2], radius_px: f64) -> bool {
     blobs.iter().any(|b| (f64::from(b.centroid[0]) - centre[0]).hypot(f64::from(b.centroid[1]) - centre[1]) <= radius_px)
@@ -711,5 +660,6 @@ pub(crate) fn blended_displacement(head_m: [f64; 3], cv_m: [f64; 3], w: f64, max
     d.into()
 }
 
+mod input;
 #[cfg(test)]
 mod tests;

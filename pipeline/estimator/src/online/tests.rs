@@ -140,7 +140,7 @@ fn a_coarser_camera_is_served_in_the_training_cameras_pixels_and_answered_in_its
     let served = rig_camera(0.95, 440.0, 1024, 768);
     let mut model_cfg = uavcast_model::ModelConfig::tiny(uavcast_model::EncoderKind::Mamba);
     model_cfg.training_rad_per_px = crate::optics::centre_rad_per_px(&trained);
-    let optics = crate::optics::Optics::new(&model_cfg, &served);
+    let optics = crate::optics::Optics::new(&model_cfg, crate::optics::centre_rad_per_px(&served));
     assert!(optics.scale > 1.3 && optics.window_px < model_cfg.crop_px, "{optics:?}");
     // One bright pixel on a dark frame, windows tiling the frame.
     let (w, h) = (1024usize, 768usize);
