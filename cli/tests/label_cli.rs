@@ -12,6 +12,16 @@ fn uavcast(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_uavcast")).args(args).output().unwrap()
 }
 
+/// `uavcast label` on a `uavcast sim` directory's log, with `--aligned-rig` when given.
+fn label(sim: &Path, rig: &Path, out: &Path, aligned_rig: Option<&Path>) -> std::process::Output {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_uavcast"));
+    command.arg("label").arg("--log").arg(sim.join("log.mcap")).arg("--rig").arg(rig).arg("--out").arg(out);
+    if let Some(path) = aligned_rig {
+        command.arg("--aligned-rig").arg(path);
+    }
+    command.output().unwrap()
+}
+
 fn rotation(rows: &serde_json::Value) -> Rotation3<f64> {
     let m = Matrix3::from_fn(|r, c| rows[r][c].as_f64().unwrap());
     Rotation3::from_matrix(&m)
@@ -34,17 +44,7 @@ fn the_aligned_rig_file_puts_the_camera_nearer_its_true_pose_and_resolves_its_ca
     // Written elsewhere: its camchain must still resolve.
     let elsewhere = tempfile::tempdir().unwrap();
     let aligned = elsewhere.path().join("aligned.yaml");
-    let run = uavcast(&[
-        "label",
-        "--log",
-        sim.path().join("log.mcap").to_str().unwrap(),
-        "--rig",
-        sim.path().join("rig.yaml").to_str().unwrap(),
-        "--out",
-        elsewhere.path().join("labels.csv").to_str().unwrap(),
-        "--aligned-rig",
-        aligned.to_str().unwrap(),
-    ]);
+    let run = label(sim.path(), &sim.path().join("rig.yaml"), &elsewhere.path().join("labels.csv"), Some(&aligned));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(stderr.contains("camera extrinsic correction"), "{stderr}");
@@ -53,15 +53,7 @@ fn the_aligned_rig_file_puts_the_camera_nearer_its_true_pose_and_resolves_its_ca
     assert!((1.0..=2.0).contains(&before), "the simulator's rig file is 1–2° off: {before}");
     assert!(after < 0.3 && after < before / 3.0, "aligned {after:.3}° against the rig file's {before:.3}°");
     // The aligned file is a rig file the other commands read: label again with it.
-    let run = uavcast(&[
-        "label",
-        "--log",
-        sim.path().join("log.mcap").to_str().unwrap(),
-        "--rig",
-        aligned.to_str().unwrap(),
-        "--out",
-        elsewhere.path().join("again.csv").to_str().unwrap(),
-    ]);
+    let run = label(sim.path(), &aligned, &elsewhere.path().join("again.csv"), None);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
 }
 
@@ -71,17 +63,7 @@ fn an_aligned_rig_is_refused_when_the_alignment_found_no_correction() {
     let run = uavcast(&["sim", "--out", sim.path().to_str().unwrap(), "--seed", "4", "--seconds", "2"]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let aligned = sim.path().join("aligned.yaml");
-    let run = uavcast(&[
-        "label",
-        "--log",
-        sim.path().join("log.mcap").to_str().unwrap(),
-        "--rig",
-        sim.path().join("rig.yaml").to_str().unwrap(),
-        "--out",
-        sim.path().join("labels.csv").to_str().unwrap(),
-        "--aligned-rig",
-        aligned.to_str().unwrap(),
-    ]);
+    let run = label(sim.path(), &sim.path().join("rig.yaml"), &sim.path().join("labels.csv"), Some(&aligned));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success(), "{stderr}");
     assert!(stderr.contains("the alignment found no camera correction"), "{stderr}");

@@ -50,32 +50,7 @@ struct Case {
 }
 
 fn parse_case(s: &str) -> Result<Case, String> {
-    let parts: Vec<&str> = s.split(':').collect();
-    let (seed, drone, light, ros, layout) = match parts.as_slice() {
-        [a, b, c, d] => (*a, *b, *c, *d, None),
-        [a, b, c, d, e] => (*a, *b, *c, *d, Some(*e)),
-        _ => return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]")),
-    };
-    let rig_layout = match layout {
-        None => RigLayout::Standard,
-        Some(l) => l.parse().map_err(|e| format!("case {s:?}: {e}"))?,
-    };
-    let seed = seed.parse().map_err(|e| format!("case {s:?}: seed: {e}"))?;
-    let drone = DroneType::ALL
-        .iter()
-        .copied()
-        .find(|d| d.name() == drone)
-        .ok_or_else(|| format!("case {s:?}: drone must be one of {:?}", DroneType::ALL.map(|d| d.name())))?;
-    let night = match light {
-        "day" => false,
-        "night" => true,
-        other => return Err(format!("case {s:?}: expected day or night, got {other:?}")),
-    };
-    let ros1 = match ros {
-        "ros1" => true,
-        "ros2" => false,
-        other => return Err(format!("case {s:?}: expected ros1 or ros2, got {other:?}")),
-    };
+    let (seed, drone, night, ros1, rig_layout) = common::parse_case(s)?;
     Ok(Case { seed, drone, night, ros1, rig_layout })
 }
 

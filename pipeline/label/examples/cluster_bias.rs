@@ -39,10 +39,10 @@ fn main() {
             });
             continue;
         }
-        let Some(case) = common::parse_case(&a) else {
-            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]");
+        let case = common::parse_case(&a).unwrap_or_else(|e| {
+            eprintln!("{e}");
             std::process::exit(2)
-        };
+        });
         cases.push(case);
     }
     println!("| seed | drone | sensor | clusters | points p50 | extent p50 m | along-ray p50 m | along / extent p50 | across p50 m | |offset| p50 m |");

@@ -86,10 +86,10 @@ fn main() {
             per_frame = true;
             continue;
         }
-        let Some(case) = common::parse_case(&a) else {
-            eprintln!("case {a:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]");
+        let case = common::parse_case(&a).unwrap_or_else(|e| {
+            eprintln!("{e}");
             std::process::exit(2)
-        };
+        });
         cases.push(case);
     }
     for (seed, drone, night, ros1, layout) in cases {

@@ -261,17 +261,34 @@ impl Figures {
 }
 
 /// A `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]` case of the
-/// examples: seed, drone, night, ROS 1, the simulated rig.
-pub fn parse_case(s: &str) -> Option<(u64, DroneType, bool, bool, RigLayout)> {
-    let p: Vec<&str> = s.split(':').collect();
-    if !(4..=5).contains(&p.len()) {
-        return None;
-    }
-    let seed = p.first()?.parse::<u64>().ok()?;
-    let drone = DroneType::ALL.iter().copied().find(|x| Some(&x.name()) == p.get(1))?;
-    let layout = match p.get(4) {
-        None => RigLayout::Standard,
-        Some(l) => l.parse().ok()?,
+/// examples: seed, drone, night, ROS 1, the simulated rig; the error says
+/// which field is wrong.
+pub fn parse_case(s: &str) -> Result<(u64, DroneType, bool, bool, RigLayout), String> {
+    let parts: Vec<&str> = s.split(':').collect();
+    let (seed, drone, light, ros, layout) = match parts.as_slice() {
+        [a, b, c, d] => (*a, *b, *c, *d, None),
+        [a, b, c, d, e] => (*a, *b, *c, *d, Some(*e)),
+        _ => return Err(format!("case {s:?}: expected SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]")),
     };
-    Some((seed, drone, *p.get(2)? == "night", *p.get(3)? == "ros1", layout))
+    let rig_layout = match layout {
+        None => RigLayout::Standard,
+        Some(l) => l.parse().map_err(|e| format!("case {s:?}: {e}"))?,
+    };
+    let seed = seed.parse().map_err(|e| format!("case {s:?}: seed: {e}"))?;
+    let drone = DroneType::ALL
+        .iter()
+        .copied()
+        .find(|d| d.name() == drone)
+        .ok_or_else(|| format!("case {s:?}: drone must be one of {:?}", DroneType::ALL.map(|d| d.name())))?;
+    let night = match light {
+        "day" => false,
+        "night" => true,
+        other => return Err(format!("case {s:?}: expected day or night, got {other:?}")),
+    };
+    let ros1 = match ros {
+        "ros1" => true,
+        "ros2" => false,
+        other => return Err(format!("case {s:?}: expected ros1 or ros2, got {other:?}")),
+    };
+    Ok((seed, drone, night, ros1, rig_layout))
 }
