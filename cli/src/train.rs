@@ -70,6 +70,11 @@ pub struct TrainArgs {
     /// training logs themselves; default 8).
     #[arg(long, value_name = "K")]
     calibration_holdout_every: Option<usize>,
+    /// Ablation (beyond the contract): learn every log at its own camera's
+    /// pixels, not in the canonical camera of the init model (or of the
+    /// logs' median camera) that serving scales to.
+    #[arg(long)]
+    native_pixels: bool,
 }
 
 /// `patch` merged into `base`, object by object.
@@ -228,8 +233,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             if args.no_events { "off (--no-events)" } else { "on" },
             if args.shape_head { "; shape head on (--shape-head)" } else { "" },
             args.train_config.as_ref().map(|t| format!("; --train-config {t}")).unwrap_or_default()
-        ),
+        ) + if args.native_pixels { "; each log at its own pixels (--native-pixels)" } else { "" },
         calibration_holdout_every: args.calibration_holdout_every.unwrap_or(TrainOptions::default().calibration_holdout_every),
+        canonical_camera: !args.native_pixels,
         ..TrainOptions::default()
     };
     let trained = uavcast_estimator::train(&mut logs, &options, &mut |p| match p {

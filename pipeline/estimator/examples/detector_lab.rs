@@ -59,7 +59,7 @@ fn main() {
         let common::SimDir { log, rig, camera, .. } = common::SimDir::load(dir);
         let out = label_log(Cursor::new(&log), &rig, &camera, &LabelConfig::default(), &mut |_| {}).expect("label");
         let dcfg = DatasetConfig { seed: i as u64, ..Default::default() };
-        let set = build_log_dataset(log.as_slice(), &rig.camera.topic, &out.rows, &cfg, &dcfg, None, &mut |_| {}).expect("dataset");
+        let set = build_log_dataset(log.as_slice(), &rig.camera.topic, &out.rows, &cfg, &dcfg, uavcast_estimator::optics::Optics::native(cfg.crop_px), None, &mut |_| {}).expect("dataset");
         println!("{}: {} labels, {} detection samples", dir.display(), out.rows.len(), set.detection.len());
         samples.extend(set.detection);
     }

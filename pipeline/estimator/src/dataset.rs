@@ -4,10 +4,18 @@
 //!
 //! For every camera frame (stamped before `until_ns`) the frame is decoded
 //! and fed to the event simulator, so each frame's events come from its
-//! predecessor exactly as online. On labelled frames (every
-//! `frame_stride`-th, score ≥ `min_label_score`):
+//! predecessor exactly as online. Every crop is cut in the model's
+//! **canonical camera** ([`crate::optics`]), as serving cuts its windows: a
+//! window of `optics.window_px` native pixels resampled to the model's
+//! `crop_px`, so a model trained on logs of several cameras (or fine-tuned
+//! from a model trained on another) sees every drone at one angular
+//! resolution. Pixel quantities the later stages read (probe origin, box
+//! side, X2_ORB) are stored in canonical pixels; the labels stay native.
+//! On the training camera itself the window is `crop_px` and nothing is
+//! resampled. On labelled frames (every `frame_stride`-th, score ≥
+//! `min_label_score`):
 //!
-//! * **positives**: `positives_per_frame` full-resolution `crop_px` crops
+//! * **positives**: `positives_per_frame` full-resolution crops
 //!   around the label pixel, displaced by a seeded uniform offset of up to
 //!   `max_offset_fraction · crop_px` so the target is not always centred;
 //!   the box is square with the labeller's *box-extent evidence*, never
@@ -41,6 +49,7 @@ use uavcast_vision::Rect;
 use crate::cues::{CueConfig, CueTracker};
 use crate::error::{EstimatorError, Result};
 use crate::frame::{CameraStream, FrameRef, event_crop, window};
+use crate::optics::{Optics, resample_events, resample_rgb};
 
 /// Parameters of the data-set builder.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -179,12 +188,14 @@ fn mean_grey(frame: &FrameRef<'_>) -> f64 {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LabelledFrame {
     pub label: LabelRow,
-    /// ORB-measured image motion near the label pixel, when a keypoint moved there.
+    /// ORB-measured image motion near the label pixel, when a keypoint
+    /// moved there, in canonical pixels.
     pub x2_orb: Option<[f32; 6]>,
     /// An offset crop around the label (for the stage-1 model).
     pub probe: DetectionSample,
+    /// The probe window's origin, canonical pixels.
     pub probe_origin_px: [f32; 2],
-    /// The box side the positives use, px.
+    /// The box side the positives use, canonical pixels.
     pub box_size_px: f32,
 }
 
@@ -250,7 +261,7 @@ impl DatasetStats {
 }
 
 /// Samples of one log.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct LogDataset {
     pub detection: Vec<DetectionSample>,
     pub frames: Vec<LabelledFrame>,
@@ -262,6 +273,8 @@ pub struct LogDataset {
     pub class: usize,
     /// The median over its frames of each frame's mean grey level (0–255).
     pub median_grey: f64,
+    /// The log's camera against the model's canonical camera.
+    pub optics: Optics,
 }
 
 /// Crop inputs of `rect` (any square side) of the frame resampled to the
@@ -283,11 +296,14 @@ fn resampled_crop_sample(cfg: &ModelConfig, frame: &FrameRef<'_>, counts: &[i8],
     Ok(DetectionSample { rgb: rgb_to_input(cfg, &rgb)?, event: events_to_input(cfg, &events)?, boxes })
 }
 
-/// Crop inputs of `rect` of the frame with the boxes given.
+/// Crop inputs of the square `rect` of the frame, resampled to the model's
+/// `crop_px` as serving resamples its windows ([`crate::optics`]; nothing
+/// is resampled when `rect` is `crop_px` across), with the boxes given.
 fn crop_sample(cfg: &ModelConfig, frame: &FrameRef<'_>, counts: &[i8], rect: Rect, boxes: Vec<BoxTarget>) -> Result<DetectionSample> {
+    let s = cfg.crop_px;
     Ok(DetectionSample {
-        rgb: rgb_to_input(cfg, &frame.rgb_crop(rect))?,
-        event: events_to_input(cfg, &event_crop(counts, frame.width, rect))?,
+        rgb: rgb_to_input(cfg, &resample_rgb(&frame.rgb_crop(rect), rect.width, s))?,
+        event: events_to_input(cfg, &resample_events(&event_crop(counts, frame.width, rect), rect.width, s))?,
         boxes,
     })
 }
@@ -314,13 +330,17 @@ pub fn box_in_crop(rect: Rect, pixel: [f64; 2], size: f64, class: usize) -> Opti
     Some(BoxTarget { cxcywh: c, class })
 }
 
-/// Builds the samples of one log from its labels (sorted by stamp or not).
+/// Builds the samples of one log from its labels (sorted by stamp or not),
+/// its crops cut through `optics` (the log's camera against the model's
+/// canonical camera; [`Optics::native`] cuts `crop_px` windows as they are).
+#[allow(clippy::too_many_arguments)]
 pub fn build_log_dataset<R: Read>(
     log: R,
     camera_topic: &str,
     labels: &[LabelRow],
     model: &ModelConfig,
     cfg: &DatasetConfig,
+    optics: Optics,
     until_ns: Option<i64>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<LogDataset> {
@@ -342,8 +362,18 @@ pub fn build_log_dataset<R: Read>(
     by_stamp.sort_by_key(|l| l.timestamp_ns);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut cues = CueTracker::new(cfg.cues.clone())?;
-    let mut out = LogDataset { class, ..LogDataset::default() };
-    let s = model.crop_px;
+    let mut out = LogDataset {
+        detection: Vec::new(),
+        frames: Vec::new(),
+        shape: Vec::new(),
+        stats: DatasetStats::default(),
+        class,
+        median_grey: f64::NAN,
+        optics,
+    };
+    // Native pixels across a window the model sees as `crop_px`.
+    let s = optics.window_px;
+    let to_canonical = |v: [f32; 6]| v.map(|c| optics.to_canonical(c));
     let mut labelled_seen = 0usize;
     let mut previous_labelled = false;
     for frame in CameraStream::new(log, camera_topic, None, until_ns) {
@@ -370,7 +400,7 @@ pub fn build_log_dataset<R: Read>(
             continue;
         };
         previous_labelled = true;
-        let x2_orb = cues.orb_state(&view, Some(label.pixel))?;
+        let x2_orb = cues.orb_state(&view, Some(label.pixel))?.map(to_canonical);
         labelled_seen += 1;
         if !(labelled_seen - 1).is_multiple_of(cfg.frame_stride) {
             continue;
@@ -410,7 +440,8 @@ pub fn build_log_dataset<R: Read>(
                 let centre = [label.pixel[0] + rng.gen_range(-j..=j), label.pixel[1] + rng.gen_range(-j..=j)];
                 let side = size * rng.gen_range(-SHAPE_SCALE_JITTER..=SHAPE_SCALE_JITTER).exp();
                 if let Some(crop) = shape_crop(head, view.rgb, view.width, view.height, centre, side) {
-                    out.shape.push(ShapeSample { crop, size_class: class.min(head.size_classes - 1), box_side_px: side as f32, weight: 1.0 });
+                    let box_side_px = optics.to_canonical(side as f32);
+                    out.shape.push(ShapeSample { crop, size_class: class.min(head.size_classes - 1), box_side_px, weight: 1.0 });
                 }
             }
         }
@@ -443,8 +474,8 @@ pub fn build_log_dataset<R: Read>(
                 label: label.clone(),
                 x2_orb,
                 probe: crop_sample(model, &view, &counts, rect, vec![b])?,
-                probe_origin_px: [rect.x as f32, rect.y as f32],
-                box_size_px: size as f32,
+                probe_origin_px: [rect.x as f32, rect.y as f32].map(|c| optics.to_canonical(c)),
+                box_size_px: optics.to_canonical(size as f32),
             });
         }
     }

@@ -325,5 +325,10 @@ mod tests {
         let measured = centre_rad_per_px(&standard).unwrap();
         assert!((recorded - measured).abs() < 1e-9 * recorded, "{recorded} {measured}");
         assert!(Optics::new(&manifest.config, centre_rad_per_px(&standard)).is_native());
+        // Its checkpoint (what `uavcast train` fine-tunes from) records the same.
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default/checkpoint.safetensors");
+        let (checkpoint, _) = uavcast_model::checkpoint::load(&std::fs::read(path).unwrap()).unwrap();
+        assert_eq!(checkpoint.training_rad_per_px, Some(recorded));
+        assert_eq!(checkpoint, manifest.config);
     }
 }

@@ -4,7 +4,12 @@
 //! Per log: with `until_ns`, a copy holding only messages stamped before it
 //! ([`crate::logcut`]; the ground-truth topic is never copied); the
 //! labeller ([`uavcast_label::label_log`]); the data-set pass
-//! ([`crate::dataset`]). Then, stage-wise as the paper trains:
+//! ([`crate::dataset`]). Every pixel the model learns from is in its
+//! **canonical camera** ([`crate::optics`]): the resolution of the model
+//! trained from (`init_checkpoint`, when it records one), else the median
+//! over the logs' cameras; each log's crops and pixel quantities (label
+//! pixels, image velocities, rays) are scaled from its own camera to it, as
+//! serving scales them. Then, stage-wise as the paper trains:
 //!
 //! 1. the detector on positive and negative crops;
 //! 2. f2 on **detected** centres: the trained stage-1 model runs on each
@@ -49,6 +54,7 @@ use crate::calibrate::{self, SigmaCalibration};
 use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame, LogDataset, build_log_dataset};
 use crate::frame::CameraStream;
 use crate::online::{EstimatorConfig, StreamState};
+use crate::optics::Optics;
 use crate::error::{EstimatorError, Result};
 use crate::logcut::cut_log;
 use crate::track::{PixelTrack, PixelTrackConfig};
@@ -114,6 +120,10 @@ pub struct TrainOptions {
     /// Checked before every optimiser step ([`Trainer::set_stop_flag`]):
     /// once set, training ends with `ModelError::Stopped`.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Learn in the canonical camera (see the module docs). Off: every log
+    /// is learnt at its own pixels and the model records the median camera's
+    /// resolution, whatever the init model's (before session 22).
+    pub canonical_camera: bool,
 }
 
 /// One log's labels and summary, as [`uavcast_label::label_log`] returned them.
@@ -143,6 +153,7 @@ impl Default for TrainOptions {
             calibration_holdout_every: 8,
             prepare_threads: 0,
             estimator: EstimatorConfig::default(),
+            canonical_camera: true,
         }
     }
 }
@@ -178,6 +189,8 @@ struct LogData {
     labels: Vec<LabelRow>,
     frames: Vec<LabelledFrame>,
     camera: RigCamera,
+    /// The log's camera against the model's canonical camera.
+    optics: Optics,
     /// The log's class, size and light (the class of the log's boxes).
     class: usize,
 }
@@ -195,6 +208,16 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     if let Some(flag) = &options.stop {
         trainer.set_stop_flag(Arc::clone(flag));
     }
+    // The pixels the model learns from (`crate::optics`): the init model's,
+    // else the training cameras' resolution (their median).
+    let mut resolutions: Vec<f64> = logs.iter().filter_map(|l| crate::optics::centre_rad_per_px(&l.rig_camera())).collect();
+    resolutions.sort_by(f64::total_cmp);
+    let median = resolutions.get(resolutions.len() / 2).copied();
+    let canonical = match trainer.config().training_rad_per_px {
+        Some(r) if options.canonical_camera && options.init_checkpoint.is_some() => Some(r),
+        _ => median,
+    };
+    trainer.set_training_rad_per_px(canonical)?;
     let cfg = trainer.config().clone();
     let holdout_every = options.calibration_holdout_every;
     if holdout_every == 1 {
@@ -220,7 +243,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         rows.sort_by_key(|l| l.timestamp_ns);
         labelled_logs += usize::from(!rows.is_empty());
         let held_out = !rows.is_empty() && holdout_every >= 2 && labelled_logs.is_multiple_of(holdout_every);
-        let d = LogData { log: li, labels: rows, frames: set.frames, camera: log.rig_camera(), class: set.class };
+        let d = LogData { log: li, labels: rows, frames: set.frames, camera: log.rig_camera(), optics: set.optics, class: set.class };
         if held_out {
             calibration.push(d);
         } else {
@@ -237,12 +260,6 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
             summaries.iter().map(|s| s.labelled).collect::<Vec<_>>()
         )));
     }
-    // The pixels the model learns from: the training cameras' resolution
-    // (their median; the simulator's rigs share one), which serving on
-    // another camera is scaled to (`crate::optics`).
-    let mut resolutions: Vec<f64> = data.iter().filter_map(|d| crate::optics::centre_rad_per_px(&d.camera)).collect();
-    resolutions.sort_by(f64::total_cmp);
-    trainer.set_training_rad_per_px(resolutions.get(resolutions.len() / 2).copied())?;
     let mut report = TrainReport::default();
     progress(TrainProgress::Stage { stage: "detector", samples: detection.len() });
     report.stages.push(trainer.train_detector(&detection)?);
@@ -260,7 +277,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     let mut extra: Vec<([f32; 2], Vec<f32>, &LogData)> = Vec::new();
     let (mut from_detector, mut from_labels) = (0, 0);
     for d in &data {
-        let detected = detect_probes(&mut trainer, &d.frames, options)?;
+        let detected = detect_probes(&mut trainer, &d.frames, d.optics.scale, options)?;
+        let scale = d.optics.scale;
         let mut track: Option<PixelTrack> = None;
         let mut prev_ns: Option<i64> = None;
         let tcfg = PixelTrackConfig::default();
@@ -274,8 +292,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
                 }
                 None => {
                     from_labels += 1;
-                    let n = Normal::new(0.0, l.pixel_sigma_px.max(0.5)).map_err(|e| EstimatorError::config("pixel_sigma_px", e.to_string()))?;
-                    let c = [l.pixel[0] + n.sample(&mut rng), l.pixel[1] + n.sample(&mut rng)];
+                    let n = Normal::new(0.0, (l.pixel_sigma_px * scale).max(0.5)).map_err(|e| EstimatorError::config("pixel_sigma_px", e.to_string()))?;
+                    let c = [l.pixel[0] * scale + n.sample(&mut rng), l.pixel[1] * scale + n.sample(&mut rng)];
                     let mut p = vec![0.0; cfg.num_classes + 1];
                     p[d.class] = options.detector_threshold;
                     p[cfg.num_classes] = 1.0 - options.detector_threshold;
@@ -297,11 +315,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
             let x2_orb = f.x2_orb.unwrap_or(fallback);
             let accel = pixel_acceleration(&d.labels, l);
             let c = [centre[0] as f32, centre[1] as f32];
-            s2.push(Stage2Sample {
-                centre_px: c,
-                x2_orb,
-                x2_target: [l.pixel[0], l.pixel[1], l.pixel_velocity_px_per_s[0], l.pixel_velocity_px_per_s[1], accel[0], accel[1]].map(|v| v as f32),
-            });
+            let x2_target = [l.pixel[0], l.pixel[1], l.pixel_velocity_px_per_s[0], l.pixel_velocity_px_per_s[1], accel[0], accel[1]];
+            s2.push(Stage2Sample { centre_px: c, x2_orb, x2_target: x2_target.map(|v| (v * scale) as f32) });
             extra.push((size, class_prob, d));
         }
     }
@@ -328,7 +343,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
             x2,
             box_size_px: *size,
             class_prob,
-            pixel_ray: label_ray(&d.camera, l)?,
+            pixel_ray: d.optics.ray_row(label_ray(&d.camera, l)?),
             x3_target: std::array::from_fn(|i| x3_target[i] as f32),
         });
     }
@@ -441,13 +456,17 @@ fn prepare_log<R: Read + Seek>(
     };
     let dcfg = DatasetConfig { seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15), ..options.dataset.clone() };
     let topic = log.rig.camera.topic.clone();
+    let optics = match options.canonical_camera {
+        true => Optics::new(cfg, crate::optics::centre_rad_per_px(&log.rig_camera())),
+        false => Optics::native(cfg.crop_px),
+    };
     match options.until_ns {
         Some(t) => {
             let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
             let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
             let mut out = label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?;
             out.diagnostics = None;
-            let set = build_log_dataset(bytes.as_slice(), &topic, &out.rows, cfg, &dcfg, Some(t), &mut |n| {
+            let set = build_log_dataset(bytes.as_slice(), &topic, &out.rows, cfg, &dcfg, optics, Some(t), &mut |n| {
                 progress(TrainProgress::Frames { log: li, frames: n })
             })?;
             Ok((out, set))
@@ -459,7 +478,7 @@ fn prepare_log<R: Read + Seek>(
                 None => uavcast_label::LabelOutput { diagnostics: None, ..label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)? },
             };
             seek0(&mut log.reader)?;
-            let set = build_log_dataset(&mut log.reader, &topic, &out.rows, cfg, &dcfg, None, &mut |n| {
+            let set = build_log_dataset(&mut log.reader, &topic, &out.rows, cfg, &dcfg, optics, None, &mut |n| {
                 progress(TrainProgress::Frames { log: li, frames: n })
             })?;
             Ok((out, set))
@@ -585,8 +604,9 @@ fn label_ray(camera: &RigCamera, l: &LabelRow) -> Result<[f32; RAY_DIM]> {
 type Detection = ([f64; 2], [f32; 2], Vec<f32>);
 
 /// The stage-1 model on each frame's probe crop: its most confident query
-/// when confident and near the label.
-fn detect_probes(trainer: &mut Trainer, frames: &[LabelledFrame], o: &TrainOptions) -> Result<Vec<Option<Detection>>> {
+/// when confident and near the label, in canonical pixels (`scale` of them
+/// per native pixel of the labels).
+fn detect_probes(trainer: &mut Trainer, frames: &[LabelledFrame], scale: f64, o: &TrainOptions) -> Result<Vec<Option<Detection>>> {
     let s = trainer.config().crop_px as f64;
     let mut out = Vec::with_capacity(frames.len());
     for chunk in frames.chunks(16) {
@@ -605,7 +625,7 @@ fn detect_probes(trainer: &mut Trainer, frames: &[LabelledFrame], o: &TrainOptio
             let det = res.best_query(b).and_then(|q| {
                 let [cx, cy, w, h] = q.box_cxcywh.map(f64::from);
                 let c = [f64::from(f.probe_origin_px[0]) + cx * s, f64::from(f.probe_origin_px[1]) + cy * s];
-                let near = (c[0] - f.label.pixel[0]).hypot(c[1] - f.label.pixel[1]) <= o.stage2_gate_px;
+                let near = (c[0] - f.label.pixel[0] * scale).hypot(c[1] - f.label.pixel[1] * scale) <= o.stage2_gate_px;
                 (q.object_prob >= o.detector_threshold && near).then(|| (c, [(w * s) as f32, (h * s) as f32], softmax(&q.class_logits)))
             });
             out.push(det);

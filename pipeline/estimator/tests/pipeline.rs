@@ -107,7 +107,7 @@ fn dataset_boxes_contain_the_true_drone_pixel() {
     assert!(s.labels.rows.len() >= 20, "labeller gave {} rows", s.labels.rows.len());
     let cfg = ModelConfig { crop_px: 32, ..ModelConfig::tiny(EncoderKind::Mamba) };
     let dc = DatasetConfig::default();
-    let set = build_log_dataset(s.log.as_slice(), &s.rig.camera.topic, &s.labels.rows, &cfg, &dc, None, &mut |_| {}).unwrap();
+    let set = build_log_dataset(s.log.as_slice(), &s.rig.camera.topic, &s.labels.rows, &cfg, &dc, uavcast_estimator::optics::Optics::native(cfg.crop_px), None, &mut |_| {}).unwrap();
     let st = &set.stats;
     assert_eq!(st.frames_read, s.truth.frames.len());
     assert_eq!(st.frames_labelled, s.labels.rows.len());
@@ -305,4 +305,71 @@ fn logs_prepared_side_by_side_train_the_same_model() {
     assert_eq!(one.dataset, two.dataset);
     assert_eq!(one.motion_samples, two.motion_samples);
     assert!(one.onnx == two.onnx, "the model bytes differ");
+}
+
+/// A model whose camera has twice this log's pixels per radian (scale 2):
+/// the data set is cut in its canonical camera — 16-px native windows
+/// resampled to its 32-px crops — and every pixel quantity the later stages
+/// read is in canonical pixels, twice the native one.
+#[test]
+fn the_data_set_of_a_coarser_camera_is_cut_in_the_models_canonical_pixels() {
+    use uavcast_estimator::optics::{Optics, centre_rad_per_px};
+    let s = sim();
+    let native_cfg = ModelConfig { crop_px: 32, ..ModelConfig::tiny(EncoderKind::Mamba) };
+    let served = centre_rad_per_px(&s.rig_camera()).unwrap();
+    let cfg = ModelConfig { training_rad_per_px: Some(served / 2.0), ..native_cfg.clone() };
+    let optics = Optics::new(&cfg, Some(served));
+    assert_eq!((optics.scale, optics.window_px), (2.0, 16));
+    let dc = DatasetConfig::default();
+    let build = |cfg: &ModelConfig, optics| build_log_dataset(s.log.as_slice(), &s.rig.camera.topic, &s.labels.rows, cfg, &dc, optics, None, &mut |_| {}).unwrap();
+    let (native, canonical) = (build(&native_cfg, Optics::native(32)), build(&cfg, optics));
+    assert_eq!(canonical.optics, optics);
+    assert_eq!(canonical.stats.frames_labelled, native.stats.frames_labelled);
+    assert!(canonical.detection.iter().all(|d| d.validate(&cfg).is_ok()), "every crop is the model's 32 × 32");
+    let mut compared = (0, 0);
+    for f in &canonical.frames {
+        // The box's centre is the label pixel in canonical pixels (unless clipped at the crop's edge).
+        let [cx, cy, w, h] = f.probe.boxes[0].cxcywh.map(|v| f64::from(v) * 32.0);
+        let [ox, oy] = f.probe_origin_px.map(f64::from);
+        assert!(ox >= 0.0 && oy >= 0.0 && (ox / 2.0).fract() == 0.0, "the origin of a whole native pixel, canonical: {ox}");
+        let (lx, ly) = (2.0 * f.label.pixel[0] - ox, 2.0 * f.label.pixel[1] - oy);
+        assert!((0.0..32.0).contains(&lx) && (0.0..32.0).contains(&ly), "label at ({lx}, {ly}) in its probe");
+        assert!((w < 31.9 || (cx - lx).abs() < 1e-3) && (lx - cx).abs() <= w / 2.0 + 1e-3 && (ly - cy).abs() <= h / 2.0 + 1e-3);
+        let Some(n) = native.frames.iter().find(|n| n.label.timestamp_ns == f.label.timestamp_ns) else { continue };
+        assert!((f.box_size_px - 2.0 * n.box_size_px).abs() < 1e-4, "{} {}", f.box_size_px, n.box_size_px);
+        compared.0 += 1;
+        if let (Some(c), Some(n)) = (f.x2_orb, n.x2_orb) {
+            assert!(c.iter().zip(n).all(|(c, n)| (c - 2.0 * n).abs() <= 1e-4 * c.abs().max(1.0)), "{c:?} {n:?}");
+            compared.1 += 1;
+        }
+    }
+    assert!(compared.0 * 10 >= canonical.frames.len() * 9 && compared.1 > 0, "{compared:?} of {}", canonical.frames.len());
+}
+
+/// Fine-tuning a model keeps the pixels it learnt in: started from a model
+/// of a finer camera, training on this log records that camera's resolution
+/// (the log's crops are cut to it); with `canonical_camera` off, this log's.
+#[test]
+fn fine_tuning_keeps_the_init_models_canonical_camera() {
+    let s = sim();
+    let served = uavcast_estimator::optics::centre_rad_per_px(&s.rig_camera()).unwrap();
+    let (mut init_cfg, params) = uavcast_model::checkpoint::load(&trained().checkpoint).unwrap();
+    init_cfg.training_rad_per_px = Some(served / 1.5);
+    let mut options = tiny_options();
+    options.init_checkpoint = Some(uavcast_model::checkpoint::save(&init_cfg, &params).unwrap());
+    for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion, &mut options.train.shape] {
+        *st = stage(2, 8, 3e-3);
+    }
+    options.calibrate_sigma = false;
+    options.precomputed_labels = vec![Some(PrecomputedLabels { rows: s.labels.rows.clone(), summary: s.labels.summary.clone() })];
+    let run = |canonical_camera: bool| {
+        let options = TrainOptions { canonical_camera, ..options.clone() };
+        let log = TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera };
+        train(&mut [log], &options, &mut |_| {}).unwrap()
+    };
+    let (canonical, native) = (run(true), run(false));
+    assert_eq!(canonical.manifest.config.training_rad_per_px, Some(served / 1.5));
+    assert_eq!(native.manifest.config.training_rad_per_px, Some(served));
+    assert_eq!(canonical.dataset.frames_labelled, native.dataset.frames_labelled);
+    assert!(canonical.onnx != native.onnx, "the crops differ, so the models do");
 }
