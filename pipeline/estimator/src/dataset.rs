@@ -15,15 +15,15 @@
 //! resampled. On labelled frames (every `frame_stride`-th, score ≥
 //! `min_label_score`):
 //!
-//! * **positives**: `positives_per_frame` full-resolution crops
-//!   around the label pixel, displaced by a seeded uniform offset of up to
-//!   `max_offset_fraction · crop_px` so the target is not always centred;
+//! * **positives**: `positives_per_frame` crops around the label pixel,
+//!   displaced by a seeded uniform offset of up to `max_offset_fraction`
+//!   of the window so the target is not always centred;
 //!   the box is square with the labeller's *box-extent evidence*, never
 //!   ground truth: the drone's LiDAR extent projected at its range
 //!   (`projected_size_px`), widened to hold the label's own pixel
 //!   uncertainty (side ≥ `2 · box_sigma_multiple · pixel_sigma_px`, so the
 //!   drone lies inside the box when the label is off by up to that many σ
-//!   per axis), at least `min_box_px`;
+//!   per axis), at least `min_box_px` (native pixels);
 //! * **negatives** (no box): windows on foreground blobs and on
 //!   two-polarity event blobs farther than `negative_exclusion_px` from the
 //!   label (clutter the online acquisition cues present to the model, which
