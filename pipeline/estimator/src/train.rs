@@ -277,8 +277,8 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     let mut extra: Vec<([f32; 2], Vec<f32>, &LogData)> = Vec::new();
     let (mut from_detector, mut from_labels) = (0, 0);
     for d in &data {
-        let detected = detect_probes(&mut trainer, &d.frames, d.optics.scale, options)?;
         let scale = d.optics.scale;
+        let detected = detect_probes(&mut trainer, &d.frames, scale, options)?;
         let mut track: Option<PixelTrack> = None;
         let mut prev_ns: Option<i64> = None;
         let tcfg = PixelTrackConfig::default();
@@ -456,9 +456,10 @@ fn prepare_log<R: Read + Seek>(
     };
     let dcfg = DatasetConfig { seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15), ..options.dataset.clone() };
     let topic = log.rig.camera.topic.clone();
-    let optics = match options.canonical_camera {
-        true => Optics::new(cfg, crate::optics::centre_rad_per_px(&log.rig_camera())),
-        false => Optics::native(cfg.crop_px),
+    let optics = if options.canonical_camera {
+        Optics::new(cfg, crate::optics::centre_rad_per_px(&log.rig_camera()))
+    } else {
+        Optics::native(cfg.crop_px)
     };
     match options.until_ns {
         Some(t) => {
