@@ -421,6 +421,19 @@ pub struct TrainConfig {
     /// before it existed: log).
     #[serde(default)]
     pub stage3_range_loss: RangeLoss,
+    /// Stage 3: the quantiles of the training boxes' ln α between which
+    /// f3's size law may vary with α (outside them it is held at the edge,
+    /// `f3.size_law.log_angle_lo/hi`). Equal quantiles hold it at one α
+    /// everywhere, so the law is `r = K(class) / α`: the physical relation,
+    /// which regression on noisy box sides cannot bend (see
+    /// `pipeline/estimator/RESULTS.md`, session 23). Absent in manifests
+    /// written before it existed: the 1st and 99th percentiles.
+    #[serde(default = "default_size_law_quantiles")]
+    pub size_law_quantiles: [f32; 2],
+}
+
+fn default_size_law_quantiles() -> [f32; 2] {
+    [0.01, 0.99]
 }
 
 /// How stage 3 scores its range.
@@ -453,6 +466,7 @@ impl Default for TrainConfig {
             orb_consistency_weight: 0.1,
             dense_objectness_weight: 1.0,
             stage3_range_loss: RangeLoss::Log,
+            size_law_quantiles: default_size_law_quantiles(),
         }
     }
 }
@@ -480,6 +494,12 @@ impl TrainConfig {
                     s.learning_rate
                 )));
             }
+        }
+        let [lo, hi] = self.size_law_quantiles;
+        if !(0.0 <= lo && lo <= hi && hi <= 1.0) {
+            return Err(ModelError::InvalidConfig(format!(
+                "size_law_quantiles must be two quantiles 0 ≤ lo ≤ hi ≤ 1, got [{lo}, {hi}]"
+            )));
         }
         Ok(())
     }

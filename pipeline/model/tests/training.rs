@@ -125,6 +125,44 @@ fn lifting_stages_learn_their_mappings() {
     assert!(after < 0.4 * before, "mean projection error {} px → {} px", before / 64.0, after / 64.0);
 }
 
+/// Box sides measured with noise bend a size law that may vary with α
+/// (errors in the input: a box seen too large is, on average, of a drone
+/// farther than its size says, so near boxes are put too far and far ones
+/// too near); held at one α (`size_law_quantiles` [0.5, 0.5]) the law is
+/// `r = K / α`, and the noise averages out of K.
+#[test]
+fn a_size_law_held_at_one_angle_is_not_bent_by_noisy_boxes() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut train = common::stage3_set(1024, 5);
+    for s in &mut train {
+        // ln-normal noise, σ 0.35 (a pixel or two on these 4–12-px boxes).
+        let n: f32 = (0..12).map(|_| rng.gen_range(-0.5f32..0.5)).sum::<f32>() * 0.35;
+        s.box_size_px = s.box_size_px.map(|w| w * n.exp());
+    }
+    // The nearest held-out drones (depth below 19 m), boxes measured exactly.
+    let near: Vec<_> = common::stage3_set(512, 8).into_iter().filter(|s| s.x3_target[2] < 19.0).collect();
+    assert!(near.len() > 20);
+    let range_ratio = |quantiles: [f32; 2]| {
+        let mut tc = quick_train();
+        tc.stage3 = stage(300, 64, 3e-3);
+        tc.size_law_quantiles = quantiles;
+        let mut t = Trainer::new(ModelConfig::tiny(EncoderKind::Mamba), tc).unwrap();
+        t.train_stage3(&train).unwrap();
+        let norm = |p: &[f32]| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        let mut r: Vec<f32> = near
+            .iter()
+            .map(|s| norm(&t.predict_x3(s.x2, s.box_size_px, &s.class_prob, &s.pixel_ray).unwrap()) / norm(&s.x3_target))
+            .collect();
+        r.sort_by(f32::total_cmp);
+        r[r.len() / 2]
+    };
+    let (free, held) = (range_ratio([0.01, 0.99]), range_ratio([0.5, 0.5]));
+    eprintln!("near drones, median est. / true range: law free in α {free}, held at one α {held}");
+    assert!(free > 1.1, "a law free in α puts near drones too far: median est / true range {free}");
+    assert!((held - 1.0).abs() < 0.05, "held at one α: median est / true range {held}");
+}
+
 #[test]
 fn motion_head_is_calibrated() {
     let cfg = ModelConfig::tiny(EncoderKind::Mamba);

@@ -327,7 +327,7 @@ impl Trainer {
 
     /// Stage 3: f3 on X2, box size and class probabilities against X3.
     pub fn train_stage3(&mut self, samples: &[Stage3Sample]) -> Result<StageReport> {
-        stages::fit_stage3(&mut self.params, &self.cfg, samples)?;
+        stages::fit_stage3(&mut self.params, &self.cfg, &self.train, samples)?;
         let (cfg, tc) = (self.cfg.clone(), self.train.clone());
         let sc = tc.stage3.clone();
         self.run(Stage::Stage3, &sc, samples.len(), |params, idx| stages::stage3_loss(params, &cfg, &tc, samples, idx))

@@ -209,7 +209,7 @@ fn range_m(s: &Stage3Sample) -> f32 {
 }
 
 /// Fits f3's standardisation from its samples.
-pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, samples: &[Stage3Sample]) -> Result<()> {
+pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, tc: &TrainConfig, samples: &[Stage3Sample]) -> Result<()> {
     if samples.is_empty() {
         return Err(ModelError::NoSamples("stage3"));
     }
@@ -229,14 +229,15 @@ pub(crate) fn fit_stage3(params: &mut Params, cfg: &ModelConfig, samples: &[Stag
     fit(params, "f3.norm_size", &b, 2)?;
     fit(params, "f3.norm_log_angle", &angles.iter().map(|r| &r[..]).collect::<Vec<_>>(), 1)?;
     if cfg.f3_size_law_hidden.is_some() {
-        // The size law's span: the 1st to 99th percentile of the samples'
+        // The size law's span: the `size_law_quantiles` of the samples'
         // standardised ln α.
         let (mean, std) = moments(&angles.iter().map(|r| &r[..]).collect::<Vec<_>>(), 1);
         let mut z: Vec<f32> = angles.iter().map(|a| (a[0] - mean[0]) / std[0]).filter(|v| v.is_finite()).collect();
         z.sort_by(f32::total_cmp);
         let at = |p: f32| z.get(((z.len().saturating_sub(1)) as f32 * p).round() as usize).copied().unwrap_or(0.0);
-        params.set_buffer("f3.size_law.log_angle_lo", &[at(0.01)], &[1])?;
-        params.set_buffer("f3.size_law.log_angle_hi", &[at(0.99)], &[1])?;
+        let [lo, hi] = tc.size_law_quantiles;
+        params.set_buffer("f3.size_law.log_angle_lo", &[at(lo)], &[1])?;
+        params.set_buffer("f3.size_law.log_angle_hi", &[at(hi)], &[1])?;
     }
     fit(params, "f3.norm_out", &outs.iter().map(|r| &r[..]).collect::<Vec<_>>(), 3)?;
     fit(params, "f3.norm_x3", &t, X3_DIM)

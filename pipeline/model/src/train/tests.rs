@@ -59,7 +59,7 @@ fn each_stage_loss_reaches_all_its_parameters() {
                 Stage3Sample { x2: [v, 1.0, -v, 2.0, v, 0.0], box_size_px: [v + 1.0, 2.0], class_prob: vec![0.7, 0.3], pixel_ray: ray(v), x3_target: [1.0 + v, 2.0, 10.0 + v, 0.5, v, 0.0, 0.1, 0.0, -v] }
             })
             .collect();
-        stages::fit_stage3(&mut t.params, &cfg, &s3).unwrap();
+        stages::fit_stage3(&mut t.params, &cfg, &TrainConfig::default(), &s3).unwrap();
         let l = stages::stage3_loss(&mut t.params, &cfg, &tc, &s3, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
         assert_all_grads(&t.params, &l.total, "f3.");
 
