@@ -8,11 +8,14 @@
 //! size ("true crop") and one cut about the best query's box ("box crop",
 //! as the online estimator cuts it). Ground truth measures only.
 //!
-//! Run: `cargo run --release -p uavcast-estimator --example class_lab -- MODEL_DIR SIM_DIR…`
+//! Run: `cargo run --release -p uavcast-estimator --example class_lab -- [--csv FILE] MODEL_DIR SIM_DIR…`
+//! (`--csv`: also every window's row — log, stamp, true size, the best
+//! query's box side and its class logits — for offline analysis).
 //! (`ORT_DYLIB_PATH` names libonnxruntime, else the repository's copy).
 
 mod common;
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use uavcast_estimator::cues::{CueConfig, CueTracker};
@@ -20,7 +23,13 @@ use uavcast_estimator::frame::CameraStream;
 
 fn main() {
     const BINS: [f64; 6] = [0.0, 4.0, 6.0, 9.0, 14.0, 1e9];
-    let mut args = std::env::args().skip(1).map(PathBuf::from);
+    let mut args = std::env::args().skip(1).map(PathBuf::from).peekable();
+    let mut csv = args.next_if(|a| a.as_os_str() == "--csv").map(|_| {
+        let path = args.next().expect("--csv FILE");
+        let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("--csv FILE"));
+        writeln!(f, "log,timestamp_ns,true_size_px,box_side_px,class_logits").expect("csv");
+        f
+    });
     let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
     let model_files = common::ModelFiles::load(&model_dir);
     for dir in args {
@@ -64,6 +73,11 @@ fn main() {
                 if let Some(l) = out.shape_logits_of(0) {
                     shape_box[bin].iter_mut().zip(softmax(l)).for_each(|(s, v)| *s += v);
                 }
+            }
+            if let Some(f) = csv.as_mut() {
+                let side = 0.5 * f64::from(q.box_cxcywh[2] + q.box_cxcywh[3]) * cfg.crop_px as f64;
+                let logits: Vec<String> = q.class_logits.iter().map(|l| format!("{l:.4}")).collect();
+                writeln!(f, "{},{},{size:.3},{side:.3},{}", dir.display(), view.timestamp_ns, logits.join(" ")).expect("csv");
             }
             let e: Vec<f64> = q.class_logits[..classes].iter().map(|&l| f64::from(l).exp()).collect();
             let total: f64 = e.iter().sum();
