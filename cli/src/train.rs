@@ -75,6 +75,11 @@ pub struct TrainArgs {
     /// logs' median camera) that serving scales to.
     #[arg(long)]
     native_pixels: bool,
+    /// Beyond the contract: the most memory the training samples may take,
+    /// GiB (default 8); beyond it the data set takes every k-th labelled
+    /// frame, and the manifest says so.
+    #[arg(long, value_name = "GIB")]
+    max_sample_gib: Option<f64>,
 }
 
 /// `patch` merged into `base`, object by object.
@@ -236,6 +241,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         ) + if args.native_pixels { "; each log at its own pixels (--native-pixels)" } else { "" },
         calibration_holdout_every: args.calibration_holdout_every.unwrap_or(TrainOptions::default().calibration_holdout_every),
         canonical_camera: !args.native_pixels,
+        max_sample_bytes: match args.max_sample_gib {
+            None => TrainOptions::default().max_sample_bytes,
+            Some(g) if g.is_finite() && g > 0.0 => (g * f64::from(1u32 << 30)) as u64,
+            Some(g) => anyhow::bail!("--max-sample-gib {g}: expected a positive number of GiB"),
+        },
         ..TrainOptions::default()
     };
     let trained = uavcast_estimator::train(&mut logs, &options, &mut |p| match p {

@@ -135,6 +135,24 @@ impl Default for DatasetConfig {
     }
 }
 
+impl DatasetConfig {
+    /// The most bytes the samples of one labelled frame can take (f32
+    /// values): its detection crops (positives, zoomed positives,
+    /// negatives) and its probe, `(3 + 1) · crop_px²` values each, and with
+    /// a shape head its shape crops.
+    pub fn max_bytes_per_frame(&self, model: &ModelConfig) -> u64 {
+        let crops = self.positives_per_frame
+            + self.zoomed_positives_per_frame
+            + self.event_negatives_per_frame
+            + self.foreground_negatives_per_frame
+            + self.random_negatives_per_frame
+            + 1;
+        let detection = 4 * model.crop_px * model.crop_px * std::mem::size_of::<f32>();
+        let shape = model.shape_head.as_ref().map_or(0, |h| self.shape_samples_per_frame * h.crop_px * h.crop_px * std::mem::size_of::<f32>());
+        (crops * detection + shape) as u64
+    }
+}
+
 fn default_size_class_bounds_m() -> Vec<f64> {
     vec![0.8]
 }

@@ -34,7 +34,7 @@
 
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex, PoisonError, mpsc};
+use std::sync::Arc;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -42,7 +42,7 @@ use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 use nalgebra::{Vector2, Vector3};
 use uavcast_geometry::{MeiCamera, Rig, RigCamera};
-use uavcast_label::{LabelConfig, LabelRow, LabelSummary, label_log};
+use uavcast_label::{LabelConfig, LabelOutput, LabelRow, LabelSummary};
 use uavcast_model::export::{Manifest, TrainingDescription, export};
 use uavcast_model::samples::{FutureTarget, MotionSample, Stage2Sample, Stage3Sample};
 use uavcast_model::arch::RAY_DIM;
@@ -51,13 +51,14 @@ use uavcast_model::train::{TrainReport, Trainer};
 use uavcast_model::{ModelConfig, TrainConfig};
 
 use crate::calibrate::{self, SigmaCalibration};
-use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame, LogDataset, build_log_dataset};
+use crate::dataset::{DatasetConfig, DatasetStats, LabelledFrame};
 use crate::frame::CameraStream;
 use crate::online::{EstimatorConfig, StreamState};
 use crate::optics::Optics;
 use crate::error::{EstimatorError, Result};
-use crate::logcut::cut_log;
 use crate::track::{PixelTrack, PixelTrackConfig};
+
+mod prepare;
 
 /// One training log with its rig.
 pub struct TrainLog<R> {
@@ -124,6 +125,11 @@ pub struct TrainOptions {
     /// is learnt at its own pixels and the model records the median camera's
     /// resolution, whatever the init model's (before session 22).
     pub canonical_camera: bool,
+    /// The most memory the training samples may take, bytes: beyond it the
+    /// data set takes every k-th labelled frame (the `train::prepare` module; the
+    /// manifest's description says so). Default 8 GiB, on a 24-GiB machine;
+    /// the shipped model's 52 logs need at most 5.8 GB.
+    pub max_sample_bytes: u64,
 }
 
 /// One log's labels and summary, as [`uavcast_label::label_log`] returned them.
@@ -154,6 +160,7 @@ impl Default for TrainOptions {
             prepare_threads: 0,
             estimator: EstimatorConfig::default(),
             canonical_camera: true,
+            max_sample_bytes: 8 << 30,
         }
     }
 }
@@ -235,9 +242,24 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
         t => t,
     };
-    let prepared = prepare_logs(logs, options, &cfg, threads, progress);
-    for (li, (log, prepared)) in logs.iter().zip(prepared).enumerate() {
-        let (labels, set) = prepared?;
+    let labelled: Vec<LabelOutput> =
+        prepare::per_log(logs, threads, progress, |li, log, p| prepare::label_one(li, log, options, p)).into_iter().collect::<Result<_>>()?;
+    // The samples' memory: every labelled frame's crops, or every k-th
+    // frame's where they would not fit (the `prepare` module).
+    let labelled_frames: u64 = labelled.iter().map(|l| l.rows.len() as u64).sum();
+    let bytes_per_frame = options.dataset.max_bytes_per_frame(&cfg);
+    let stride = prepare::memory_stride(labelled_frames, bytes_per_frame, options.dataset.frame_stride, options.max_sample_bytes);
+    let thinned_text = if stride > options.dataset.frame_stride.max(1) {
+        format!(
+            "; data set thinned to one labelled frame in {stride}: {labelled_frames} labelled frames of up to {bytes_per_frame} B of samples each exceed max_sample_bytes {}",
+            options.max_sample_bytes
+        )
+    } else {
+        String::new()
+    };
+    let sets = prepare::per_log(logs, threads, progress, |li, log, p| prepare::build_one(li, log, &labelled[li], stride, options, &cfg, p));
+    for (li, ((log, labels), set)) in logs.iter().zip(labelled).zip(sets).enumerate() {
+        let set = set?;
         summaries.push(labels.summary);
         let mut rows = labels.rows;
         rows.sort_by_key(|l| l.timestamp_ns);
@@ -406,7 +428,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     });
     let description = TrainingDescription {
         data: format!(
-            "{}{}logs: {}; until_ns: {:?}; labelled frames per log: {:?}; stage-2 centres from the detector: {from_detector}, from jittered labels: {from_labels}{calibration_text}",
+            "{}{}logs: {}; until_ns: {:?}; labelled frames per log: {:?}; stage-2 centres from the detector: {from_detector}, from jittered labels: {from_labels}{thinned_text}{calibration_text}",
             options.description,
             if options.description.is_empty() { "" } else { "; " },
             logs.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", "),
@@ -439,109 +461,6 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
         motion_samples: motion.len(),
         sigma_calibration,
     })
-}
-
-/// Labels log `li` (or takes its precomputed labels) and builds its data
-/// set: the per-log work, independent of every other log.
-fn prepare_log<R: Read + Seek>(
-    li: usize,
-    log: &mut TrainLog<R>,
-    options: &TrainOptions,
-    cfg: &ModelConfig,
-    progress: &mut dyn FnMut(TrainProgress),
-) -> Result<(uavcast_label::LabelOutput, LogDataset)> {
-    seek0(&mut log.reader)?;
-    let mut report = |p: uavcast_label::Progress| {
-        progress(TrainProgress::Labelling { log: li, stage: format!("{:?}", p.stage), done: p.done, total: p.total })
-    };
-    let dcfg = DatasetConfig { seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15), ..options.dataset.clone() };
-    let topic = log.rig.camera.topic.clone();
-    let optics = if options.canonical_camera {
-        Optics::new(cfg, crate::optics::centre_rad_per_px(&log.rig_camera()))
-    } else {
-        Optics::native(cfg.crop_px)
-    };
-    match options.until_ns {
-        Some(t) => {
-            let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
-            let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
-            let mut out = label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?;
-            out.diagnostics = None;
-            let set = build_log_dataset(bytes.as_slice(), &topic, &out.rows, cfg, &dcfg, optics, Some(t), &mut |n| {
-                progress(TrainProgress::Frames { log: li, frames: n })
-            })?;
-            Ok((out, set))
-        }
-        None => {
-            let out = match options.precomputed_labels.get(li).cloned().flatten() {
-                Some(p) => uavcast_label::LabelOutput { rows: p.rows, summary: p.summary, diagnostics: None },
-                // Training needs the rows and summary only, not the diagnostics.
-                None => uavcast_label::LabelOutput { diagnostics: None, ..label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)? },
-            };
-            seek0(&mut log.reader)?;
-            let set = build_log_dataset(&mut log.reader, &topic, &out.rows, cfg, &dcfg, optics, None, &mut |n| {
-                progress(TrainProgress::Frames { log: li, frames: n })
-            })?;
-            Ok((out, set))
-        }
-    }
-}
-
-/// What a preparing thread reports.
-enum Prepared {
-    Progress(TrainProgress),
-    /// Boxed: a log's samples against many small progress messages.
-    Log(usize, Box<Result<(uavcast_label::LabelOutput, LogDataset)>>),
-}
-
-/// [`prepare_log`] of every log on up to `threads` threads (logs handed out
-/// in order; progress forwarded from the calling thread), results in log
-/// order. Labelling is one thread per log, so this is where a multi-log
-/// training run spends its first minutes.
-fn prepare_logs<R: Read + Seek + Send>(
-    logs: &mut [TrainLog<R>],
-    options: &TrainOptions,
-    cfg: &ModelConfig,
-    threads: usize,
-    progress: &mut dyn FnMut(TrainProgress),
-) -> Vec<Result<(uavcast_label::LabelOutput, LogDataset)>> {
-    let n = logs.len();
-    if threads.clamp(1, n.max(1)) == 1 {
-        return logs.iter_mut().enumerate().map(|(li, log)| prepare_log(li, log, options, cfg, progress)).collect();
-    }
-    let work = Mutex::new(logs.iter_mut().enumerate());
-    let mut results: Vec<Option<Result<(uavcast_label::LabelOutput, LogDataset)>>> = (0..n).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let (tx, rx) = mpsc::channel();
-        for _ in 0..threads.min(n) {
-            let (tx, work) = (tx.clone(), &work);
-            scope.spawn(move || {
-                loop {
-                    // The lock is released at the end of this statement, not held while preparing.
-                    let next = work.lock().unwrap_or_else(PoisonError::into_inner).next();
-                    let Some((li, log)) = next else { break };
-                    // The receiver lives until every sender is gone.
-                    let r = prepare_log(li, log, options, cfg, &mut |p| {
-                        let _ = tx.send(Prepared::Progress(p));
-                    });
-                    let _ = tx.send(Prepared::Log(li, Box::new(r)));
-                }
-            });
-        }
-        drop(tx);
-        for message in rx {
-            match message {
-                Prepared::Progress(p) => progress(p),
-                Prepared::Log(li, r) => results[li] = Some(*r),
-            }
-        }
-    });
-    // A thread that panicked re-panics when the scope ends, so every log has its result.
-    results
-        .into_iter()
-        .enumerate()
-        .map(|(li, r)| r.unwrap_or_else(|| Err(EstimatorError::config("training", format!("log {li} was not prepared")))))
-        .collect()
 }
 
 /// Runs the online estimator with the trained model over every training

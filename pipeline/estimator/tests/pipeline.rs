@@ -373,3 +373,35 @@ fn fine_tuning_keeps_the_init_models_canonical_camera() {
     assert_eq!(canonical.dataset.frames_labelled, native.dataset.frames_labelled);
     assert!(canonical.onnx != native.onnx, "the crops differ, so the models do");
 }
+
+/// Samples beyond the memory budget: the data set takes every k-th
+/// labelled frame, the least k that fits, and the manifest says so.
+#[test]
+fn a_data_set_beyond_the_memory_budget_takes_every_kth_labelled_frame() {
+    let s = sim();
+    let mut options = tiny_options();
+    for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion, &mut options.train.shape] {
+        *st = stage(2, 8, 3e-3);
+    }
+    options.calibrate_sigma = false;
+    options.calibration_holdout_every = 0;
+    options.precomputed_labels = vec![Some(PrecomputedLabels { rows: s.labels.rows.clone(), summary: s.labels.summary.clone() })];
+    let n = s.labels.rows.len() as u64;
+    let per_frame = options.dataset.max_bytes_per_frame(&options.model);
+    let run = |budget: u64| {
+        let o = TrainOptions { max_sample_bytes: budget, ..options.clone() };
+        let mut logs = [TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera }];
+        train(&mut logs, &o, &mut |_| {}).unwrap()
+    };
+    let full = run(TrainOptions::default().max_sample_bytes);
+    assert_eq!(full.dataset.frames_labelled as u64, n);
+    assert!(!full.manifest.training.data.contains("thinned"), "{}", full.manifest.training.data);
+
+    let budget = (n * per_frame).div_ceil(3);
+    let thin = run(budget);
+    assert_eq!(thin.dataset.frames_labelled as u64, n.div_ceil(3));
+    assert!(thin.manifest.training.data.contains("data set thinned to one labelled frame in 3"), "{}", thin.manifest.training.data);
+    let crop = options.model.crop_px as u64;
+    let crops = thin.manifest.training.samples["detector"] as u64 + thin.dataset.frames_labelled as u64;
+    assert!(crops * 16 * crop * crop <= budget, "{crops} crops of {crop} px over {budget} B");
+}

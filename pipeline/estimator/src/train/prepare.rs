@@ -1,0 +1,171 @@
+//! The per-log work of a training run, in two passes over the logs, each on
+//! up to `prepare_threads` threads: every log is labelled first, then every
+//! log's data set is built. Between the passes the run knows how many
+//! labelled frames all logs hold, so it can bound the memory the samples
+//! take: when every labelled frame's crops would exceed
+//! `TrainOptions::max_sample_bytes`, the data set takes every k-th labelled
+//! frame ([`DatasetConfig::frame_stride`]), k the least that fits. A
+//! long upload then trains on fewer frames of it instead of running out of
+//! memory (a 30-s log's 900 frames take up to ~200 MB of samples at the
+//! shipped model's 48-px crops).
+
+use std::io::{Read, Seek};
+use std::sync::{Mutex, PoisonError, mpsc};
+
+use uavcast_label::{LabelOutput, label_log};
+use uavcast_model::ModelConfig;
+
+use super::{TrainLog, TrainOptions, TrainProgress, seek0};
+use crate::dataset::{DatasetConfig, LogDataset, build_log_dataset};
+use crate::error::{EstimatorError, Result};
+use crate::logcut::cut_log;
+use crate::optics::Optics;
+
+/// The frame stride that keeps `labelled_frames` frames' samples, at most
+/// `bytes_per_frame` each, within `budget_bytes`: `requested` when they fit
+/// at it, else the least stride that fits.
+pub(crate) fn memory_stride(labelled_frames: u64, bytes_per_frame: u64, requested: usize, budget_bytes: u64) -> usize {
+    let requested = requested.max(1);
+    let total = labelled_frames.saturating_mul(bytes_per_frame);
+    let needed = total.div_ceil(budget_bytes.max(1));
+    requested.max(usize::try_from(needed).unwrap_or(usize::MAX))
+}
+
+/// Labels log `li` (or takes its precomputed labels). With `until_ns` the
+/// log is labelled from a copy cut there, so nothing later informs it.
+pub(super) fn label_one<R: Read + Seek>(
+    li: usize,
+    log: &mut TrainLog<R>,
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<LabelOutput> {
+    seek0(&mut log.reader)?;
+    let mut report = |p: uavcast_label::Progress| {
+        progress(TrainProgress::Labelling { log: li, stage: format!("{:?}", p.stage), done: p.done, total: p.total })
+    };
+    // Training needs the rows and summary only, not the diagnostics.
+    let out = match options.until_ns {
+        Some(t) => {
+            let drop = ground_truth(log);
+            let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
+            label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?
+        }
+        None => match options.precomputed_labels.get(li).cloned().flatten() {
+            Some(p) => LabelOutput { rows: p.rows, summary: p.summary, diagnostics: None },
+            None => label_log(&mut log.reader, &log.rig, &log.camera, &options.label, &mut report)?,
+        },
+    };
+    Ok(LabelOutput { diagnostics: None, ..out })
+}
+
+/// Builds log `li`'s data set from its labels, every `frame_stride`-th
+/// labelled frame; with `until_ns` from a copy cut there, as it was
+/// labelled.
+pub(super) fn build_one<R: Read + Seek>(
+    li: usize,
+    log: &mut TrainLog<R>,
+    labels: &LabelOutput,
+    frame_stride: usize,
+    options: &TrainOptions,
+    cfg: &ModelConfig,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<LogDataset> {
+    seek0(&mut log.reader)?;
+    let dcfg = DatasetConfig {
+        seed: options.dataset.seed ^ (li as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        frame_stride,
+        ..options.dataset.clone()
+    };
+    let topic = log.rig.camera.topic.clone();
+    let optics = if options.canonical_camera {
+        Optics::new(cfg, crate::optics::centre_rad_per_px(&log.rig_camera()))
+    } else {
+        Optics::native(cfg.crop_px)
+    };
+    let mut frames = |n| progress(TrainProgress::Frames { log: li, frames: n });
+    match options.until_ns {
+        Some(t) => {
+            let drop = ground_truth(log);
+            let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
+            build_log_dataset(bytes.as_slice(), &topic, &labels.rows, cfg, &dcfg, optics, Some(t), &mut frames)
+        }
+        None => build_log_dataset(&mut log.reader, &topic, &labels.rows, cfg, &dcfg, optics, None, &mut frames),
+    }
+}
+
+fn ground_truth<R>(log: &TrainLog<R>) -> Vec<String> {
+    log.rig.ground_truth_topic.iter().cloned().collect()
+}
+
+/// What a preparing thread reports.
+enum Message<T> {
+    Progress(TrainProgress),
+    /// Boxed: a log's samples against many small progress messages.
+    Done(usize, Box<Result<T>>),
+}
+
+/// `work(li, log, progress)` for every log on up to `threads` threads (logs
+/// handed out in order; progress forwarded from the calling thread),
+/// results in log order. Each log's result is the same whatever the count.
+pub(super) fn per_log<R, T, F>(logs: &mut [TrainLog<R>], threads: usize, progress: &mut dyn FnMut(TrainProgress), work: F) -> Vec<Result<T>>
+where
+    R: Read + Seek + Send,
+    T: Send,
+    F: Fn(usize, &mut TrainLog<R>, &mut dyn FnMut(TrainProgress)) -> Result<T> + Sync,
+{
+    let n = logs.len();
+    if threads.clamp(1, n.max(1)) == 1 {
+        return logs.iter_mut().enumerate().map(|(li, log)| work(li, log, progress)).collect();
+    }
+    let queue = Mutex::new(logs.iter_mut().enumerate());
+    let mut results: Vec<Option<Result<T>>> = (0..n).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let (tx, rx) = mpsc::channel();
+        for _ in 0..threads.min(n) {
+            let (tx, queue, work) = (tx.clone(), &queue, &work);
+            scope.spawn(move || {
+                loop {
+                    // The lock is released at the end of this statement, not held while working.
+                    let next = queue.lock().unwrap_or_else(PoisonError::into_inner).next();
+                    let Some((li, log)) = next else { break };
+                    // The receiver lives until every sender is gone.
+                    let r = work(li, log, &mut |p| {
+                        let _ = tx.send(Message::Progress(p));
+                    });
+                    let _ = tx.send(Message::Done(li, Box::new(r)));
+                }
+            });
+        }
+        drop(tx);
+        for message in rx {
+            match message {
+                Message::Progress(p) => progress(p),
+                Message::Done(li, r) => results[li] = Some(*r),
+            }
+        }
+    });
+    // A thread that panicked re-panics when the scope ends, so every log has its result.
+    results
+        .into_iter()
+        .enumerate()
+        .map(|(li, r)| r.unwrap_or_else(|| Err(EstimatorError::config("training", format!("log {li} was not prepared")))))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::memory_stride;
+
+    #[test]
+    fn the_stride_is_the_least_that_fits_the_budget() {
+        // 1000 frames of 1 MB: all fit 2 GB, every 2nd fits 500 MB, every
+        // 3rd 400 MB (334 frames).
+        assert_eq!(memory_stride(1000, 1_000_000, 1, 2_000_000_000), 1);
+        assert_eq!(memory_stride(1000, 1_000_000, 1, 500_000_000), 2);
+        assert_eq!(memory_stride(1000, 1_000_000, 1, 400_000_000), 3);
+        // A requested stride is kept where it is already coarser.
+        assert_eq!(memory_stride(1000, 1_000_000, 4, 400_000_000), 4);
+        assert_eq!(memory_stride(0, 1_000_000, 1, 1), 1);
+        assert_eq!(memory_stride(u64::MAX, u64::MAX, 1, 0), usize::MAX);
+    }
+}
