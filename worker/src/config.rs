@@ -62,6 +62,12 @@ pub struct WorkerConfig {
     /// Intra-op threads of the evaluation's ONNX Runtime session.
     #[arg(long, env = "UAVCAST_WORKER_EVAL_THREADS", default_value_t = 1)]
     pub eval_threads: usize,
+
+    /// The most memory one training job's samples may take, MiB: beyond it
+    /// the job's data set takes every k-th labelled frame (its manifest
+    /// says so). Per job: lower it when running several at once.
+    #[arg(long, env = "UAVCAST_WORKER_MAX_SAMPLE_MIB", default_value_t = 8192)]
+    pub max_sample_mib: u64,
 }
 
 /// Where the set-up script puts ONNX Runtime.
@@ -83,6 +89,7 @@ impl Default for WorkerConfig {
             default_model_dir: PathBuf::from("models/default"),
             ort_library: None,
             eval_threads: 1,
+            max_sample_mib: 8192,
         }
     }
 }

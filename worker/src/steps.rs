@@ -128,7 +128,10 @@ impl Steps {
     pub fn from_config(config: &crate::WorkerConfig) -> Self {
         Self {
             label: Arc::new(label::LabelStep),
-            train: Arc::new(train::TrainStep { default_model_dir: config.default_model_dir.clone() }),
+            train: Arc::new(train::TrainStep {
+                default_model_dir: config.default_model_dir.clone(),
+                max_sample_bytes: config.max_sample_mib.saturating_mul(1 << 20),
+            }),
             evaluate: Arc::new(evaluate::EvaluateStep { ort_library: config.ort_library(), threads: config.eval_threads.max(1) }),
         }
     }

@@ -227,6 +227,9 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     trainer.set_training_rad_per_px(canonical)?;
     let cfg = trainer.config().clone();
     let holdout_every = options.calibration_holdout_every;
+    if options.max_sample_bytes == 0 {
+        return Err(EstimatorError::config("max_sample_bytes", "must be positive: the most bytes the training samples may take"));
+    }
     if holdout_every == 1 {
         return Err(EstimatorError::config("calibration_holdout_every", "1 would hold every log out of training (0: calibrate in-sample; k ≥ 2: every k-th labelled log)"));
     }

@@ -34,6 +34,8 @@ pub struct TrainStep {
     /// The shipped default model (`models/default`), used for initial weights
     /// unless the job trains from scratch.
     pub default_model_dir: PathBuf,
+    /// `TrainOptions::max_sample_bytes` of every job.
+    pub max_sample_bytes: u64,
 }
 
 /// Most points of one loss curve stored per stage (longer curves are thinned evenly).
@@ -192,6 +194,7 @@ impl StepRunner for TrainStep {
             description: format!("uavcast worker job {} (upload {}, log sha256 {})", ctx.job_id, ctx.inputs.upload_id, ctx.inputs.log_sha256),
             precomputed_labels: vec![precomputed],
             stop: Some(ctx.cancel.shared()),
+            max_sample_bytes: self.max_sample_bytes,
             ..TrainOptions::default()
         };
         let progress = ctx.progress.clone();
