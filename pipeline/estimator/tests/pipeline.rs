@@ -405,3 +405,35 @@ fn a_data_set_beyond_the_memory_budget_takes_every_kth_labelled_frame() {
     let crops = thin.manifest.training.samples["detector"] as u64 + thin.dataset.frames_labelled as u64;
     assert!(crops * 16 * crop * crop <= budget, "{crops} crops of {crop} px over {budget} B");
 }
+
+/// `until_ns`: the log is labelled and its data set built from messages
+/// stamped before T only — the labeller sees the frames before T, and no
+/// training sample comes from a later frame.
+#[test]
+fn training_until_t_learns_only_from_messages_stamped_before_t() {
+    let s = sim();
+    let mut options = tiny_options();
+    for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion, &mut options.train.shape] {
+        *st = stage(2, 8, 3e-3);
+    }
+    options.calibrate_sigma = false;
+    options.calibration_holdout_every = 0;
+    let stamps: Vec<i64> = s.truth.frames.iter().map(|f| f.timestamp_ns).collect();
+    // Halfway through the whole log's labels: half of them come later.
+    let mut labelled: Vec<i64> = s.labels.rows.iter().map(|r| r.timestamp_ns).collect();
+    labelled.sort_unstable();
+    let t = labelled[labelled.len() / 2];
+    options.until_ns = Some(t);
+    let mut logs = [TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera }];
+    let m = train(&mut logs, &options, &mut |_| {}).unwrap();
+    let before = stamps.iter().filter(|&&x| x < t).count();
+    assert_eq!(m.label_summaries[0].frames, before, "the labeller saw frames stamped from T");
+    assert_eq!(m.dataset.frames_read, before);
+    assert!(m.dataset.frames_labelled > 0 && m.dataset.frames_labelled <= m.label_summaries[0].labelled, "{:?}", m.dataset);
+    let whole_before = labelled.iter().filter(|&&x| x < t).count();
+    // Labelled alone, the cut may align a little differently, but it has
+    // none of the later half.
+    eprintln!("cut log: {} labels; whole log: {whole_before} before T of {}", m.label_summaries[0].labelled, labelled.len());
+    assert!(m.label_summaries[0].labelled <= whole_before + 3, "cut log: {} labels; whole log: {whole_before} before T", m.label_summaries[0].labelled);
+    assert!(m.manifest.training.data.contains(&format!("until_ns: Some({t})")), "{}", m.manifest.training.data);
+}
