@@ -68,8 +68,46 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("uavcast: error: {e:#}");
+            eprintln!("uavcast: error: {}", error_text(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The error and its causes on one line, each cause once: the crates'
+/// errors already say their source in their own message (and also return
+/// it as `source()`), so a cause whose text the line holds is not repeated.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_text;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("reading the log: {0}")]
+    struct Inner(&'static str);
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("labelling: {0}")]
+    struct Outer(#[from] Inner);
+
+    #[test]
+    fn each_cause_is_said_once() {
+        let e = anyhow::Error::from(Outer(Inner("bad magic number"))).context("training");
+        assert_eq!(format!("{e:#}"), "training: labelling: reading the log: bad magic number: reading the log: bad magic number");
+        assert_eq!(error_text(&e), "training: labelling: reading the log: bad magic number");
+        // A cause its parent does not quote is kept.
+        let e = anyhow::anyhow!("no such file").context("reading model.onnx");
+        assert_eq!(error_text(&e), "reading model.onnx: no such file");
     }
 }
