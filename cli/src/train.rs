@@ -13,8 +13,6 @@ use uavcast_estimator::{AcquisitionCue, EstimatorConfig, EvalLog, EvalOptions, T
 
 use crate::label::load_rig;
 
-/// The shipped default model, relative to the working directory.
-const DEFAULT_MODEL_DIR: &str = "models/default";
 
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
@@ -35,6 +33,11 @@ pub struct TrainArgs {
     /// Start from this model directory's checkpoint instead of the shipped default.
     #[arg(long, conflicts_with = "from_scratch")]
     init: Option<PathBuf>,
+    /// The shipped default model that training starts from without --init
+    /// or --from-scratch (beyond the contract; as `serve` and `worker`
+    /// find it).
+    #[arg(long, env = "UAVCAST_MODEL_DIR", default_value = "models/default")]
+    default_model_dir: PathBuf,
     /// Start from freshly initialised weights.
     #[arg(long)]
     from_scratch: bool,
@@ -182,9 +185,12 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let init_checkpoint = match (&args.init, args.from_scratch) {
         (Some(dir), _) => Some(read_checkpoint(dir)?),
         (None, true) => None,
-        (None, false) => match read_checkpoint(Path::new(DEFAULT_MODEL_DIR)) {
+        (None, false) => match read_checkpoint(&args.default_model_dir) {
             Ok(bytes) => {
-                eprintln!("train: starting from {DEFAULT_MODEL_DIR}/checkpoint.safetensors (its architecture; --from-scratch for a fresh default model)");
+                eprintln!(
+                    "train: starting from {}/checkpoint.safetensors (its architecture; --from-scratch for a fresh default model)",
+                    args.default_model_dir.display()
+                );
                 options_init_from_default = true;
                 Some(bytes)
             }
@@ -228,7 +234,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             match (&args.init, args.from_scratch) {
                 (Some(d), _) => format!("init {}", d.display()),
                 (None, true) => "from-scratch".to_string(),
-                (None, false) => format!("init {DEFAULT_MODEL_DIR} (default)"),
+                (None, false) => format!("init {} (default)", args.default_model_dir.display()),
             },
             args.note.as_ref().map(|n| format!("; note: {n}")).unwrap_or_default()
         ) + &format!(
@@ -260,7 +266,8 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     })
     .with_context(|| match (&args.init, args.from_scratch) {
         (None, false) if options_init_from_default => format!(
-            "training (starting from {DEFAULT_MODEL_DIR}/checkpoint.safetensors; pass --from-scratch to train a fresh model)"
+            "training (starting from {}/checkpoint.safetensors; pass --from-scratch to train a fresh model)",
+            args.default_model_dir.display()
         ),
         _ => "training".to_string(),
     })?;
