@@ -374,17 +374,24 @@ fn fine_tuning_keeps_the_init_models_canonical_camera() {
     assert!(canonical.onnx != native.onnx, "the crops differ, so the models do");
 }
 
-/// Samples beyond the memory budget: the data set takes every k-th
-/// labelled frame, the least k that fits, and the manifest says so.
-#[test]
-fn a_data_set_beyond_the_memory_budget_takes_every_kth_labelled_frame() {
-    let s = sim();
+/// `tiny_options` with two steps per stage and no σ calibration: for
+/// tests of what the data set holds, not of what the model learns.
+fn two_step_options() -> TrainOptions {
     let mut options = tiny_options();
     for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion, &mut options.train.shape] {
         *st = stage(2, 8, 3e-3);
     }
     options.calibrate_sigma = false;
     options.calibration_holdout_every = 0;
+    options
+}
+
+/// Samples beyond the memory budget: the data set takes every k-th
+/// labelled frame, the least k that fits, and the manifest says so.
+#[test]
+fn a_data_set_beyond_the_memory_budget_takes_every_kth_labelled_frame() {
+    let s = sim();
+    let mut options = two_step_options();
     options.precomputed_labels = vec![Some(PrecomputedLabels { rows: s.labels.rows.clone(), summary: s.labels.summary.clone() })];
     let n = s.labels.rows.len() as u64;
     let per_frame = options.dataset.max_bytes_per_frame(&options.model);
@@ -412,12 +419,7 @@ fn a_data_set_beyond_the_memory_budget_takes_every_kth_labelled_frame() {
 #[test]
 fn training_until_t_learns_only_from_messages_stamped_before_t() {
     let s = sim();
-    let mut options = tiny_options();
-    for st in [&mut options.train.detector, &mut options.train.stage2, &mut options.train.stage3, &mut options.train.motion, &mut options.train.shape] {
-        *st = stage(2, 8, 3e-3);
-    }
-    options.calibrate_sigma = false;
-    options.calibration_holdout_every = 0;
+    let mut options = two_step_options();
     let stamps: Vec<i64> = s.truth.frames.iter().map(|f| f.timestamp_ns).collect();
     // Halfway through the whole log's labels: half of them come later.
     let mut labelled: Vec<i64> = s.labels.rows.iter().map(|r| r.timestamp_ns).collect();

@@ -46,7 +46,7 @@ pub(super) fn label_one<R: Read + Seek>(
     // Training needs the rows and summary only, not the diagnostics.
     let out = match options.until_ns {
         Some(t) => {
-            let drop = ground_truth(log);
+            let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
             let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
             label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?
         }
@@ -59,8 +59,9 @@ pub(super) fn label_one<R: Read + Seek>(
 }
 
 /// Builds log `li`'s data set from its labels, every `frame_stride`-th
-/// labelled frame; with `until_ns` from a copy cut there, as it was
-/// labelled.
+/// labelled frame; with `until_ns` from the camera frames stamped before
+/// it (the camera stream stops at the first later stamp, as the cut the
+/// labeller read ends there; no second copy of the log).
 pub(super) fn build_one<R: Read + Seek>(
     li: usize,
     log: &mut TrainLog<R>,
@@ -83,18 +84,7 @@ pub(super) fn build_one<R: Read + Seek>(
         Optics::native(cfg.crop_px)
     };
     let mut frames = |n| progress(TrainProgress::Frames { log: li, frames: n });
-    match options.until_ns {
-        Some(t) => {
-            let drop = ground_truth(log);
-            let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
-            build_log_dataset(bytes.as_slice(), &topic, &labels.rows, cfg, &dcfg, optics, Some(t), &mut frames)
-        }
-        None => build_log_dataset(&mut log.reader, &topic, &labels.rows, cfg, &dcfg, optics, None, &mut frames),
-    }
-}
-
-fn ground_truth<R>(log: &TrainLog<R>) -> Vec<String> {
-    log.rig.ground_truth_topic.iter().cloned().collect()
+    build_log_dataset(&mut log.reader, &topic, &labels.rows, cfg, &dcfg, optics, options.until_ns, &mut frames)
 }
 
 /// What a preparing thread reports.
