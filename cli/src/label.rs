@@ -138,7 +138,16 @@ pub fn run(args: &LabelArgs) -> anyhow::Result<()> {
     }
     for c in &s.sensor_clocks {
         let role = if c.reference { ", the reference" } else { "" };
-        if c.estimated {
+        if let (true, Some(sigma_ms)) = (c.estimated, c.handover_sigma_ms) {
+            eprintln!(
+                "label: clock {} ({}{role}): t_camera = t_sensor {:+.1} ms, σ {sigma_ms:.1} ms, from a handover ({} measurements where its track meets the others', RMS {:.2} m)",
+                c.name,
+                c.topic,
+                c.offset_to_camera_ns as f64 * 1e-6,
+                c.inliers,
+                c.rms_m
+            );
+        } else if c.estimated {
             eprintln!(
                 "label: clock {} ({}{role}): t_camera = t_sensor {:+.1} ms, drift {:.1} ppm ({} clusters agree, RMS {:.2} m)",
                 c.name,

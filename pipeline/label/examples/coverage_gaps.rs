@@ -231,13 +231,14 @@ fn main() {
         for c in &s.sensor_clocks {
             let truth = log.truth.sensors.iter().find(|t| t.topic == c.topic);
             println!(
-                "clock {}: estimated {} reference {} inliers {} rms {:.3} m, offset error {}",
+                "clock {}: estimated {} reference {} inliers {} rms {:.3} m, offset error {} (true clock offset {})",
                 c.name,
                 c.estimated,
                 c.reference,
                 c.inliers,
                 c.rms_m,
-                truth.map_or("?".into(), |t| format!("{:.1} ms", (c.offset_to_camera_ns as f64 + t.clock.offset_ns as f64) * 1e-6))
+                truth.map_or("?".into(), |t| format!("{:.1} ms", (c.offset_to_camera_ns as f64 + t.clock.offset_ns as f64) * 1e-6)),
+                truth.map_or("?".into(), |t| format!("{:.1} ms", t.clock.offset_ns as f64 * 1e-6))
             );
         }
         println!("rejected {:?}, align matched {}/{}, bearings {}", s.rejected, s.align_frames_matched, s.align_frames_considered, s.bearings);

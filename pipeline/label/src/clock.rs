@@ -43,6 +43,25 @@ impl ClockModel {
     pub fn from_reference(&self, reference_time_s: f64) -> f64 {
         (reference_time_s - self.offset_s + self.drift * self.epoch_s) / (1.0 + self.drift)
     }
+
+    /// The clock that maps the reference clock back onto this sensor's:
+    /// `inverse().to_reference(t) == from_reference(t)`.
+    pub fn inverse(&self) -> Self {
+        // The epoch's image is the inverse's epoch: there t_ref − t_s = offset.
+        Self { offset_s: -self.offset_s, drift: -self.drift / (1.0 + self.drift), epoch_s: self.epoch_s + self.offset_s }
+    }
+
+    /// This clock followed by `outer` (which maps this clock's reference
+    /// onto another): `then(outer).to_reference(t) ==
+    /// outer.to_reference(self.to_reference(t))`.
+    pub fn then(&self, outer: &Self) -> Self {
+        let at_epoch = self.epoch_s + self.offset_s;
+        Self {
+            offset_s: self.offset_s + outer.offset_s + outer.drift * (at_epoch - outer.epoch_s),
+            drift: self.drift + outer.drift + self.drift * outer.drift,
+            epoch_s: self.epoch_s,
+        }
+    }
 }
 
 /// Parameters of [`estimate_offset`].
@@ -314,6 +333,7 @@ mod tests {
             sensor_time_s: t_sensor,
             time_s: t_sensor,
             extent_m: 0.2,
+            clock_sigma_m: 0.0,
             points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t_sensor }],
         }
     }
@@ -397,5 +417,17 @@ mod tests {
             assert!((c.from_reference(c.to_reference(t)) - t).abs() < 1e-12);
         }
         assert!((golden_section(|x| (x - 0.3).powi(2), -1.0, 1.0, 1e-9) - 0.3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn clocks_compose_and_invert() {
+        let a = ClockModel { offset_s: -0.12, drift: 3e-5, epoch_s: 10.0 };
+        let b = ClockModel { offset_s: 0.31, drift: -7e-5, epoch_s: 4.0 };
+        let ab = a.then(&b);
+        for t in [-3.0, 0.0, 7.5, 30.0, 600.0] {
+            assert!((ab.to_reference(t) - b.to_reference(a.to_reference(t))).abs() < 1e-12, "{t}");
+            assert!((a.inverse().to_reference(t) - a.from_reference(t)).abs() < 1e-12, "{t}");
+            assert!((a.then(&a.inverse()).to_reference(t) - t).abs() < 1e-12, "{t}");
+        }
     }
 }

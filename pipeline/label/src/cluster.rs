@@ -31,6 +31,9 @@ pub struct Cluster {
     pub time_s: f64,
     /// Largest side of the axis-aligned bounding box, m.
     pub extent_m: f64,
+    /// The position σ the uncertainty of `time_s` adds (a clock known only
+    /// roughly, times the drone's speed then), m; 0 on a well-timed sensor.
+    pub clock_sigma_m: f64,
     pub points: Vec<TimedPoint>,
 }
 
@@ -45,6 +48,7 @@ impl Cluster {
             sensor_time_s: t,
             time_s: t,
             extent_m: 0.0,
+            clock_sigma_m: 0.0,
             points: vec![TimedPoint { point_in_rig: [p.x as f32, p.y as f32, p.z as f32], sensor_time_s: t }],
         }
     }
@@ -146,6 +150,7 @@ pub fn cluster_scan(scan: &MovingScan, scan_index: usize, epoch_ns: i64, params:
                     sensor_time_s: time / k,
                     time_s: time / k,
                     extent_m: extent,
+                    clock_sigma_m: 0.0,
                     points,
                 }
             })

@@ -7,6 +7,7 @@
 use crate::LabelError;
 use crate::bearings::BearingParams;
 use crate::clock::OffsetParams;
+use crate::handover::HandoverParams;
 use crate::cluster::ClusterParams;
 use crate::kinematics::KinematicModel;
 use crate::static_map::StaticParams;
@@ -154,6 +155,19 @@ pub struct LabelConfig {
     /// and 0.3 m reached 0.25 s past seed 3's LiDAR track and found 4 of the
     /// radar's clusters, too few; 0.8 s and 1 m found 13.)
     pub clock_extrapolate_max_sigma_m: f64,
+    /// A range sensor left without a clock is timed where its tracks and
+    /// those of the sensors on a known clock (or of another such sensor)
+    /// hand the drone over: the offset under which both fit one trajectory
+    /// ([`crate::handover`]). Chains through sensors that never see the
+    /// drone while the reference does.
+    pub clock_handover: bool,
+    /// Largest σ of a handover's offset, s. The sensor's clusters carry
+    /// that σ times the drone's speed, so labels resting on them say how
+    /// uncertain they are.
+    pub clock_handover_max_sigma_s: f64,
+    /// The handover's measurements: those within this of where the two
+    /// tracks meet, s.
+    pub clock_handover_window_s: f64,
 
     // --- rotation from static structure --------------------------------------
     /// Use LiDAR occluding edges against image edges as the rotation prior of
@@ -348,6 +362,9 @@ impl Default for LabelConfig {
             drift_min_span_s: 60.0,
             clock_extrapolate_s: 0.8,
             clock_extrapolate_max_sigma_m: 1.0,
+            clock_handover: true,
+            clock_handover_max_sigma_s: 0.05,
+            clock_handover_window_s: 1.5,
             edge_alignment: true,
             edge_bin_deg: 0.2,
             edge_range_jump: 1.3,
@@ -499,6 +516,12 @@ impl LabelConfig {
         if !(self.clock_extrapolate_s >= 0.0 && self.clock_extrapolate_s <= 10.0) {
             return Err(LabelError::config("clock_extrapolate_s", "must be in [0, 10] s"));
         }
+        if !(self.clock_handover_max_sigma_s > 0.0 && self.clock_handover_max_sigma_s <= 1.0) {
+            return Err(LabelError::config("clock_handover_max_sigma_s", "must be in (0, 1] s"));
+        }
+        if !(self.clock_handover_window_s > 0.0 && self.clock_handover_window_s <= 60.0) {
+            return Err(LabelError::config("clock_handover_window_s", "must be in (0, 60] s"));
+        }
         if !(self.clock_extrapolate_max_sigma_m >= 0.0) {
             return Err(LabelError::config("clock_extrapolate_max_sigma_m", "must be ≥ 0 m"));
         }
@@ -619,6 +642,23 @@ impl LabelConfig {
             extrapolate_max_sigma_m: self.clock_extrapolate_max_sigma_m,
             min_inliers: 2 * self.clock_min_inliers,
             ..self.offset_params()
+        }
+    }
+
+    /// Parameters of a clock handover ([`crate::handover`]): the offset
+    /// search of the range sensors, meetings up to the extrapolation's
+    /// reach apart, half the offset search's inliers on each side (the
+    /// continuity of the motion carries the rest).
+    pub(crate) fn handover_params(&self) -> HandoverParams {
+        HandoverParams {
+            max_offset_s: self.max_clock_offset_s,
+            grid_step_s: 0.01,
+            max_gap_s: self.clock_extrapolate_s,
+            window_s: self.clock_handover_window_s,
+            min_measurements: self.clock_min_inliers.div_ceil(2).max(3),
+            max_sigma_s: self.clock_handover_max_sigma_s,
+            max_excess_per_measurement: 2.0,
+            min_ambiguity_margin: 9.0,
         }
     }
 

@@ -48,6 +48,7 @@ pub mod csv;
 pub mod cues;
 pub mod drone;
 pub mod edges;
+pub mod handover;
 mod error;
 pub mod ingest;
 pub mod kinematics;

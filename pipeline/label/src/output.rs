@@ -88,6 +88,12 @@ pub struct SensorClockEstimate {
     pub inliers: usize,
     /// Their RMS distance to the reference tracks, m.
     pub rms_m: f64,
+    /// Set when a handover timed this sensor (it never saw the drone long
+    /// enough while the sensors on a known clock did): the clock's σ, ms.
+    /// `inliers` and `rms_m` are then the handover's measurements of this
+    /// sensor and their RMS distance to the joint trajectory.
+    #[serde(default)]
+    pub handover_sigma_ms: Option<f64>,
 }
 
 /// The camera correction the alignment found.

@@ -150,7 +150,8 @@ pub fn cluster_measurements(cluster: &Cluster, noise: &SensorNoise, params: &Tra
             acc + Vector3::new(f64::from(p.point_in_rig[0]), f64::from(p.point_in_rig[1]), f64::from(p.point_in_rig[2]))
         }) / n;
         let time = group.iter().map(|p| p.sensor_time_s).sum::<f64>() / n + shift;
-        let cov = noise.covariance(&mean, n, params.target_sigma_m.max(partial_view_sigma_m(cluster.extent_m, params)));
+        let floor_m = params.target_sigma_m.max(partial_view_sigma_m(cluster.extent_m, params)).hypot(cluster.clock_sigma_m);
+        let cov = noise.covariance(&mean, n, floor_m);
         out.push(PositionMeasurement { time_s: time, position_in_rig: mean, covariance_m2: cov });
     }
     out

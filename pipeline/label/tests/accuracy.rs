@@ -123,7 +123,7 @@ fn night_ros1_m300() {
 }
 
 #[test]
-#[ignore = "issue 3 acceptance not met (measured, release): coverage 0.41 (no LiDAR/radar track on most unlabelled frames), camera clock 143 ms off, median 8.8 px, p90 15.4 px, 3-D median 0.48 m (0.45 m at the true clock too: a LiDAR cluster-centroid bias on the hovering M300, pipeline/label/RESULTS.md session 8); rotation 0.155° passes; run with --ignored"]
+#[ignore = "issue 3 acceptance not met (measured, release, session 24): with the radar and Mid-360 timed through handovers (tests/handover.rs) coverage 0.74 (0.30 without), median 4.74 px, p90 8.96 px, 3-D median 0.38 m (the hovering M300's LiDAR centroids 0.46 m off, pipeline/label/RESULTS.md session 8), camera clock 87 ms off at σ 35 ms; rotation 0.104° passes; run with --ignored"]
 fn night_ros1_m300_seed13() {
     run(Case { seed: 13, seconds: 14.0, drone: DroneType::M300, night: true, ros1: true });
 }

@@ -7,8 +7,11 @@
 //!    reference clock; every other sensor's offset is estimated against its
 //!    tracks ([`crate::clock`]), then against the merged tracks of the
 //!    others; one that saw the drone only just before or after them is timed
-//!    where those tracks are extrapolated; a sensor whose offset cannot be
-//!    estimated is left out rather than merged on a wrong clock.
+//!    where those tracks are extrapolated; one still untimed, where its
+//!    tracks hand the drone over to the others' ([`crate::handover`]), its
+//!    clusters then as uncertain as that clock; a sensor whose offset cannot
+//!    be estimated is left out rather than merged on a wrong clock
+//!    ([`clocks`]).
 //! 4. All sensors' frames merged by corrected stamp: Temporal-KNN, tracks,
 //!    kinematics ([`crate::tracks`], [`crate::kinematics`]).
 //! 5. Second pass: ORB and event cues in crops around the projected track
@@ -28,7 +31,7 @@ use uavcast_vision::Rect;
 
 use crate::align::{AlignParams, AlignProblem, PositionSource, align, offset_profile};
 use crate::bearings::{BearingCamera, fuse_bearings};
-use crate::clock::{ClockModel, OffsetEstimate, estimate_offset};
+use crate::clock::ClockModel;
 use crate::cluster::Cluster;
 use crate::cues::{Crop, Cues, ImageMotion, collect_cues};
 use crate::labels::{Labeller, Reject};
@@ -40,6 +43,9 @@ use crate::rotation::RotationUncertainty;
 use crate::tknn::{Frame, TknnStats, temporal_knn};
 use crate::tracks::{SensorNoise, Track, TrackParams, build_tracks, nearest_centroid_links, refit};
 use crate::{LabelConfig, LabelError};
+
+mod clocks;
+use clocks::estimate_clocks;
 
 const NS: f64 = 1e-9;
 
@@ -127,109 +133,6 @@ fn retimed(data: &RangeData, clocks: &[Option<ClockModel>]) -> Vec<Cluster> {
             Some(c)
         })
         .collect()
-}
-
-struct Clocks {
-    models: Vec<Option<ClockModel>>,
-    estimates: Vec<SensorClockEstimate>,
-    tracking_s: f64,
-    offsets_s: f64,
-    /// Temporal-KNN alone within the per-sensor tracking: s, cluster points.
-    tknn_seconds: f64,
-    tknn_points: u64,
-}
-
-/// Steps 2–3: per-sensor tracks and clock offsets.
-fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &LabelConfig) -> Clocks {
-    let sensors: Vec<_> = rig.range_sensors().collect();
-    let n = sensors.len();
-    let t0 = std::time::Instant::now();
-    let mut per_sensor: Vec<Vec<Track>> = Vec::with_capacity(n);
-    let (mut tknn_seconds, mut tknn_points) = (0.0, 0u64);
-    for s in 0..n {
-        let own: Vec<Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).cloned().collect();
-        let mut clocks = vec![None; n];
-        clocks[s] = Some(ClockModel::IDENTITY);
-        let frames = frames_of(data, &own, &clocks);
-        let (tracks, _, seconds, points) = link_and_track(&own, &frames, noise, config);
-        tknn_seconds += seconds;
-        tknn_points += points;
-        per_sensor.push(tracks);
-    }
-    let support = |s: usize| per_sensor[s].iter().map(|t| t.clusters.len()).sum::<usize>();
-    // A LiDAR with tracks is preferred as the reference; radar only if no LiDAR has any.
-    let lidars = rig.lidars.len();
-    let reference = (0..lidars)
-        .filter(|&s| support(s) > 0)
-        .max_by_key(|&s| support(s))
-        .or_else(|| (0..n).max_by_key(|&s| support(s)))
-        .unwrap_or(0);
-    let tracking_s = t0.elapsed().as_secs_f64();
-    let mut models = vec![None; n];
-    models[reference] = Some(ClockModel::IDENTITY);
-    let mut fits = vec![None; n];
-    for s in (0..n).filter(|&s| s != reference) {
-        let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
-        if let Some(e) = estimate_offset(&per_sensor[reference], &own, &noise[s], config.target_sigma_m, &config.offset_params()) {
-            models[s] = Some(e.clock);
-            fits[s] = Some(e);
-        }
-    }
-    // A sensor that sees the drone only where the reference does not (the
-    // drone left one field of view for another) may still overlap the
-    // tracks of the other sensors on known clocks together, and a sensor
-    // whose offset rests on a short overlap with the reference (a few
-    // clusters) is better estimated against them too: retry each such sensor
-    // against the merged tracks of all the others (its own clusters left
-    // out, so a weak clock does not confirm itself), keeping an estimate
-    // with more inliers, while that finds any.
-    let solid = 2 * config.clock_min_inliers;
-    for _ in 0..n {
-        let retry: Vec<usize> =
-            (0..n).filter(|&s| s != reference && fits[s].is_none_or(|f: OffsetEstimate| f.inliers < solid)).collect();
-        let mut found = false;
-        for s in retry {
-            let mut others = models.clone();
-            others[s] = None;
-            if others.iter().filter(|m| m.is_some()).count() < 2 && fits[s].is_some() {
-                continue; // only the reference: the estimate already made
-            }
-            let known = retimed(data, &others);
-            let frames = frames_of(data, &known, &others);
-            let (merged, _, seconds, points) = link_and_track(&known, &frames, noise, config);
-            tknn_seconds += seconds;
-            tknn_points += points;
-            let own: Vec<&Cluster> = data.clusters.iter().filter(|c| c.sensor_index == s).collect();
-            // A sensor with no clock yet may be timed where the tracks are
-            // extrapolated (it saw the drone just before or after them).
-            let params = if fits[s].is_none() { config.offset_params_extrapolated() } else { config.offset_params() };
-            if let Some(e) = estimate_offset(&merged, &own, &noise[s], config.target_sigma_m, &params)
-                && fits[s].is_none_or(|f| e.inliers > f.inliers)
-            {
-                models[s] = Some(e.clock);
-                fits[s] = Some(e);
-                found = true;
-            }
-        }
-        if !found {
-            break;
-        }
-    }
-    let estimates = sensors
-        .iter()
-        .enumerate()
-        .map(|(s, m)| SensorClockEstimate {
-            name: m.name.clone(),
-            topic: m.topic.clone(),
-            offset_to_camera_ns: 0,
-            drift_ppm: models[s].map_or(0.0, |c| c.drift * 1e6),
-            estimated: models[s].is_some(),
-            reference: s == reference,
-            inliers: fits[s].map_or(if s == reference { support(s) } else { 0 }, |f| f.inliers),
-            rms_m: fits[s].map_or(0.0, |f| f.rms_m),
-        })
-        .collect();
-    Clocks { models, estimates, tracking_s, offsets_s: t0.elapsed().as_secs_f64() - tracking_s, tknn_seconds, tknn_points }
 }
 
 /// The crop of camera frame `k`: the projected track over the possible
@@ -330,7 +233,8 @@ pub fn label_log<R: Read + Seek>(
     // tracks over every cluster it is given, and a cluster on an unknown
     // clock sits at the wrong time (measured: a radar 171 ms off put labels
     // 1–1.4 m off along the flight).
-    let clusters = retimed(&data, &clocks.models);
+    let mut clusters = retimed(&data, &clocks.models);
+    clocks.set_clock_sigma(&mut clusters);
     let frames = frames_of(&data, &clusters, &clocks.models);
     progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
     let (mut tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);
