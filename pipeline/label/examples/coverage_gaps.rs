@@ -143,6 +143,8 @@ fn main() {
             reasons: BTreeMap<String, usize>,
             clusters: BTreeMap<String, usize>,
             speed_mps: f64,
+            /// Per label: 3-D error against the truth and its claimed σ, m.
+            errors: Vec<(f64, f64)>,
         }
         let mut bins: BTreeMap<i64, Bin> = BTreeMap::new();
         for fr in &log.truth.frames {
@@ -157,6 +159,11 @@ fn main() {
                     *b.reasons.entry(rejects.get(&fr.timestamp_ns).copied().unwrap_or("NoTrack").to_string()).or_default() += 1;
                 }
             }
+        }
+        for r in &out.rows {
+            let Some(fr) = log.truth.frames.iter().find(|f| f.timestamp_ns == r.timestamp_ns) else { continue };
+            let e = (nalgebra::Vector3::from(r.position_in_rig_m) - nalgebra::Vector3::from(fr.position_m)).norm();
+            bins.entry(bin(r.timestamp_ns)).or_default().errors.push((e, r.position_sigma_m));
         }
         for s in &log.truth.scans {
             *bins.entry(bin(s.reference_start_ns)).or_default().returns.entry(s.sensor.clone()).or_default() += s.drone_returns;
@@ -191,17 +198,25 @@ fn main() {
             }
         }
         println!(
-            "| t s | range m | speed m/s | visible≤50 | labelled | drone returns ({}) | drone clusters ({}) | unlabelled because |",
+            "| t s | range m | speed m/s | visible≤50 | labelled | 3-D err m (median; within 2σ) | drone returns ({}) | drone clusters ({}) | unlabelled because |",
             sensors.join(", "),
             names.join(", ")
         );
-        println!("|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|");
         for (k, b) in &bins {
             let returns: Vec<String> = sensors.iter().map(|s| b.returns.get(s).copied().unwrap_or(0).to_string()).collect();
             let clusters: Vec<String> = names.iter().map(|s| b.clusters.get(s).copied().unwrap_or(0).to_string()).collect();
             let reasons: Vec<String> = b.reasons.iter().map(|(r, n)| format!("{r} {n}")).collect();
+            let error = if b.errors.is_empty() {
+                String::new()
+            } else {
+                let mut e: Vec<f64> = b.errors.iter().map(|x| x.0).collect();
+                e.sort_by(f64::total_cmp);
+                let within = b.errors.iter().filter(|(e, s)| *e <= 2.0 * s).count() as f64 / b.errors.len() as f64;
+                format!("{:.2}; {within:.2}", e[e.len() / 2])
+            };
             println!(
-                "| {:.1} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
+                "| {:.1} | {:.1} | {:.1} | {} | {} | {error} | {} | {} | {} |",
                 *k as f64 * 0.5,
                 b.range_m,
                 b.speed_mps,
