@@ -44,4 +44,26 @@ fn sensors_that_see_the_drone_one_after_another_are_timed_through_each_other() {
     assert!(f.coverage >= g.coverage + 0.3, "coverage {:.2} with handovers against {:.2} without", f.coverage, g.coverage);
     assert!(f.median_px < g.median_px, "median {:.2} px with handovers against {:.2} without", f.median_px, g.median_px);
     assert_eq!(f.labels_not_visible, 0);
+
+    // The labels resting on handed-over sensors say how uncertain they are:
+    // before 8.5 s the Avia has not seen the drone, so those labels come
+    // from the radar and the Mid-360 alone. Measured: 144 labels, 100 %
+    // within 2σ (3-D error / σ 1.21 on average); without the clock σ on the
+    // clusters 194 labels, also 100 % (1.29): on this log the radar's
+    // angles and the Mid-360's partial views already cover the clock error.
+    let t0 = log.truth.frames.first().expect("frames").timestamp_ns;
+    let early: Vec<bool> = chained
+        .rows
+        .iter()
+        .filter(|r| r.timestamp_ns < t0 + 8_500_000_000)
+        .filter_map(|r| {
+            let truth = log.truth.frames.iter().find(|t| t.timestamp_ns == r.timestamp_ns)?;
+            let error_m = (nalgebra::Vector3::from(r.position_in_rig_m) - nalgebra::Vector3::from(truth.position_m)).norm();
+            Some(error_m <= 2.0 * r.position_sigma_m)
+        })
+        .collect();
+    let within = early.iter().filter(|w| **w).count() as f64 / early.len().max(1) as f64;
+    eprintln!("labels before the Avia sees the drone: {}, within 2σ {within:.2}", early.len());
+    assert!(early.len() >= 60, "{} labels before 8.5 s", early.len());
+    assert!(within >= 0.9, "labels before 8.5 s: {within:.2} within 2σ");
 }
