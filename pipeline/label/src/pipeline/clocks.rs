@@ -315,3 +315,57 @@ fn chain_by_handover(
     let tracks = if timed.is_empty() { Vec::new() } else { groups.swap_remove(0).tracked.tracks };
     Chain { timed, tracks }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Matrix3, Vector3};
+
+    use super::*;
+    use crate::kinematics::Trajectory;
+
+    /// A track along x at 3 m/s over 0–5 s.
+    fn track_at_3_mps() -> Track {
+        let config = LabelConfig::default();
+        let meas: Vec<PositionMeasurement> = (0..=50)
+            .map(|k| {
+                let t = f64::from(k) * 0.1;
+                PositionMeasurement { time_s: t, position_in_rig: Vector3::new(3.0 * t, 10.0, 5.0), covariance_m2: Matrix3::identity() * 1e-4 }
+            })
+            .collect();
+        let trajectory = Trajectory::fit(&meas, config.track_params().model).expect("a fit");
+        Track { clusters: vec![], trajectory, bearings: None }
+    }
+
+    #[test]
+    fn a_handed_over_cluster_is_as_uncertain_as_its_clock_at_the_drones_speed() {
+        let clocks = Clocks {
+            models: vec![Some(ClockModel::IDENTITY); 2],
+            clock_sigma_s: vec![0.0, 0.02],
+            speed_tracks: vec![track_at_3_mps()],
+            estimates: Vec::new(),
+            tracking_s: 0.0,
+            offsets_s: 0.0,
+            tknn_seconds: 0.0,
+            tknn_points: 0,
+        };
+        let at = |sensor: usize, t: f64| Cluster { sensor_index: sensor, ..Cluster::single_point(Vector3::new(3.0 * t, 10.0, 5.0), t, 0) };
+        // Sensor 0 on a well-known clock; sensor 1 handed over with σ 20 ms,
+        // within the track's span and beyond it (the fastest speed).
+        let mut clusters = vec![at(0, 2.0), at(1, 2.0), at(1, 20.0)];
+        clocks.set_clock_sigma(&mut clusters);
+        assert_eq!(clusters[0].clock_sigma_m, 0.0);
+        assert!((clusters[1].clock_sigma_m - 0.06).abs() < 0.005, "{}", clusters[1].clock_sigma_m);
+        assert!((clusters[2].clock_sigma_m - 0.06).abs() < 0.005, "{}", clusters[2].clock_sigma_m);
+
+        // The measurement a track fits carries it: σ² added on every axis.
+        let noise = SensorNoise::isotropic(Vector3::zeros(), 0.03, 0.002);
+        let params = LabelConfig::default().track_params();
+        let well = cluster_measurements(&clusters[0], &noise, &params);
+        let handed = cluster_measurements(&clusters[1], &noise, &params);
+        let extra = handed[0].covariance_m2 - well[0].covariance_m2;
+        let expected = clusters[1].clock_sigma_m.powi(2);
+        for axis in 0..3 {
+            assert!(extra[(axis, axis)] > 0.5 * expected, "axis {axis}: {} against {expected}", extra[(axis, axis)]);
+        }
+    }
+}
