@@ -346,14 +346,7 @@ mod tests {
                 PositionMeasurement { time_s: t, position_in_rig: path(t), covariance_m2: Matrix3::identity() * 1e-4 }
             })
             .collect();
-        let model = KinematicModel {
-            jerk_psd_m2_per_s5: 5.0,
-            steady_jerk_psd_m2_per_s5: 0.0,
-            mode_switch_s: 2.0,
-            initial_velocity_sigma_mps: 10.0,
-            initial_acceleration_sigma_mps2: 5.0,
-            gate_chi2: 16.0,
-        };
+        let model = KinematicModel::single_mode_for_tests();
         Track { clusters: vec![], trajectory: Trajectory::fit(&meas, model).unwrap(), bearings: None }
     }
 

@@ -99,11 +99,11 @@ pub fn handover_offset(
         return None;
     }
     let separate_cost = cost(&a_w, model) + cost(&b_w, model);
-    let joint = |delta: f64| -> f64 {
-        let mut all = a_w.clone();
-        all.extend(b_w.iter().map(|m| PositionMeasurement { time_s: m.time_s + delta, ..*m }));
-        cost(&all, model)
+    // Both tracks' measurements on clock a, b's shifted by δ.
+    let joined = |delta: f64| -> Vec<PositionMeasurement> {
+        a_w.iter().copied().chain(b_w.iter().map(|m| PositionMeasurement { time_s: m.time_s + delta, ..*m })).collect()
     };
+    let joint = |delta: f64| cost(&joined(delta), model);
     // Coarse grid over the whole range, then a fine one about its minimum.
     let steps = (params.max_offset_s / params.grid_step_s).round() as i64;
     let coarse: Vec<(f64, f64)> = (-steps..=steps)
@@ -122,7 +122,7 @@ pub fn handover_offset(
         .collect();
     let (k, &(offset_s, joint_cost)) = fine.iter().enumerate().min_by(|x, y| x.1.1.total_cmp(&y.1.1))?;
     if !joint_cost.is_finite() || k == 0 || k == fine.len() - 1 {
-        return None; // the minimum lies between coarse steps' neighbours, or nowhere
+        return None; // the fine minimum at its grid's edge: the coarse one was not the basin
     }
     // Curvature by a parabola through the fine grid within ±3 steps.
     let pts: Vec<(f64, f64)> =
@@ -149,10 +149,9 @@ pub fn handover_offset(
     if !accepted {
         return None;
     }
-    let mut all = a_w.clone();
-    let shifted: Vec<PositionMeasurement> = b_w.iter().map(|m| PositionMeasurement { time_s: m.time_s + offset_s, ..*m }).collect();
-    all.extend(&shifted);
+    let all = joined(offset_s);
     let fit = Trajectory::fit(&all, model)?;
+    let shifted = &all[a_w.len()..];
     let rms_b_m = (shifted.iter().map(|m| (fit.state_at(m.time_s).position() - m.position_in_rig).norm_squared()).sum::<f64>()
         / shifted.len() as f64)
         .sqrt();
@@ -195,14 +194,7 @@ mod tests {
     }
 
     fn model() -> KinematicModel {
-        KinematicModel {
-            jerk_psd_m2_per_s5: 5.0,
-            steady_jerk_psd_m2_per_s5: 0.0,
-            mode_switch_s: 2.0,
-            initial_velocity_sigma_mps: 10.0,
-            initial_acceleration_sigma_mps2: 5.0,
-            gate_chi2: 16.0,
-        }
+        KinematicModel::single_mode_for_tests()
     }
 
     fn params() -> HandoverParams {

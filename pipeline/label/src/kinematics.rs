@@ -363,6 +363,22 @@ pub fn ray_covariance(
 }
 
 #[cfg(test)]
+impl KinematicModel {
+    /// One mode, white-jerk PSD 5 m²/s⁵, the χ² gate 16: the model the
+    /// clock and handover tests fit their tracks with.
+    pub(crate) fn single_mode_for_tests() -> Self {
+        Self {
+            jerk_psd_m2_per_s5: 5.0,
+            steady_jerk_psd_m2_per_s5: 0.0,
+            mode_switch_s: 2.0,
+            initial_velocity_sigma_mps: 10.0,
+            initial_acceleration_sigma_mps2: 5.0,
+            gate_chi2: 16.0,
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};

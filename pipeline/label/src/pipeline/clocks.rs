@@ -78,14 +78,13 @@ pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise]
     let mut work = Work::default();
     let alone = |s: usize| -> Vec<Option<ClockModel>> { (0..n).map(|m| (m == s).then_some(ClockModel::IDENTITY)).collect() };
     let per_sensor: Vec<Tracked> = (0..n).map(|s| track_on(data, &alone(s), noise, config, &mut work)).collect();
-    let supports: Vec<usize> = per_sensor.iter().map(|p| p.tracks.iter().map(|t| t.clusters.len()).sum()).collect();
-    let support = |s: usize| supports[s];
+    let support: Vec<usize> = per_sensor.iter().map(|p| p.tracks.iter().map(|t| t.clusters.len()).sum()).collect();
     // A LiDAR with tracks is preferred as the reference; radar only if no LiDAR has any.
     let lidars = rig.lidars.len();
     let reference = (0..lidars)
-        .filter(|&s| support(s) > 0)
-        .max_by_key(|&s| support(s))
-        .or_else(|| (0..n).max_by_key(|&s| support(s)))
+        .filter(|&s| support[s] > 0)
+        .max_by_key(|&s| support[s])
+        .or_else(|| (0..n).max_by_key(|&s| support[s]))
         .unwrap_or(0);
     let tracking_s = t0.elapsed().as_secs_f64();
     let own: Vec<Vec<&Cluster>> = (0..n).map(|s| data.clusters.iter().filter(|c| c.sensor_index == s).collect()).collect();
@@ -156,7 +155,7 @@ pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise]
             drift_ppm: models[s].map_or(0.0, |c| c.drift * 1e6),
             estimated: models[s].is_some(),
             reference: s == reference,
-            inliers: fits[s].map_or(if s == reference { support(s) } else { 0 }, |f| f.inliers),
+            inliers: fits[s].map_or(if s == reference { support[s] } else { 0 }, |f| f.inliers),
             rms_m: fits[s].map_or(0.0, |f| f.rms_m),
             handover_sigma_ms: (clock_sigma_s[s] > 0.0).then(|| clock_sigma_s[s] * 1e3),
         })
