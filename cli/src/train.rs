@@ -13,7 +13,6 @@ use uavcast_estimator::{AcquisitionCue, EstimatorConfig, EvalLog, EvalOptions, T
 
 use crate::label::load_rig;
 
-
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
     /// Rig logs to learn from (repeatable).
