@@ -137,7 +137,12 @@ pub fn run(args: &LabelArgs) -> anyhow::Result<()> {
         );
     }
     for c in &s.sensor_clocks {
-        let role = if c.reference { ", the reference" } else { "" };
+        let role = match (c.reference, c.sparse_pairing) {
+            (true, true) => ", the reference; tracked through the scans that miss the drone",
+            (true, false) => ", the reference",
+            (false, true) => "; tracked through the scans that miss the drone",
+            (false, false) => "",
+        };
         if let (true, Some(sigma_ms)) = (c.estimated, c.handover_sigma_ms) {
             eprintln!(
                 "label: clock {} ({}{role}): t_camera = t_sensor {:+.1} ms, σ {sigma_ms:.1} ms, from a handover ({} measurements where its track meets the others', RMS {:.2} m)",

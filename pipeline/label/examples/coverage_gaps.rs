@@ -6,7 +6,7 @@
 //! drone's true speed, then the labeller's tracks and sensor clocks.
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--steady-psd Q] [--sensors NAME,...] [--profile] CASE...
+//! cargo run --release -p uavcast-label --example coverage_gaps -- [--seconds S] [--frames] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--steady-psd Q] [--tknn-skip S] [--sensors NAME,...] [--profile] CASE...
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]`, as in the
@@ -16,7 +16,8 @@
 //! it and their mean offset from the truth); `--no-bearings` labels without
 //! the image bearings; `--tracklets` and `--bearing-gap` turn on the
 //! session-15 experiment (as in `accuracy`); `--clock-extrapolate S` as in
-//! `accuracy`; `--sensors` keeps only the named range sensors (as
+//! `accuracy`; `--tknn-skip S` sets `LabelConfig::tknn_skip_s` (0: Algorithm
+//! 1's consecutive frames only); `--sensors` keeps only the named range sensors (as
 //! in `accuracy`); `--profile` prints Algorithm 2's loss over the camera
 //! clock offset, with the true offset.
 //! The truth is used here for the report only.
@@ -36,6 +37,7 @@ fn main() {
     let mut bearing_max_gap_s = LabelConfig::default().bearing_max_gap_s;
     let mut clock_extrapolate_s = LabelConfig::default().clock_extrapolate_s;
     let mut steady_jerk_psd_m2_per_s5 = LabelConfig::default().steady_jerk_psd_m2_per_s5;
+    let mut tknn_skip_s = LabelConfig::default().tknn_skip_s;
     let mut sensors: Option<Vec<String>> = None;
     let mut profile = false;
     let mut cases = Vec::new();
@@ -66,6 +68,13 @@ fn main() {
         if a == "--steady-psd" {
             steady_jerk_psd_m2_per_s5 = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
                 eprintln!("--steady-psd needs m²/s⁵ (0: one mode)");
+                std::process::exit(2)
+            });
+            continue;
+        }
+        if a == "--tknn-skip" {
+            tknn_skip_s = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+                eprintln!("--tknn-skip needs seconds (0: the paper's pairing only)");
                 std::process::exit(2)
             });
             continue;
@@ -104,6 +113,7 @@ fn main() {
             bearing_max_gap_s,
             clock_extrapolate_s,
             steady_jerk_psd_m2_per_s5,
+            tknn_skip_s,
             ..LabelConfig::default()
         };
         let out = common::label(&log, &config);
@@ -246,10 +256,11 @@ fn main() {
         for c in &s.sensor_clocks {
             let truth = log.truth.sensors.iter().find(|t| t.topic == c.topic);
             println!(
-                "clock {}: estimated {} reference {} inliers {} rms {:.3} m, offset error {} (true clock offset {})",
+                "clock {}: estimated {} reference {}{} inliers {} rms {:.3} m, offset error {} (true clock offset {})",
                 c.name,
                 c.estimated,
                 c.reference,
+                if c.sparse_pairing { " sparse pairing" } else { "" },
                 c.inliers,
                 c.rms_m,
                 truth.map_or("?".into(), |t| format!("{:.1} ms", (c.offset_to_camera_ns as f64 + t.clock.offset_ns as f64) * 1e-6)),

@@ -63,6 +63,10 @@ pub struct LabelConfig {
     pub tknn_dt_s: f64,
     /// τ: largest mean temporal gradient g kept, m/s.
     pub tknn_tau_mps: f64,
+    /// Sparse returns: frames t+Δt and t+Δt+1 are a sensor's first two
+    /// within Δt + this that return near the cluster (0: the first frame at
+    /// Δt and its next, as in the paper's Algorithm 1), s.
+    pub tknn_skip_s: f64,
     /// Slower vectors are static, m/s.
     pub min_speed_mps: f64,
     /// Fastest plausible target, m/s (neighbour gates, kinematic limits).
@@ -324,6 +328,7 @@ impl Default for LabelConfig {
             tknn_k: 2,
             tknn_dt_s: 0.2,
             tknn_tau_mps: 3.0,
+            tknn_skip_s: 0.8,
             min_speed_mps: 0.5,
             max_speed_mps: 25.0,
             max_accel_mps2: 15.0,
@@ -494,6 +499,9 @@ impl LabelConfig {
         }
         if !(self.static_hover_min_density > 0.0 && self.static_hover_min_density <= 1.0) {
             return Err(LabelError::config("static_hover_min_density", "must be in (0, 1]"));
+        }
+        if !(self.tknn_skip_s >= 0.0 && self.tknn_skip_s.is_finite()) {
+            return Err(LabelError::config("tknn_skip_s", format!("must be a finite number ≥ 0 (0: no skipping), got {}", self.tknn_skip_s)));
         }
         if self.tknn_k == 0 || self.tknn_k > 64 {
             return Err(LabelError::config("tknn_k", format!("must be 1–64, got {}", self.tknn_k)));

@@ -94,6 +94,11 @@ pub struct SensorClockEstimate {
     /// sensor and their RMS distance to the joint trajectory.
     #[serde(default)]
     pub handover_sigma_ms: Option<f64>,
+    /// Set when this sensor was tracked only with its frames paired through
+    /// the scans that miss the drone (it returns from it in a few scans:
+    /// `LabelConfig::tknn_skip_s`).
+    #[serde(default)]
+    pub sparse_pairing: bool,
 }
 
 /// The camera correction the alignment found.

@@ -55,6 +55,11 @@ pub struct TknnParams {
     pub min_speed_mps: f64,
     /// Distance allowance for centroid noise in the neighbour gate, m.
     pub gate_slack_m: f64,
+    /// Sparse returns: for a sensor marked sparse, frames `t+Δt` and
+    /// `t+Δt+1` are its first two frames within `[Δt, Δt + skip_s]` after
+    /// frame `t` holding a neighbour in the gate (0, or a sensor not marked:
+    /// its first frame at Δt and the next one, as in the paper), s.
+    pub skip_s: f64,
 }
 
 /// A kept temporal vector `from → to` (cluster indices).
@@ -141,8 +146,15 @@ impl FrameTree {
 }
 
 /// Runs Algorithm 1 over `frames` (sorted by time; see the module docs).
-/// Cluster times are `Cluster::time_s` (reference clock).
-pub fn temporal_knn(clusters: &[Cluster], frames: &[Frame], params: &TknnParams) -> (Vec<MotionVector>, TknnStats) {
+/// Cluster times are `Cluster::time_s` (reference clock). The frames of a
+/// sensor `s` with `sparse_sensors[s]` pair by `params.skip_s` (see
+/// [`TknnParams::skip_s`]); the others as in the paper.
+pub fn temporal_knn(
+    clusters: &[Cluster],
+    frames: &[Frame],
+    params: &TknnParams,
+    sparse_sensors: &[bool],
+) -> (Vec<MotionVector>, TknnStats) {
     let mut stats = TknnStats::default();
     let mut kept = Vec::new();
     let k = NonZeroUsize::new(params.k.max(1)).expect("k ≥ 1");
@@ -158,9 +170,18 @@ pub fn temporal_knn(clusters: &[Cluster], frames: &[Frame], params: &TknnParams)
         if frame.clusters.is_empty() {
             continue;
         }
-        for list in &by_sensor {
-            // That sensor's first frame at least Δt later, and its next one.
+        for (sensor, list) in by_sensor.iter().enumerate() {
+            // That sensor's first frame at least Δt later, and its next one
+            // (or, for a sparse sensor, the first two within the window that
+            // hold a neighbour: see `link_sparse`).
             let j = list.partition_point(|&x| frames[x].time_s < frame.time_s + params.dt_s);
+            if params.skip_s > 0.0 && sparse_sensors.get(sensor).copied().unwrap_or(false) {
+                let end = list.partition_point(|&x| frames[x].time_s <= frame.time_s + params.dt_s + params.skip_s);
+                if j < end {
+                    link_sparse(frame, &list[j..end], frames, &trees, &timed, k, params, &mut kept, &mut stats);
+                }
+                continue;
+            }
             let (Some(&a), Some(&b)) = (list.get(j), list.get(j + 1)) else { continue };
             link_frame(frame, a, b, frames, &trees, &timed, k, params, &mut kept, &mut stats);
         }
@@ -211,6 +232,51 @@ fn link_frame(
                 stats.kept += 1;
                 kept.push(MotionVector { from: ci, to: cj, g_mps: g, velocity_mps: velocity });
             }
+        }
+    }
+}
+
+/// As [`link_frame`], per cluster, with frames `t+Δt` and `t+Δt+1` the
+/// first two of `window` (one sensor's frames, in time order) that hold a
+/// neighbour in the gate: a sensor that returns from a far target in a few
+/// scans only still pairs its returns.
+#[allow(clippy::too_many_arguments)]
+fn link_sparse(
+    frame: &Frame,
+    window: &[usize],
+    frames: &[Frame],
+    trees: &[FrameTree],
+    timed: &dyn Fn(usize) -> Timed,
+    k: NonZeroUsize,
+    params: &TknnParams,
+    kept: &mut Vec<MotionVector>,
+    stats: &mut TknnStats,
+) {
+    for &ci in &frame.clusters {
+        let origin = timed(ci);
+        let mut found = window.iter().filter_map(|&f| {
+            let dt = (frames[f].time_s - origin.time_s).max(0.0);
+            let knn = trees[f].knn(&frames[f], &origin.position, k, params.max_speed_mps * dt + params.gate_slack_m);
+            (!knn.is_empty()).then_some(knn)
+        });
+        let (Some(knn1), Some(knn2)) = (found.next(), found.next()) else { continue };
+        let pairs = knn1.len().min(knn2.len());
+        let t1: Vec<Timed> = knn1[..pairs].iter().map(|&c| timed(c)).collect();
+        let t2: Vec<Timed> = knn2[..pairs].iter().map(|&c| timed(c)).collect();
+        let Some(g) = gradient_score(&origin, &t1, &t2) else { continue };
+        stats.linked += 1;
+        if g > params.tau_mps {
+            stats.rejected_gradient += 1;
+            continue;
+        }
+        for (&cj, tj) in knn1[..pairs].iter().zip(&t1) {
+            let velocity = (tj.position - origin.position) / (tj.time_s - origin.time_s);
+            if velocity.norm() < params.min_speed_mps {
+                stats.rejected_static += 1;
+                continue;
+            }
+            stats.kept += 1;
+            kept.push(MotionVector { from: ci, to: cj, g_mps: g, velocity_mps: velocity });
         }
     }
 }
@@ -279,8 +345,8 @@ mod tests {
             frames.push(frame);
         }
         let params =
-            TknnParams { k: 2, dt_s: 0.2, tau_mps: 3.0, max_speed_mps: 25.0, min_speed_mps: 0.5, gate_slack_m: 0.5 };
-        let (kept, stats) = temporal_knn(&clusters, &frames, &params);
+            TknnParams { k: 2, dt_s: 0.2, tau_mps: 3.0, max_speed_mps: 25.0, min_speed_mps: 0.5, gate_slack_m: 0.5, skip_s: 0.0 };
+        let (kept, stats) = temporal_knn(&clusters, &frames, &params, &[]);
         let on_drone = kept.iter().filter(|v| drone_ids.contains(&v.from) && drone_ids.contains(&v.to)).count();
         assert!(on_drone >= 25, "{on_drone} drone vectors kept, {stats:?}");
         assert!(on_drone * 4 >= kept.len() * 3, "{on_drone} of {} kept vectors are the drone's", kept.len());
@@ -294,6 +360,61 @@ mod tests {
         assert!(stats.rejected_static > 0, "{stats:?}");
         for v in kept.iter().filter(|v| drone_ids.contains(&v.from)) {
             assert!((v.velocity_mps - Vector3::new(0.0, 6.0, 0.0)).norm() < 1.5, "{:?}", v.velocity_mps);
+        }
+    }
+
+    /// A far drone at 8 m/s that one scan in three returns from (10 Hz,
+    /// 5 cm centroid noise), among 3 flickering clutter clusters per scan:
+    /// the paper's pair of consecutive frames seldom holds it twice, the
+    /// first two frames that return near it do. (Where clutter fills the
+    /// gate, the first frames with a neighbour are the next ones, and the
+    /// rule falls back to the paper's.)
+    #[test]
+    fn sparse_returns_pair_through_the_scans_that_miss_the_target() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut clusters = Vec::new();
+        let mut frames = Vec::new();
+        let mut drone_ids = std::collections::HashSet::new();
+        for s in 0..100 {
+            let t = s as f64 * 0.1;
+            let mut frame = Frame { sensor_index: 0, time_s: t, clusters: Vec::new() };
+            if rng.r#gen::<f64>() < 0.35 {
+                let noise = Vector3::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5) * 0.1;
+                drone_ids.insert(clusters.len());
+                frame.clusters.push(clusters.len());
+                clusters.push(cluster(Vector3::new(40.0, -40.0 + 8.0 * t, 12.0) + noise, t, s));
+            }
+            for _ in 0..3 {
+                let p = Vector3::new(rng.r#gen::<f64>() * 40.0 + 20.0, rng.r#gen::<f64>() * 80.0 - 40.0, rng.r#gen::<f64>() * 20.0);
+                frame.clusters.push(clusters.len());
+                clusters.push(cluster(p, t, s));
+            }
+            frames.push(frame);
+        }
+        let run = |skip_s: f64| {
+            let params = TknnParams { k: 2, dt_s: 0.2, tau_mps: 3.0, max_speed_mps: 25.0, min_speed_mps: 0.5, gate_slack_m: 0.5, skip_s };
+            temporal_knn(&clusters, &frames, &params, &[true]).0
+        };
+        let on_drone = |kept: &[MotionVector]| kept.iter().filter(|v| drone_ids.contains(&v.from) && drone_ids.contains(&v.to)).count();
+        let paper = run(0.0);
+        let sparse = run(0.8);
+        let drone = drone_ids.len();
+        assert!(on_drone(&paper) * 4 < drone, "consecutive frames: {} drone vectors of {drone} returns", on_drone(&paper));
+        // Measured: 3 against 17 of 38 (later frames of the window hold
+        // clutter in the gate, and a K = 2 list with clutter fails τ).
+        assert!(
+            on_drone(&sparse) >= 3 * on_drone(&paper).max(1) && on_drone(&sparse) * 5 >= drone * 2,
+            "with skipping: {} drone vectors of {drone} returns (consecutive frames: {})",
+            on_drone(&sparse),
+            on_drone(&paper)
+        );
+        assert!(on_drone(&sparse) * 4 >= sparse.len() * 3, "{} of {} kept vectors are the drone's", on_drone(&sparse), sparse.len());
+        for v in sparse.iter().filter(|v| drone_ids.contains(&v.from) && drone_ids.contains(&v.to)) {
+            assert!((v.velocity_mps - Vector3::new(0.0, 8.0, 0.0)).norm() < 1.0, "{:?}", v.velocity_mps);
+        }
+        let false_vectors: Vec<_> = sparse.iter().filter(|v| !drone_ids.contains(&v.from)).collect();
+        for a in &false_vectors {
+            assert!(!false_vectors.iter().any(|b| b.from == a.to), "a chain of clutter vectors");
         }
     }
 }

@@ -37,6 +37,7 @@ impl LabelConfig {
             max_speed_mps: self.max_speed_mps,
             min_speed_mps: self.min_speed_mps,
             gate_slack_m: self.gate_slack_m,
+            skip_s: self.tknn_skip_s,
         }
     }
 

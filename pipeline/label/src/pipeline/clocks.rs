@@ -34,6 +34,9 @@ use crate::tracks::{SensorNoise, Track, TrackParams, cluster_measurements};
 pub(super) struct Clocks {
     /// Each sensor's clock onto the reference's; `None`: not estimated.
     pub models: Vec<Option<ClockModel>>,
+    /// Per sensor: tracked only with its frames paired through the scans
+    /// that miss the drone (`LabelConfig::tknn_skip_s`), as it is from then on.
+    pub sparse: Vec<bool>,
     /// Per sensor, its clock's σ, s: that of the handovers that timed it (0
     /// for a sensor timed by [`estimate_offset`], whose clusters the tracks
     /// held directly; see [`Clocks::set_clock_sigma`]).
@@ -53,6 +56,8 @@ pub(super) struct Clocks {
 struct Tracked {
     tracks: Vec<Track>,
     clusters: Vec<Cluster>,
+    /// Whether the tracks needed the sparse pairing (see `link_and_track`).
+    sparse: bool,
 }
 
 /// Tracking work done along the way: Temporal-KNN seconds and cluster points.
@@ -62,13 +67,21 @@ struct Work {
     points: u64,
 }
 
-fn track_on(data: &RangeData, clocks: &[Option<ClockModel>], noise: &[SensorNoise], config: &LabelConfig, work: &mut Work) -> Tracked {
+/// The tracks of the sensors on `clocks` (see `link_and_track` for `sparse`).
+fn track_on(
+    data: &RangeData,
+    clocks: &[Option<ClockModel>],
+    noise: &[SensorNoise],
+    config: &LabelConfig,
+    sparse: &[bool],
+    work: &mut Work,
+) -> Tracked {
     let clusters = retimed(data, clocks);
     let frames = frames_of(data, &clusters, clocks);
-    let (tracks, _, seconds, points) = link_and_track(&clusters, &frames, noise, config);
-    work.seconds += seconds;
-    work.points += points;
-    Tracked { tracks, clusters }
+    let linked = link_and_track(&clusters, &frames, noise, config, sparse);
+    work.seconds += linked.tknn_seconds;
+    work.points += linked.tknn_points;
+    Tracked { tracks: linked.tracks, clusters, sparse: linked.sparse }
 }
 
 pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise], config: &LabelConfig) -> Clocks {
@@ -77,15 +90,25 @@ pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise]
     let t0 = std::time::Instant::now();
     let mut work = Work::default();
     let alone = |s: usize| -> Vec<Option<ClockModel>> { (0..n).map(|m| (m == s).then_some(ClockModel::IDENTITY)).collect() };
-    let per_sensor: Vec<Tracked> = (0..n).map(|s| track_on(data, &alone(s), noise, config, &mut work)).collect();
-    let support: Vec<usize> = per_sensor.iter().map(|p| p.tracks.iter().map(|t| t.clusters.len()).sum()).collect();
-    // A LiDAR with tracks is preferred as the reference; radar only if no LiDAR has any.
+    // A sensor with no track of its own may return from the drone in a few
+    // of its scans only (a far drone): it may pair its frames through the
+    // scans that miss it (`link_and_track`), here and wherever the tracks of
+    // the sensors on known clocks find nothing otherwise.
+    let alone_sparse = |s: usize| -> Vec<bool> { (0..n).map(|m| m == s).collect() };
+    let per_sensor: Vec<Tracked> =
+        (0..n).map(|s| track_on(data, &alone(s), noise, config, &alone_sparse(s), &mut work)).collect();
+    let sparse: Vec<bool> = per_sensor.iter().map(|p| p.sparse).collect();
+    let dense_support: Vec<usize> =
+        per_sensor.iter().map(|p| if p.sparse { 0 } else { p.tracks.iter().map(|t| t.clusters.len()).sum() }).collect();
+    // The reference: a LiDAR with tracks is preferred; radar only if no
+    // LiDAR has any; a sensor tracked only with sparse pairing only if no
+    // sensor is tracked without it.
     let lidars = rig.lidars.len();
-    let reference = (0..lidars)
-        .filter(|&s| support[s] > 0)
-        .max_by_key(|&s| support[s])
-        .or_else(|| (0..n).max_by_key(|&s| support[s]))
-        .unwrap_or(0);
+    let pick = |support: &[usize]| {
+        (0..lidars).filter(|&s| support[s] > 0).max_by_key(|&s| support[s]).or_else(|| (0..n).max_by_key(|&s| support[s])).unwrap_or(0)
+    };
+    let support: Vec<usize> = per_sensor.iter().map(|p| p.tracks.iter().map(|t| t.clusters.len()).sum()).collect();
+    let reference = if dense_support.iter().any(|&x| x > 0) { pick(&dense_support) } else { pick(&support) };
     let tracking_s = t0.elapsed().as_secs_f64();
     let own: Vec<Vec<&Cluster>> = (0..n).map(|s| data.clusters.iter().filter(|c| c.sensor_index == s).collect()).collect();
     let mut models = vec![None; n];
@@ -118,7 +141,7 @@ pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise]
             if others.iter().filter(|m| m.is_some()).count() < 2 && fits[s].is_some() {
                 continue; // only the reference: the estimate already made
             }
-            let merged = track_on(data, &others, noise, config, &mut work);
+            let merged = track_on(data, &others, noise, config, &sparse, &mut work);
             // A sensor with no clock yet may be timed where the tracks are
             // extrapolated (it saw the drone just before or after them).
             let params = if fits[s].is_none() { config.offset_params_extrapolated() } else { config.offset_params() };
@@ -137,7 +160,7 @@ pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise]
     let mut clock_sigma_s = vec![0.0; n];
     let mut speed_tracks = Vec::new();
     if config.clock_handover {
-        let chain = chain_by_handover(data, noise, config, per_sensor, &mut models, &mut work);
+        let chain = chain_by_handover(data, noise, config, per_sensor, &mut models, &sparse, &mut work);
         for t in chain.timed {
             let clock = models[t.sensor].unwrap_or(ClockModel::IDENTITY);
             fits[t.sensor] = Some(OffsetEstimate { clock, inliers: t.handover.measurements_b, rms_m: t.handover.rms_b_m });
@@ -158,10 +181,12 @@ pub(super) fn estimate_clocks(data: &RangeData, rig: &Rig, noise: &[SensorNoise]
             inliers: fits[s].map_or(if s == reference { support[s] } else { 0 }, |f| f.inliers),
             rms_m: fits[s].map_or(0.0, |f| f.rms_m),
             handover_sigma_ms: (clock_sigma_s[s] > 0.0).then(|| clock_sigma_s[s] * 1e3),
+            sparse_pairing: sparse[s],
         })
         .collect();
     Clocks {
         models,
+        sparse,
         clock_sigma_s,
         speed_tracks,
         estimates,
@@ -252,6 +277,7 @@ fn chain_by_handover(
     config: &LabelConfig,
     per_sensor: Vec<Tracked>,
     models: &mut [Option<ClockModel>],
+    sparse: &[bool],
     work: &mut Work,
 ) -> Chain {
     let unknown: Vec<usize> = (0..models.len()).filter(|&s| models[s].is_none() && !per_sensor[s].tracks.is_empty()).collect();
@@ -260,7 +286,7 @@ fn chain_by_handover(
     }
     let n = models.len();
     // Group 0: the sensors on the reference clock; then one per unknown sensor.
-    let known = track_on(data, models, noise, config, work);
+    let known = track_on(data, models, noise, config, sparse, work);
     // Centroids of a partial view are as uncertain here as in the tracks
     // the labels come from (see `TrackParams::partial_view_extent_m`).
     let extent_m = drone_extent_m(&known.tracks, &known.clusters);
@@ -301,7 +327,7 @@ fn chain_by_handover(
             sigma_s[m] = from.sigma_s[m].hypot(h.sigma_s);
             joined_by[m].get_or_insert(h);
         }
-        groups[a] = Group { tracked: track_on(data, &clocks, noise, config, work), clocks, sigma_s };
+        groups[a] = Group { tracked: track_on(data, &clocks, noise, config, sparse, work), clocks, sigma_s };
     }
     let timed: Vec<Timed> = unknown
         .iter()
@@ -339,6 +365,7 @@ mod tests {
     fn a_handed_over_cluster_is_as_uncertain_as_its_clock_at_the_drones_speed() {
         let clocks = Clocks {
             models: vec![Some(ClockModel::IDENTITY); 2],
+            sparse: vec![false; 2],
             clock_sigma_s: vec![0.0, 0.02],
             speed_tracks: vec![track_at_3_mps()],
             estimates: Vec::new(),

@@ -101,24 +101,51 @@ fn frames_of(data: &RangeData, clusters: &[Cluster], clocks: &[Option<ClockModel
     all
 }
 
-fn link_and_track(
-    clusters: &[Cluster],
-    frames: &[Frame],
-    noise: &[SensorNoise],
-    config: &LabelConfig,
-) -> (Vec<Track>, TknnStats, f64, u64) {
-    let (vectors, stats, tknn_seconds, tknn_points) = if config.temporal_knn {
-        let t0 = std::time::Instant::now();
-        let out = temporal_knn(clusters, frames, &config.tknn_params());
-        let seconds = t0.elapsed().as_secs_f64();
-        let points = frames.iter().flat_map(|f| &f.clusters).map(|&c| clusters[c].points.len() as u64).sum();
-        (out.0, out.1, seconds, points)
-    } else {
-        let v = nearest_centroid_links(clusters, frames, config.max_speed_mps, config.gate_slack_m);
-        let stats = TknnStats { kept: v.len(), ..TknnStats::default() };
-        (v, stats, 0.0, 0)
+/// Temporal-KNN (or, `--no-tknn`, nearest-centroid links) and the tracks.
+/// Where that finds no track and `sparse` marks a sensor, again with the
+/// marked sensors' frames paired through the scans that miss the drone
+/// (`LabelConfig::tknn_skip_s`): only as a fallback, since where the paper's
+/// pairing tracks, skipping adds clutter links (measured: skipping for
+/// every sensor lost the drone's track on 6 of 32 logs, and skipping for a
+/// sensor with no track of its own in the merged tracking too cost seed 7
+/// 14 labels).
+fn link_and_track(clusters: &[Cluster], frames: &[Frame], noise: &[SensorNoise], config: &LabelConfig, sparse: &[bool]) -> Linked {
+    let points: u64 = frames.iter().flat_map(|f| &f.clusters).map(|&c| clusters[c].points.len() as u64).sum();
+    let run = |sparse: &[bool]| {
+        if config.temporal_knn {
+            let t0 = std::time::Instant::now();
+            let (vectors, stats) = temporal_knn(clusters, frames, &config.tknn_params(), sparse);
+            (vectors, stats, t0.elapsed().as_secs_f64())
+        } else {
+            let v = nearest_centroid_links(clusters, frames, config.max_speed_mps, config.gate_slack_m);
+            let stats = TknnStats { kept: v.len(), ..TknnStats::default() };
+            (v, stats, 0.0)
+        }
     };
-    (build_tracks(clusters, &vectors, noise, &config.track_params()), stats, tknn_seconds, tknn_points)
+    let (vectors, stats, seconds) = run(&[]);
+    let tracks = build_tracks(clusters, &vectors, noise, &config.track_params());
+    let tknn_points = if config.temporal_knn { points } else { 0 };
+    let dense = Linked { tracks, stats, tknn_seconds: seconds, tknn_points, sparse: false };
+    if !dense.tracks.is_empty() || !config.temporal_knn || !(config.tknn_skip_s > 0.0) || !sparse.iter().any(|&s| s) {
+        return dense;
+    }
+    let (vectors, stats, seconds) = run(sparse);
+    let tracks = build_tracks(clusters, &vectors, noise, &config.track_params());
+    if tracks.is_empty() {
+        return Linked { tknn_seconds: dense.tknn_seconds + seconds, tknn_points: 2 * tknn_points, ..dense };
+    }
+    Linked { tracks, stats, tknn_seconds: dense.tknn_seconds + seconds, tknn_points: 2 * tknn_points, sparse: true }
+}
+
+/// What [`link_and_track`] found.
+struct Linked {
+    tracks: Vec<Track>,
+    stats: TknnStats,
+    /// Temporal-KNN alone: s, cluster points.
+    tknn_seconds: f64,
+    tknn_points: u64,
+    /// Whether the tracks needed the sparse pairing.
+    sparse: bool,
 }
 
 /// The clusters of the sensors on a known clock, their times put on the
@@ -237,7 +264,8 @@ pub fn label_log<R: Read + Seek>(
     clocks.set_clock_sigma(&mut clusters);
     let frames = frames_of(&data, &clusters, &clocks.models);
     progress(Progress { stage: Stage::Tracking, done: 1, total: 2 });
-    let (mut tracks, stats, merged_tknn_seconds, merged_tknn_points) = link_and_track(&clusters, &frames, &noise, config);
+    let Linked { mut tracks, stats, tknn_seconds: merged_tknn_seconds, tknn_points: merged_tknn_points, .. } =
+        link_and_track(&clusters, &frames, &noise, config, &clocks.sparse);
     summary.tknn_vectors_kept = stats.kept;
     summary.tknn_rejected_gradient = stats.rejected_gradient;
     summary.tknn_rejected_static = stats.rejected_static;
