@@ -24,6 +24,13 @@
 //! 4. `g_i = (1/K) Σ_j ‖∇v_j‖`; the vectors `v₁` to `KNN₁` are kept when
 //!    `g_i ≤ τ` (smooth) and `‖v₁‖/(t_j¹ − t_i) ≥ min_speed` (not static).
 //!
+//! A sensor that returns from a far drone in a few of its scans only seldom
+//! holds it in both frames of step 1. For a sensor marked sparse
+//! ([`TknnParams::skip_s`]), frames `t + Δt` and `t + Δt + 1` are instead its
+//! first two frames within `[Δt, Δt + skip_s]` that hold a neighbour in the
+//! gate; steps 2–4 are unchanged. The pipeline marks a sensor so only as a
+//! fallback, where the paper's pairing gives no track (`pipeline::clocks`).
+//!
 //! Taken per raw point this does not isolate a drone among ~10⁴ background
 //! returns (its neighbours are background and its `g` is larger than the
 //! background's); after static removal and clustering — the paper's figure 2
