@@ -178,79 +178,32 @@ pub fn temporal_knn(
             continue;
         }
         for (sensor, list) in by_sensor.iter().enumerate() {
-            // That sensor's first frame at least Δt later, and its next one
-            // (or, for a sparse sensor, the first two within the window that
-            // hold a neighbour: see `link_sparse`).
+            // That sensor's first frame at least Δt later, and its next one;
+            // for a sparse sensor, its frames within Δt + `skip_s`, of which
+            // the first two that hold a neighbour pair (see `link`).
             let j = list.partition_point(|&x| frames[x].time_s < frame.time_s + params.dt_s);
-            if params.skip_s > 0.0 && sparse_sensors.get(sensor).copied().unwrap_or(false) {
-                let end = list.partition_point(|&x| frames[x].time_s <= frame.time_s + params.dt_s + params.skip_s);
-                if j < end {
-                    link_sparse(frame, &list[j..end], frames, &trees, &timed, k, params, &mut kept, &mut stats);
-                }
-                continue;
+            let end = if params.skip_s > 0.0 && sparse_sensors.get(sensor).copied().unwrap_or(false) {
+                list.partition_point(|&x| frames[x].time_s <= frame.time_s + params.dt_s + params.skip_s)
+            } else {
+                (j + 2).min(list.len())
+            };
+            if j < end {
+                link(frame, &list[j..end], frames, &trees, &timed, k, params, &mut kept, &mut stats);
             }
-            let (Some(&a), Some(&b)) = (list.get(j), list.get(j + 1)) else { continue };
-            link_frame(frame, a, b, frames, &trees, &timed, k, params, &mut kept, &mut stats);
         }
     }
     (kept, stats)
 }
 
+/// Steps 2–4 for each cluster of `frame`: frames `t+Δt` and `t+Δt+1` are
+/// the first two of `candidates` (one sensor's frames, in time order) that
+/// hold a neighbour in the gate. With the paper's two candidates, a cluster
+/// is linked only when both do; a sparse sensor's window lets a sensor that
+/// returns from a far target in a few scans only still pair its returns.
 #[allow(clippy::too_many_arguments)]
-fn link_frame(
+fn link(
     frame: &Frame,
-    a: usize,
-    b: usize,
-    frames: &[Frame],
-    trees: &[FrameTree],
-    timed: &dyn Fn(usize) -> Timed,
-    k: NonZeroUsize,
-    params: &TknnParams,
-    kept: &mut Vec<MotionVector>,
-    stats: &mut TknnStats,
-) {
-    {
-        for &ci in &frame.clusters {
-            let origin = timed(ci);
-            let gate = |target: usize| {
-                let dt = (frames[target].time_s - origin.time_s).max(0.0);
-                params.max_speed_mps * dt + params.gate_slack_m
-            };
-            let knn1 = trees[a].knn(&frames[a], &origin.position, k, gate(a));
-            let knn2 = trees[b].knn(&frames[b], &origin.position, k, gate(b));
-            let pairs = knn1.len().min(knn2.len());
-            if pairs == 0 {
-                continue;
-            }
-            let t1: Vec<Timed> = knn1[..pairs].iter().map(|&c| timed(c)).collect();
-            let t2: Vec<Timed> = knn2[..pairs].iter().map(|&c| timed(c)).collect();
-            let Some(g) = gradient_score(&origin, &t1, &t2) else { continue };
-            stats.linked += 1;
-            if g > params.tau_mps {
-                stats.rejected_gradient += 1;
-                continue;
-            }
-            for (&cj, tj) in knn1[..pairs].iter().zip(&t1) {
-                let velocity = (tj.position - origin.position) / (tj.time_s - origin.time_s);
-                if velocity.norm() < params.min_speed_mps {
-                    stats.rejected_static += 1;
-                    continue;
-                }
-                stats.kept += 1;
-                kept.push(MotionVector { from: ci, to: cj, g_mps: g, velocity_mps: velocity });
-            }
-        }
-    }
-}
-
-/// As [`link_frame`], per cluster, with frames `t+Δt` and `t+Δt+1` the
-/// first two of `window` (one sensor's frames, in time order) that hold a
-/// neighbour in the gate: a sensor that returns from a far target in a few
-/// scans only still pairs its returns.
-#[allow(clippy::too_many_arguments)]
-fn link_sparse(
-    frame: &Frame,
-    window: &[usize],
+    candidates: &[usize],
     frames: &[Frame],
     trees: &[FrameTree],
     timed: &dyn Fn(usize) -> Timed,
@@ -261,7 +214,7 @@ fn link_sparse(
 ) {
     for &ci in &frame.clusters {
         let origin = timed(ci);
-        let mut found = window.iter().filter_map(|&f| {
+        let mut found = candidates.iter().filter_map(|&f| {
             let dt = (frames[f].time_s - origin.time_s).max(0.0);
             let knn = trees[f].knn(&frames[f], &origin.position, k, params.max_speed_mps * dt + params.gate_slack_m);
             (!knn.is_empty()).then_some(knn)

@@ -110,31 +110,28 @@ fn frames_of(data: &RangeData, clusters: &[Cluster], clocks: &[Option<ClockModel
 /// sensor with no track of its own in the merged tracking too cost seed 7
 /// 14 labels).
 fn link_and_track(clusters: &[Cluster], frames: &[Frame], noise: &[SensorNoise], config: &LabelConfig, sparse: &[bool]) -> Linked {
+    if !config.temporal_knn {
+        let v = nearest_centroid_links(clusters, frames, config.max_speed_mps, config.gate_slack_m);
+        let stats = TknnStats { kept: v.len(), ..TknnStats::default() };
+        let tracks = build_tracks(clusters, &v, noise, &config.track_params());
+        return Linked { tracks, stats, tknn_seconds: 0.0, tknn_points: 0, sparse: false };
+    }
     let points: u64 = frames.iter().flat_map(|f| &f.clusters).map(|&c| clusters[c].points.len() as u64).sum();
     let run = |sparse: &[bool]| {
-        if config.temporal_knn {
-            let t0 = std::time::Instant::now();
-            let (vectors, stats) = temporal_knn(clusters, frames, &config.tknn_params(), sparse);
-            (vectors, stats, t0.elapsed().as_secs_f64())
-        } else {
-            let v = nearest_centroid_links(clusters, frames, config.max_speed_mps, config.gate_slack_m);
-            let stats = TknnStats { kept: v.len(), ..TknnStats::default() };
-            (v, stats, 0.0)
-        }
+        let t0 = std::time::Instant::now();
+        let (vectors, stats) = temporal_knn(clusters, frames, &config.tknn_params(), sparse);
+        let tknn_seconds = t0.elapsed().as_secs_f64();
+        let tracks = build_tracks(clusters, &vectors, noise, &config.track_params());
+        Linked { tracks, stats, tknn_seconds, tknn_points: points, sparse: !sparse.is_empty() }
     };
-    let (vectors, stats, seconds) = run(&[]);
-    let tracks = build_tracks(clusters, &vectors, noise, &config.track_params());
-    let tknn_points = if config.temporal_knn { points } else { 0 };
-    let dense = Linked { tracks, stats, tknn_seconds: seconds, tknn_points, sparse: false };
-    if !dense.tracks.is_empty() || !config.temporal_knn || !(config.tknn_skip_s > 0.0) || !sparse.iter().any(|&s| s) {
+    let dense = run(&[]);
+    if !dense.tracks.is_empty() || !(config.tknn_skip_s > 0.0) || !sparse.contains(&true) {
         return dense;
     }
-    let (vectors, stats, seconds) = run(sparse);
-    let tracks = build_tracks(clusters, &vectors, noise, &config.track_params());
-    if tracks.is_empty() {
-        return Linked { tknn_seconds: dense.tknn_seconds + seconds, tknn_points: 2 * tknn_points, ..dense };
-    }
-    Linked { tracks, stats, tknn_seconds: dense.tknn_seconds + seconds, tknn_points: 2 * tknn_points, sparse: true }
+    let retry = run(sparse);
+    let (tknn_seconds, tknn_points) = (dense.tknn_seconds + retry.tknn_seconds, 2 * points);
+    let found = if retry.tracks.is_empty() { dense } else { retry };
+    Linked { tknn_seconds, tknn_points, ..found }
 }
 
 /// What [`link_and_track`] found.
