@@ -250,12 +250,6 @@ pub struct LabelConfig {
     pub align_min_profile_depth: f64,
     /// Fewest matched frames for an alignment.
     pub align_min_frames: usize,
-    /// The camera clock's σ is at least the spread of the offset picked by
-    /// a block bootstrap of the alignment's frames, in blocks of this much
-    /// camera time, s (frames within a block share their errors); 0: no
-    /// bootstrap. Measured (session 26): over 73 survey logs, see
-    /// `RESULTS.md`.
-    pub align_bootstrap_block_s: f64,
     /// Largest distance between the aligned projection and an image
     /// observation that still snaps the label, px.
     pub snap_max_px: f64,
@@ -397,7 +391,6 @@ impl Default for LabelConfig {
             align_profile_delta_loss: 0.45,
             align_min_profile_depth: 9.0,
             align_min_frames: 20,
-            align_bootstrap_block_s: 1.0,
             snap_max_px: 12.0,
             snap_size_fraction: 0.25,
             max_pixel_sigma_px: 4.0,
@@ -542,9 +535,6 @@ impl LabelConfig {
         }
         if !(self.align_frame_correlation_s >= 0.0 && self.align_frame_correlation_s <= 10.0) {
             return Err(LabelError::config("align_frame_correlation_s", "must be in [0, 10] s"));
-        }
-        if !(self.align_bootstrap_block_s >= 0.0 && self.align_bootstrap_block_s <= 60.0) {
-            return Err(LabelError::config("align_bootstrap_block_s", "must be in [0, 60] s (0: no bootstrap)"));
         }
         if !(self.image_margin_px >= 0.0) {
             return Err(LabelError::config("image_margin_px", "must be ≥ 0"));

@@ -77,7 +77,6 @@ fn explore() {
             min_profile_depth: c.align_min_profile_depth,
             min_frames: c.align_min_frames,
             min_motion_px: c.min_image_motion_px,
-            bootstrap_block_s: c.align_bootstrap_block_s,
             size_fraction: 0.0,
         };
         let camera_from_rig = log.rig.camera.rig_from_camera.inverse();

@@ -29,18 +29,13 @@
 //! lifted observed rays, with the position scale shrinking 8× → 1×; the best
 //! δ then seeds a Levenberg–Marquardt refinement of all four parameters on
 //! the full loss, re-associating at every step (iteratively reweighted by
-//! `ρ'(L)`). The offset's σ is the widest of three: the profile's
-//! confidence region, the local Gauss–Newton σ, and a block bootstrap of
-//! the profile over the frames ([`bootstrap`]: how much the pick depends on
-//! which frames matched).
+//! `ρ'(L)`).
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 use uavcast_geometry::MeiCamera;
 
 use crate::cues::{CueSource, ImageMotion};
 use crate::rotation::RotationUncertainty;
-
-mod bootstrap;
 
 /// The drone's position (rig frame) at a reference-clock time, where the
 /// track is certain enough. `Sync`: the grid stage solves its offsets on
@@ -96,9 +91,6 @@ pub struct AlignParams {
     pub min_frames: usize,
     /// Flow shorter than this has no direction for the cosine term, px.
     pub min_motion_px: f64,
-    /// Blocks of camera time the offset's bootstrap resamples, s (see
-    /// [`bootstrap`]); 0: no bootstrap.
-    pub bootstrap_block_s: f64,
     /// A cue sits somewhere on the drone's silhouette, not at its centre:
     /// its position scale is at least `1 + size_fraction · size` px (size:
     /// the cue's own extent, else the frame's expected projected size, see
@@ -123,13 +115,10 @@ pub struct Alignment {
     pub loss_final: f64,
     /// Uncertainty of the rotation and the offset (s): the spread over the
     /// offset profile's confidence region, at least the local Gauss–Newton
-    /// σ and, for the offset, the block bootstrap's (see
-    /// [`Alignment::rotation_sigma_deg`] for the rotation's one number).
+    /// σ (see [`Alignment::rotation_sigma_deg`] for the rotation's one
+    /// number).
     pub rotation_uncertainty: RotationUncertainty,
     pub offset_sigma_s: f64,
-    /// The offset's σ from the block bootstrap alone (see [`bootstrap`]), s;
-    /// `offset_sigma_s` is at least this.
-    pub offset_bootstrap_sigma_s: f64,
     /// Angular diameter of the matched observations' directions, degrees: a
     /// drone seen only in one direction leaves the rotation about that
     /// direction to the prior.
@@ -318,23 +307,16 @@ impl<'a> AlignProblem<'a> {
     /// The best cue of every frame under θ (frames without a projection get
     /// none) and the total robust loss.
     fn associate(&self, omega: &Vector3<f64>, delta: f64, anneal: f64) -> (Vec<Pair>, f64, Vec<Option<Projected>>) {
-        let (pairs, costs, projections) = self.associate_costs(omega, delta, anneal);
-        (pairs, costs.iter().sum(), projections)
-    }
-
-    /// [`Self::associate`] with each frame's robust cost instead of their sum
-    /// (`ρ(L)` of its best cue; the cap without a projection or a cue).
-    fn associate_costs(&self, omega: &Vector3<f64>, delta: f64, anneal: f64) -> (Vec<Pair>, Vec<f64>, Vec<Option<Projected>>) {
         let cap = self.params.loss_cap;
         let rho = |l: f64| cap * l / (cap + l);
         let mut pairs = Vec::new();
-        let mut costs = Vec::with_capacity(self.frames.len());
+        let mut total = 0.0;
         let mut projections = Vec::with_capacity(self.frames.len());
         for (f, frame) in self.frames.iter().enumerate() {
             let proj = self.project(frame, omega, delta);
             projections.push(proj);
             let Some(p) = proj else {
-                costs.push(cap);
+                total += cap;
                 continue;
             };
             let dt1 = frame.times_s[1] - frame.times_s[0];
@@ -346,14 +328,14 @@ impl<'a> AlignProblem<'a> {
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             match best {
                 Some((j, l)) if l.is_finite() => {
-                    costs.push(rho(l));
+                    total += rho(l);
                     let weight = (cap / (cap + l)).powi(2);
                     pairs.push(Pair { frame: f, cue: j, weight, matched: l <= cap });
                 }
-                _ => costs.push(cap),
+                _ => total += cap,
             }
         }
-        (pairs, costs, projections)
+        (pairs, total, projections)
     }
 
     /// Weighted Kabsch: the rotation taking predicted rays onto the lifted
@@ -388,13 +370,12 @@ impl<'a> AlignProblem<'a> {
         Some(UnitQuaternion::from_rotation_matrix(&r))
     }
 
-    /// Rotation at a fixed offset by annealed association + Kabsch, and
-    /// each frame's cost there.
-    fn rotation_at(&self, delta: f64) -> (Vector3<f64>, Vec<f64>) {
+    /// Rotation at a fixed offset by annealed association + Kabsch.
+    fn rotation_at(&self, delta: f64) -> (Vector3<f64>, f64) {
         if self.params.grid_at_prior_rotation {
             let omega = self.params.prior_rotation_rad;
-            let (_, costs, _) = self.associate_costs(&omega, delta, 1.0);
-            return (omega, costs);
+            let (_, loss, _) = self.associate(&omega, delta, 1.0);
+            return (omega, loss);
         }
         let mut omega = self.params.prior_rotation_rad;
         for anneal in [8.0, 4.0, 2.0, 1.0] {
@@ -407,8 +388,8 @@ impl<'a> AlignProblem<'a> {
                 }
             }
         }
-        let (_, costs, _) = self.associate_costs(&omega, delta, 1.0);
-        (omega, costs)
+        let (_, loss, _) = self.associate(&omega, delta, 1.0);
+        (omega, loss)
     }
 
     fn prior_cost(&self, omega: &Vector3<f64>) -> f64 {
@@ -544,35 +525,23 @@ impl<'a> AlignProblem<'a> {
     }
 }
 
-/// One offset of the grid stage: the rotation solved there, the total
-/// loss (prior included when asked) and each frame's cost.
-struct GridPoint {
-    delta_s: f64,
-    omega: Vector3<f64>,
-    loss: f64,
-    prior: f64,
-    frame_costs: Vec<f64>,
-}
-
-/// The grid stage: for each offset δ of the grid, in order, the rotation
+/// The grid stage: for each offset δ of the grid, in order, δ, the rotation
 /// solved at δ and its loss (prior included when `with_prior`). The offsets
 /// are independent, so they are shared out over the machine's threads.
-fn grid_profile(problem: &AlignProblem<'_>, with_prior: bool) -> Vec<GridPoint> {
+fn grid_profile(problem: &AlignProblem<'_>, with_prior: bool) -> Vec<(f64, Vector3<f64>, f64)> {
     let p = &problem.params;
     let steps = (p.max_offset_s / p.grid_step_s).round() as i64;
     let deltas: Vec<f64> = (-steps..=steps).map(|i| i as f64 * p.grid_step_s).collect();
     crate::par::map_ordered(&deltas, |&d| {
-        let (omega, frame_costs) = problem.rotation_at(d);
-        let prior = if with_prior { problem.prior_cost(&omega) } else { 0.0 };
-        let loss = frame_costs.iter().sum::<f64>() + prior;
-        GridPoint { delta_s: d, omega, loss, prior, frame_costs }
+        let (w, l) = problem.rotation_at(d);
+        (d, w, if with_prior { l + problem.prior_cost(&w) } else { l })
     })
 }
 
 /// The grid stage's profile: for each offset δ, the capped total loss
 /// after solving the rotation at that δ, and that rotation (axis-angle, rad).
 pub fn offset_profile(problem: &AlignProblem<'_>) -> Vec<(f64, f64, [f64; 3])> {
-    grid_profile(problem, false).into_iter().map(|g| (g.delta_s, g.loss, [g.omega.x, g.omega.y, g.omega.z])).collect()
+    grid_profile(problem, false).into_iter().map(|(d, w, l)| (d, l, [w.x, w.y, w.z])).collect()
 }
 
 /// Estimates the rotation correction and camera clock offset (see the module
@@ -585,8 +554,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     }
     let (_, loss0, _) = problem.associate(&Vector3::zeros(), 0.0, 1.0);
     let profile = grid_profile(problem, true);
-    let best = profile.iter().min_by(|a, b| a.loss.total_cmp(&b.loss))?;
-    let (best_delta, best_omega, best_loss) = (best.delta_s, best.omega, best.loss);
+    let &(best_delta, best_omega, best_loss) = profile.iter().min_by(|a, b| a.2.total_cmp(&b.2))?;
     let x0 = Vector4::new(best_omega.x, best_omega.y, best_omega.z, best_delta);
     let (x, cov) = problem.refine(x0);
     let omega = Vector3::new(x[0], x[1], x[2]);
@@ -616,34 +584,25 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     // their spread is the offset's uncertainty, and the spread of their
     // rotations the rotation's (a straight flight trades a clock offset for
     // a rotation along the motion). Never below the local Gauss–Newton σ.
-    let within: Vec<&GridPoint> = profile.iter().filter(|g| g.loss <= best_loss + p.profile_delta_loss).collect();
+    let within: Vec<&(f64, Vector3<f64>, f64)> =
+        profile.iter().filter(|(_, _, l)| *l <= best_loss + p.profile_delta_loss).collect();
     let from_best = |w: &Vector3<f64>| (rotation(w) * rotation(&best_omega).inverse()).scaled_axis();
-    let off_spread = within.iter().map(|g| (g.delta_s - best_delta).abs()).fold(0.0, f64::max);
+    let off_spread = within.iter().map(|(d, _, _)| (d - best_delta).abs()).fold(0.0, f64::max);
     // The widest rotation of the confidence region, as a direction: a
     // straight flight trades the clock for a rotation about one axis.
-    let rot_spread = within.iter().map(|g| from_best(&g.omega)).fold(Vector3::zeros(), |a, b| if b.norm() > a.norm() { b } else { a });
-    // How much the pick depends on which frames matched: the block
-    // bootstrap's spread (see [`bootstrap`]).
-    let frame_times_s: Vec<f64> = problem.frames.iter().map(|f| f.times_s[0]).collect();
-    let deltas_s: Vec<f64> = profile.iter().map(|g| g.delta_s).collect();
-    let costs: Vec<Vec<f64>> = profile.iter().map(|g| g.frame_costs.clone()).collect();
-    let priors: Vec<f64> = profile.iter().map(|g| g.prior).collect();
-    let bootstrap_sigma = bootstrap::offset_sigma_s(
-        &bootstrap::FrameCosts { deltas_s: &deltas_s, costs: &costs, prior: &priors, frame_times_s: &frame_times_s },
-        p.bootstrap_block_s,
-    );
-    let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma).max(bootstrap_sigma);
+    let rot_spread = within.iter().map(|(_, w, _)| from_best(w)).fold(Vector3::zeros(), |a, b| if b.norm() > a.norm() { b } else { a });
+    let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
     let mut uncertainty = RotationUncertainty { covariance_rad2: gn_rot + rot_spread * rot_spread.transpose() };
     // A profile that hardly rises anywhere in the search range does not
     // tell the clock: any offset is as consistent as the minimum, which
     // then sits where the cues' noise puts it (measured: an Avia-only rig,
     // profile 385 → 406 over ±300 ms, minimum 201 ms from the truth, the
     // rotation 1.5° off with it).
-    let profile_depth = profile.iter().map(|g| g.loss).fold(best_loss, f64::max) - best_loss;
+    let profile_depth = profile.iter().map(|x| x.2).fold(best_loss, f64::max) - best_loss;
     let clock_determined = profile_depth >= p.min_profile_depth;
     if !clock_determined {
         off_sigma = off_sigma.max(p.max_offset_s / 3f64.sqrt());
-        let all = profile.iter().map(|g| from_best(&g.omega).norm()).fold(0.0, f64::max);
+        let all = profile.iter().map(|(_, w, _)| from_best(w).norm()).fold(0.0, f64::max);
         uncertainty = uncertainty.floored(all);
     }
     Some(Alignment {
@@ -655,7 +614,6 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         loss_final: loss / considered as f64,
         rotation_uncertainty: uncertainty,
         offset_sigma_s: off_sigma,
-        offset_bootstrap_sigma_s: bootstrap_sigma,
         observed_spread_deg: spread,
         profile_depth,
         clock_determined,

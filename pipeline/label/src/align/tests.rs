@@ -50,7 +50,6 @@ fn params() -> AlignParams {
         min_frames: 20,
         size_fraction: 0.0,
         min_motion_px: 0.3,
-        bootstrap_block_s: 0.0,
     }
 }
 
@@ -170,14 +169,7 @@ fn a_flat_profile_leaves_the_clock_unknown() {
             cues[k].push(orb_cue([t0, t1, t2], [px(t0) + noise(), px(t1) + noise(), px(t2) + noise()]));
         }
         let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
-        // With the block bootstrap on: independent cue noise must not widen
-        // a sharp clock.
-        let params = AlignParams {
-            max_rotation_rad: 3f64.to_radians(),
-            prior_rotation_sigma_rad: 1.5f64.to_radians(),
-            bootstrap_block_s: 1.0,
-            ..params()
-        };
+        let params = AlignParams { max_rotation_rad: 3f64.to_radians(), prior_rotation_sigma_rad: 1.5f64.to_radians(), ..params() };
         align(&AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params)).unwrap()
     };
     let straight = run(&|t| Vector3::new(40.0, -4.0 + 1.0 * t, 6.0), &mut rng);
@@ -187,7 +179,6 @@ fn a_flat_profile_leaves_the_clock_unknown() {
     let curved = run(&|t| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -10.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos()), &mut rng);
     assert!(curved.clock_determined && curved.profile_depth > 100.0, "{curved:?}");
     assert!((curved.camera_offset_s - offset).abs() < 0.01 && curved.offset_sigma_s < 0.02, "{curved:?}");
-    assert!(curved.offset_bootstrap_sigma_s < 0.01, "{curved:?}");
 }
 
 /// A drone circling in a narrow cone (3 m across at 30 m, about 6°) with
@@ -248,49 +239,4 @@ fn a_narrow_cone_leaves_the_roll_about_the_view_uncertain() {
     for (n, o) in nine.iter().zip(&one) {
         assert!((n / o - 3.0).abs() < 0.3, "σ {nine:?} with nine frames to an error against {one:?} independent");
     }
-}
-
-/// Cue errors shared over 1-s blocks (a keypoint on one side of the
-/// airframe for as long as the view lasts), 2.9 px per axis: each block
-/// pulls the offset its own way, by its error along the image motion over
-/// the image speed. The profile's confidence region, which counts every
-/// frame as independent, claims a few ms; the block bootstrap's σ covers
-/// the estimates' errors over eight such logs.
-#[test]
-fn the_block_bootstrap_covers_errors_that_frames_sharing_one_error_cause() {
-    use rand::{Rng, SeedableRng};
-    let cam = camera();
-    let camera_from_rig = forward_rig_from_camera().inverse();
-    let path = |t: f64| Vector3::new(25.0 + 5.0 * (0.5 * t).sin(), -10.0 + 2.5 * t, 8.0 + 3.0 * (0.8 * t).cos());
-    let offset = 0.1;
-    let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
-    let px = |t_cam: f64| cam.project(&(camera_from_rig * nalgebra::Point3::from(path(t_cam + offset))).coords).unwrap();
-    let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
-    let mut rows = Vec::new();
-    for seed in 0..8 {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(100 + seed);
-        let mut bias = Vector2::zeros();
-        let mut cues = vec![Vec::new(); times.len()];
-        for k in 0..times.len() - 2 {
-            if k % 30 == 0 {
-                bias = Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5) * 4.0;
-            }
-            let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
-            cues[k].push(orb_cue([t0, t1, t2], [px(t0) + bias, px(t1) + bias, px(t2) + bias]));
-        }
-        let run = |bootstrap_block_s: f64| {
-            let params = AlignParams { bootstrap_block_s, ..params() };
-            align(&AlignProblem::new(&cam, camera_from_rig, &times, &cues, &track, params)).unwrap()
-        };
-        let (with, without) = (run(1.0), run(0.0));
-        assert_eq!(with.camera_offset_s, without.camera_offset_s, "the bootstrap changes the σ only");
-        assert!(with.offset_sigma_s >= with.offset_bootstrap_sigma_s && without.offset_bootstrap_sigma_s == 0.0);
-        rows.push(((with.camera_offset_s - offset).abs(), with.offset_sigma_s, without.offset_sigma_s));
-    }
-    eprintln!("|error| ms, σ with / without the bootstrap ms: {:?}", rows.iter().map(|r| [r.0 * 1e3, r.1 * 1e3, r.2 * 1e3]).collect::<Vec<_>>());
-    let within = |pick: fn(&(f64, f64, f64)) -> f64| rows.iter().filter(|r| r.0 <= 2.0 * pick(r)).count();
-    // The errors in σ units, root mean square: about 1 when σ is honest.
-    let z_rms = |pick: fn(&(f64, f64, f64)) -> f64| (rows.iter().map(|r| (r.0 / pick(r)).powi(2)).sum::<f64>() / 8.0).sqrt();
-    assert!(within(|r| r.1) >= 7 && z_rms(|r| r.1) < 1.6, "with the bootstrap, {} of 8 errors within 2σ, rms {:.2}σ", within(|r| r.1), z_rms(|r| r.1));
-    assert!(z_rms(|r| r.2) > 2.0, "without, rms {:.2}σ: the confidence region alone is not overconfident here", z_rms(|r| r.2));
 }

@@ -361,7 +361,6 @@ pub fn label_log<R: Read + Seek>(
             min_profile_depth: config.align_min_profile_depth * config.correlated_frames(frame_dt_s),
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
-            bootstrap_block_s: config.align_bootstrap_block_s,
             size_fraction: config.snap_size_fraction,
         };
         let sizes_px: Vec<f64> = rois.iter().map(|r| r.map_or(f64::NAN, |c| c.size_px)).collect();
