@@ -225,6 +225,15 @@ pub struct LabelConfig {
     /// Appearance blobs of consecutive frames link within the expected
     /// motion plus this, px.
     pub blob_link_px: f64,
+    /// An event blob's position is the centroid of the events that this
+    /// interval's log-intensity change makes on its own (each pixel
+    /// `floor(|L_k − L_{k−1}| / C)`), not of the event frame's: an event
+    /// pixel's reference carries the remainder of earlier changes, so noise
+    /// fires extra events where the drone has been, and the event-weighted
+    /// centroid trails the mid-interval position (measured, session 26:
+    /// 0.99 px behind it on seed 22, against 0.08 px for this one, and the
+    /// camera clock 25.1 ms off through it). false: the event frame's.
+    pub event_interval_centroid: bool,
     /// λ of the alignment loss `1 − cos + λ‖X2 − X2_ORB‖²`.
     pub align_lambda: f64,
     /// Scales that make the X2 components commensurate: position px,
@@ -384,6 +393,7 @@ impl Default for LabelConfig {
             blob_min_snr: 6.0,
             max_blobs_per_crop: 6,
             blob_link_px: 3.0,
+            event_interval_centroid: true,
             align_lambda: 1.0,
             x2_scale: [3.0, 20.0, 2000.0],
             align_loss_cap: 4.0,

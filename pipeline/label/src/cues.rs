@@ -18,7 +18,11 @@
 //!   position at the *middle* of the interval: the event-weighted centroid is
 //!   the target's position at `(t_{k−1} + t_k)/2`, for fast motion (two lobes,
 //!   linked by a radius that follows the expected motion) as for slow (two
-//!   crescents). Blobs of `E_k` and `E_{k+1}` paired as mutual nearest
+//!   crescents). The weights are the events of this interval's change alone
+//!   ([`interval_centroid`], `LabelConfig::event_interval_centroid`): the
+//!   event frame's pixels also fire on the remainders their references carry,
+//!   which noise turns into events where the drone has been, and that
+//!   centroid trails the mid-interval position. Blobs of `E_k` and `E_{k+1}` paired as mutual nearest
 //!   (within the expected motion) give the velocity over `t_{k−1} … t_{k+1}`.
 //!   Blobs of one polarity only (edges of a brightness change, noise) are
 //!   not targets. The contrast threshold is set from the sensor noise, like
@@ -180,6 +184,35 @@ fn target_blobs(events: &EventFrame, crop: &Crop, max_blobs: usize) -> Vec<Event
         .collect()
 }
 
+/// The centroid of an event blob from this interval's log-intensity change
+/// alone: over the blob's box (one pixel wider), each pixel weighs
+/// `floor(|L_k − L_{k−1}| / C)`, the events the change from frame `k−1` to
+/// `k` makes without the reference's carried remainder. `None` without any.
+fn interval_centroid(simulator: &EventSimulator, previous: &image::GrayImage, current: &image::GrayImage, blob: &EventBlob) -> Option<[f32; 2]> {
+    let c = simulator.config().positive_threshold.min(simulator.config().negative_threshold);
+    if !(c > 0.0) || previous.dimensions() != current.dimensions() {
+        return None;
+    }
+    let (w, h) = (current.width() as usize, current.height() as usize);
+    let r = blob.bbox;
+    let (x0, y0) = (r.x.saturating_sub(1), r.y.saturating_sub(1));
+    let (x1, y1) = ((r.x + r.width + 1).min(w), (r.y + r.height + 1).min(h));
+    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let a = simulator.log_intensity(previous.as_raw()[y * w + x]);
+            let b = simulator.log_intensity(current.as_raw()[y * w + x]);
+            let n = ((b - a).abs() / c).floor();
+            if n >= 1.0 {
+                sw += f64::from(n);
+                sx += f64::from(n) * x as f64;
+                sy += f64::from(n) * y as f64;
+            }
+        }
+    }
+    (sw > 0.0).then(|| [(sx / sw) as f32, (sy / sw) as f32])
+}
+
 /// Second pass: decodes the camera frames near the predicted track and
 /// collects their cues. `crop_of(k)` says where to look in frame `k`
 /// (`None`: the drone is not expected there). `stamps_ns` are the first
@@ -264,6 +297,8 @@ struct CameraPass<'a> {
     calibrated: bool,
     held: VecDeque<Held>,
     last_index: Option<usize>,
+    /// The previous decoded frame (consecutive to the next one, else cleared).
+    previous_gray: Option<image::GrayImage>,
 }
 
 impl<'a> CameraPass<'a> {
@@ -279,6 +314,7 @@ impl<'a> CameraPass<'a> {
             calibrated: false,
             held: VecDeque::new(),
             last_index: None,
+            previous_gray: None,
         })
     }
 
@@ -308,6 +344,7 @@ impl<'a> CameraPass<'a> {
         if self.last_index.is_none_or(|j| j + 1 != k) {
             self.simulator.reset();
             self.held.clear();
+            self.previous_gray = None;
         }
         self.last_index = Some(k);
         if !self.calibrated {
@@ -340,9 +377,17 @@ impl<'a> CameraPass<'a> {
                 // The first frame after a restart has no events.
                 if self.held.back().is_some() {
                     h.blobs = target_blobs(ev, &crop, config.max_event_blobs);
+                    if let Some(previous) = self.previous_gray.as_ref().filter(|_| config.event_interval_centroid) {
+                        for b in &mut h.blobs {
+                            if let Some(c) = interval_centroid(&self.simulator, previous, &gray, b) {
+                                b.centroid = c;
+                            }
+                        }
+                    }
                 }
             }
         }
+        self.previous_gray = Some(gray);
         let held = &mut self.held;
         held.push_back(h);
         if held.len() > 3 {
@@ -528,5 +573,66 @@ mod tests {
         // Unlinked (radius 1) they are two one-polarity blobs: no target.
         let crop = Crop { rect: Rect::new(2, 1, 50, 18), motion_px: 0.0, size_px: 3.0 };
         assert!(target_blobs(&ek, &crop, 10).is_empty());
+    }
+
+    /// A dark drone with soft edges (a 3-px ramp, as the lens blurs it)
+    /// moving 1.3 px a frame: an edge pixel darkens over several frames, and
+    /// fires once the change its reference has carried passes the threshold,
+    /// so the event frame's centroid trails the mid-interval position; the
+    /// interval's own change is symmetric about it.
+    #[test]
+    fn the_interval_centroid_does_not_trail_a_soft_edged_target() {
+        const NOISE: f64 = 8.0;
+        let (length, ramp, speed) = (7.0, 3.0, 1.3);
+        let left = |k: usize| 10.0 + speed * k as f64;
+        // Sensor noise, ±NOISE grey levels, from a fixed-seed generator.
+        let noise = std::cell::Cell::new(0x2545_f491_4f6c_dd1du64);
+        let jitter = || {
+            let mut z = noise.get();
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            noise.set(z);
+            (z % 1000) as f64 / 1000.0 - 0.5
+        };
+        let frame = |k: usize| {
+            let x0 = left(k);
+            let mut g = image::GrayImage::from_pixel(80, 12, image::Luma([200]));
+            for x in 0..80 {
+                let u = x as f64 - x0;
+                let cover = ((u + ramp / 2.0) / ramp).clamp(0.0, 1.0).min(((length - u) + ramp / 2.0) / ramp).clamp(0.0, 1.0);
+                for y in 4..8 {
+                    g.put_pixel(x, y, image::Luma([(200.0 - 160.0 * cover + NOISE * 2.0 * jitter()).round() as u8]));
+                }
+            }
+            g
+        };
+        let mut sim = EventSimulator::new(EventConfig::default()).unwrap();
+        // A link radius that joins the two crescents, 7 px apart.
+        let crop = Crop { rect: Rect::new(1, 1, 78, 10), motion_px: 7.0, size_px: 7.0 };
+        let (mut trail_frame, mut trail_interval, mut n) = (0.0, 0.0, 0.0);
+        let mut previous = frame(0);
+        sim.step(GrayView::try_from_image(&previous).unwrap()).unwrap();
+        for k in 1..36 {
+            let current = frame(k);
+            let events = sim.step(GrayView::try_from_image(&current).unwrap()).unwrap();
+            let mid = 0.5 * (left(k - 1) + left(k)) + length / 2.0;
+            if k >= 4 {
+                for b in target_blobs(&events, &crop, 10) {
+                    let c = interval_centroid(&sim, &previous, &current, &b).unwrap();
+                    trail_frame += f64::from(b.centroid[0]) - mid;
+                    trail_interval += f64::from(c[0]) - mid;
+                    n += 1.0;
+                }
+            }
+            previous = current;
+        }
+        assert!(n >= 25.0, "{n} blobs");
+        let (frame_px, interval_px) = (trail_frame / n, trail_interval / n);
+        eprintln!("mean offset along the motion: event frame {frame_px:.2} px, this interval's change {interval_px:.2} px");
+        // (Measured on simulator logs, session 26: 0.99 px behind, against
+        // 0.08 px for the interval's own change.)
+        assert!(frame_px < -0.2, "the event frame's centroid trails: {frame_px:.2} px");
+        assert!(interval_px.abs() < 0.1 && interval_px.abs() < frame_px.abs() / 4.0, "the interval's centroid is centred: {interval_px:.2} px");
     }
 }
