@@ -5,7 +5,11 @@
 //! mid-interval pixel they observe), its offset along the motion and that
 //! offset over the image speed — the clock error Algorithm 2 would take
 //! for it if it held all log — next to the camera clock error the labeller
-//! made.
+//! made. The last columns fit the along-motion offset by least squares on
+//! the image speed (a clock offset, ms) and on the image speed over the 3-D
+//! speed (a point a fixed distance ahead along the flight, m; a light on
+//! the airframe), with the correlation of the two regressors: near 1 the
+//! flight cannot tell them apart.
 //!
 //! ```text
 //! cargo run --release -p uavcast-label --example cue_bias -- [--seconds S] CASE...
