@@ -50,8 +50,8 @@ fn main() {
             std::process::exit(2)
         }));
     }
-    println!("| seed | drone | light | camera clock error ms | source | cues | along-motion offset p50 px | across p50 px | along / image speed p50 ms | fit: clock ms | fit: lead m | corr |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| seed | drone | light | camera clock error ms | source | cues | along-motion offset p50 px | across p50 px | along / image speed p50 ms | fit: clock ms | fit: lead m | corr | closing: cues, along p50 px | receding: cues, along p50 px |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (seed, drone, night, ros1, layout) in cases {
         let log = common::sim_on(layout, seed, seconds, drone, night, ros1);
         let out = common::label(&log, &LabelConfig { diagnostics: true, ..LabelConfig::default() });
@@ -62,6 +62,9 @@ fn main() {
         let frames = &log.truth.frames;
         for source in [CueSource::Orb, CueSource::Event, CueSource::Blob] {
             let (mut along, mut across, mut ms) = (Vec::new(), Vec::new(), Vec::new());
+            // Along-motion offsets while the drone closes on the camera and while it recedes.
+            let (mut closing, mut receding) = (Vec::new(), Vec::new());
+            let camera_in_rig = log.rig.camera.rig_from_camera.translation.vector;
             // Least squares of the along-motion offset on the image speed
             // (a clock offset) and on the image speed over the 3-D speed
             // (a point a fixed distance ahead along the flight).
@@ -94,6 +97,13 @@ fn main() {
                 let dir = v.normalize();
                 let a = off.dot(&dir);
                 along.push(a);
+                let to_camera = camera_in_rig - nalgebra::Vector3::from(frames[k].position_m);
+                let radial = nalgebra::Vector3::from(frames[k].velocity_mps).dot(&to_camera.normalize());
+                if radial > 0.5 {
+                    closing.push(a);
+                } else if radial < -0.5 {
+                    receding.push(a);
+                }
                 across.push(off.x * -dir.y + off.y * dir.x);
                 ms.push(a / v.norm() * 1e3);
                 let speed = nalgebra::Vector3::from(frames[k].velocity_mps).norm().max(0.5);
@@ -109,12 +119,16 @@ fn main() {
             let (clock_ms, lead_m) = if det.abs() > 1e-9 * sxx * syy { ((syy * sxr - sxy * syr) / det * 1e3, (sxx * syr - sxy * sxr) / det) } else { (f64::NAN, f64::NAN) };
             let corr = sxy / (sxx * syy).sqrt();
             println!(
-                "| {seed} | {} | {} | {err_ms:.1} | {source:?} | {n} | {:.2} | {:.2} | {:.1} | {clock_ms:.1} | {lead_m:.3} | {corr:.3} |",
+                "| {seed} | {} | {} | {err_ms:.1} | {source:?} | {n} | {:.2} | {:.2} | {:.1} | {clock_ms:.1} | {lead_m:.3} | {corr:.3} | {} {:.2} | {} {:.2} |",
                 drone.name(),
                 if night { "night" } else { "day" },
                 median(&mut along),
                 median(&mut across),
-                median(&mut ms)
+                median(&mut ms),
+                closing.len(),
+                median(&mut closing),
+                receding.len(),
+                median(&mut receding)
             );
         }
     }

@@ -234,6 +234,12 @@ pub struct LabelConfig {
     /// 0.99 px behind it on seed 22, against 0.08 px for this one, and the
     /// camera clock 25.1 ms off through it). false: the event frame's.
     pub event_interval_centroid: bool,
+    /// σ of a light's offset from the drone's centre along its flight, as a
+    /// fraction of the drone's size from the range sensors (lights on the
+    /// arms, a third of the size either side: 1/6); the camera clock's σ
+    /// takes what that offset does to the clock where the matched cues are
+    /// bright (see `AlignParams::light_offset_sigma_m`). 0: no such term.
+    pub light_offset_fraction: f64,
     /// λ of the alignment loss `1 − cos + λ‖X2 − X2_ORB‖²`.
     pub align_lambda: f64,
     /// Scales that make the X2 components commensurate: position px,
@@ -394,6 +400,7 @@ impl Default for LabelConfig {
             max_blobs_per_crop: 6,
             blob_link_px: 3.0,
             event_interval_centroid: true,
+            light_offset_fraction: 1.0 / 6.0,
             align_lambda: 1.0,
             x2_scale: [3.0, 20.0, 2000.0],
             align_loss_cap: 4.0,
@@ -545,6 +552,9 @@ impl LabelConfig {
         }
         if !(self.align_frame_correlation_s >= 0.0 && self.align_frame_correlation_s <= 10.0) {
             return Err(LabelError::config("align_frame_correlation_s", "must be in [0, 10] s"));
+        }
+        if !(self.light_offset_fraction >= 0.0 && self.light_offset_fraction <= 1.0) {
+            return Err(LabelError::config("light_offset_fraction", "must be in [0, 1] (0: no light term)"));
         }
         if !(self.image_margin_px >= 0.0) {
             return Err(LabelError::config("image_margin_px", "must be ≥ 0"));

@@ -75,6 +75,11 @@ pub struct ImageMotion {
     /// Events: the blob's larger box side less the motion over the
     /// interval (the target's own extent); ORB: 0. px.
     pub size_px: f64,
+    /// Brighter than its surround (an appearance blob of positive
+    /// contrast; an event blob whose brightening lobe leads its motion):
+    /// by night the drone's lights, which sit on its arms, not at its
+    /// centre (see `AlignParams::light_offset_sigma_m`). ORB: false.
+    pub bright: bool,
 }
 
 /// A cue's pixel σ: 1 px plus `size_fraction` of the drone's size there —
@@ -438,6 +443,7 @@ fn orb_cues(held: &VecDeque<Held>, flow: &FlowConfig, config: &LabelConfig, cues
                 f64::from(s.acceleration_px_per_s2[1]),
             )),
             size_px: 0.0,
+            bright: false,
         });
     }
 }
@@ -461,12 +467,18 @@ fn event_cues(held: &VecDeque<Held>, config: &LabelConfig, cues: &mut Cues) {
         // each interval around frame k.
         let velocity = d / (0.5 * span_s);
         let swept = b.bbox.width.max(b.bbox.height) as f64;
+        // A bright target brightens the pixels it arrives on: its ON lobe leads.
+        let bright = match (b.positive_centroid, b.negative_centroid) {
+            (Some(p), Some(n)) => Vector2::new(f64::from(p[0] - n[0]), f64::from(p[1] - n[1])).dot(&d) > 0.0,
+            _ => false,
+        };
         cues.frames[cur.index].push(ImageMotion {
             source: CueSource::Event,
             position_px: Vector2::new(f64::from(b.centroid[0]), f64::from(b.centroid[1])),
             velocity_px_per_s: velocity,
             acceleration_px_per_s2: None,
             size_px: (swept - d.norm()).max(1.0),
+            bright,
         });
     }
 }
@@ -496,6 +508,7 @@ fn appearance_cues(cur: &Held, next: &Held, config: &LabelConfig, cues: &mut Cue
             velocity_px_per_s: (o.position_px - b.position_px) / dt,
             acceleration_px_per_s2: None,
             size_px: 0.0,
+            bright: b.contrast > 0.0,
         });
     }
 }

@@ -318,6 +318,7 @@ mod tests {
             velocity_px_per_s: j * v,
             acceleration_px_per_s2: None,
             size_px: 3.0,
+            bright: false,
         };
         let label = |offset_sigma_s: f64| {
             let labeller = Labeller {

@@ -77,6 +77,7 @@ fn explore() {
             min_profile_depth: c.align_min_profile_depth,
             min_frames: c.align_min_frames,
             min_motion_px: c.min_image_motion_px,
+            light_offset_sigma_m: 0.0,
             size_fraction: 0.0,
         };
         let camera_from_rig = log.rig.camera.rig_from_camera.inverse();

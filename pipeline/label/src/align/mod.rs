@@ -91,6 +91,17 @@ pub struct AlignParams {
     pub min_frames: usize,
     /// Flow shorter than this has no direction for the cosine term, px.
     pub min_motion_px: f64,
+    /// σ of a light's offset from the drone's centre along its flight, m
+    /// (0: no such term). A bright cue (see [`ImageMotion::bright`]) may be
+    /// a light on an arm: a drone flies nose first, and the lights a camera
+    /// sees lead the centre while it closes and trail it while it recedes,
+    /// by a part of the airframe that lasts as long as that view does
+    /// (measured, session 26: seed 13's cues 1.2–4.7 px ahead while it
+    /// closes, seed 9's 0.9–1.0 px behind while it recedes). On the clock
+    /// that is `offset / speed`, and one flight seldom shows enough
+    /// speeds to tell the two apart (the regressors correlate 0.92–0.999),
+    /// so the offset's σ takes it as an uncertainty.
+    pub light_offset_sigma_m: f64,
     /// A cue sits somewhere on the drone's silhouette, not at its centre:
     /// its position scale is at least `1 + size_fraction · size` px (size:
     /// the cue's own extent, else the frame's expected projected size, see
@@ -119,6 +130,9 @@ pub struct Alignment {
     /// number).
     pub rotation_uncertainty: RotationUncertainty,
     pub offset_sigma_s: f64,
+    /// The part of `offset_sigma_s` that bright cues' possible offset from
+    /// the centre brings (see [`AlignParams::light_offset_sigma_m`]), s.
+    pub offset_light_sigma_s: f64,
     /// Angular diameter of the matched observations' directions, degrees: a
     /// drone seen only in one direction leaves the rotation about that
     /// direction to the prior.
@@ -491,6 +505,39 @@ impl<'a> AlignProblem<'a> {
         (frames_info / (sigma2.max(1e-12) * n) + prior).try_inverse()
     }
 
+    /// The clock error that bright cues `light_offset_sigma_m` ahead of
+    /// the centre along the flight would cause, s: in the least squares
+    /// that fixes the offset, each matched frame counts by its IRLS weight
+    /// times its image speed squared, and a bright one is off by
+    /// `offset / speed` (3-D speed, at least 0.5 m/s).
+    fn light_offset_sigma_s(&self, pairs: &[Pair], projections: &[Option<Projected>], delta: f64) -> f64 {
+        let sigma_m = self.params.light_offset_sigma_m;
+        if !(sigma_m > 0.0) {
+            return 0.0;
+        }
+        let (mut lead, mut total) = (0.0, 0.0);
+        for pair in pairs.iter().filter(|p| p.matched) {
+            let (frame, Some(pr)) = (&self.frames[pair.frame], projections[pair.frame]) else { continue };
+            let cue = &frame.cues[pair.cue];
+            let image_speed = match cue.source {
+                CueSource::Event => pr.mid_velocity.unwrap_or(pr.velocity),
+                CueSource::Orb | CueSource::Blob => pr.velocity,
+            }
+            .norm();
+            let w = pair.weight * image_speed * image_speed;
+            total += w;
+            if cue.bright {
+                let [t0, t1, _] = frame.times_s;
+                let speed = match (self.track.position_at(t0 + delta), self.track.position_at(t1 + delta)) {
+                    (Some(a), Some(b)) if t1 > t0 => (b - a).norm() / (t1 - t0),
+                    _ => continue,
+                };
+                lead += w / speed.max(0.5);
+            }
+        }
+        if total > 0.0 { sigma_m * lead / total } else { 0.0 }
+    }
+
     /// Frames with cues.
     pub fn frames_considered(&self) -> usize {
         self.frames.len()
@@ -558,11 +605,12 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     let x0 = Vector4::new(best_omega.x, best_omega.y, best_omega.z, best_delta);
     let (x, cov) = problem.refine(x0);
     let omega = Vector3::new(x[0], x[1], x[2]);
-    let (pairs, loss, _) = problem.associate(&omega, x[3], 1.0);
+    let (pairs, loss, projections) = problem.associate(&omega, x[3], 1.0);
     let matched = pairs.iter().filter(|p| p.matched).count();
     if matched < p.min_frames {
         return None;
     }
+    let light_sigma = problem.light_offset_sigma_s(&pairs, &projections, x[3]);
     let rays: Vec<Vector3<f64>> = pairs
         .iter()
         .filter(|p| p.matched)
@@ -591,7 +639,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
     // The widest rotation of the confidence region, as a direction: a
     // straight flight trades the clock for a rotation about one axis.
     let rot_spread = within.iter().map(|(_, w, _)| from_best(w)).fold(Vector3::zeros(), |a, b| if b.norm() > a.norm() { b } else { a });
-    let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma);
+    let mut off_sigma = off_spread.max(p.grid_step_s / 2.0).max(gn_off_sigma).hypot(light_sigma);
     let mut uncertainty = RotationUncertainty { covariance_rad2: gn_rot + rot_spread * rot_spread.transpose() };
     // A profile that hardly rises anywhere in the search range does not
     // tell the clock: any offset is as consistent as the minimum, which
@@ -614,6 +662,7 @@ pub fn align(problem: &AlignProblem<'_>) -> Option<Alignment> {
         loss_final: loss / considered as f64,
         rotation_uncertainty: uncertainty,
         offset_sigma_s: off_sigma,
+        offset_light_sigma_s: light_sigma,
         observed_spread_deg: spread,
         profile_depth,
         clock_determined,

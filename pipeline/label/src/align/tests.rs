@@ -28,6 +28,7 @@ fn orb_cue(times_s: [f64; 3], px: [Vector2<f64>; 3]) -> ImageMotion {
         velocity_px_per_s: v1,
         acceleration_px_per_s2: Some((v2 - v1) * (2.0 / (times_s[2] - times_s[0]))),
         size_px: 0.0,
+        bright: false,
     }
 }
 
@@ -50,6 +51,7 @@ fn params() -> AlignParams {
         min_frames: 20,
         size_fraction: 0.0,
         min_motion_px: 0.3,
+        light_offset_sigma_m: 0.0,
     }
 }
 
@@ -91,6 +93,7 @@ fn recovers_rotation_and_clock_offset() {
             velocity_px_per_s: Vector2::new(rng.r#gen::<f64>() * 200.0 - 100.0, rng.r#gen::<f64>() * 200.0 - 100.0),
             acceleration_px_per_s2: Some(Vector2::zeros()),
             size_px: 0.0,
+            bright: false,
         });
     }
     let track = |t: f64| (-1.0..12.0).contains(&t).then(|| path(t));
@@ -239,4 +242,56 @@ fn a_narrow_cone_leaves_the_roll_about_the_view_uncertain() {
     for (n, o) in nine.iter().zip(&one) {
         assert!((n / o - 3.0).abs() < 0.3, "σ {nine:?} with nine frames to an error against {one:?} independent");
     }
+}
+
+/// A drone closing on the camera at night: its cues are its lights, 0.15 m
+/// ahead of its centre along the flight. Algorithm 2 takes that lead for a
+/// clock offset (lead / speed, here tens of ms); with the lights' σ the
+/// reported clock σ covers the error, and the same cues marked dark (a
+/// silhouette's centroid) add nothing.
+#[test]
+fn bright_cues_ahead_of_the_centre_widen_the_clock_sigma_to_cover_the_lead() {
+    let cam = camera();
+    let camera_from_rig = forward_rig_from_camera().inverse();
+    let path = |t: f64| Vector3::new(34.0 - 2.0 * t, -8.0 + 2.0 * t + 0.8 * (0.9 * t).sin(), 6.0 + 1.5 * (0.6 * t).cos());
+    let velocity = |t: f64| (path(t + 1e-3) - path(t - 1e-3)) / 2e-3;
+    let offset = 0.1;
+    let lead_m = 0.15;
+    let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
+    let light = |t_cam: f64| {
+        let t = t_cam + offset;
+        let p = path(t) + velocity(t).normalize() * lead_m;
+        cam.project(&(camera_from_rig * nalgebra::Point3::from(p)).coords).unwrap()
+    };
+    let cues_marked = |bright: bool| -> Vec<Vec<ImageMotion>> {
+        let mut cues = vec![Vec::new(); times.len()];
+        for k in 0..times.len() - 2 {
+            let (t0, t1, t2) = (times[k], times[k + 1], times[k + 2]);
+            cues[k].push(ImageMotion { bright, ..orb_cue([t0, t1, t2], [light(t0), light(t1), light(t2)]) });
+        }
+        cues
+    };
+    let track = |t: f64| (-1.0..9.0).contains(&t).then(|| path(t));
+    let run = |cues: &[Vec<ImageMotion>], light_offset_sigma_m: f64| {
+        let params = AlignParams { light_offset_sigma_m, ..params() };
+        align(&AlignProblem::new(&cam, camera_from_rig, &times, cues, &track, params)).unwrap()
+    };
+    let (bright, dark) = (cues_marked(true), cues_marked(false));
+    let without = run(&bright, 0.0);
+    let with = run(&bright, lead_m);
+    let error_s = (with.camera_offset_s - offset).abs();
+    eprintln!(
+        "clock error {:.1} ms; σ {:.1} ms without the lights' term, {:.1} ms with it (light part {:.1} ms)",
+        error_s * 1e3,
+        without.offset_sigma_s * 1e3,
+        with.offset_sigma_s * 1e3,
+        with.offset_light_sigma_s * 1e3
+    );
+    assert_eq!(with.camera_offset_s, without.camera_offset_s, "the term changes the σ only");
+    assert!(error_s > 0.02, "the lead moves the clock: {error_s} s");
+    assert!(error_s > 2.0 * without.offset_sigma_s, "without the term the σ is overconfident");
+    assert!(error_s <= 2.0 * with.offset_sigma_s, "with it the error is within 2σ");
+    let as_dark = run(&dark, lead_m);
+    assert_eq!(as_dark.offset_light_sigma_s, 0.0);
+    assert_eq!(as_dark.offset_sigma_s, without.offset_sigma_s);
 }

@@ -64,6 +64,7 @@ fn scene(seed: u64) -> Scene {
                 velocity_px_per_s,
                 acceleration_px_per_s2: None,
                 size_px: 0.0,
+                bright: false,
             };
             let jitter = Vector2::new(rng.r#gen::<f64>() - 0.5, rng.r#gen::<f64>() - 0.5) * 0.6;
             let mut c = vec![blob(px + Vector2::new(8.5, -8.5) + jitter)];

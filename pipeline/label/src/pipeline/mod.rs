@@ -361,6 +361,7 @@ pub fn label_log<R: Read + Seek>(
             min_profile_depth: config.align_min_profile_depth * config.correlated_frames(frame_dt_s),
             min_frames: config.align_min_frames,
             min_motion_px: config.min_image_motion_px,
+            light_offset_sigma_m: if extent_m.is_finite() { config.light_offset_fraction * extent_m } else { 0.0 },
             size_fraction: config.snap_size_fraction,
         };
         let sizes_px: Vec<f64> = rois.iter().map(|r| r.map_or(f64::NAN, |c| c.size_px)).collect();
