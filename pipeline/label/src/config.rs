@@ -225,14 +225,16 @@ pub struct LabelConfig {
     /// Appearance blobs of consecutive frames link within the expected
     /// motion plus this, px.
     pub blob_link_px: f64,
-    /// An event blob's position is the centroid of the events that this
+    /// A dark event blob's position is the centroid of the events that this
     /// interval's log-intensity change makes on its own (each pixel
     /// `floor(|L_k − L_{k−1}| / C)`), not of the event frame's: an event
-    /// pixel's reference carries the remainder of earlier changes, so noise
-    /// fires extra events where the drone has been, and the event-weighted
-    /// centroid trails the mid-interval position (measured, session 26:
-    /// 0.99 px behind it on seed 22, against 0.08 px for this one, and the
-    /// camera clock 25.1 ms off through it). false: the event frame's.
+    /// pixel's reference carries the remainder of earlier changes, so an
+    /// edge that darkens over several frames fires late, and the
+    /// event-weighted centroid trails the mid-interval position (measured,
+    /// session 26: 0.99 px behind it on seed 22, against 0.08 px for this
+    /// one, and the camera clock 25.1 ms off through it). A light keeps
+    /// the event frame's (see `cues::event_cues`). false: the event frame's
+    /// for every blob.
     pub event_interval_centroid: bool,
     /// σ of a light's offset from the drone's centre along its flight, as a
     /// fraction of the drone's size from the range sensors (lights on the

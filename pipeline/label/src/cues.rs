@@ -18,11 +18,13 @@
 //!   position at the *middle* of the interval: the event-weighted centroid is
 //!   the target's position at `(t_{k−1} + t_k)/2`, for fast motion (two lobes,
 //!   linked by a radius that follows the expected motion) as for slow (two
-//!   crescents). The weights are the events of this interval's change alone
-//!   ([`interval_centroid`], `LabelConfig::event_interval_centroid`): the
-//!   event frame's pixels also fire on the remainders their references carry,
-//!   which noise turns into events where the drone has been, and that
-//!   centroid trails the mid-interval position. Blobs of `E_k` and `E_{k+1}` paired as mutual nearest
+//!   crescents). For a dark target (its OFF lobe leads) the weights are the
+//!   events of this interval's change alone (`interval_centroid`,
+//!   `LabelConfig::event_interval_centroid`): the event frame's pixels also
+//!   fire on the remainders their references carry, as an edge darkens over
+//!   several frames, and that centroid trails the mid-interval position. A
+//!   light (its ON lobe leads) keeps the event frame's centroid (see
+//!   `event_cues`). Blobs of `E_k` and `E_{k+1}` paired as mutual nearest
 //!   (within the expected motion) give the velocity over `t_{k−1} … t_{k+1}`.
 //!   Blobs of one polarity only (edges of a brightness change, noise) are
 //!   not targets. The contrast threshold is set from the sensor noise, like
@@ -126,6 +128,9 @@ struct Held {
     features: Option<Features>,
     /// Two-polarity blobs of `E_k` in the crop, image coordinates.
     blobs: Vec<EventBlob>,
+    /// Per blob, its centroid from this interval's change alone
+    /// ([`interval_centroid`]; `None`: not computed).
+    interval_centroids: Vec<Option<[f32; 2]>>,
     /// Appearance blobs in the crop.
     appearance: Vec<Blob>,
     /// Expected motion per frame, px.
@@ -368,7 +373,15 @@ impl<'a> CameraPass<'a> {
             }
         }
         let events = self.simulator.step(view).ok();
-        let mut h = Held { index: k, stamp_ns, features: None, blobs: Vec::new(), appearance: Vec::new(), motion_px: 0.0 };
+        let mut h = Held {
+            index: k,
+            stamp_ns,
+            features: None,
+            blobs: Vec::new(),
+            interval_centroids: Vec::new(),
+            appearance: Vec::new(),
+            motion_px: 0.0,
+        };
         if let Some(crop) = (self.crop_of)(k) {
             let t0 = std::time::Instant::now();
             h.features = self.orb.detect_and_compute_roi(view, crop.rect).ok();
@@ -383,11 +396,7 @@ impl<'a> CameraPass<'a> {
                 if self.held.back().is_some() {
                     h.blobs = target_blobs(ev, &crop, config.max_event_blobs);
                     if let Some(previous) = self.previous_gray.as_ref().filter(|_| config.event_interval_centroid) {
-                        for b in &mut h.blobs {
-                            if let Some(c) = interval_centroid(&self.simulator, previous, &gray, b) {
-                                b.centroid = c;
-                            }
-                        }
+                        h.interval_centroids = h.blobs.iter().map(|b| interval_centroid(&self.simulator, previous, &gray, b)).collect();
                     }
                 }
             }
@@ -472,9 +481,17 @@ fn event_cues(held: &VecDeque<Held>, config: &LabelConfig, cues: &mut Cues) {
             (Some(p), Some(n)) => Vector2::new(f64::from(p[0] - n[0]), f64::from(p[1] - n[1])).dot(&d) > 0.0,
             _ => false,
         };
+        // A dark target's position: the centroid of this interval's own
+        // change (see the module docs). A light keeps the event frame's: it
+        // sits off the airframe's centre anyway, and where it leads the
+        // centre the trailing centroid offsets part of that (measured: with
+        // this interval's centroid for lights too, seed 9's night M300 clock
+        // went 31.8 → 40.6 ms off and its median 1.18 → 1.31 px; the lights'
+        // offset is in the clock σ, `AlignParams::light_offset_sigma_m`).
+        let centroid = if bright { b.centroid } else { cur.interval_centroids.get(m.previous).copied().flatten().unwrap_or(b.centroid) };
         cues.frames[cur.index].push(ImageMotion {
             source: CueSource::Event,
-            position_px: Vector2::new(f64::from(b.centroid[0]), f64::from(b.centroid[1])),
+            position_px: Vector2::new(f64::from(centroid[0]), f64::from(centroid[1])),
             velocity_px_per_s: velocity,
             acceleration_px_per_s2: None,
             size_px: (swept - d.norm()).max(1.0),
