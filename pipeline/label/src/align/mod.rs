@@ -95,7 +95,8 @@ pub struct AlignParams {
     /// (0: no such term). A bright cue (see [`ImageMotion::bright`]) may be
     /// a light on an arm: a drone flies nose first, and the lights a camera
     /// sees lead the centre while it closes and trail it while it recedes,
-    /// by a part of the airframe that lasts as long as that view does
+    /// (by the cosine between the flight and the way to the camera), by a
+    /// part of the airframe that lasts as long as that view does
     /// (measured, session 26: seed 13's cues 1.2–4.7 px ahead while it
     /// closes, seed 9's 0.9–1.0 px behind while it recedes). On the clock
     /// that is `offset / speed`, and one flight seldom shows enough
@@ -509,12 +510,17 @@ impl<'a> AlignProblem<'a> {
     /// the centre along the flight would cause, s: in the least squares
     /// that fixes the offset, each matched frame counts by its IRLS weight
     /// times its image speed squared, and a bright one is off by
-    /// `offset / speed` (3-D speed, at least 0.5 m/s).
+    /// `offset · closing / speed` (3-D speed, at least 0.5 m/s; `closing`
+    /// the cosine between the flight and the way to the camera: the front
+    /// lights lead while the drone closes, the rear one trails while it
+    /// recedes, and from the side both show), so a flight that closes and
+    /// then recedes cancels part of it.
     fn light_offset_sigma_s(&self, pairs: &[Pair], projections: &[Option<Projected>], delta: f64) -> f64 {
         let sigma_m = self.params.light_offset_sigma_m;
         if !(sigma_m > 0.0) {
             return 0.0;
         }
+        let camera_in_rig = self.camera_from_rig.inverse().translation.vector;
         let (mut lead, mut total) = (0.0, 0.0);
         for pair in pairs.iter().filter(|p| p.matched) {
             let (frame, Some(pr)) = (&self.frames[pair.frame], projections[pair.frame]) else { continue };
@@ -528,14 +534,19 @@ impl<'a> AlignProblem<'a> {
             total += w;
             if cue.bright {
                 let [t0, t1, _] = frame.times_s;
-                let speed = match (self.track.position_at(t0 + delta), self.track.position_at(t1 + delta)) {
-                    (Some(a), Some(b)) if t1 > t0 => (b - a).norm() / (t1 - t0),
-                    _ => continue,
-                };
-                lead += w / speed.max(0.5);
+                let (Some(a), Some(b)) = (self.track.position_at(t0 + delta), self.track.position_at(t1 + delta)) else { continue };
+                if !(t1 > t0) {
+                    continue;
+                }
+                let velocity = (b - a) / (t1 - t0);
+                // How squarely the drone closes on the camera (+1) or
+                // recedes (−1): the front lights face it, then the rear.
+                let to_camera = (camera_in_rig - a).normalize();
+                let closing = velocity.dot(&to_camera) / velocity.norm().max(0.5);
+                lead += w * closing / velocity.norm().max(0.5);
             }
         }
-        if total > 0.0 { sigma_m * lead / total } else { 0.0 }
+        if total > 0.0 { sigma_m * lead.abs() / total } else { 0.0 }
     }
 
     /// Frames with cues.

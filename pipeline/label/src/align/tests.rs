@@ -244,23 +244,26 @@ fn a_narrow_cone_leaves_the_roll_about_the_view_uncertain() {
     }
 }
 
-/// A drone closing on the camera at night: its cues are its lights, 0.15 m
-/// ahead of its centre along the flight. Algorithm 2 takes that lead for a
-/// clock offset (lead / speed, here tens of ms); with the lights' σ the
-/// reported clock σ covers the error, and the same cues marked dark (a
-/// silhouette's centroid) add nothing.
+/// A drone closing on the camera at night: its cues are its front lights,
+/// 0.15 m ahead of its centre along the flight as far as they face the
+/// camera (times the cosine between the flight and the way to the camera).
+/// Algorithm 2 takes that lead for a clock offset (lead / speed, here tens
+/// of ms); with the lights' σ the reported clock σ covers the error, and
+/// the same cues marked dark (a silhouette's centroid) add nothing.
 #[test]
 fn bright_cues_ahead_of_the_centre_widen_the_clock_sigma_to_cover_the_lead() {
     let cam = camera();
     let camera_from_rig = forward_rig_from_camera().inverse();
-    let path = |t: f64| Vector3::new(34.0 - 2.0 * t, -8.0 + 2.0 * t + 0.8 * (0.9 * t).sin(), 6.0 + 1.5 * (0.6 * t).cos());
+    let path = |t: f64| Vector3::new(40.0 - 3.0 * t, -4.0 + 1.0 * t + 0.8 * (0.9 * t).sin(), 5.0 + 1.5 * (0.6 * t).cos());
     let velocity = |t: f64| (path(t + 1e-3) - path(t - 1e-3)) / 2e-3;
+    let camera_in_rig = camera_from_rig.inverse().translation.vector;
     let offset = 0.1;
     let lead_m = 0.15;
     let times: Vec<f64> = (0..240).map(|k| f64::from(k) / 30.0).collect();
     let light = |t_cam: f64| {
         let t = t_cam + offset;
-        let p = path(t) + velocity(t).normalize() * lead_m;
+        let (v, to_camera) = (velocity(t).normalize(), (camera_in_rig - path(t)).normalize());
+        let p = path(t) + v * (lead_m * v.dot(&to_camera));
         cam.project(&(camera_from_rig * nalgebra::Point3::from(p)).coords).unwrap()
     };
     let cues_marked = |bright: bool| -> Vec<Vec<ImageMotion>> {
