@@ -19,32 +19,8 @@ mod common;
 use nalgebra::Vector3;
 use uavcast_label::LabelConfig;
 
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 fn main() {
-    let mut seconds = 14.0;
-    let mut cases = Vec::new();
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        if a == "--seconds" {
-            seconds = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
-                eprintln!("--seconds needs a number");
-                std::process::exit(2)
-            });
-            continue;
-        }
-        let case = common::parse_case(&a).unwrap_or_else(|e| {
-            eprintln!("{e}");
-            std::process::exit(2)
-        });
-        cases.push(case);
-    }
+    let (seconds, cases) = common::seconds_and_cases();
     println!("| seed | drone | sensor | clusters | points p50 | extent p50 m | along-ray p50 m | along / extent p50 | across p50 m | |offset| p50 m |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for (seed, drone, night, ros1, layout) in cases {
@@ -95,12 +71,12 @@ fn main() {
                 "| {seed} | {} | {} | {n} | {:.0} | {:.2} | {:.3} | {:.2} | {:.3} | {:.3} |",
                 drone.name(),
                 sensor.name,
-                median(&mut points),
-                median(&mut extent),
-                median(&mut along),
-                median(&mut ratio),
-                median(&mut across),
-                median(&mut norm)
+                common::median(&mut points),
+                common::median(&mut extent),
+                common::median(&mut along),
+                common::median(&mut ratio),
+                common::median(&mut across),
+                common::median(&mut norm)
             );
         }
     }

@@ -25,31 +25,8 @@ use nalgebra::Vector2;
 use uavcast_label::LabelConfig;
 use uavcast_label::cues::CueSource;
 
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 fn main() {
-    let mut seconds = 14.0;
-    let mut cases = Vec::new();
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        if a == "--seconds" {
-            seconds = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
-                eprintln!("--seconds needs a number");
-                std::process::exit(2)
-            });
-            continue;
-        }
-        cases.push(common::parse_case(&a).unwrap_or_else(|e| {
-            eprintln!("{e}");
-            std::process::exit(2)
-        }));
-    }
+    let (seconds, cases) = common::seconds_and_cases();
     println!("| seed | drone | light | camera clock error ms | source | cues | along-motion offset p50 px | across p50 px | along / image speed p50 ms | fit: clock ms | fit: lead m | corr | closing: cues, along p50 px | receding: cues, along p50 px |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (seed, drone, night, ros1, layout) in cases {
@@ -60,11 +37,11 @@ fn main() {
         let true_ms = reference.and_then(|c| log.truth.sensors.iter().find(|t| t.topic == c.topic)).map(|t| t.clock.offset_ns as f64 * 1e-6);
         let err_ms = true_ms.map_or(f64::NAN, |t| out.summary.camera_to_reference_ns as f64 * 1e-6 - t);
         let frames = &log.truth.frames;
+        let camera_in_rig = log.rig.camera.rig_from_camera.translation.vector;
         for source in [CueSource::Orb, CueSource::Event, CueSource::Blob] {
             let (mut along, mut across, mut ms) = (Vec::new(), Vec::new(), Vec::new());
             // Along-motion offsets while the drone closes on the camera and while it recedes.
             let (mut closing, mut receding) = (Vec::new(), Vec::new());
-            let camera_in_rig = log.rig.camera.rig_from_camera.translation.vector;
             // Least squares of the along-motion offset on the image speed
             // (a clock offset) and on the image speed over the 3-D speed
             // (a point a fixed distance ahead along the flight).
@@ -97,8 +74,9 @@ fn main() {
                 let dir = v.normalize();
                 let a = off.dot(&dir);
                 along.push(a);
+                let velocity = nalgebra::Vector3::from(frames[k].velocity_mps);
                 let to_camera = camera_in_rig - nalgebra::Vector3::from(frames[k].position_m);
-                let radial = nalgebra::Vector3::from(frames[k].velocity_mps).dot(&to_camera.normalize());
+                let radial = velocity.dot(&to_camera.normalize());
                 if radial > 0.5 {
                     closing.push(a);
                 } else if radial < -0.5 {
@@ -106,7 +84,7 @@ fn main() {
                 }
                 across.push(off.x * -dir.y + off.y * dir.x);
                 ms.push(a / v.norm() * 1e3);
-                let speed = nalgebra::Vector3::from(frames[k].velocity_mps).norm().max(0.5);
+                let speed = velocity.norm().max(0.5);
                 let (x, y) = (v.norm(), v.norm() / speed);
                 sxx += x * x;
                 sxy += x * y;
@@ -122,13 +100,13 @@ fn main() {
                 "| {seed} | {} | {} | {err_ms:.1} | {source:?} | {n} | {:.2} | {:.2} | {:.1} | {clock_ms:.1} | {lead_m:.3} | {corr:.3} | {} {:.2} | {} {:.2} |",
                 drone.name(),
                 if night { "night" } else { "day" },
-                median(&mut along),
-                median(&mut across),
-                median(&mut ms),
+                common::median(&mut along),
+                common::median(&mut across),
+                common::median(&mut ms),
                 closing.len(),
-                median(&mut closing),
+                common::median(&mut closing),
                 receding.len(),
-                median(&mut receding)
+                common::median(&mut receding)
             );
         }
     }

@@ -94,7 +94,7 @@ pub struct AlignParams {
     /// σ of a light's offset from the drone's centre along its flight, m
     /// (0: no such term). A bright cue (see [`ImageMotion::bright`]) may be
     /// a light on an arm: a drone flies nose first, and the lights a camera
-    /// sees lead the centre while it closes and trail it while it recedes,
+    /// sees lead the centre while it closes and trail it while it recedes
     /// (by the cosine between the flight and the way to the camera), by a
     /// part of the airframe that lasts as long as that view does
     /// (measured, session 26: seed 13's cues 1.2–4.7 px ahead while it
@@ -539,11 +539,11 @@ impl<'a> AlignProblem<'a> {
                     continue;
                 }
                 let velocity = (b - a) / (t1 - t0);
+                let speed = velocity.norm().max(0.5);
                 // How squarely the drone closes on the camera (+1) or
                 // recedes (−1): the front lights face it, then the rear.
-                let to_camera = (camera_in_rig - a).normalize();
-                let closing = velocity.dot(&to_camera) / velocity.norm().max(0.5);
-                lead += w * closing / velocity.norm().max(0.5);
+                let closing = velocity.dot(&(camera_in_rig - a).normalize()) / speed;
+                lead += w * closing / speed;
             }
         }
         if total > 0.0 { sigma_m * lead.abs() / total } else { 0.0 }

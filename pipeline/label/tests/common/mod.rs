@@ -292,3 +292,34 @@ pub fn parse_case(s: &str) -> Result<(u64, DroneType, bool, bool, RigLayout), St
     };
     Ok((seed, drone, night, ros1, rig_layout))
 }
+
+/// The command line of the examples that take `[--seconds S] CASE...`
+/// (seconds default 14); exits with status 2 and a message on a bad one.
+pub fn seconds_and_cases() -> (f64, Vec<(u64, DroneType, bool, bool, RigLayout)>) {
+    let mut seconds = 14.0;
+    let mut cases = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        if a == "--seconds" {
+            seconds = args.next().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+                eprintln!("--seconds needs a number");
+                std::process::exit(2)
+            });
+            continue;
+        }
+        cases.push(parse_case(&a).unwrap_or_else(|e| {
+            eprintln!("{e}");
+            std::process::exit(2)
+        }));
+    }
+    (seconds, cases)
+}
+
+/// The upper median (NaN when empty); sorts `v`.
+pub fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
