@@ -11,6 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::augment::PhotometricJitter;
 use crate::error::{ModelError, Result};
 
 /// Which sequence mixer each branch's encoder uses.
@@ -430,6 +431,11 @@ pub struct TrainConfig {
     /// written before it existed: the 1st and 99th percentiles.
     #[serde(default = "default_size_law_quantiles")]
     pub size_law_quantiles: [f32; 2],
+    /// Stage 1: the photometric jitter of each batch's RGB crops
+    /// ([`crate::augment`]). Absent in manifests written before it existed:
+    /// off.
+    #[serde(default = "PhotometricJitter::off")]
+    pub photometric_jitter: PhotometricJitter,
 }
 
 fn default_size_law_quantiles() -> [f32; 2] {
@@ -467,6 +473,7 @@ impl Default for TrainConfig {
             dense_objectness_weight: 1.0,
             stage3_range_loss: RangeLoss::Log,
             size_law_quantiles: default_size_law_quantiles(),
+            photometric_jitter: PhotometricJitter::standard(),
         }
     }
 }
@@ -495,6 +502,7 @@ impl TrainConfig {
                 )));
             }
         }
+        self.photometric_jitter.validate().map_err(ModelError::InvalidConfig)?;
         let [lo, hi] = self.size_law_quantiles;
         if !(0.0 <= lo && lo <= hi && hi <= 1.0) {
             return Err(ModelError::InvalidConfig(format!(

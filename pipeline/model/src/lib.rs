@@ -9,6 +9,7 @@
 //!   chunked SSD form or the transformer ablation, cross-attention fusion,
 //!   DETR decoder, f2, f3, motion head);
 //! - [`samples`]: what a data builder must provide, and input conventions;
+//! - [`augment`]: the photometric jitter of stage 1's RGB crops;
 //! - [`serving`]: typed inputs/outputs of the per-crop serving graph;
 //! - [`hungarian`], [`losses`], [`train`]: stage-wise training;
 //! - [`checkpoint`]: parameters as safetensors bytes;
@@ -43,6 +44,7 @@
 //!   3.5–9.5° wrong on held-out logs).
 
 pub mod arch;
+pub mod augment;
 pub mod checkpoint;
 pub mod config;
 pub mod error;

@@ -310,8 +310,10 @@ impl Trainer {
         }
         let (cfg, tc) = (self.cfg.clone(), self.train.clone());
         let sc = tc.detector.clone();
+        // The jitter's own stream, so that batches are drawn as without it.
+        let mut jitter_rng = ChaCha8Rng::seed_from_u64(tc.seed ^ crate::graph::fnv1a(b"photometric jitter"));
         self.run(Stage::Detector, &sc, samples.len(), |params, idx| {
-            stages::detector_loss(params, &cfg, &tc, samples, idx)
+            stages::detector_loss(params, &cfg, &tc, samples, idx, &mut jitter_rng)
         })
     }
 

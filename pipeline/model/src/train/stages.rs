@@ -2,6 +2,7 @@
 //! buffers) each stage fits from its samples before training.
 
 use candle_core::{Device, Tensor};
+use rand_chacha::ChaCha8Rng;
 
 use super::BatchLoss;
 use crate::arch::{self, RAY_DIM, X2_DIM, X3_DIM, heads};
@@ -62,9 +63,15 @@ pub(crate) fn detector_loss(
     tc: &TrainConfig,
     samples: &[DetectionSample],
     idx: &[usize],
+    jitter_rng: &mut ChaCha8Rng,
 ) -> Result<BatchLoss> {
     let (b, s, m, c1) = (idx.len(), cfg.crop_px, cfg.num_queries, cfg.num_classes + 1);
-    let rgb: Vec<f32> = idx.iter().flat_map(|&i| samples[i].rgb.iter().copied()).collect();
+    let mut rgb: Vec<f32> = idx.iter().flat_map(|&i| samples[i].rgb.iter().copied()).collect();
+    if !tc.photometric_jitter.is_off() {
+        for crop in rgb.chunks_exact_mut(3 * s * s) {
+            tc.photometric_jitter.apply(crop, s, jitter_rng);
+        }
+    }
     let evt: Vec<f32> = idx.iter().flat_map(|&i| samples[i].event.iter().copied()).collect();
     let rgb = Tensor::from_vec(rgb, (b, 3, s, s), CPU)?;
     let evt = Tensor::from_vec(evt, (b, 1, s, s), CPU)?;

@@ -40,7 +40,8 @@ fn each_stage_loss_reaches_all_its_parameters() {
                 boxes: vec![BoxTarget { cxcywh: [0.2 + 0.15 * i as f32, 0.5, 0.1, 0.2], class: 0 }],
             })
             .collect();
-        let l = stages::detector_loss(&mut t.params, &cfg, &tc, &det, &[0, 1, 2, 3]).unwrap();
+        let mut jitter = ChaCha8Rng::seed_from_u64(0);
+        let l = stages::detector_loss(&mut t.params, &cfg, &tc, &det, &[0, 1, 2, 3], &mut jitter).unwrap();
         assert_all_grads(&t.params, &l.total, "det.");
 
         let s2: Vec<Stage2Sample> = (0..8)
