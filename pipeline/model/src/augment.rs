@@ -3,12 +3,12 @@
 //! contrast, sharpness and sensor noise drawn afresh — so the detector
 //! does not learn one renderer's look.
 //!
-//! Why (measured, `pipeline/estimator/RESULTS.md`, session 27): the shipped
-//! model trained without it, evaluated on the same six unseen flights with
-//! every frame passed through another tone curve (`restyle_log`: γ 0.75,
-//! contrast 0.75, a warm cast), lost correct-window detections and E0s went
-//! from 6.7 to 10.9 m; with a 0.9-px blur, noise and JPEG quality 65, E0s
-//! went to 11.0 m.
+//! Why (measured, `pipeline/estimator/RESULTS.md`, session 27): model L,
+//! trained without it, on six unseen flights with every frame passed
+//! through another camera pipeline (`uavcast-sim`'s `restyle_log`
+//! example): with γ 0.75, contrast 0.75 and a warm cast its correct
+//! detections went from 85.3 to 77.7 % and E0s from 6.7 to 10.9 m; with a
+//! 0.9-px blur, noise and JPEG quality 65, to 79.8 % and 11.0 m.
 //!
 //! Only the RGB branch is jittered: the event branch is the log-intensity
 //! change between frames, which a gain does not change and which the

@@ -147,6 +147,34 @@ fn the_proposal_learns_where_the_drone_is() {
     assert!(last < 0.5 * first, "dense loss {first} → {last}");
 }
 
+/// Stage 1 trains on jittered crops when `photometric_jitter` is on (the
+/// loss curve differs from training without it), reproducibly (the same
+/// seed gives the same curve).
+#[test]
+fn the_detector_trains_on_jittered_crops_reproducibly() {
+    let cfg = ModelConfig::tiny(EncoderKind::Mamba);
+    let s = cfg.crop_px;
+    let samples: Vec<DetectionSample> = (0..8)
+        .map(|i| DetectionSample {
+            rgb: (0..3 * s * s).map(|j| ((i * 7 + j * 13) % 17) as f32 / 8.0 - 1.0).collect(),
+            event: vec![0.0; s * s],
+            boxes: vec![BoxTarget { cxcywh: [0.5, 0.5, 0.2, 0.2], class: 0 }],
+        })
+        .collect();
+    let curve = |jitter: crate::augment::PhotometricJitter| {
+        let tc = TrainConfig {
+            detector: StageConfig { steps: 3, batch_size: 4, ..TrainConfig::default().detector },
+            photometric_jitter: jitter,
+            ..TrainConfig::default()
+        };
+        Trainer::new(cfg.clone(), tc).unwrap().train_detector(&samples).unwrap().loss
+    };
+    let on = crate::augment::PhotometricJitter { probability: 1.0, ..crate::augment::PhotometricJitter::standard() };
+    let (a, b, off) = (curve(on), curve(on), curve(crate::augment::PhotometricJitter::off()));
+    assert_eq!(a, b);
+    assert_ne!(a, off);
+}
+
 #[test]
 fn a_set_stop_flag_ends_the_stage_before_its_next_step() {
     use std::sync::Arc;
