@@ -46,7 +46,7 @@ impl PhotometricJitter {
     }
 
     /// The shipped recipe's ranges: γ 0.70–1.42, gain 0.78–1.28, colour
-    /// cast ±12 %, contrast 0.67–1.28, blur up to 1 px, noise up to 4/255.
+    /// cast ±12 %, contrast 0.67–1.49, blur up to 1 px, noise up to 4/255.
     pub fn standard() -> Self {
         Self {
             probability: 0.8,

@@ -67,10 +67,8 @@ pub(crate) fn detector_loss(
 ) -> Result<BatchLoss> {
     let (b, s, m, c1) = (idx.len(), cfg.crop_px, cfg.num_queries, cfg.num_classes + 1);
     let mut rgb: Vec<f32> = idx.iter().flat_map(|&i| samples[i].rgb.iter().copied()).collect();
-    if !tc.photometric_jitter.is_off() {
-        for crop in rgb.chunks_exact_mut(3 * s * s) {
-            tc.photometric_jitter.apply(crop, s, jitter_rng);
-        }
+    for crop in rgb.chunks_exact_mut(3 * s * s) {
+        tc.photometric_jitter.apply(crop, s, jitter_rng);
     }
     let evt: Vec<f32> = idx.iter().flat_map(|&i| samples[i].event.iter().copied()).collect();
     let rgb = Tensor::from_vec(rgb, (b, 3, s, s), CPU)?;
