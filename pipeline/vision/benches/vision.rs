@@ -1,7 +1,9 @@
 //! Per-frame costs of the vision cues: `cargo bench -p uavcast-vision`.
 //!
 //! Prints the minimum, median and 90th-percentile wall time of: an event frame from a
-//! 1280x720 frame pair; ORB (500 features) on a 1280x720 frame and on a
+//! 1280x720 frame pair; the foreground model's step on a stream of the
+//! same scene with fresh sensor noise, and the blobs of its output and of
+//! an event frame (the cue tracker's link radii, 2 and 3); ORB (500 features) on a 1280x720 frame and on a
 //! 256x256 crop of it; brute-force cross-checked Hamming matching of 500
 //! against 500 descriptors. Single thread. On a shared machine the minimum
 //! is the figure least disturbed by other processes. The frame is a deterministic
@@ -14,7 +16,8 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavcast_vision::events::{EventConfig, EventSimulator};
+use uavcast_vision::events::{BlobConfig, EventConfig, EventSimulator};
+use uavcast_vision::foreground::{ForegroundConfig, ForegroundModel};
 use uavcast_vision::orb::{MatchConfig, Orb, OrbConfig, match_descriptors};
 use uavcast_vision::{GrayView, Rect};
 
@@ -55,6 +58,12 @@ fn scene(seed: u64, shift: usize) -> Vec<u8> {
         }
     }
     out
+}
+
+/// `base` with fresh uniform noise of ±`amplitude` grey levels.
+fn with_noise(base: &[u8], seed: u64, amplitude: f32) -> Vec<u8> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    base.iter().map(|&v| (f32::from(v) + rng.gen_range(-amplitude..amplitude)).clamp(0.0, 255.0) as u8).collect()
 }
 
 fn time<F: FnMut()>(name: &str, iterations: usize, mut f: F) {
@@ -114,6 +123,45 @@ fn main() {
         flip = !flip;
         black_box(sim.step(if flip { vb } else { va }).expect("frame"));
     });
+
+    sim.step(va).expect("frame");
+    let events = sim.step(vb).expect("frame");
+    println!("event frame: {} active pixels", events.active_pixels());
+    for r in [1, 3] {
+        let cfg = BlobConfig { link_radius: r, min_pixels: 2 };
+        println!("event blobs, link radius {r}: {}", events.blobs(&cfg).expect("cfg").len());
+        time(&format!("event blobs 1280x720, link radius {r}"), 100, || {
+            black_box(events.blobs(&cfg).expect("cfg"));
+        });
+    }
+
+    // The foreground model, its background learnt from the scene with fresh
+    // noise every frame (σ ≈ 3.5 grey levels), then on the scene moved by
+    // 2 px: the moved edges are foreground (and stay so for many frames,
+    // as foreground pixels update the background slowly).
+    let noisy = |base: &[u8], seeds: std::ops::Range<u64>| -> Vec<Vec<u8>> { seeds.map(|k| with_noise(base, k, 6.0)).collect() };
+    let (still, moved) = (noisy(&a, 100..104), noisy(&b, 200..204));
+    fn view(f: &[u8]) -> GrayView<'_> {
+        GrayView::from_packed(W, H, f).expect("frame")
+    }
+    let mut fg = ForegroundModel::new(ForegroundConfig::default()).expect("config");
+    let mut scores = fg.step(view(&still[0])).expect("frame");
+    for k in 0..40 {
+        fg.step_into(view(&still[k % still.len()]), &mut scores).expect("frame");
+    }
+    fg.step_into(view(&moved[0]), &mut scores).expect("frame");
+    println!("foreground pixels on the first moved frame: {}", scores.active_pixels());
+    let cfg = BlobConfig { link_radius: 2, min_pixels: 2 };
+    time("foreground blobs 1280x720, link radius 2", 100, || {
+        black_box(scores.blobs(&cfg).expect("cfg"));
+    });
+    let mut k = 0;
+    time("foreground model 1280x720, reused buffer", 200, || {
+        k += 1;
+        fg.step_into(view(&moved[k % moved.len()]), &mut scores).expect("frame");
+        black_box(&scores);
+    });
+    println!("foreground pixels after 200 moved frames: {}", scores.active_pixels());
 
     let mut orb = Orb::new(OrbConfig::default()).expect("config");
     let fa = orb.detect_and_compute(va).expect("frame");

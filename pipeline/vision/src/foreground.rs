@@ -126,7 +126,7 @@ impl ForegroundModel {
             self.frames = 1;
             return frame.reset(w, h);
         }
-        frame.reset(w, h)?;
+        // Every score is written below (0 where background).
         let scores = frame.resize_for_overwrite(w, h)?;
         let score = self.frames >= self.cfg.warmup_frames;
         let (a, a_fg) = (self.cfg.learning_rate, self.cfg.foreground_learning_rate);
@@ -141,9 +141,8 @@ impl ForegroundModel {
                 let v = var[x].max(min_var);
                 let d2 = d * d;
                 let fg = d2 > k2 * v;
-                if score && fg {
-                    out[x] = (d / v.sqrt()).round().clamp(-127.0, 127.0) as i8;
-                }
+                // Written for every pixel (the frame is not cleared first).
+                out[x] = if score && fg { z_score(d, v) } else { 0 };
                 let r = if fg { a_fg } else { a };
                 mean[x] += r * d;
                 var[x] += r * (d2 - var[x]);
@@ -152,6 +151,19 @@ impl ForegroundModel {
         self.frames += 1;
         Ok(())
     }
+}
+
+/// `(d / √v)` rounded half away from zero and clamped to ±127, as
+/// `f32::round` would give it, without its library call (x86-64's baseline
+/// has no rounding instruction): the clamp first (it commutes with rounding
+/// at integer bounds), then truncation and the fraction, both exact in this
+/// range. NaN gives 0, as the cast of a rounded NaN does.
+#[inline(always)]
+fn z_score(d: f32, v: f32) -> i8 {
+    let z = (d / v.sqrt()).clamp(-127.0, 127.0);
+    let t = z as i32;
+    let f = z - t as f32;
+    (t + i32::from(f >= 0.5) - i32::from(f <= -0.5)) as i8
 }
 
 #[cfg(test)]
@@ -205,6 +217,22 @@ mod tests {
         let small = vec![0u8; 8 * 8];
         m.step(GrayView::from_packed(8, 8, &small).unwrap()).unwrap();
         assert_eq!(m.frames(), 1);
+    }
+
+    /// The z-score rounds as `f32::round` does, at ties, near the clamp,
+    /// at infinities and NaN, and on a dense sweep.
+    #[test]
+    fn the_z_score_rounds_as_f32_round() {
+        let reference = |d: f32, v: f32| (d / v.sqrt()).round().clamp(-127.0, 127.0) as i8;
+        let mut cases: Vec<(f32, f32)> = vec![(0.5, 1.0), (-0.5, 1.0), (1.5, 1.0), (-2.5, 1.0), (126.5, 1.0), (-127.5, 1.0), (300.0, 1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 0.0), (f32::NAN, 1.0)];
+        cases.extend([0.49999997f32, 0.50000006, -0.49999997, 2.4999998, 126.49999].map(|d| (d, 1.0)));
+        for i in 0..200_000 {
+            let d = (i as f32 - 100_000.0) * 0.0137;
+            cases.push((d, 0.25 + (i % 97) as f32 * 0.31));
+        }
+        for (d, v) in cases {
+            assert_eq!(z_score(d, v), reference(d, v), "d {d} v {v}");
+        }
     }
 
     #[test]

@@ -113,6 +113,20 @@ impl Acc {
     }
 }
 
+/// The first index from `from` on whose count is not 0 (`row.len()` if
+/// none), 16 pixels at a time across empty stretches.
+fn next_active(row: &[i8], from: usize) -> usize {
+    let rest = row.get(from..).unwrap_or_default();
+    let mut skipped = 0;
+    for chunk in rest.chunks_exact(16) {
+        if chunk.iter().fold(0u8, |a, &c| a | c as u8) != 0 {
+            break;
+        }
+        skipped += 16;
+    }
+    from + skipped + rest[skipped..].iter().position(|&c| c != 0).unwrap_or(rest.len() - skipped)
+}
+
 fn find(parent: &mut [usize], mut i: usize) -> usize {
     while parent[i] != i {
         parent[i] = parent[parent[i]];
@@ -144,14 +158,20 @@ impl EventFrame {
         let mut parent: Vec<usize> = Vec::new();
         // Index into `runs` of the first run of each of the rows kept.
         let mut row_start: Vec<usize> = Vec::with_capacity(self.height() + 1);
+        // Per row that a run of this row can reach (the r above and this
+        // one): the first of its runs that may reach the next run. Runs come
+        // in x order, so each only moves forward.
+        let mut cursors: Vec<usize> = Vec::with_capacity(r + 1);
         for y in 0..self.height() {
             row_start.push(runs.len());
+            cursors.clear();
+            cursors.extend((y.saturating_sub(r)..=y).map(|yy| row_start[yy]));
             let row = self.row(y);
             let mut x = 0;
-            while x < row.len() {
-                if row[x] == 0 {
-                    x += 1;
-                    continue;
+            loop {
+                x = next_active(row, x);
+                if x >= row.len() {
+                    break;
                 }
                 let mut acc = Acc {
                     x0: x,
@@ -185,18 +205,19 @@ impl EventFrame {
                 accs.push(acc);
                 parent.push(id);
                 // Link with earlier runs of this row and of the r rows above;
-                // runs of a row are sorted by x, so search for the first one
-                // that can reach this run and stop at the first beyond it.
-                for yy in y.saturating_sub(r)..=y {
-                    let start = row_start[yy];
+                // runs of a row are sorted by x, so move the row's cursor past
+                // the runs that end too far left and stop at the first run
+                // beyond this one.
+                for (cursor, yy) in cursors.iter_mut().zip(y.saturating_sub(r)..=y) {
                     let end = if yy == y { id } else { row_start[yy + 1] };
-                    let row_runs = &runs[start..end];
-                    let k = row_runs.partition_point(|o| o.x1 + r < run.x0);
-                    for (j, o) in row_runs.iter().enumerate().skip(k) {
-                        if o.x0 > run.x1 + r {
+                    while *cursor < end && runs[*cursor].x1 + r < run.x0 {
+                        *cursor += 1;
+                    }
+                    for j in *cursor..end {
+                        if runs[j].x0 > run.x1 + r {
                             break;
                         }
-                        union(&mut parent, id, start + j);
+                        union(&mut parent, id, j);
                     }
                 }
             }
