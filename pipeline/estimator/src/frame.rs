@@ -69,9 +69,12 @@ impl<'a> FrameRef<'a> {
 impl Frame {
     /// A frame from interleaved RGB; the luma is computed with BT.601 weights.
     pub fn from_rgb(timestamp_ns: i64, width: usize, height: usize, rgb: Vec<u8>) -> Result<Self> {
+        // Whole pixels as arrays: no bounds check per channel, so it vectorises.
         let gray = rgb
-            .chunks_exact(3)
-            .map(|p| ((77 * u32::from(p[0]) + 150 * u32::from(p[1]) + 29 * u32::from(p[2]) + 128) >> 8) as u8)
+            .as_chunks::<3>()
+            .0
+            .iter()
+            .map(|&[r, g, b]| ((77 * u32::from(r) + 150 * u32::from(g) + 29 * u32::from(b) + 128) >> 8) as u8)
             .collect();
         let f = Self { timestamp_ns, width, height, gray, rgb };
         f.as_ref()?;
