@@ -58,6 +58,7 @@ use crate::optics::Optics;
 use crate::error::{EstimatorError, Result};
 use crate::track::{PixelTrack, PixelTrackConfig};
 
+mod pool;
 mod prepare;
 
 /// One training log with its rig.
@@ -301,9 +302,14 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     let mut s2 = Vec::new();
     let mut extra: Vec<([f32; 2], Vec<f32>, &LogData)> = Vec::new();
     let (mut from_detector, mut from_labels) = (0, 0);
-    for d in &data {
-        let scale = d.optics.scale;
-        let detected = detect_probes(&mut trainer, &d.frames, scale, options)?;
+    // The probes of every training log, the logs split over copies of the model.
+    let probes = {
+        let mut copies = inference_copies(&trainer, threads.min(data.len()))?;
+        let mut workers: Vec<&mut Trainer> = std::iter::once(&mut trainer).chain(copies.iter_mut()).collect();
+        pool::ordered(&mut workers, data.iter().collect(), progress, |t, _, d, _| detect_probes(t, &d.frames, d.optics.scale, options))
+    };
+    for (d, detected) in data.iter().zip(probes) {
+        let (scale, detected) = (d.optics.scale, detected?);
         let mut track: Option<PixelTrack> = None;
         let mut prev_ns: Option<i64> = None;
         let tcfg = PixelTrackConfig::default();
@@ -407,7 +413,7 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     let sigma_calibration = if options.calibrate_sigma && !motion.is_empty() {
         // Held-out logs when there are any, else the training logs in-sample.
         let on = if calibration.is_empty() { &data } else { &calibration };
-        let c = calibrate_sigma(&mut trainer, logs, on, options, progress)?;
+        let c = calibrate_sigma(&mut trainer, threads, logs, on, options, progress)?;
         trainer.set_forecast_head_weight(Some(c.head_weight.clone()))?;
         trainer.set_sigma_scale(&c.scale)?;
         Some(c)
@@ -466,44 +472,75 @@ pub fn train<R: Read + Seek + Send>(logs: &mut [TrainLog<R>], options: &TrainOpt
     })
 }
 
-/// Runs the online estimator with the trained model over every training
-/// log's camera frames (before `until_ns`) and fits the σ factors.
-fn calibrate_sigma<R: Read + Seek>(
+/// Copies of the model for `workers` threads besides the trainer's own
+/// (none for one worker).
+fn inference_copies(trainer: &Trainer, workers: usize) -> Result<Vec<Trainer>> {
+    (1..workers).map(|_| Ok(trainer.copy_for_inference()?)).collect()
+}
+
+/// Runs the online estimator with the trained model over every given log's
+/// camera frames (before `until_ns`) and fits the σ factors. The logs are
+/// split over `threads` copies of the model; their pairs are taken in log
+/// order, so the fit is the same whatever the count.
+fn calibrate_sigma<R: Read + Seek + Send>(
     trainer: &mut Trainer,
+    threads: usize,
     logs: &mut [TrainLog<R>],
     data: &[LogData],
     options: &TrainOptions,
     progress: &mut dyn FnMut(TrainProgress),
 ) -> Result<SigmaCalibration> {
     let horizons = trainer.config().horizons_s.clone();
+    // Pairs need labels: a log the labelling found nothing in adds none.
+    let mut readers: Vec<Option<&mut TrainLog<R>>> = logs.iter_mut().map(Some).collect();
+    let mut items = Vec::new();
+    for d in data.iter().filter(|d| !d.labels.is_empty()) {
+        let log = readers.get_mut(d.log).and_then(Option::take);
+        let log = log.ok_or_else(|| EstimatorError::config("training", format!("σ calibration: log {} is not one of the logs, or is given twice", d.log)))?;
+        items.push((log, d));
+    }
+    let mut copies = inference_copies(trainer, threads.min(items.len()))?;
+    let mut workers: Vec<&mut Trainer> = std::iter::once(trainer).chain(copies.iter_mut()).collect();
+    let per_log = pool::ordered(&mut workers, items, progress, |t, _, (log, d), p| calibration_pairs(t, log, d, horizons.len(), options, p));
     let mut pairs = vec![Vec::new(); horizons.len()];
-    for d in data {
-        // Pairs need labels: a log the labelling found nothing in adds none.
-        if d.labels.is_empty() {
-            continue;
-        }
-        let li = d.log;
-        let log = &mut logs[li];
-        seek0(&mut log.reader)?;
-        let mut state = StreamState::new(options.estimator.clone(), log.rig_camera())?;
-        let mut frames = 0;
-        for frame in CameraStream::new(&mut log.reader, &log.rig.camera.topic, None, options.until_ns) {
-            let frame = match frame {
-                Ok(f) => f,
-                Err(EstimatorError::Image { .. }) => continue,
-                Err(e) => return Err(e),
-            };
-            let e = state.step(trainer, frame.as_ref()?, None)?;
-            if e.detected {
-                calibrate::collect_pairs(&e, &d.labels, options.future_tolerance_s, &mut pairs);
-            }
-            frames += 1;
-            if frames % 300 == 0 {
-                progress(TrainProgress::Calibrating { log: li, frames });
-            }
+    for log_pairs in per_log {
+        for (all, more) in pairs.iter_mut().zip(log_pairs?) {
+            all.extend(more);
         }
     }
     Ok(calibrate::fit(&horizons, &pairs, 30))
+}
+
+/// The σ pairs of one log, per horizon: the online estimator's forecasts
+/// against the log's pseudo-labels.
+fn calibration_pairs<R: Read + Seek>(
+    trainer: &mut Trainer,
+    log: &mut TrainLog<R>,
+    d: &LogData,
+    horizons: usize,
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<Vec<Vec<calibrate::SigmaPair>>> {
+    let mut pairs = vec![Vec::new(); horizons];
+    seek0(&mut log.reader)?;
+    let mut state = StreamState::new(options.estimator.clone(), log.rig_camera())?;
+    let mut frames = 0;
+    for frame in CameraStream::new(&mut log.reader, &log.rig.camera.topic, None, options.until_ns) {
+        let frame = match frame {
+            Ok(f) => f,
+            Err(EstimatorError::Image { .. }) => continue,
+            Err(e) => return Err(e),
+        };
+        let e = state.step(trainer, frame.as_ref()?, None)?;
+        if e.detected {
+            calibrate::collect_pairs(&e, &d.labels, options.future_tolerance_s, &mut pairs);
+        }
+        frames += 1;
+        if frames % 300 == 0 {
+            progress(TrainProgress::Calibrating { log: d.log, frames });
+        }
+    }
+    Ok(pairs)
 }
 
 /// Stage 3's ray for a label: the ray from the camera centre to the 3-D

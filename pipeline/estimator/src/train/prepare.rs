@@ -10,14 +10,13 @@
 //! shipped model's 48-px crops).
 
 use std::io::{Read, Seek};
-use std::sync::{Mutex, PoisonError, mpsc};
 
 use uavcast_label::{LabelOutput, label_log};
 use uavcast_model::ModelConfig;
 
 use super::{TrainLog, TrainOptions, TrainProgress, seek0};
 use crate::dataset::{DatasetConfig, LogDataset, build_log_dataset};
-use crate::error::{EstimatorError, Result};
+use crate::error::Result;
 use crate::logcut::cut_log;
 use crate::optics::Optics;
 
@@ -87,59 +86,17 @@ pub(super) fn build_one<R: Read + Seek>(
     build_log_dataset(&mut log.reader, &topic, &labels.rows, cfg, &dcfg, optics, options.until_ns, &mut frames)
 }
 
-/// What a preparing thread reports.
-enum Message<T> {
-    Progress(TrainProgress),
-    /// Boxed: a log's samples against many small progress messages.
-    Done(usize, Box<Result<T>>),
-}
-
-/// `work(li, log, progress)` for every log on up to `threads` threads (logs
-/// handed out in order; progress forwarded from the calling thread),
-/// results in log order. Each log's result is the same whatever the count.
+/// `work(li, log, progress)` for every log on up to `threads` threads
+/// ([`super::pool::ordered`]), results in log order. Each log's result is
+/// the same whatever the count.
 pub(super) fn per_log<R, T, F>(logs: &mut [TrainLog<R>], threads: usize, progress: &mut dyn FnMut(TrainProgress), work: F) -> Vec<Result<T>>
 where
     R: Read + Seek + Send,
     T: Send,
     F: Fn(usize, &mut TrainLog<R>, &mut dyn FnMut(TrainProgress)) -> Result<T> + Sync,
 {
-    let n = logs.len();
-    if threads.clamp(1, n.max(1)) == 1 {
-        return logs.iter_mut().enumerate().map(|(li, log)| work(li, log, progress)).collect();
-    }
-    let queue = Mutex::new(logs.iter_mut().enumerate());
-    let mut results: Vec<Option<Result<T>>> = (0..n).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let (tx, rx) = mpsc::channel();
-        for _ in 0..threads.min(n) {
-            let (tx, queue, work) = (tx.clone(), &queue, &work);
-            scope.spawn(move || {
-                loop {
-                    // The lock is released at the end of this statement, not held while working.
-                    let next = queue.lock().unwrap_or_else(PoisonError::into_inner).next();
-                    let Some((li, log)) = next else { break };
-                    // The receiver lives until every sender is gone.
-                    let r = work(li, log, &mut |p| {
-                        let _ = tx.send(Message::Progress(p));
-                    });
-                    let _ = tx.send(Message::Done(li, Box::new(r)));
-                }
-            });
-        }
-        drop(tx);
-        for message in rx {
-            match message {
-                Message::Progress(p) => progress(p),
-                Message::Done(li, r) => results[li] = Some(*r),
-            }
-        }
-    });
-    // A thread that panicked re-panics when the scope ends, so every log has its result.
-    results
-        .into_iter()
-        .enumerate()
-        .map(|(li, r)| r.unwrap_or_else(|| Err(EstimatorError::config("training", format!("log {li} was not prepared")))))
-        .collect()
+    let mut workers = vec![(); threads.max(1)];
+    super::pool::ordered(&mut workers, logs.iter_mut().collect(), progress, |_, li, log, p| work(li, log, p))
 }
 
 #[cfg(test)]

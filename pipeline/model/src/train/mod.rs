@@ -129,6 +129,13 @@ impl Trainer {
         self.stop = Some(flag);
     }
 
+    /// An independent copy of the model as it stands (its checkpoint read
+    /// back: the same bytes), for the serving forward on another thread.
+    /// It has no stop flag.
+    pub fn copy_for_inference(&self) -> Result<Self> {
+        Self::from_checkpoint(&self.checkpoint()?, self.train.clone())
+    }
+
     /// The architecture.
     pub fn config(&self) -> &ModelConfig {
         &self.cfg

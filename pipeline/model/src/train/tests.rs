@@ -190,3 +190,46 @@ fn a_set_stop_flag_ends_the_stage_before_its_next_step() {
         other => panic!("expected a stop at step 0, got {:?}", other.map(|r| r.loss.len())),
     }
 }
+
+/// A copy for inference gives the trained model's serving outputs to the
+/// bit, also when it runs on another thread (the σ calibration and the
+/// stage-2 probes split their logs over such copies).
+#[test]
+fn a_copy_for_inference_forwards_the_same_outputs_on_another_thread() {
+    let cfg = ModelConfig::tiny(EncoderKind::Mamba);
+    let s = cfg.crop_px;
+    let tc = TrainConfig { detector: StageConfig { steps: 2, batch_size: 2, ..TrainConfig::default().detector }, ..TrainConfig::default() };
+    let mut t = Trainer::new(cfg.clone(), tc).unwrap();
+    let samples: Vec<DetectionSample> = (0..2)
+        .map(|i| DetectionSample {
+            rgb: (0..3 * s * s).map(|j| ((i * 5 + j * 11) % 13) as f32 / 6.0 - 1.0).collect(),
+            event: (0..s * s).map(|j| ((j + i) % 3) as f32 - 1.0).collect(),
+            boxes: vec![BoxTarget { cxcywh: [0.4, 0.6, 0.2, 0.2], class: 0 }],
+        })
+        .collect();
+    t.train_detector(&samples).unwrap();
+    // What σ calibration sets is copied too.
+    t.set_sigma_scale(&[1.5, 2.0, 2.5, 3.0, 3.5]).unwrap();
+    t.set_forecast_head_weight(Some(vec![0.2, 0.4, 0.5, 0.6, 0.8])).unwrap();
+    let input = ServingInput {
+        rgb: samples.iter().flat_map(|x| x.rgb.iter().copied()).collect(),
+        event: samples.iter().flat_map(|x| x.event.iter().copied()).collect(),
+        crop_origin_px: vec![[10.0, 20.0], [300.0, 200.0]],
+        x2_orb: vec![[1.0, 2.0, 3.0, 4.0, 0.5, 0.25]; 2],
+        track_time_s: vec![0.0, 1.5],
+        pixel_ray: vec![ray(0.1), ray(-0.2)],
+        ..Default::default()
+    };
+    let mut copy = t.copy_for_inference().unwrap();
+    let theirs = std::thread::spawn(move || {
+        let out = copy.forward(&input).unwrap();
+        (out, input)
+    });
+    let (theirs, input) = theirs.join().unwrap();
+    let ours = t.forward(&input).unwrap();
+    assert_eq!(ours.object_prob, theirs.object_prob);
+    assert_eq!(ours.boxes, theirs.boxes);
+    assert_eq!(ours.class_logits, theirs.class_logits);
+    assert_eq!(ours.future_position_m, theirs.future_position_m);
+    assert_eq!(ours.future_sigma_m, theirs.future_sigma_m);
+}
