@@ -122,12 +122,23 @@ fn main() {
             | uavcast_log::RosMessage::PoseStamped(_) => continue,
         };
         if let Ok(image) = image {
-            frames.push(image.to_luma8());
+            frames.push(image);
         }
         if frames.len() == 20 {
             break;
         }
     }
+    // The grey conversion of the decoded frames: `image`'s and the labeller's (same bytes).
+    let grey_ms = |f: &dyn Fn(&image::DynamicImage) -> image::GrayImage| {
+        let t = Instant::now();
+        for image in &frames {
+            std::hint::black_box(f(image));
+        }
+        1e3 * t.elapsed().as_secs_f64() / frames.len().max(1) as f64
+    };
+    let (theirs, ours) = (grey_ms(&|i| i.to_luma8()), grey_ms(&uavcast_label::luma::to_luma8));
+    println!("grey levels of a decoded frame: image's to_luma8 {theirs:.2} ms, uavcast_label::luma {ours:.2} ms");
+    let frames: Vec<image::GrayImage> = frames.iter().map(uavcast_label::luma::to_luma8).collect();
     let mut orb = uavcast_vision::orb::Orb::new(uavcast_vision::orb::OrbConfig::default()).expect("orb");
     let t = Instant::now();
     let mut keypoints = 0;

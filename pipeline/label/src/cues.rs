@@ -259,7 +259,7 @@ pub(crate) fn collect_cues<R: Read>(
                     RosMessage::Image(m) => m.to_dynamic_image(),
                     _ => continue,
                 };
-                if gray_tx.send((k, stamp_ns, image.ok().map(|i| i.to_luma8()))).is_err() {
+                if gray_tx.send((k, stamp_ns, image.ok().map(|i| crate::luma::to_luma8(&i)))).is_err() {
                     return;
                 }
             }

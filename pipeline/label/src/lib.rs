@@ -53,6 +53,7 @@ mod error;
 pub mod ingest;
 pub mod kinematics;
 pub mod labels;
+pub mod luma;
 mod output;
 mod par;
 mod pipeline;
