@@ -3,7 +3,11 @@
 //!   crop at the default size, Mamba vs transformer encoder, 1 and 2 intra-op threads;
 //! - training step time (ms) per stage at the default size;
 //! - the training forward + backward through the native candle backend vs
-//!   the same graph interpreted by `candle_onnx::simple_eval` (weights as inputs).
+//!   the same graph interpreted by `candle_onnx::simple_eval` (weights as inputs);
+//! - with `UAVCAST_BENCH_COPIES=1` only: the candle serving forward at batch 16
+//!   (what a training run's stage-2 probes do) on one thread, and the same
+//!   batches split over two threads, each with its own
+//!   `Trainer::copy_for_inference`.
 //!
 //! Run: `cargo bench -p uavcast-model` (needs the ONNX Runtime library; see ORT_DYLIB_PATH).
 
@@ -169,11 +173,56 @@ fn bench_simple_eval(cfg: &ModelConfig, label: &str) {
     println!("fwd+bwd {label:<41} batch 8: native candle {native:7.1} ms, candle-onnx simple_eval {interpreted:7.1} ms");
 }
 
+/// `batches` serving forwards of 16 crops through candle: on this thread,
+/// then half on each of two threads with their own model copies.
+fn bench_copies(cfg: &ModelConfig, batches: usize) {
+    let one = serving_input(cfg);
+    let batch = ServingInput {
+        rgb: one.rgb.repeat(16),
+        event: one.event.repeat(16),
+        crop_origin_px: one.crop_origin_px.repeat(16),
+        x2_orb: one.x2_orb.repeat(16),
+        track_time_s: one.track_time_s.repeat(16),
+        pixel_ray: one.pixel_ray.repeat(16),
+        ..Default::default()
+    };
+    let mut t = Trainer::new(cfg.clone(), TrainConfig::default()).expect("trainer");
+    t.forward(&batch).expect("forward");
+    let start = Instant::now();
+    for _ in 0..batches {
+        t.forward(&batch).expect("forward");
+    }
+    let serial = start.elapsed().as_secs_f64();
+    let mut copies = [t.copy_for_inference().expect("copy"), t.copy_for_inference().expect("copy")];
+    let start = Instant::now();
+    std::thread::scope(|scope| {
+        for c in &mut copies {
+            let batch = &batch;
+            scope.spawn(move || {
+                for _ in 0..batches / 2 {
+                    c.forward(batch).expect("forward");
+                }
+            });
+        }
+    });
+    let split = start.elapsed().as_secs_f64();
+    println!(
+        "candle serving forward, batch 16, {batches} batches: one thread {:.1} ms/batch, two copies on two threads {:.1} ms/batch ({:.2}× faster)",
+        1e3 * serial / batches as f64,
+        1e3 * split / batches as f64,
+        serial / split
+    );
+}
+
 fn main() {
     let lib = ort_library();
     let describe = |c: &ModelConfig| {
         format!("{:?} {}px/p{} D{} depth{} chunk{}", c.encoder, c.crop_px, c.patch_px, c.dim, c.depth, c.ssd_chunk)
     };
+    if std::env::var_os("UAVCAST_BENCH_COPIES").is_some() {
+        bench_copies(&ModelConfig::default(), 64);
+        return;
+    }
     if std::env::var_os("UAVCAST_BENCH_BATCHES").is_some() {
         // Detector step time against batch size at the default architecture.
         let cfg = ModelConfig::default();
