@@ -4,7 +4,9 @@
 //! result depends on the item alone, so a run gives the same results
 //! whatever the number of workers. candle runs one kernel thread
 //! (`cli/src/threads.rs`), so two workers use two cores where one
-//! batched forward could not.
+//! batched forward could not. Measured (session 29, RESULTS): the σ
+//! calibration gains (81 → 47 s), the stage-2 probes lose in a full run
+//! (77 → 125 s) though a bench of the same forwards is 1.8× faster.
 
 use std::sync::{Mutex, PoisonError, mpsc};
 
