@@ -140,6 +140,35 @@ fn every_parameter_receives_a_gradient() {
     }
 }
 
+/// The inference graph gives the training graph's outputs to the bit, on
+/// parameters it creates itself too, and keeps nothing for a backward pass.
+#[test]
+fn inference_graph_gives_the_same_outputs_without_a_backward_pass() {
+    let cfg = ModelConfig { depth: 2, decoder_layers: 2, ..ModelConfig::tiny(EncoderKind::Mamba) };
+    let [rgb, evt, origin, orb, time, ray] = random_inputs(&cfg, 3, 21);
+    let run = |params: &mut Params, inference: bool| {
+        let mut g = if inference { CandleGraph::inference(params) } else { CandleGraph::new(params) };
+        let o = arch::serving(&mut g, &cfg, &rgb, &evt, &origin, &orb, &time, &ray, None).unwrap();
+        let outs = [&o.class_logits, &o.boxes, &o.object_prob, &o.x2, &o.x3, &o.future_position_m, &o.future_sigma_m];
+        let loss = outs.iter().fold(Tensor::new(0f32, CPU).unwrap(), |l, t| (l + t.sqr().unwrap().sum_all().unwrap()).unwrap());
+        let values: Vec<Vec<f32>> = outs.iter().map(|t| t.flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect();
+        (values, loss)
+    };
+    // Parameters created by the inference graph are trainable ones, the same as the training graph's.
+    let (mut trained, mut fresh) = (Params::new(5), Params::new(5));
+    let (want, loss) = run(&mut trained, false);
+    let (got, detached_loss) = run(&mut fresh, true);
+    assert_eq!(fresh.parameter_shapes(), trained.parameter_shapes());
+    let bits = |v: &[Vec<f32>]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&got), bits(&want));
+    let (again, _) = run(&mut trained, true);
+    assert_eq!(bits(&again), bits(&want));
+    let (name, var) = trained.vars_with_prefix("").swap_remove(0);
+    assert!(loss.backward().unwrap().get(var.as_tensor()).is_some(), "training graph: no gradient for `{name}`");
+    let (name, var) = fresh.vars_with_prefix("").swap_remove(0);
+    assert!(detached_loss.backward().unwrap().get(var.as_tensor()).is_none(), "inference graph: `{name}` got a gradient");
+}
+
 #[test]
 fn gradients_match_finite_differences() {
     let cfg = ModelConfig::tiny(EncoderKind::Mamba);

@@ -137,12 +137,29 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f32 {
 pub struct CandleGraph<'a> {
     params: &'a mut Params,
     consts: HashMap<String, Tensor>,
+    /// Parameters enter the graph detached from their `Var`s, so no op
+    /// records its inputs for a backward pass.
+    detached: bool,
 }
 
 impl<'a> CandleGraph<'a> {
-    /// A backend that reads (and on first use creates) parameters in `params`.
+    /// A backend that reads (and on first use creates) parameters in
+    /// `params`, for training: every result keeps its inputs for the
+    /// backward pass.
     pub fn new(params: &'a mut Params) -> Self {
-        Self { params, consts: HashMap::new() }
+        Self { params, consts: HashMap::new(), detached: false }
+    }
+
+    /// The same graph for inference: parameters are used detached (the
+    /// same storage), so every intermediate is freed as soon as the
+    /// architecture is done with it instead of living as long as the
+    /// outputs. The values are the same; nothing can be differentiated.
+    pub fn inference(params: &'a mut Params) -> Self {
+        Self { params, consts: HashMap::new(), detached: true }
+    }
+
+    fn use_var(&self, v: &Var) -> Tensor {
+        if self.detached { v.as_tensor().detach() } else { v.as_tensor().clone() }
     }
 }
 
@@ -166,11 +183,11 @@ impl Graph for CandleGraph<'_> {
                     problem: format!("expected shape {shape:?}, stored {:?}", v.dims()),
                 });
             }
-            return Ok(v.as_tensor().clone());
+            return Ok(self.use_var(v));
         }
         let t = self.params.init_tensor(name, shape, init)?;
         let v = Var::from_tensor(&t)?;
-        let out = v.as_tensor().clone();
+        let out = self.use_var(&v);
         self.params.vars.insert(name.to_string(), v);
         Ok(out)
     }

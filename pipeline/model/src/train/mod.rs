@@ -190,7 +190,7 @@ impl Trainer {
             _ => None,
         };
         let shape_in = shape.as_ref().map(|(crop, size_prior, weight)| arch::ShapeInputs { crop, size_prior, weight });
-        let mut g = CandleGraph::new(&mut self.params);
+        let mut g = CandleGraph::inference(&mut self.params);
         let o = arch::serving(&mut g, &self.cfg, &rgb, &event, &origin, &orb, &time, &ray, shape_in)?;
         let flat = |t: &Tensor| -> Result<Vec<f32>> { Ok(t.flatten_all()?.to_vec1::<f32>()?) };
         Ok(ServingOutput {
@@ -213,7 +213,7 @@ impl Trainer {
     pub fn predict_x2(&mut self, centre_px: [f32; 2], x2_orb: [f32; 6]) -> Result<[f32; 6]> {
         let c = Tensor::from_slice(&centre_px, (1, 2), &Device::Cpu)?;
         let o = Tensor::from_slice(&x2_orb, (1, 6), &Device::Cpu)?;
-        let mut g = CandleGraph::new(&mut self.params);
+        let mut g = CandleGraph::inference(&mut self.params);
         let y = arch::heads::f2(&mut g, &self.cfg, &c, &o)?.flatten_all()?.to_vec1::<f32>()?;
         Ok(std::array::from_fn(|i| y[i]))
     }
@@ -229,7 +229,7 @@ impl Trainer {
         let s = Tensor::from_slice(&box_size_px, (1, 2), &Device::Cpu)?;
         let p = Tensor::from_slice(class_prob, (1, c1), &Device::Cpu)?;
         let r = Tensor::from_slice(pixel_ray, (1, RAY_DIM), &Device::Cpu)?;
-        let mut g = CandleGraph::new(&mut self.params);
+        let mut g = CandleGraph::inference(&mut self.params);
         let y = arch::heads::f3(&mut g, &self.cfg, &a, &s, &p, &r)?.x3.flatten_all()?.to_vec1::<f32>()?;
         Ok(std::array::from_fn(|i| y[i]))
     }
@@ -277,7 +277,7 @@ impl Trainer {
         let h = Tensor::from_slice(&self.cfg.horizons_s, (k, 1), cpu)?;
         let (a, b, c) = (Tensor::from_slice(x3, (1, 9), cpu)?, Tensor::from_slice(x2, (1, 6), cpu)?, Tensor::from_slice(x2_orb, (1, 6), cpu)?);
         let t = Tensor::from_slice(&[track_time_s], (1, 1), cpu)?;
-        let mut g = CandleGraph::new(&mut self.params);
+        let mut g = CandleGraph::inference(&mut self.params);
         let mo = arch::heads::motion_head(&mut g, &self.cfg, &a, &b, &c, &t, &h)?;
         let pos = mo.position_m.flatten_all()?.to_vec1::<f32>()?;
         let mut sig = mo.sigma_m.flatten_all()?.to_vec1::<f32>()?;
@@ -382,7 +382,7 @@ impl Trainer {
             return Err(ModelError::InputSize { what: "shape crop".into(), expected: p2, actual: crop.len() });
         }
         let c = Tensor::from_slice(crop, (1, p2), &Device::Cpu)?;
-        let mut g = CandleGraph::new(&mut self.params);
+        let mut g = CandleGraph::inference(&mut self.params);
         Ok(arch::shape::shape_logits(&mut g, &head, &c)?.flatten_all()?.to_vec1::<f32>()?)
     }
 
