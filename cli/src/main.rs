@@ -11,8 +11,8 @@ mod progress;
 mod project;
 mod serve;
 mod sim;
-mod threads;
 mod train;
+mod training_env;
 mod worker;
 
 use std::process::ExitCode;

@@ -178,7 +178,7 @@ fn read_checkpoint(dir: &Path) -> anyhow::Result<Vec<u8>> {
 }
 
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
-    crate::threads::exec_with_candle_thread_limit("train");
+    crate::training_env::exec_with_training_env("train");
     let rigs = rigs_per_log(&args.rigs, args.logs.len())?;
     let mut options_init_from_default = false;
     let init_checkpoint = match (&args.init, args.from_scratch) {

@@ -1,42 +1,84 @@
-//! One CPU thread for candle's kernels in the commands that train
-//! (`train`, `worker`), unless `RAYON_NUM_THREADS` is set: candle otherwise
-//! sizes its gemm splits by the host's cores, and on the 2-core machine
-//! shared with other jobs a detector step took 4–5× longer (measured: batch
-//! 8, 1.24 s vs 0.27 s with one thread; `UAVCAST_BENCH_BATCHES=1 cargo bench
-//! -p uavcast-model`).
+//! The process environment of the commands that train (`train`, `worker`):
+//! one CPU thread for candle's kernels, and glibc's allocator told to keep
+//! the memory a training step frees for the next one.
 //!
-//! candle reads the count from the environment only, and setting the
-//! environment in-process is `unsafe`, so the process replaces itself
-//! (`exec`: same PID, so signals, exit status and `kill -9` behave as
-//! before) with the variable set. If that is impossible it says so and goes
-//! on with candle's default threads.
+//! - **`RAYON_NUM_THREADS=1`** unless set: candle otherwise sizes its gemm
+//!   splits by the host's cores, and on the 2-core machine shared with
+//!   other jobs a detector step took 4–5× longer (measured: batch 8, 1.24 s
+//!   vs 0.27 s with one thread; `UAVCAST_BENCH_BATCHES=1 cargo bench -p
+//!   uavcast-model`).
+//! - **`GLIBC_TUNABLES`** (unless set) with a fixed 32 MiB mmap threshold
+//!   and a 64 MiB trim threshold. A candle step allocates and frees its
+//!   intermediates op by op; with glibc's sliding thresholds the freed
+//!   memory went back to the kernel and was faulted in again at the next
+//!   op (`perf`: page faults and unmapping ~15 % of a training run's
+//!   samples, 376 s of system time in model A's run). Measured with the
+//!   model bench, one thread: a detector step at batch 8 265 → 172–185 ms,
+//!   system time 0.53–0.65 → 0.07–0.13 s; the stage-2 probe forward 59–61
+//!   → 51 ms a batch (pipeline/estimator/RESULTS.md, session 30). The
+//!   arithmetic is the same, so the trained model is too.
+//!
+//! candle and glibc read these from the environment only (glibc at
+//! start-up), and setting the environment in-process is `unsafe`, so the
+//! process replaces itself (`exec`: same PID, so signals, exit status and
+//! `kill -9` behave as before) with the variables set. If that is
+//! impossible it says so and goes on as it is.
 
 const CANDLE_THREADS: &str = "1";
+const MALLOC_TUNABLES: &str = "glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=67108864";
 
-/// Returns only when `RAYON_NUM_THREADS` is already set or the re-exec failed.
-pub fn exec_with_candle_thread_limit(command: &str) {
-    if std::env::var_os("RAYON_NUM_THREADS").is_some() {
+/// What to add to the environment: none when both are set already (by the
+/// user, or by the re-exec).
+fn missing(rayon: Option<&std::ffi::OsStr>, tunables: Option<&std::ffi::OsStr>) -> Vec<(&'static str, &'static str)> {
+    let mut out = Vec::new();
+    if rayon.is_none() {
+        out.push(("RAYON_NUM_THREADS", CANDLE_THREADS));
+    }
+    if tunables.is_none() {
+        out.push(("GLIBC_TUNABLES", MALLOC_TUNABLES));
+    }
+    out
+}
+
+/// Returns only when both variables are already set or the re-exec failed.
+pub fn exec_with_training_env(command: &str) {
+    let add = missing(std::env::var_os("RAYON_NUM_THREADS").as_deref(), std::env::var_os("GLIBC_TUNABLES").as_deref());
+    if add.is_empty() {
         return;
     }
     #[cfg(unix)]
     {
         use std::os::unix::process::CommandExt;
+        let names = add.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ");
         let exe = match std::env::current_exe() {
             Ok(exe) => exe,
             Err(e) => {
-                eprintln!("{command}: cannot locate the executable to set RAYON_NUM_THREADS ({e}); training uses candle's default threads");
+                eprintln!("{command}: cannot locate the executable to set {names} ({e}); training goes on without");
                 return;
             }
         };
-        let err = std::process::Command::new(&exe)
-            .args(std::env::args_os().skip(1))
-            .env("RAYON_NUM_THREADS", CANDLE_THREADS)
-            .exec();
-        eprintln!(
-            "{command}: re-executing {} with RAYON_NUM_THREADS={CANDLE_THREADS} failed ({err}); training uses candle's default threads",
-            exe.display()
-        );
+        let err = std::process::Command::new(&exe).args(std::env::args_os().skip(1)).envs(add.iter().copied()).exec();
+        eprintln!("{command}: re-executing {} with {names} failed ({err}); training goes on without", exe.display());
     }
     #[cfg(not(unix))]
     let _ = command;
+}
+
+#[cfg(test)]
+mod tests {
+    use std::ffi::OsStr;
+
+    use super::missing;
+
+    /// The user's values are kept, and once both are set nothing is added,
+    /// so the re-exec cannot repeat.
+    #[test]
+    fn only_unset_variables_are_added() {
+        let all: Vec<&str> = missing(None, None).iter().map(|(k, _)| *k).collect();
+        assert_eq!(all, ["RAYON_NUM_THREADS", "GLIBC_TUNABLES"]);
+        let user = Some(OsStr::new("2"));
+        assert_eq!(missing(user, None).iter().map(|(k, _)| *k).collect::<Vec<_>>(), ["GLIBC_TUNABLES"]);
+        assert_eq!(missing(None, Some(OsStr::new("glibc.malloc.arena_max=2"))).iter().map(|(k, _)| *k).collect::<Vec<_>>(), ["RAYON_NUM_THREADS"]);
+        assert!(missing(user, Some(OsStr::new(""))).is_empty());
+    }
 }

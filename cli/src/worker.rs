@@ -10,7 +10,7 @@ pub struct WorkerArgs {
 }
 
 pub fn run(args: WorkerArgs) -> anyhow::Result<()> {
-    crate::threads::exec_with_candle_thread_limit("worker");
+    crate::training_env::exec_with_training_env("worker");
     let filter = tracing_subscriber::EnvFilter::try_from_env("UAVCAST_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();

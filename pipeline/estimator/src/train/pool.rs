@@ -3,7 +3,7 @@
 //! when labelling; a copy of the model when running it), and an item's
 //! result depends on the item alone, so a run gives the same results
 //! whatever the number of workers. candle runs one kernel thread
-//! (`cli/src/threads.rs`), so two workers use two cores where one
+//! (`cli/src/training_env.rs`), so two workers use two cores where one
 //! batched forward could not. Measured (session 29, RESULTS): the σ
 //! calibration gains (81 → 47 s), the stage-2 probes lose in a full run
 //! (77 → 125 s) though a bench of the same forwards is 1.8× faster.
