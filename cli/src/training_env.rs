@@ -8,15 +8,17 @@
 //!   vs 0.27 s with one thread; `UAVCAST_BENCH_BATCHES=1 cargo bench -p
 //!   uavcast-model`).
 //! - **`GLIBC_TUNABLES`** (unless set) with a fixed 32 MiB mmap threshold
-//!   and a 64 MiB trim threshold. A candle step allocates and frees its
+//!   and a 64 MiB trim threshold. A candle forward allocates and frees its
 //!   intermediates op by op; with glibc's sliding thresholds the freed
-//!   memory went back to the kernel and was faulted in again at the next
-//!   op (`perf`: page faults and unmapping ~15 % of a training run's
-//!   samples, 376 s of system time in model A's run). Measured with the
-//!   model bench, one thread: a detector step at batch 8 265 → 172–185 ms,
-//!   system time 0.53–0.65 → 0.07–0.13 s; the stage-2 probe forward 59–61
-//!   → 51 ms a batch (pipeline/estimator/RESULTS.md, session 30). The
-//!   arithmetic is the same, so the trained model is too.
+//!   memory went back to the kernel and was faulted in again (`perf` on the
+//!   stage-2 probes: page faults and unmapping about a quarter of the
+//!   samples). Measured on model A's command (pipeline/estimator/RESULTS.md,
+//!   session 30), with the inference graph of `uavcast-model`: system time
+//!   376 → 19 s, the stage-2 probes on two model copies 125 → 53 s, wall
+//!   26:04 → 25:41; stage 1's step is unchanged (360 ms; 336–400 from run to
+//!   run), and `model.onnx` is byte-identical (the arithmetic is the same).
+//!   The model bench's short runs gain more (a detector step at batch 8
+//!   265 → 172–185 ms over its first four steps).
 //!
 //! candle and glibc read these from the environment only (glibc at
 //! start-up), and setting the environment in-process is `unsafe`, so the

@@ -4,9 +4,11 @@
 //! result depends on the item alone, so a run gives the same results
 //! whatever the number of workers. candle runs one kernel thread
 //! (`cli/src/training_env.rs`), so two workers use two cores where one
-//! batched forward could not. Measured (session 29, RESULTS): the σ
-//! calibration gains (81 → 47 s), the stage-2 probes lose in a full run
-//! (77 → 125 s) though a bench of the same forwards is 1.8× faster.
+//! batched forward could not. Measured (RESULTS, sessions 29–30): the σ
+//! calibration gains (81 → 47 s); the stage-2 probes lost in a full run
+//! (77 → 125 s) while glibc handed each forward's memory back to the
+//! kernel, and gain (53 s) with the allocator settings of
+//! `cli/src/training_env.rs` and the model's inference graph.
 
 use std::sync::{Mutex, PoisonError, mpsc};
 
