@@ -10,6 +10,11 @@
 //!   `Trainer::copy_for_inference`.
 //!
 //! Run: `cargo bench -p uavcast-model` (needs the ONNX Runtime library; see ORT_DYLIB_PATH).
+//! The candle figures depend on glibc's allocator: `uavcast train` runs
+//! with `RAYON_NUM_THREADS=1 GLIBC_TUNABLES=glibc.malloc.mmap_threshold=
+//! 33554432:glibc.malloc.trim_threshold=67108864` (`cli/src/training_env.rs`);
+//! set the same to measure what training sees (with glibc's defaults the
+//! serving forward at batch 16 took 109–115 against 51–56 ms, session 30).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
