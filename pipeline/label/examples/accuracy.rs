@@ -2,7 +2,7 @@
 //! on simulated logs, as the Markdown table of `RESULTS.md`:
 //!
 //! ```text
-//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--max-clock-offset S] [--no-partial-view] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
+//! cargo run --release -p uavcast-label --example accuracy -- [--seconds S] [--no-tknn] [--no-bearings] [--tracklets] [--bearing-gap] [--clock-extrapolate S] [--jerk-psd Q] [--steady-psd Q] [--mode-switch S] [--centroid-sigma F] [--max-clock-offset S] [--no-partial-view] [--tau M/S] [--skip-no-align] [--no-edges] [--sensors NAME,...] [CASE...]
 //! ```
 //!
 //! A CASE is `SEED:DRONE:day|night:ros1|ros2[:standard|compact|fine]` (e.g.
@@ -104,6 +104,7 @@ fn main() {
             "--mode-switch" => config.mode_switch_s = number(&mut args, "--mode-switch needs seconds"),
             "--max-clock-offset" => config.max_clock_offset_s = number(&mut args, "--max-clock-offset needs seconds"),
             "--no-partial-view" => config.partial_view_floor = false,
+            "--tau" => config.tknn_tau_mps = number(&mut args, "--tau needs m/s"),
             other => match parse_case(other) {
                 Ok(c) => cases.push(c),
                 Err(e) => {
