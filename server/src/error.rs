@@ -63,7 +63,8 @@ pub enum ServiceError {
     FrameSizeMismatch(String),
     #[error("undecodable image: {0}")]
     UndecodableImage(String),
-    #[error("unsupported frame format: {0}")]
+    /// A frame format or a request body's media type the service does not take.
+    #[error("unsupported format: {0}")]
     UnsupportedFormat(String),
     #[error("invalid event frame: {0}")]
     InvalidEvents(String),
@@ -91,6 +92,10 @@ pub enum ServiceError {
     /// No REST route matches the method and path.
     #[error("no such route: {0}")]
     NoSuchRoute(String),
+    /// The path exists but not with this method (the `Allow` header lists
+    /// the methods it has).
+    #[error("method not allowed: {0}")]
+    MethodNotAllowed(String),
     #[error("server is shutting down")]
     ShuttingDown,
     #[error("estimator failed: {0}")]
@@ -129,6 +134,7 @@ impl ServiceError {
             Self::ModelUnavailable(_) => "model_unavailable",
             Self::ModelLoadFailed { .. } => "model_load_failed",
             Self::NoSuchRoute(_) => "route_not_found",
+            Self::MethodNotAllowed(_) => "method_not_allowed",
             Self::ShuttingDown => "shutting_down",
             Self::EstimatorFailed(_) => "estimator_failed",
             Self::Store(_) => "storage_error",
@@ -148,6 +154,7 @@ impl ServiceError {
             Self::UploadNotFound(_) | Self::JobNotFound(_) => S::NOT_FOUND,
             Self::UploadRejected { .. } => S::UNPROCESSABLE_ENTITY,
             Self::NoSuchRoute(_) => S::NOT_FOUND,
+            Self::MethodNotAllowed(_) => S::METHOD_NOT_ALLOWED,
             Self::CameraExists(_) => S::CONFLICT,
             Self::DuplicateTimestamp { .. } | Self::OutOfOrderTimestamp { .. } => S::CONFLICT,
             Self::FrameSizeMismatch(_) | Self::UndecodableImage(_) | Self::InvalidEvents(_) => {
@@ -173,7 +180,7 @@ impl ServiceError {
             Self::CameraNotFound(_) | Self::StreamNotFound(_) | Self::ModelNotFound(_) => C::NotFound,
             Self::UploadNotFound(_) | Self::JobNotFound(_) => C::NotFound,
             Self::UploadRejected { .. } => C::InvalidArgument,
-            Self::NoSuchRoute(_) => C::Unimplemented,
+            Self::NoSuchRoute(_) | Self::MethodNotAllowed(_) => C::Unimplemented,
             Self::CameraExists(_) => C::AlreadyExists,
             Self::DuplicateTimestamp { .. } | Self::OutOfOrderTimestamp { .. } => C::FailedPrecondition,
             Self::FrameSizeMismatch(_) | Self::UndecodableImage(_) | Self::InvalidEvents(_) => C::InvalidArgument,
@@ -216,6 +223,7 @@ impl ServiceError {
             | Self::ModelUnavailable(_)
             | Self::ModelLoadFailed { .. }
             | Self::NoSuchRoute(_)
+            | Self::MethodNotAllowed(_)
             | Self::ShuttingDown => self.to_string(),
         };
         ErrorBody { code: self.code().to_owned(), message }

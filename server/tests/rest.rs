@@ -62,6 +62,33 @@ async fn keys_are_required_and_roles_enforced() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn malformed_queries_multipart_bodies_and_methods_answer_the_json_error() {
+    let server = start().await;
+    for (path, field) in [
+        ("/v1/jobs?limit=-1", "limit"),
+        ("/v1/jobs?limit=99999999999999999999", "limit"),
+        ("/v1/runs?since_ms=yesterday", "since_ms"),
+        ("/v1/runs/compare?a=1", "`b`"),
+    ] {
+        let msg = expect_error(server.get(path, &server.admin).send().await.unwrap(), 400, "invalid_request").await;
+        assert!(msg.contains(field), "{path}: {msg}");
+    }
+    // An upload that is not multipart, and one whose boundary is missing.
+    let res = server.post("/v1/uploads", &server.admin).header("content-type", "application/octet-stream").body("x").send().await.unwrap();
+    let msg = expect_error(res, 400, "invalid_request").await;
+    assert!(msg.contains("multipart"), "{msg}");
+    let res = server.post("/v1/uploads", &server.admin).header("content-type", "multipart/form-data").body("x").send().await.unwrap();
+    let msg = expect_error(res, 400, "invalid_request").await;
+    assert!(msg.contains("boundary"), "{msg}");
+    // A known path with a method it does not have: 405, with `Allow`.
+    let res = server.http.put(server.url("/v1/jobs")).bearer_auth(&server.admin).send().await.unwrap();
+    let allow = res.headers().get("allow").map(|v| v.to_str().unwrap().to_owned()).unwrap_or_default();
+    assert!(allow.contains("GET") && allow.contains("POST"), "Allow: {allow:?}");
+    let msg = expect_error(res, 405, "method_not_allowed").await;
+    assert!(msg.contains("PUT /v1/jobs"), "{msg}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cameras_crud_and_calibration_errors_name_the_field() {
     let server = start().await;
     let id = server.register_camera("front").await;

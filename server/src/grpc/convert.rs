@@ -124,7 +124,7 @@ fn pixel_format(raw: i32) -> Result<PixelFormat, ServiceError> {
         Ok(pb::PixelFormat::Bgr8) => Ok(PixelFormat::Bgr8),
         Ok(pb::PixelFormat::Mono8) => Ok(PixelFormat::Mono8),
         Ok(pb::PixelFormat::Unspecified) | Err(_) => Err(ServiceError::UnsupportedFormat(format!(
-            "format: expected one of JPEG, PNG, RGB8, BGR8, MONO8, got {raw}"
+            "frame format: expected one of JPEG, PNG, RGB8, BGR8, MONO8, got {raw}"
         ))),
     }
 }

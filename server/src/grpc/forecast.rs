@@ -55,6 +55,7 @@ fn ends_track(e: &ServiceError) -> bool {
         | ServiceError::ModelUnavailable(_)
         | ServiceError::ModelLoadFailed { .. }
         | ServiceError::NoSuchRoute(_)
+        | ServiceError::MethodNotAllowed(_)
         | ServiceError::EstimatorFailed(_)
         | ServiceError::Store(_)
         | ServiceError::Internal(_) => false,

@@ -43,7 +43,7 @@ pub(crate) fn json_error(rejection: JsonRejection) -> ServiceError {
     match rejection.status() {
         StatusCode::PAYLOAD_TOO_LARGE => ServiceError::PayloadTooLarge(rejection.body_text()),
         StatusCode::UNSUPPORTED_MEDIA_TYPE => {
-            ServiceError::UnsupportedFormat("expected `Content-Type: application/json`".into())
+            ServiceError::UnsupportedFormat("request body: expected `Content-Type: application/json`".into())
         }
         _ => ServiceError::InvalidRequest(rejection.body_text()),
     }

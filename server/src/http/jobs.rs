@@ -3,12 +3,13 @@
 //! jobs with progress and cancellation, runs and their comparison.
 
 use axum::Json;
-use axum::extract::{Multipart, Path, Query, State};
+use axum::extract::multipart::MultipartRejection;
+use axum::extract::{Multipart, Path, State};
 use axum::http::StatusCode;
 use serde::Deserialize;
 use utoipa::IntoParams;
 
-use super::ApiError;
+use super::{ApiError, ApiQuery};
 use super::auth::AdminKey;
 use crate::core::ForecastService;
 use crate::core::job_types::{JobView, RunComparison, RunFilter, RunSummary, RunView, SubmitJob, UploadView};
@@ -37,7 +38,8 @@ fn bad_multipart(e: impl std::fmt::Display) -> ServiceError {
         (status = 422, description = "Rejected: `invalid_log`, `invalid_rig`, `invalid_camchain`, `missing_topics`, `wrong_schema`, `missing_upload_part`", body = ApiError),
     )
 )]
-pub async fn create_upload(_key: AdminKey, State(service): State<ForecastService>, mut multipart: Multipart) -> Result<(StatusCode, Json<UploadView>), ServiceError> {
+pub async fn create_upload(_key: AdminKey, State(service): State<ForecastService>, multipart: Result<Multipart, MultipartRejection>) -> Result<(StatusCode, Json<UploadView>), ServiceError> {
+    let mut multipart = multipart.map_err(|e| bad_multipart(e.body_text()))?;
     let mut sink = service.do_begin_upload()?;
     let mut meta = UploadMeta::default();
     while let Some(mut field) = multipart.next_field().await.map_err(bad_multipart)? {
@@ -101,6 +103,7 @@ pub async fn submit_job(_key: AdminKey, State(service): State<ForecastService>, 
 
 /// Filters of the job list.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct JobQuery {
     /// `label`, `train`, `evaluate`, `pipeline`, `sweep`.
     pub kind: Option<String>,
@@ -121,7 +124,7 @@ pub struct JobQuery {
         (status = 400, description = "Bad filter", body = ApiError),
         (status = 401, description = "Missing or invalid API key", body = ApiError),
         (status = 403, description = "Not an admin key", body = ApiError)))]
-pub async fn list_jobs(_key: AdminKey, State(service): State<ForecastService>, Query(q): Query<JobQuery>) -> Result<Json<Vec<JobView>>, ServiceError> {
+pub async fn list_jobs(_key: AdminKey, State(service): State<ForecastService>, ApiQuery(q): ApiQuery<JobQuery>) -> Result<Json<Vec<JobView>>, ServiceError> {
     let filter = RunFilter { kind: q.kind, state: q.state, upload_id: q.upload_id, since_ms: q.since_ms, model_version: None, limit: q.limit };
     Ok(Json(service.do_list_jobs(&filter).await?))
 }
@@ -133,7 +136,7 @@ pub async fn list_jobs(_key: AdminKey, State(service): State<ForecastService>, Q
         (status = 400, description = "Bad filter", body = ApiError),
         (status = 401, description = "Missing or invalid API key", body = ApiError),
         (status = 403, description = "Not an admin key", body = ApiError)))]
-pub async fn list_runs(_key: AdminKey, State(service): State<ForecastService>, Query(q): Query<RunFilter>) -> Result<Json<Vec<RunSummary>>, ServiceError> {
+pub async fn list_runs(_key: AdminKey, State(service): State<ForecastService>, ApiQuery(q): ApiQuery<RunFilter>) -> Result<Json<Vec<RunSummary>>, ServiceError> {
     Ok(Json(service.do_list_runs(&q).await?))
 }
 
@@ -172,6 +175,7 @@ pub async fn get_run(_key: AdminKey, State(service): State<ForecastService>, Pat
 
 /// The two runs to compare.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct CompareQuery {
     pub a: String,
     pub b: String,
@@ -184,6 +188,6 @@ pub struct CompareQuery {
         (status = 401, description = "Missing or invalid API key", body = ApiError),
         (status = 403, description = "Not an admin key", body = ApiError),
         (status = 404, description = "`job_not_found`", body = ApiError)))]
-pub async fn compare_runs(_key: AdminKey, State(service): State<ForecastService>, Query(q): Query<CompareQuery>) -> Result<Json<RunComparison>, ServiceError> {
+pub async fn compare_runs(_key: AdminKey, State(service): State<ForecastService>, ApiQuery(q): ApiQuery<CompareQuery>) -> Result<Json<RunComparison>, ServiceError> {
     Ok(Json(service.do_compare_runs(&q.a, &q.b).await?))
 }

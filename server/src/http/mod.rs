@@ -125,6 +125,27 @@ async fn not_found(request: Request) -> ServiceError {
     ServiceError::NoSuchRoute(format!("{} {}", request.method(), request.uri().path()))
 }
 
+/// A known path with an unsupported method: the `{"code", "message"}` body
+/// (axum adds the `Allow` header).
+async fn method_not_allowed(request: Request) -> ServiceError {
+    ServiceError::MethodNotAllowed(format!("{} {}", request.method(), request.uri().path()))
+}
+
+/// `Query<T>` whose rejection is the service's `invalid_request` error with
+/// its JSON body, not axum's plain-text one.
+pub struct ApiQuery<T>(pub T);
+
+impl<T: serde::de::DeserializeOwned, S: Send + Sync> axum::extract::FromRequestParts<S> for ApiQuery<T> {
+    type Rejection = ServiceError;
+
+    async fn from_request_parts(parts: &mut axum::http::request::Parts, state: &S) -> Result<Self, Self::Rejection> {
+        axum::extract::Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|axum::extract::Query(q)| Self(q))
+            .map_err(|e| ServiceError::InvalidRequest(e.body_text()))
+    }
+}
+
 /// Records `uavcast_requests_total` and `uavcast_request_duration_seconds`.
 async fn record_metrics(request: Request, next: Next) -> Response {
     let route = request
@@ -158,6 +179,7 @@ pub fn router(service: ForecastService) -> Router {
     api.layer(axum::extract::DefaultBodyLimit::max(config.max_body_bytes))
         .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, config.request_timeout()))
         .merge(uploads)
+        .method_not_allowed_fallback(method_not_allowed)
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(limit, limit_concurrency))
         .layer(axum::middleware::from_fn(record_metrics))

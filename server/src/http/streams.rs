@@ -161,7 +161,7 @@ fn format_from_content_type(content_type: Option<&str>) -> Option<PixelFormat> {
 fn resolve_format(query: Option<PixelFormat>, content_type: Option<&str>) -> Result<PixelFormat, ServiceError> {
     query.or_else(|| format_from_content_type(content_type)).ok_or_else(|| {
         ServiceError::UnsupportedFormat(format!(
-            "say `?format=jpeg|png|rgb8|bgr8|mono8` or send `Content-Type: image/jpeg|image/png` (got {})",
+            "frame: say `?format=jpeg|png|rgb8|bgr8|mono8` or send `Content-Type: image/jpeg|image/png` (got {})",
             content_type.unwrap_or("no Content-Type")
         ))
     })
