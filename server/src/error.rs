@@ -68,6 +68,9 @@ pub enum ServiceError {
     UnsupportedFormat(String),
     #[error("invalid event frame: {0}")]
     InvalidEvents(String),
+    /// A REST request not answered within `--request-timeout-s`.
+    #[error("request timed out: {0}")]
+    RequestTimeout(String),
     /// The body exceeds the configured size limit.
     #[error("request body too large: {0}")]
     PayloadTooLarge(String),
@@ -128,6 +131,7 @@ impl ServiceError {
             Self::UnsupportedFormat(_) => "unsupported_format",
             Self::InvalidEvents(_) => "invalid_events",
             Self::PayloadTooLarge(_) => "payload_too_large",
+            Self::RequestTimeout(_) => "request_timeout",
             Self::EstimatorRejected(_) => "estimator_rejected_frame",
             Self::TooManyStreams { .. } => "too_many_streams",
             Self::Overloaded(_) => "overloaded",
@@ -163,6 +167,7 @@ impl ServiceError {
             Self::EstimatorRejected(_) => S::UNPROCESSABLE_ENTITY,
             Self::UnsupportedFormat(_) => S::UNSUPPORTED_MEDIA_TYPE,
             Self::PayloadTooLarge(_) => S::PAYLOAD_TOO_LARGE,
+            Self::RequestTimeout(_) => S::REQUEST_TIMEOUT,
             Self::TooManyStreams { .. } | Self::Overloaded(_) => S::TOO_MANY_REQUESTS,
             Self::ModelUnavailable(_) | Self::ShuttingDown => S::SERVICE_UNAVAILABLE,
             Self::ModelLoadFailed { .. } => S::CONFLICT,
@@ -186,6 +191,7 @@ impl ServiceError {
             Self::FrameSizeMismatch(_) | Self::UndecodableImage(_) | Self::InvalidEvents(_) => C::InvalidArgument,
             Self::EstimatorRejected(_) | Self::UnsupportedFormat(_) => C::InvalidArgument,
             Self::PayloadTooLarge(_) => C::ResourceExhausted,
+            Self::RequestTimeout(_) => C::DeadlineExceeded,
             Self::TooManyStreams { .. } | Self::Overloaded(_) => C::ResourceExhausted,
             Self::ModelUnavailable(_) | Self::ShuttingDown => C::Unavailable,
             Self::ModelLoadFailed { .. } => C::FailedPrecondition,
@@ -217,6 +223,7 @@ impl ServiceError {
             | Self::UnsupportedFormat(_)
             | Self::InvalidEvents(_)
             | Self::PayloadTooLarge(_)
+            | Self::RequestTimeout(_)
             | Self::EstimatorRejected(_)
             | Self::TooManyStreams { .. }
             | Self::Overloaded(_)

@@ -89,6 +89,33 @@ async fn malformed_queries_multipart_bodies_and_methods_answer_the_json_error() 
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_over_the_timeout_answers_408_with_the_error_body() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let server = start_with(Arc::new(BrightestBlobLoader::default()), |c| c.request_timeout_s = 1).await;
+    let stream = server.open_stream(&server.register_camera("front").await).await;
+    // A frame whose body stops arriving: 10 of the 1000 bytes it declares.
+    let mut tcp = tokio::net::TcpStream::connect(server.base.trim_start_matches("http://")).await.unwrap();
+    let head = format!(
+        "POST /v1/streams/{stream}/frames?timestamp_ns=1&format=jpeg HTTP/1.1\r\nHost: test\r\n\
+         Authorization: Bearer {}\r\nContent-Type: image/jpeg\r\nContent-Length: 1000\r\n\r\n0123456789",
+        server.client
+    );
+    tcp.write_all(head.as_bytes()).await.unwrap();
+    let mut response = Vec::new();
+    let mut buf = [0u8; 4096];
+    while !String::from_utf8_lossy(&response).contains("}") {
+        let n = tokio::time::timeout(Duration::from_secs(10), tcp.read(&mut buf)).await.expect("no answer within 10 s").unwrap();
+        if n == 0 {
+            break;
+        }
+        response.extend_from_slice(&buf[..n]);
+    }
+    let text = String::from_utf8_lossy(&response);
+    assert!(text.starts_with("HTTP/1.1 408"), "{text}");
+    assert!(text.contains(r#""code":"request_timeout""#) && text.contains("1 s"), "{text}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cameras_crud_and_calibration_errors_name_the_field() {
     let server = start().await;
     let id = server.register_camera("front").await;

@@ -49,6 +49,7 @@ fn ends_track(e: &ServiceError) -> bool {
         | ServiceError::UnsupportedFormat(_)
         | ServiceError::InvalidEvents(_)
         | ServiceError::PayloadTooLarge(_)
+        | ServiceError::RequestTimeout(_)
         | ServiceError::EstimatorRejected(_)
         | ServiceError::TooManyStreams { .. }
         | ServiceError::Overloaded(_)

@@ -21,12 +21,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use axum::extract::{MatchedPath, Request, State};
-use axum::http::StatusCode;
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::{Json, Router};
 use tokio::sync::Semaphore;
-use tower_http::timeout::TimeoutLayer;
 use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 use utoipa_axum::router::OpenApiRouter;
@@ -167,6 +165,15 @@ async fn limit_concurrency(State(limit): State<Arc<Semaphore>>, request: Request
     }
 }
 
+/// Answers `408 request_timeout` with the error body when the request
+/// (body read included) takes longer than `limit`.
+async fn limit_duration(State(limit): State<std::time::Duration>, request: Request, next: Next) -> Response {
+    match tokio::time::timeout(limit, next.run(request)).await {
+        Ok(response) => response,
+        Err(_) => ServiceError::RequestTimeout(format!("not answered within {} s (`--request-timeout-s`)", limit.as_secs())).into_response(),
+    }
+}
+
 /// The REST router with its limits, docs and health routes.
 pub fn router(service: ForecastService) -> Router {
     let config = service.config().clone();
@@ -177,7 +184,7 @@ pub fn router(service: ForecastService) -> Router {
     let uploads = uploads.layer(axum::extract::DefaultBodyLimit::max(upload_limit));
     let limit = Arc::new(Semaphore::new(config.max_concurrent_requests.max(1)));
     api.layer(axum::extract::DefaultBodyLimit::max(config.max_body_bytes))
-        .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, config.request_timeout()))
+        .layer(axum::middleware::from_fn_with_state(config.request_timeout(), limit_duration))
         .merge(uploads)
         .method_not_allowed_fallback(method_not_allowed)
         .fallback(not_found)
