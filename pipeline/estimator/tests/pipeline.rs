@@ -413,6 +413,19 @@ fn a_data_set_beyond_the_memory_budget_takes_every_kth_labelled_frame() {
     assert!(crops * 16 * crop * crop <= budget, "{crops} crops of {crop} px over {budget} B");
 }
 
+/// `until_ns` before the first camera frame: the error names the cut, not
+/// the log, as the place without camera messages.
+#[test]
+fn training_until_a_time_before_any_frame_says_so() {
+    let s = sim();
+    let mut options = two_step_options();
+    let first = s.truth.frames.iter().map(|f| f.timestamp_ns).min().unwrap();
+    options.until_ns = Some(first);
+    let mut logs = [TrainLog { name: "sim-3".into(), reader: Cursor::new(&s.log), rig: s.rig.clone(), camera: s.camera }];
+    let e = train(&mut logs, &options, &mut |_| {}).err().expect("nothing to train on before the first frame").to_string();
+    assert!(e.contains(&s.rig.camera.topic) && e.contains(&format!("before until_ns {first}")), "{e}");
+}
+
 /// `until_ns`: the log is labelled and its data set built from messages
 /// stamped before T only — the labeller sees the frames before T, and no
 /// training sample comes from a later frame.

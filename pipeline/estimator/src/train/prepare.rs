@@ -47,7 +47,13 @@ pub(super) fn label_one<R: Read + Seek>(
         Some(t) => {
             let drop: Vec<String> = log.rig.ground_truth_topic.iter().cloned().collect();
             let (bytes, _) = cut_log(&mut log.reader, t, &drop)?;
-            label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report)?
+            // A topic that is empty in the cut copy is empty before T, not in the log.
+            label_log(std::io::Cursor::new(&bytes), &log.rig, &log.camera, &options.label, &mut report).map_err(|e| match e {
+                uavcast_label::LabelError::Topic { topic, problem } => {
+                    uavcast_label::LabelError::Topic { topic, problem: format!("{problem} before until_ns {t}") }
+                }
+                other => other,
+            })?
         }
         None => match options.precomputed_labels.get(li).cloned().flatten() {
             Some(p) => LabelOutput { rows: p.rows, summary: p.summary, diagnostics: None },
