@@ -3,7 +3,8 @@
 //! Prints the minimum, median and 90th-percentile wall time of: an event frame from a
 //! 1280x720 frame pair; the foreground model's step on a stream of the
 //! same scene with fresh sensor noise, and the blobs of its output and of
-//! an event frame (the cue tracker's link radii, 2 and 3); ORB (500 features) on a 1280x720 frame and on a
+//! an event frame (the cue tracker's link radii, 2 and 3); the saliency
+//! map of one frame and its blobs; ORB (500 features) on a 1280x720 frame and on a
 //! 256x256 crop of it; brute-force cross-checked Hamming matching of 500
 //! against 500 descriptors. Single thread. On a shared machine the minimum
 //! is the figure least disturbed by other processes. The frame is a deterministic
@@ -18,6 +19,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uavcast_vision::events::{BlobConfig, EventConfig, EventSimulator};
 use uavcast_vision::foreground::{ForegroundConfig, ForegroundModel};
+use uavcast_vision::saliency::{SaliencyConfig, SaliencyMap};
 use uavcast_vision::orb::{MatchConfig, Orb, OrbConfig, match_descriptors};
 use uavcast_vision::{GrayView, Rect};
 
@@ -162,6 +164,18 @@ fn main() {
         black_box(&scores);
     });
     println!("foreground pixels after 200 moved frames: {}", scores.active_pixels());
+
+    // The saliency map of one noisy frame of the scene, and its blobs.
+    let mut saliency = SaliencyMap::new(SaliencyConfig::default()).expect("config");
+    let mut salient = saliency.compute(view(&still[0])).expect("frame");
+    println!("salient pixels of the scene: {}", salient.active_pixels());
+    time("saliency map 1280x720, box 49x49, reused buffer", 100, || {
+        saliency.compute_into(view(&still[0]), &mut salient).expect("frame");
+        black_box(&salient);
+    });
+    time("salient blobs 1280x720, link radius 2", 100, || {
+        black_box(salient.blobs(&BlobConfig { link_radius: 2, min_pixels: 3 }).expect("cfg"));
+    });
 
     let mut orb = Orb::new(OrbConfig::default()).expect("config");
     let fa = orb.detect_and_compute(va).expect("frame");

@@ -7,6 +7,8 @@
 //!   frames (or taken from a real camera) and their blobs.
 //! - [`foreground`]: a per-pixel running background for static cameras
 //!   and the pixels that stand out of it (the estimator's acquisition cue).
+//! - [`saliency`]: the pixels that stand out of their own neighbourhood in
+//!   one frame (acquiring a target that has not moved since the stream began).
 //! - [`orb`]: OpenCV-compatible ORB keypoints and descriptors over a scale
 //!   pyramid, optionally on a crop; Hamming matching; ORB flow and the 6-D
 //!   motion states `X2_ORB`.
@@ -21,6 +23,7 @@ pub mod events;
 pub mod foreground;
 mod image;
 pub mod orb;
+pub mod saliency;
 
 pub use error::VisionError;
 pub use image::{GrayView, Rect};
