@@ -154,6 +154,11 @@ pub struct EvalArgs {
     /// `EstimatorConfig` fields changed.
     #[arg(long = "variant")]
     variants: Vec<String>,
+    /// Beyond the contract: the `uavcast` row's (and the estimates') online
+    /// estimator with these `EstimatorConfig` fields changed, as a JSON
+    /// object (e.g. `{"still_acquisition_s":0}`).
+    #[arg(long)]
+    estimator: Option<String>,
 }
 
 fn ort_library() -> PathBuf {
@@ -299,6 +304,24 @@ fn load_model_dir(dir: &Path, threads: usize) -> anyhow::Result<uavcast_estimato
     Ok(model)
 }
 
+/// The default `EstimatorConfig` with the fields of the JSON object `json`
+/// replaced, and a row name that lists them (`estimator-k=v,…`).
+fn estimator_config(json: &str) -> anyhow::Result<(EstimatorConfig, String)> {
+    let mut base = serde_json::to_value(EstimatorConfig::default())?;
+    let over: serde_json::Value = serde_json::from_str(json).context("expected a JSON object of EstimatorConfig fields")?;
+    let (Some(b), Some(o)) = (base.as_object_mut(), over.as_object()) else {
+        anyhow::bail!("expected a JSON object of EstimatorConfig fields");
+    };
+    for (k, v) in o {
+        if !b.contains_key(k) {
+            anyhow::bail!("unknown estimator setting `{k}`");
+        }
+        b.insert(k.clone(), v.clone());
+    }
+    let name = format!("estimator-{}", o.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(","));
+    Ok((serde_json::from_value(base)?, name))
+}
+
 pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
     let rigs = rigs_per_log(&args.rigs, args.logs.len())?;
     if !args.tags.is_empty() && args.tags.len() != args.logs.len() {
@@ -311,22 +334,8 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
     let mut config_variants = Vec::new();
     for spec in &args.variants {
         if let Some(json) = spec.strip_prefix("estimator:") {
-            // The primary model with estimator settings changed: the
-            // default EstimatorConfig as JSON, these keys replaced.
-            let mut base = serde_json::to_value(EstimatorConfig::default())?;
-            let over: serde_json::Value =
-                serde_json::from_str(json).with_context(|| format!("--variant {spec:?}: expected estimator:{{JSON object}}"))?;
-            let (Some(b), Some(o)) = (base.as_object_mut(), over.as_object()) else {
-                anyhow::bail!("--variant {spec:?}: expected estimator:{{JSON object}}");
-            };
-            for (k, v) in o {
-                if !b.contains_key(k) {
-                    anyhow::bail!("--variant {spec:?}: unknown estimator setting `{k}`");
-                }
-                b.insert(k.clone(), v.clone());
-            }
-            let config: EstimatorConfig = serde_json::from_value(base).with_context(|| format!("--variant {spec:?}"))?;
-            let name = format!("estimator-{}", o.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(","));
+            // The primary model with estimator settings changed.
+            let (config, name) = estimator_config(json).with_context(|| format!("--variant {spec:?}"))?;
             config_variants.push((name, config));
             continue;
         }
@@ -361,7 +370,10 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<()> {
         let tags = args.tags.get(i).map(|t| t.split(',').filter(|s| !s.is_empty()).map(String::from).collect()).unwrap_or_default();
         logs.push(EvalLog { name: path.display().to_string(), reader: BufReader::new(file), rig, camera, tags });
     }
-    let options = EvalOptions { from_ns: args.from_ns, ..EvalOptions::default() };
+    let mut options = EvalOptions { from_ns: args.from_ns, ..EvalOptions::default() };
+    if let Some(json) = &args.estimator {
+        options.estimator = estimator_config(json).with_context(|| format!("--estimator {json:?}"))?.0;
+    }
     let output = uavcast_estimator::evaluate(&mut model, &mut variants, &mut logs, &options, &mut |_| {})
         .with_context(|| format!("evaluating on {:?}", args.logs))?;
     std::fs::write(&args.out, serde_json::to_string_pretty(&output.metrics)?)
@@ -413,6 +425,20 @@ mod tests {
         assert_eq!(train_config(None).unwrap(), d);
         for (bad, says) in [("{", "not JSON"), ("[1]", "JSON object"), (r#"{"detectr":{}}"#, "valid TrainConfig"), (r#"{"stage2":{"batch_size":0}}"#, "batch_size")] {
             let e = format!("{:#}", train_config(Some(bad)).unwrap_err());
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn estimator_config_changes_only_the_named_fields() {
+        let (c, name) = estimator_config(r#"{"still_acquisition_s":0,"object_threshold":0.4}"#).unwrap();
+        let d = EstimatorConfig::default();
+        assert_eq!(c.still_acquisition_s, 0.0);
+        assert!((c.object_threshold - 0.4).abs() < 1e-6);
+        assert_eq!((c.max_cue_windows, c.still_windows), (d.max_cue_windows, d.still_windows));
+        assert!(name.contains("still_acquisition_s=0") && name.contains("object_threshold=0.4"), "{name}");
+        for (bad, says) in [("{", "JSON object"), ("[1]", "JSON object"), (r#"{"still_acquisiton_s":1}"#, "unknown estimator setting `still_acquisiton_s`")] {
+            let e = format!("{:#}", estimator_config(bad).unwrap_err());
             assert!(e.contains(says), "{bad}: {e}");
         }
     }

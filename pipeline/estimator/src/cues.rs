@@ -18,6 +18,7 @@
 use uavcast_vision::events::{BlobConfig, EventBlob, EventConfig, EventFrame, EventSimulator};
 use uavcast_vision::foreground::{ForegroundConfig, ForegroundModel};
 use uavcast_vision::orb::{FlowConfig, MatchConfig, OrbConfig, OrbMotionState, OrbTracker, ScoreType};
+use uavcast_vision::saliency::{SaliencyConfig, SaliencyMap};
 
 use crate::error::{EstimatorError, Result};
 use crate::frame::{FrameRef, window};
@@ -33,6 +34,10 @@ pub struct CueConfig {
     pub foreground_link_radius: usize,
     /// Fewest pixels of a foreground blob.
     pub foreground_min_pixels: usize,
+    /// The spatial contrast of the salient-blob cue.
+    pub saliency: SaliencyConfig,
+    /// Fewest pixels of a salient blob (single pixels are sensor noise).
+    pub salient_min_pixels: usize,
     /// Chebyshev link radius of blob pixels (bridges a fragmented target).
     pub blob_link_radius: usize,
     /// Fewest active pixels of a candidate blob.
@@ -60,6 +65,8 @@ impl Default for CueConfig {
             foreground: ForegroundConfig::default(),
             foreground_link_radius: 2,
             foreground_min_pixels: 2,
+            saliency: SaliencyConfig::default(),
+            salient_min_pixels: 3,
             blob_link_radius: 3,
             blob_min_pixels: 2,
             blob_max_side_px: 48,
@@ -83,6 +90,8 @@ pub struct CueTracker {
     events: EventFrame,
     background: ForegroundModel,
     foreground: EventFrame,
+    saliency: SaliencyMap,
+    salient: EventFrame,
 }
 
 impl CueTracker {
@@ -108,6 +117,8 @@ impl CueTracker {
             events: EventFrame::empty(1, 1)?,
             background: ForegroundModel::new(cfg.foreground.clone())?,
             foreground: EventFrame::empty(1, 1)?,
+            saliency: SaliencyMap::new(cfg.saliency.clone())?,
+            salient: EventFrame::empty(1, 1)?,
             cfg,
         })
     }
@@ -164,6 +175,18 @@ impl CueTracker {
         let cfg = BlobConfig { link_radius: c.foreground_link_radius, min_pixels: c.foreground_min_pixels };
         let mut blobs: Vec<EventBlob> =
             self.foreground.blobs(&cfg)?.into_iter().filter(|b| b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px).collect();
+        blobs.sort_by_key(|b| std::cmp::Reverse(b.events));
+        Ok(blobs)
+    }
+
+    /// Drone-sized salient blobs of `frame` (computed on this call: the
+    /// cue is used only while acquiring), largest summed |z| first.
+    pub fn salient_blobs(&mut self, frame: &FrameRef<'_>) -> Result<Vec<EventBlob>> {
+        let c = &self.cfg;
+        self.saliency.compute_into(frame.gray_view()?, &mut self.salient)?;
+        let cfg = BlobConfig { link_radius: c.foreground_link_radius, min_pixels: c.salient_min_pixels };
+        let mut blobs: Vec<EventBlob> =
+            self.salient.blobs(&cfg)?.into_iter().filter(|b| b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px).collect();
         blobs.sort_by_key(|b| std::cmp::Reverse(b.events));
         Ok(blobs)
     }

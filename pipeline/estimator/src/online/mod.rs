@@ -23,6 +23,15 @@
 //!      79 / 86 / 100 / 82 % of frames, the two largest event blobs on
 //!      40 / 0 / 97 / 3 % (slow drones fire few events; night gain noise
 //!      fires ~60 event blobs per frame);
+//!    * **still windows** during the stream's first `still_acquisition_s`
+//!      while no track is held: salient blobs of the frame — compact
+//!      patches that stand out of their neighbourhood —, `still_windows` a
+//!      frame in turn, where the frame has at most `still_candidates` of
+//!      them; a query there starts a track from `still_threshold`. The
+//!      running background learns a drone that hovers from the first frame
+//!      as background, so the foreground cue never proposes it until it
+//!      moves (measured in session 32: s822 0–2 s and s823 0–1.2 s lost,
+//!      though a window on the drone scores 0.95–0.97);
 //!    * optionally **sweep windows**: tiles visited round-robin while no
 //!      track exists (the event-free acquisition, for the ablation);
 //! 3. one batched model call over all windows;
@@ -131,6 +140,33 @@ pub struct EstimatorConfig {
     /// (default); `false` leaves f3 the detector's class (the ablation).
     #[serde(default = "yes")]
     pub use_shape_evidence: bool,
+    /// Seconds from the stream's first frame during which, while no track
+    /// is held, salient blobs place still windows (0: never). Measured with
+    /// the shipped model on twenty unseen 30-s flights (session 33,
+    /// `pipeline/estimator/RESULTS.md`): correct detections 0.889 → 0.918
+    /// (s821–s824), 0.908 → 0.920 (s831–s838), 0.876 → 0.915 (s839–s846),
+    /// the day flights that hover from the first frame up to 100 %, with no
+    /// detection off the drone added; a stream-long window (1e9) gave the
+    /// same estimates on these flights.
+    #[serde(default = "default_still_acquisition_s")]
+    pub still_acquisition_s: f64,
+    /// Most still windows per frame.
+    #[serde(default = "default_still_windows")]
+    pub still_windows: usize,
+    /// The salient blobs still windows visit in turn, most salient first;
+    /// a frame with more salient blobs than this places none (a night
+    /// scene's lamps: measured with `examples/still_lab`, session 33, the
+    /// first 3 s of nine night flights held 31–74 salient blobs, and the
+    /// detector scored a window on a lamp ≥ 0.6 on 66–100 % of them, while
+    /// day flights held 0–4).
+    #[serde(default = "default_still_candidates")]
+    pub still_candidates: usize,
+    /// Least `object_prob` of a query in a still window that starts a
+    /// track (with `acquisition_threshold`, the larger holds): a drone's
+    /// window scored 0.95–0.97 on the day flights of `still_lab`, a
+    /// salient patch of ground beside it up to 0.69.
+    #[serde(default = "default_still_threshold")]
+    pub still_threshold: f32,
     /// Sweep windows per frame while there is no track (0: none).
     pub sweep_windows: usize,
     /// Smooth f3's positions with [`PositionFilter`].
@@ -176,6 +212,10 @@ impl Default for EstimatorConfig {
             max_unsupported_frames: 0,
             shape_evidence_crops: 0,
             use_shape_evidence: true,
+            still_acquisition_s: default_still_acquisition_s(),
+            still_windows: default_still_windows(),
+            still_candidates: default_still_candidates(),
+            still_threshold: default_still_threshold(),
             sweep_windows: 0,
             canonical_camera: true,
             smoothing: true,
@@ -193,6 +233,22 @@ fn yes() -> bool {
 
 fn default_max_speed_mps() -> f64 {
     25.0
+}
+
+fn default_still_acquisition_s() -> f64 {
+    3.0
+}
+
+fn default_still_windows() -> usize {
+    4
+}
+
+fn default_still_candidates() -> usize {
+    4
+}
+
+fn default_still_threshold() -> f32 {
+    0.9
 }
 
 fn default_support_radius_px() -> f64 {
@@ -250,6 +306,7 @@ pub enum WindowSource {
     Track,
     Foreground,
     Event,
+    Still,
     Sweep,
 }
 
@@ -306,6 +363,9 @@ pub struct StreamState {
     track: Option<PixelTrack>,
     filter: Option<PositionFilter>,
     sweep_next: usize,
+    still_next: usize,
+    /// The stream's first frame stamp, ns.
+    first_ns: Option<i64>,
     last: Option<(i64, usize, usize)>,
     unsupported: UnsupportedRun,
     shape: ShapeEvidence,
@@ -363,8 +423,11 @@ impl StreamState {
     /// A fresh stream of `camera`'s frames (its calibration puts detections
     /// on their viewing rays).
     pub fn new(cfg: EstimatorConfig, camera: RigCamera) -> Result<Self> {
-        if !(0.0..=1.0).contains(&cfg.object_threshold) || !(0.0..=1.0).contains(&cfg.acquisition_threshold) {
+        if ![cfg.object_threshold, cfg.acquisition_threshold, cfg.still_threshold].iter().all(|t| (0.0..=1.0).contains(t)) {
             return Err(EstimatorError::config("object_threshold", "thresholds must lie in [0, 1]"));
+        }
+        if !(cfg.still_acquisition_s.is_finite() && cfg.still_acquisition_s >= 0.0) {
+            return Err(EstimatorError::config("still_acquisition_s", "must be a non-negative number of seconds"));
         }
         let cues = CueTracker::new(cfg.cues.clone())?;
         Ok(Self {
@@ -375,6 +438,8 @@ impl StreamState {
             track: None,
             filter: None,
             sweep_next: 0,
+            still_next: 0,
+            first_ns: None,
             last: None,
             unsupported: UnsupportedRun::default(),
             shape: ShapeEvidence::default(),
@@ -404,6 +469,7 @@ impl StreamState {
             )));
         }
         self.last = Some((t, frame.width, frame.height));
+        self.first_ns.get_or_insert(t);
         self.cues.events(&frame, real_events)?;
         let predicted = self.track.as_ref().map(|tr| tr.predict(t));
         let orb = self.cues.orb_state(&frame, predicted)?;
@@ -443,7 +509,11 @@ impl StreamState {
                     (Some(p), Some(g)) => (c[0] - p[0]).hypot(c[1] - p[1]) <= g,
                     _ => false,
                 };
-                let threshold = if in_gate { self.cfg.object_threshold } else { self.cfg.acquisition_threshold };
+                let threshold = match (in_gate, w.source) {
+                    (true, _) => self.cfg.object_threshold,
+                    (false, WindowSource::Still) => self.cfg.acquisition_threshold.max(self.cfg.still_threshold),
+                    (false, _) => self.cfg.acquisition_threshold,
+                };
                 if q.object_prob < threshold {
                     continue;
                 }
@@ -606,6 +676,21 @@ impl StreamState {
                 if let Some(rect) = window(f64::from(c[0]), f64::from(c[1]), s, fw, fh) {
                     out.push(Window { rect, source, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0, pixel_ray: NEUTRAL_RAY });
                     added += 1;
+                }
+            }
+        }
+        let age_s = self.first_ns.map_or(0.0, |t0| (t - t0) as f64 * 1e-9);
+        if self.track.is_none() && self.cfg.still_windows > 0 && age_s < self.cfg.still_acquisition_s {
+            let salient = self.cues.salient_blobs(frame)?;
+            let n = if salient.len() <= self.cfg.still_candidates { salient.len() } else { 0 };
+            for _ in 0..self.cfg.still_windows.min(n) {
+                let c = salient[self.still_next % n].centroid;
+                self.still_next = self.still_next.wrapping_add(1);
+                if covered(&out, c) {
+                    continue;
+                }
+                if let Some(rect) = window(f64::from(c[0]), f64::from(c[1]), s, fw, fh) {
+                    out.push(Window { rect, source: WindowSource::Still, x2_orb: [c[0], c[1], 0.0, 0.0, 0.0, 0.0], track_time_s: 0.0, pixel_ray: NEUTRAL_RAY });
                 }
             }
         }

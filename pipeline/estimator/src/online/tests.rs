@@ -180,3 +180,74 @@ fn a_coarser_camera_is_served_in_the_training_cameras_pixels_and_answered_in_its
         }
     }
 }
+
+/// Frames of a 640×360 camera: dark sky, a bright 3×3 dot at each of `dots`
+/// (the same every frame: nothing moves from the first frame on), each
+/// frame's estimate.
+fn still_scene(cfg: EstimatorConfig, dots: &[(usize, usize)], frames: usize) -> (Vec<super::Estimate>, usize) {
+    use nalgebra::Isometry3;
+    use uavcast_geometry::{MeiCamera, RigCamera};
+    let (w, h) = (640usize, 360usize);
+    let camera = RigCamera {
+        camera: MeiCamera::new(1.25, [362.0, 362.0, 320.0, 180.0], [0.0; 4], [w as u32, h as u32]).unwrap(),
+        rig_from_camera: Isometry3::identity(),
+    };
+    let mut model_cfg = uavcast_model::ModelConfig::tiny(uavcast_model::EncoderKind::Mamba);
+    model_cfg.training_rad_per_px = crate::optics::centre_rad_per_px(&camera);
+    let mut model = BrightestPixel { cfg: model_cfg, seen: Vec::new() };
+    let mut rgb = vec![12u8; 3 * w * h];
+    for &(x, y) in dots {
+        for (dx, dy) in (0..9).map(|k| (k % 3, k / 3)) {
+            let i = 3 * ((y + dy) * w + x + dx);
+            rgb[i..i + 3].copy_from_slice(&[230, 230, 230]);
+        }
+    }
+    let gray: Vec<u8> = rgb.chunks_exact(3).map(|p| p[0]).collect();
+    let mut state = super::StreamState::new(cfg, camera).unwrap();
+    let estimates = (0..frames)
+        .map(|k| {
+            let frame = crate::FrameRef::new(1_000_000 + k as i64 * 33_333_333, w, h, &gray, &rgb).unwrap();
+            state.step(&mut model, frame, None).unwrap()
+        })
+        .collect();
+    (estimates, model.seen.len())
+}
+
+#[test]
+fn a_drone_still_since_the_first_frame_is_found_by_the_still_windows_only() {
+    let dot = [(400, 100)];
+    // The foreground cue alone: the dot is background from the first frame on.
+    let (e, calls) = still_scene(EstimatorConfig { still_acquisition_s: 0.0, ..EstimatorConfig::default() }, &dot, 20);
+    assert!(e.iter().all(|e| !e.detected) && calls == 0, "{calls} model calls");
+    // With still windows: detected from the first frame, where the dot is.
+    let cfg = EstimatorConfig { still_acquisition_s: 3.0, ..EstimatorConfig::default() };
+    let (e, _) = still_scene(cfg.clone(), &dot, 20);
+    assert!(e.iter().all(|e| e.detected), "{:?}", e.iter().map(|e| e.detected).collect::<Vec<_>>());
+    assert_eq!(e[0].source, Some(super::WindowSource::Still));
+    assert_eq!(e[1].source, Some(super::WindowSource::Track), "the track holds it after");
+    let b = e[0].pixel_box.unwrap();
+    assert!((b.cx - 401.5).abs() <= 1.0 && (b.cy - 101.5).abs() <= 1.0, "{b:?}");
+    // A query there must reach still_threshold.
+    let (e, calls) = still_scene(EstimatorConfig { still_threshold: 1.0, ..cfg.clone() }, &dot, 5);
+    assert!(e.iter().all(|e| !e.detected) && calls == 5, "{calls} model calls");
+}
+
+#[test]
+fn a_frame_with_more_salient_blobs_than_still_candidates_places_no_still_window() {
+    let cfg = EstimatorConfig { still_acquisition_s: 3.0, ..EstimatorConfig::default() };
+    // A night sky of lamps: one more than the candidates.
+    let lamps: Vec<(usize, usize)> = (0..=cfg.still_candidates).map(|k| (60 + 100 * k, 200)).collect();
+    let (e, calls) = still_scene(cfg.clone(), &lamps, 10);
+    assert!(e.iter().all(|e| !e.detected) && calls == 0, "{calls} model calls");
+    let (e, _) = still_scene(cfg, &lamps[1..], 10);
+    assert!(e.iter().all(|e| e.detected));
+}
+
+#[test]
+fn still_windows_stop_after_still_acquisition_s() {
+    // 2 s of frames: the dot is only ever proposed in the first second.
+    let cfg = EstimatorConfig { still_acquisition_s: 1.0, still_threshold: 1.0, ..EstimatorConfig::default() };
+    let (_, calls) = still_scene(cfg, &[(400, 100)], 60);
+    // Frames 0…30 lie within the first second (frame 30 at 0.99999999 s).
+    assert_eq!(calls, 31, "a model call on each frame of the first second");
+}
