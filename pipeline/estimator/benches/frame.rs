@@ -2,7 +2,9 @@
 //! decode excluded (events, blobs, ORB, crops, the batched model call,
 //! selection, filter), printed as p50 / p99 ms with the mean windows per
 //! frame, for 1 and 2 ONNX Runtime threads; also split into frames with one
-//! model window (track locked) and frames with more (acquisition).
+//! model window (track locked) and frames with more (acquisition), and the
+//! frames of the stream's first `still_acquisition_s` (saliency and still
+//! windows while no track is held).
 //!
 //! The model is `UAVCAST_BENCH_MODEL` (a model directory) when set, else the
 //! default architecture with fresh weights (same cost; detections are then
@@ -77,7 +79,9 @@ fn main() {
       for (mode, cfg) in modes.clone() {
         let (model, manifest) = load_ort(&library(), &onnx, &manifest, threads).expect("ort");
         println!("mode: {mode}");
+        let still_s = cfg.still_acquisition_s;
         let mut est = OnlineEstimator::new(model, cfg, camera.clone()).expect("estimator");
+        let mut early = Vec::new();
         let mut ms = Vec::new();
         let (mut one, mut more) = (Vec::new(), Vec::new());
         let mut windows = 0;
@@ -89,6 +93,9 @@ fn main() {
             let dt = t.elapsed().as_secs_f64() * 1e3;
             ms.push(dt);
             if e.windows <= 1 { one.push(dt) } else { more.push(dt) }
+            if ((f.timestamp_ns - frames[0].timestamp_ns) as f64) * 1e-9 < still_s {
+                early.push(dt);
+            }
             windows += e.windows;
             detected += usize::from(e.detected);
         }
@@ -98,7 +105,8 @@ fn main() {
         };
         println!(
             "crop {} px, {threads} thread(s): per frame p50 {:.2} ms, p99 {:.2} ms, {:.2} windows/frame, {detected}/{} detected; \
-             ≤1 window: {} frames p50 {:.2} ms; >1 windows: {} frames p50 {:.2} ms",
+             ≤1 window: {} frames p50 {:.2} ms; >1 windows: {} frames p50 {:.2} ms; \
+             the first {still_s} s (still windows while no track): {} frames p50 {:.2} ms, p99 {:.2} ms",
             manifest.config.crop_px,
             p(&mut ms, 0.5),
             p(&mut ms, 0.99),
@@ -108,6 +116,9 @@ fn main() {
             p(&mut one, 0.5),
             more.len(),
             p(&mut more, 0.5),
+            early.len(),
+            p(&mut early, 0.5),
+            p(&mut early, 0.99),
         );
       }
     }
