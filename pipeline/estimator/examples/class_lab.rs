@@ -33,10 +33,7 @@ fn main() {
     let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
     let model_files = common::ModelFiles::load(&model_dir);
     for dir in args {
-        let sim = common::SimDir::load(&dir);
-        let mut model = model_files.session();
-        let cfg = model.config().clone();
-        let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
+        let (sim, mut model, cfg, camera) = model_files.open(&dir);
         let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
         let classes = cfg.num_classes;
         let mut sums = vec![vec![0.0f64; classes]; 5];

@@ -40,10 +40,7 @@ fn main() {
     let hit = EstimatorConfig::default().object_threshold;
     let model_files = common::ModelFiles::load(&model_dir);
     for dir in args {
-        let sim = common::SimDir::load(&dir);
-        let mut model = model_files.session();
-        let cfg = model.config().clone();
-        let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
+        let (sim, mut model, cfg, camera) = model_files.open(&dir);
         let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
         let mut prev: Option<(i64, [f64; 2])> = None;
         // Per speed bin: windows, hits, hits without events, summed |events|.

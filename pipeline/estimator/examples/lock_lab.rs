@@ -26,10 +26,7 @@ fn main() {
     let model_dir = args.next().expect("MODEL_DIR SIM_DIR…");
     let model_files = common::ModelFiles::load(&model_dir);
     for dir in args {
-        let sim = common::SimDir::load(&dir);
-        let mut model = model_files.session();
-        let cfg = model.config().clone();
-        let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
+        let (sim, mut model, cfg, camera) = model_files.open(&dir);
         let est_cfg = EstimatorConfig::default();
         let mut state = StreamState::new(est_cfg.clone(), camera.clone()).expect("state");
         let mut cues = CueTracker::new(CueConfig::default()).expect("cues");

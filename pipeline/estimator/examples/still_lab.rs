@@ -27,10 +27,7 @@ fn main() {
     let est = EstimatorConfig::default();
     let model_files = common::ModelFiles::load(&model_dir);
     for dir in args {
-        let sim = common::SimDir::load(&dir);
-        let mut model = model_files.session();
-        let cfg = model.config().clone();
-        let camera = uavcast_geometry::RigCamera::on_rig(sim.camera, &sim.rig);
+        let (sim, mut model, cfg, camera) = model_files.open(&dir);
         let mut cues = CueTracker::new(CueConfig::default()).expect("cues");
         let (mut frames, mut eligible, mut ranked, mut drone_hits, mut other_windows, mut other_hits) = (0, 0, 0, 0, 0, 0);
         let mut blob_counts = Vec::new();

@@ -91,6 +91,16 @@ impl ModelFiles {
     pub fn session(&self) -> OrtModel {
         uavcast_estimator::load_ort(&self.library, &self.onnx, &self.manifest, 1).expect("ort").0
     }
+
+    /// A simulated log opened for measuring with this model: the log, a
+    /// fresh session, the model's configuration and the log's rig camera.
+    pub fn open(&self, dir: &Path) -> (SimDir, OrtModel, ModelConfig, RigCamera) {
+        let sim = SimDir::load(dir);
+        let model = self.session();
+        let cfg = model.config().clone();
+        let camera = RigCamera::on_rig(sim.camera, &sim.rig);
+        (sim, model, cfg, camera)
+    }
 }
 
 /// One model window centred on pixel `p` of `view` (its events from
