@@ -120,16 +120,29 @@ pub struct EstimatorConfig {
     pub support_preference: f32,
     /// After this many accepted detections in a row without cue support
     /// (see `support_radius_px`), frames are reported "not detected" until
-    /// a supported one comes (the track itself goes on); 0 (default):
-    /// never. A drone wholly hidden behind a tree left the track on clutter
-    /// the detector scores 0.94 (s218: 302 of 304 hidden frames reported,
-    /// RMSE 39 m). Measured with model I (session 8, RESULTS): 15 takes
-    /// E0s on s211–s220 from 11.85 to 8.99 m, but drones that are no
-    /// foreground for a while (hovering since the stream began, say) lose
-    /// 1.7–3.4 % of the frames with a correct detection (s201–s210 by day:
-    /// 86.0 → 82.6 % within 10 px) — so it is off by default.
-    #[serde(default)]
+    /// a supported one comes (the track itself goes on); 0: never. A drone
+    /// wholly hidden behind a tree left the track on clutter the detector
+    /// scores 0.94 (s218: 302 of 304 hidden frames reported, RMSE 39 m).
+    /// Measured with model I (session 8): 15 takes E0s on s211–s220 from
+    /// 11.85 to 8.99 m, but drones that are no foreground for a while
+    /// (hovering, say) lose 1.7–3.4 % of the frames with a correct
+    /// detection. Session 33 (model A, twenty unseen flights, 15 190
+    /// detections): 30 cuts the detections off the drone from 2 212 to
+    /// 1 124 but correct detections from 0.917 to 0.873; **90** (3 s at 30
+    /// fps, the default) cuts them to 1 442 (a track that slid onto a
+    /// ground patch as the drone left 50 m: 632 → 83 on s833) for 0.917 →
+    /// 0.915, E0s, E3s and E5s the same within 0.05 m. A drone that shows
+    /// no foreground for longer (a hover of more than 3 s) is reported
+    /// again once it moves.
+    #[serde(default = "default_max_unsupported_frames")]
     pub max_unsupported_frames: usize,
+    /// Past `max_unsupported_frames`, a detection is still reported when
+    /// its `object_prob` reaches this (1 or more: never, the default). A
+    /// drone that does not move scores 0.95–0.97 (`hover_lab`); measured
+    /// in session 33 with 90 frames, 0.9 keeps 0.917 correct detections but
+    /// 1 778 off the drone (1 442 without it): clutter scores that too.
+    #[serde(default = "default_unsupported_report_prob")]
+    pub unsupported_report_prob: f32,
     /// Models with a shape head: the track's size evidence counts as at
     /// most this many crops' worth (the summed log-probabilities scaled by
     /// `min(1, n / crops)`), so a track whose crops mostly say the wrong
@@ -209,7 +222,8 @@ impl Default for EstimatorConfig {
             gate_preference: 0.15,
             support_radius_px: default_support_radius_px(),
             support_preference: 0.0,
-            max_unsupported_frames: 0,
+            max_unsupported_frames: default_max_unsupported_frames(),
+            unsupported_report_prob: default_unsupported_report_prob(),
             shape_evidence_crops: 0,
             use_shape_evidence: true,
             still_acquisition_s: default_still_acquisition_s(),
@@ -233,6 +247,14 @@ fn yes() -> bool {
 
 fn default_max_speed_mps() -> f64 {
     25.0
+}
+
+fn default_max_unsupported_frames() -> usize {
+    90
+}
+
+fn default_unsupported_report_prob() -> f32 {
+    1.0
 }
 
 fn default_still_acquisition_s() -> f64 {
@@ -527,7 +549,7 @@ impl StreamState {
         let Some((in_gate, prob, _, b, q, supported)) = best else {
             return Ok(self.miss(t, windows.len()));
         };
-        let report = self.unsupported.detection(supported, self.cfg.max_unsupported_frames);
+        let report = self.unsupported.detection(supported, self.cfg.max_unsupported_frames) || prob >= self.cfg.unsupported_report_prob;
         let w = &windows[b];
         let [cx, cy, bw, bh] = q.box_cxcywh.map(f64::from);
         let centre = [w.rect.x as f64 + cx * s, w.rect.y as f64 + cy * s];
