@@ -172,23 +172,15 @@ impl CueTracker {
     /// [`CueTracker::events`]), largest summed |z| first.
     pub fn foreground_blobs(&self) -> Result<Vec<EventBlob>> {
         let c = &self.cfg;
-        let cfg = BlobConfig { link_radius: c.foreground_link_radius, min_pixels: c.foreground_min_pixels };
-        let mut blobs: Vec<EventBlob> =
-            self.foreground.blobs(&cfg)?.into_iter().filter(|b| b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px).collect();
-        blobs.sort_by_key(|b| std::cmp::Reverse(b.events));
-        Ok(blobs)
+        drone_sized_blobs(&self.foreground, c.foreground_link_radius, c.foreground_min_pixels, c.blob_max_side_px)
     }
 
     /// Drone-sized salient blobs of `frame` (computed on this call: the
     /// cue is used only while acquiring), largest summed |z| first.
     pub fn salient_blobs(&mut self, frame: &FrameRef<'_>) -> Result<Vec<EventBlob>> {
-        let c = &self.cfg;
         self.saliency.compute_into(frame.gray_view()?, &mut self.salient)?;
-        let cfg = BlobConfig { link_radius: c.foreground_link_radius, min_pixels: c.salient_min_pixels };
-        let mut blobs: Vec<EventBlob> =
-            self.salient.blobs(&cfg)?.into_iter().filter(|b| b.bbox.width.max(b.bbox.height) <= c.blob_max_side_px).collect();
-        blobs.sort_by_key(|b| std::cmp::Reverse(b.events));
-        Ok(blobs)
+        let c = &self.cfg;
+        drone_sized_blobs(&self.salient, c.foreground_link_radius, c.salient_min_pixels, c.blob_max_side_px)
     }
 
     /// X2_ORB at this frame near `expected_px`; `expected_px = None` (no
@@ -206,6 +198,18 @@ impl CueTracker {
         self.orb_continuous = true;
         Ok(nearest_moving(&states, p, self.cfg.orb_radius_px, self.cfg.orb_min_motion_px))
     }
+}
+
+/// The blobs of a z-score grid (foreground or saliency) no larger than
+/// `max_side_px`, largest summed |z| first.
+fn drone_sized_blobs(scores: &EventFrame, link_radius: usize, min_pixels: usize, max_side_px: usize) -> Result<Vec<EventBlob>> {
+    let mut blobs: Vec<EventBlob> = scores
+        .blobs(&BlobConfig { link_radius, min_pixels })?
+        .into_iter()
+        .filter(|b| b.bbox.width.max(b.bbox.height) <= max_side_px)
+        .collect();
+    blobs.sort_by_key(|b| std::cmp::Reverse(b.events));
+    Ok(blobs)
 }
 
 /// The state at the triple's last frame of the moving keypoint nearest `p`.
